@@ -1,0 +1,274 @@
+//! Memory layouts of the samples (paper §3.1–3.2) behind one sampling
+//! interface.
+//!
+//! * [`LinearLayout`]: slices one after the other; neighbour offsets are
+//!   constant.
+//! * [`BrickedLayout`]: the volume padded to whole bricks, each brick stored
+//!   contiguously (x fastest inside, bricks x fastest too). Neighbours are
+//!   reached through the 8-case / 27-case tables of [`super::addressing`]; no
+//!   branch decides whether a neighbour lies in another brick.
+//!
+//! Both give, for a cell (i, j, k) with `i <= dims-2` (and so on), the same
+//! eight stored values; that equality is what makes the bricked renderer's
+//! image equal the reference's bit for bit. Padding voxels (beyond `dims-1`)
+//! repeat the last slice; no cell of a ray inside `[0, dims-1]` reads them.
+
+use super::addressing::{build_lut27, build_lut8, case27, case8, Lut27, Lut8};
+use super::{BrickShape, Volume};
+
+/// One sampling interface over the layouts. Implementations are monomorphized
+/// into the kernel: no `dyn` on the per-sample path.
+pub trait VoxelLayout: Sync + Send {
+    /// Volume dims (not padded).
+    fn dims(&self) -> [usize; 3];
+    /// Address of voxel (i, j, k) in [`Self::samples`].
+    fn address(&self, i: usize, j: usize, k: usize) -> usize;
+    /// The stored samples in layout order.
+    fn samples(&self) -> &[u16];
+    /// Stored values at the 8 corners of cell (i, j, k), corner `n` being
+    /// `(i + (n&1), j + (n>>1&1), k + (n>>2&1))`. Requires `i+1 < dims[0]`…
+    fn cell(&self, i: usize, j: usize, k: usize) -> [u16; 8];
+    /// Stored values of the 26-neighbourhood of grid point (i, j, k) plus the
+    /// point itself, index `9(di+1) + 3(dj+1) + (dk+1)`. Requires
+    /// `1 <= i <= dims-2` on every axis.
+    fn neighbourhood(&self, i: usize, j: usize, k: usize) -> [u16; 27];
+    /// Bytes of sample storage, padding included.
+    fn size_bytes(&self) -> usize {
+        self.samples().len() * 2
+    }
+}
+
+/// Slices in order, i fastest: the "common raycaster" layout.
+#[derive(Clone, Debug)]
+pub struct LinearLayout {
+    dims: [usize; 3],
+    data: Vec<u16>,
+    off8: [usize; 7],
+    off27: [isize; 27],
+}
+
+impl LinearLayout {
+    pub fn new(volume: &Volume) -> Self {
+        let dims = volume.dims();
+        let sx = 1isize;
+        let sy = dims[0] as isize;
+        let sz = (dims[0] * dims[1]) as isize;
+        let mut off8 = [0usize; 7];
+        for n in 1..8 {
+            off8[n - 1] = ((n & 1) as isize * sx + (n >> 1 & 1) as isize * sy + (n >> 2 & 1) as isize * sz) as usize;
+        }
+        let mut off27 = [0isize; 27];
+        for n in 0..27 {
+            off27[n] = (n / 9) as isize * sx - sx + ((n / 3) % 3) as isize * sy - sy + (n % 3) as isize * sz - sz;
+        }
+        LinearLayout {
+            dims,
+            data: volume.data().to_vec(),
+            off8,
+            off27,
+        }
+    }
+}
+
+impl VoxelLayout for LinearLayout {
+    fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+    #[inline(always)]
+    fn address(&self, i: usize, j: usize, k: usize) -> usize {
+        i + self.dims[0] * (j + self.dims[1] * k)
+    }
+    fn samples(&self) -> &[u16] {
+        &self.data
+    }
+    #[inline(always)]
+    fn cell(&self, i: usize, j: usize, k: usize) -> [u16; 8] {
+        let base = self.address(i, j, k);
+        let d = &self.data;
+        let o = &self.off8;
+        [
+            d[base],
+            d[base + o[0]],
+            d[base + o[1]],
+            d[base + o[2]],
+            d[base + o[3]],
+            d[base + o[4]],
+            d[base + o[5]],
+            d[base + o[6]],
+        ]
+    }
+    #[inline(always)]
+    fn neighbourhood(&self, i: usize, j: usize, k: usize) -> [u16; 27] {
+        let base = self.address(i, j, k) as isize;
+        std::array::from_fn(|n| self.data[(base + self.off27[n]) as usize])
+    }
+}
+
+/// The bricked layout with LUT addressing.
+#[derive(Clone, Debug)]
+pub struct BrickedLayout {
+    dims: [usize; 3],
+    shape: BrickShape,
+    bricks: [usize; 3],
+    data: Vec<u16>,
+    lut8: Lut8,
+    lut27: Lut27,
+}
+
+impl BrickedLayout {
+    /// Copies `volume` into bricks of `shape`, padding to whole bricks.
+    pub fn new(volume: &Volume, shape: BrickShape) -> Self {
+        let dims = volume.dims();
+        let b = shape.dims();
+        let bricks = [0, 1, 2].map(|a| dims[a].div_ceil(b[a]));
+        let total = bricks[0] * bricks[1] * bricks[2] * shape.voxels();
+        let mut data = vec![0u16; total];
+        let mut layout = BrickedLayout {
+            dims,
+            shape,
+            bricks,
+            data: Vec::new(),
+            lut8: build_lut8(shape, bricks),
+            lut27: build_lut27(shape, bricks),
+        };
+        let src = volume.data();
+        let pd = [bricks[0] * b[0], bricks[1] * b[1], bricks[2] * b[2]];
+        // Copy row by row along x: one address computation per row segment
+        // inside a brick.
+        for k in 0..pd[2] {
+            let sk = k.min(dims[2] - 1);
+            for j in 0..pd[1] {
+                let sj = j.min(dims[1] - 1);
+                let row = &src[dims[0] * (sj + dims[1] * sk)..][..dims[0]];
+                for i0 in (0..pd[0]).step_by(b[0]) {
+                    let dst = layout.address(i0, j, k);
+                    for di in 0..b[0] {
+                        data[dst + di] = row[(i0 + di).min(dims[0] - 1)];
+                    }
+                }
+            }
+        }
+        layout.data = data;
+        layout
+    }
+
+    pub fn shape(&self) -> BrickShape {
+        self.shape
+    }
+    /// Bricks per axis.
+    pub fn bricks(&self) -> [usize; 3] {
+        self.bricks
+    }
+    pub fn brick_count(&self) -> usize {
+        self.bricks[0] * self.bricks[1] * self.bricks[2]
+    }
+    /// Linear index of the brick holding voxel (i, j, k).
+    #[inline(always)]
+    pub fn brick_of(&self, i: usize, j: usize, k: usize) -> usize {
+        let l = self.shape.log2();
+        (i >> l[0]) + self.bricks[0] * ((j >> l[1]) + self.bricks[1] * (k >> l[2]))
+    }
+    pub fn lut8(&self) -> &Lut8 {
+        &self.lut8
+    }
+    pub fn lut27(&self) -> &Lut27 {
+        &self.lut27
+    }
+    /// The LUT case of cell (i, j, k) (for `--debug-pixel`).
+    pub fn case_of(&self, i: usize, j: usize, k: usize) -> usize {
+        case8(i, j, k, self.shape.log2())
+    }
+}
+
+impl VoxelLayout for BrickedLayout {
+    fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+    #[inline(always)]
+    fn address(&self, i: usize, j: usize, k: usize) -> usize {
+        let l = self.shape.log2();
+        let b = self.shape.dims();
+        let brick = (i >> l[0]) + self.bricks[0] * ((j >> l[1]) + self.bricks[1] * (k >> l[2]));
+        let local = (i & (b[0] - 1)) | (j & (b[1] - 1)) << l[0] | (k & (b[2] - 1)) << (l[0] + l[1]);
+        (brick << (l[0] + l[1] + l[2])) | local
+    }
+    fn samples(&self) -> &[u16] {
+        &self.data
+    }
+    #[inline(always)]
+    fn cell(&self, i: usize, j: usize, k: usize) -> [u16; 8] {
+        let base = self.address(i, j, k) as isize;
+        let o = &self.lut8[case8(i, j, k, self.shape.log2())];
+        let d = &self.data;
+        let at = |off: isize| d[(base + off) as usize];
+        [
+            d[base as usize],
+            at(o[0]),
+            at(o[1]),
+            at(o[2]),
+            at(o[3]),
+            at(o[4]),
+            at(o[5]),
+            at(o[6]),
+        ]
+    }
+    #[inline(always)]
+    fn neighbourhood(&self, i: usize, j: usize, k: usize) -> [u16; 27] {
+        let base = self.address(i, j, k) as isize;
+        let o = &self.lut27[case27(i, j, k, self.shape.log2())];
+        std::array::from_fn(|n| self.data[(base + o[n]) as usize])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::volume::{Geometry, ValueMapping};
+
+    fn numbered(dims: [usize; 3]) -> Volume {
+        let n = dims[0] * dims[1] * dims[2];
+        // Each voxel holds its own linear index, so a fetched value names the voxel.
+        Volume::new(dims, (0..n).map(|v| v as u16).collect(), ValueMapping::IDENTITY, Geometry::default()).unwrap()
+    }
+
+    /// Exhaustive: for every cell and every interior grid point of small
+    /// volumes, LUT addressing reaches exactly the voxels naive addressing does,
+    /// for cubic, non-cubic and larger-than-the-volume bricks.
+    #[test]
+    fn lut_addressing_reaches_the_naive_voxels() {
+        let shapes = [[2, 2, 2], [4, 4, 4], [16, 32, 8], [2, 8, 4], [8, 2, 16], [64, 64, 64], [4, 16, 2]];
+        for dims in [[9, 7, 11], [16, 16, 16], [5, 33, 3], [2, 2, 2], [40, 3, 17]] {
+            let v = numbered(dims);
+            for s in shapes {
+                let s = BrickShape::new(s).unwrap();
+                let b = BrickedLayout::new(&v, s);
+                let lin = LinearLayout::new(&v);
+                for k in 0..dims[2] - 1 {
+                    for j in 0..dims[1] - 1 {
+                        for i in 0..dims[0] - 1 {
+                            let want: [u16; 8] = std::array::from_fn(|n| v.get(i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1)));
+                            assert_eq!(b.cell(i, j, k), want, "cell {i},{j},{k} dims {dims:?} brick {s}");
+                            assert_eq!(lin.cell(i, j, k), want);
+                        }
+                    }
+                }
+                for k in 1..dims[2].saturating_sub(1) {
+                    for j in 1..dims[1].saturating_sub(1) {
+                        for i in 1..dims[0].saturating_sub(1) {
+                            let want: [u16; 27] = std::array::from_fn(|n| v.get(i + n / 9 - 1, j + (n / 3) % 3 - 1, k + n % 3 - 1));
+                            assert_eq!(b.neighbourhood(i, j, k), want, "point {i},{j},{k} dims {dims:?} brick {s}");
+                            assert_eq!(lin.neighbourhood(i, j, k), want);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn whole_volume_brick_is_one_brick() {
+        let v = numbered([9, 7, 11]);
+        let b = BrickedLayout::new(&v, BrickShape::whole_volume(v.dims()).unwrap());
+        assert_eq!(b.brick_count(), 1);
+    }
+}
