@@ -1,1 +1,88 @@
-//! brickcast-io
+//! brickcast-io: files → [`Volume`], images → files.
+//!
+//! Every loader validates at the boundary: header fields are checked against
+//! each other and against the file's actual size *before* any allocation is
+//! sized by them, and every failure is an [`Error`] naming the file and the
+//! problem. Every writer writes to a temporary name in the target directory
+//! and renames, so nothing is left half-written.
+//!
+//! All loaders produce one coordinate convention: patient LPS millimetres, as
+//! DICOM and ITK (see `brickcast_core::volume`).
+
+use std::path::{Path, PathBuf};
+
+use brickcast_core::Volume;
+
+pub mod error;
+pub mod raw;
+pub mod nrrd;
+pub mod png_out;
+pub mod atomic;
+
+pub use error::{Error, ErrorKind};
+pub use raw::{DType, Endian, RawOptions};
+
+/// What a loader knew about the data besides the voxels (for `brickcast info`).
+#[derive(Clone, Debug, Default)]
+pub struct SourceInfo {
+    /// "nrrd", "raw", "dicom", "nifti", "metaimage".
+    pub format: String,
+    /// Element type in the file ("int16", "uint8", "float32", …).
+    pub dtype: String,
+    /// DICOM modality ("CT", "MR") when known.
+    pub modality: Option<String>,
+    /// Series description or file comment.
+    pub description: Option<String>,
+    /// The file carried a patient-space orientation (so the default view can face anterior).
+    pub has_patient_orientation: bool,
+    /// Human-readable notes: slices skipped and why, series chosen, conversions done.
+    pub notes: Vec<String>,
+}
+
+/// A loaded volume and what was learnt on the way.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub volume: Volume,
+    pub info: SourceInfo,
+}
+
+/// Options that apply to some formats.
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions {
+    /// Required for raw input (`.raw` or any file with `--raw-*` flags).
+    pub raw: Option<RawOptions>,
+    /// DICOM: SeriesInstanceUID to pick when a folder holds several series.
+    pub series: Option<String>,
+    /// 4D input: which volume (0-based).
+    pub frame: Option<usize>,
+}
+
+/// Loads any supported input: a file (format from its extension or magic)
+/// or a directory (DICOM series).
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
+    if let Some(raw) = &opts.raw {
+        return raw::load(path, raw);
+    }
+    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
+    if meta.is_dir() {
+        return Err(Error::new(path, ErrorKind::Unsupported("directories (DICOM series) are not supported yet".into())));
+    }
+    let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
+    if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
+        return nrrd::load(path);
+    }
+    if name.ends_with(".raw") {
+        return Err(Error::new(
+            path,
+            ErrorKind::Invalid("a raw file needs --raw-dims and --raw-type (it has no header)".into()),
+        ));
+    }
+    Err(Error::new(path, ErrorKind::Unsupported(format!("unknown file type '{name}'"))))
+}
+
+/// A path next to `path` for writing before the rename.
+pub(crate) fn temp_path_for(path: &Path) -> PathBuf {
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(format!(".{}.tmp", std::process::id()));
+    path.with_file_name(name)
+}
