@@ -3,8 +3,34 @@
 //! Implements Bruckner, *Efficient Volume Visualization of Large Medical
 //! Datasets* (CESCG 2004). Module ↔ paper map: see ARCHITECTURE.md.
 //! This crate does no file I/O; `brickcast-io` turns files into [`Volume`]s.
+//!
+//! ```
+//! use brickcast_core::{phantom::phantom, transfer::presets, RenderSettings, Renderer, LayoutChoice, BrickShape};
+//! let volume = phantom([48, 48, 48]).unwrap();
+//! let tf = presets::preset("ct-bone", volume.value_range()).unwrap();
+//! let settings = RenderSettings { width: 32, height: 32, ..Default::default() };
+//! let renderer = Renderer::new(&volume, LayoutChoice::Bricked(BrickShape::DEFAULT));
+//! let image = renderer.render(&tf, &settings).unwrap();
+//! assert_eq!(image, brickcast_core::reference::render(&volume, &tf, &settings).unwrap());
+//! ```
 
+pub mod camera;
+pub mod composite;
+pub mod interpolate;
+pub mod kernel;
 pub mod math;
+pub mod phantom;
+pub mod ray;
+pub mod reference;
+pub mod render;
+pub mod renderer;
+pub mod shading;
+pub mod transfer;
 pub mod volume;
 
+pub use camera::{Projection, ViewSettings};
+pub use composite::BlendMode;
+pub use render::{Image, RenderError, RenderSettings, VolumeInfo};
+pub use renderer::{LayoutChoice, Renderer};
+pub use transfer::{TransferError, TransferFunction};
 pub use volume::{BrickShape, Geometry, ValueMapping, Volume, VolumeError};

@@ -1,0 +1,141 @@
+//! Ray setup in voxel space, shared by every renderer so that they sample
+//! exactly the same positions.
+//!
+//! A ray is marched in voxel index coordinates. Its samples lie at
+//! `t = n · Δs` (n integer) along the world-space ray from its origin (the eye
+//! for perspective, the image plane for orthographic views): anchoring the
+//! samples to the ray and not to the volume's entry point means that skipping
+//! empty space never moves a sample. Sample `m` of the ray (the m-th one
+//! inside the volume box `[0, dims-1]`) is at `o + m·d` computed in `f32`,
+//! where `o` is the first such sample and `d` the per-sample step, both
+//! rounded once from `f64`. Every renderer computes positions with
+//! [`Ray::position`] and nothing else.
+
+use crate::camera::Camera;
+use crate::math::{Affine, Mat3, Point3, Vec3};
+use crate::volume::Geometry;
+
+/// A ray in voxel space, as every renderer marches it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Position of sample 0 (the first inside the box), voxel coordinates.
+    pub o: [f32; 3],
+    /// Step between samples, voxel coordinates.
+    pub d: [f32; 3],
+    /// Number of samples inside the box (0: the ray misses).
+    pub count: u32,
+    /// Unit world-space direction towards the viewer (the headlight).
+    pub to_eye: [f32; 3],
+}
+
+impl Ray {
+    /// Position of sample `m`.
+    #[inline(always)]
+    pub fn position(&self, m: u32) -> [f32; 3] {
+        let t = m as f32;
+        [self.o[0] + t * self.d[0], self.o[1] + t * self.d[1], self.o[2] + t * self.d[2]]
+    }
+}
+
+/// Axis-aligned region of voxel space that rays are clipped to.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VoxelBox {
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+}
+
+/// Everything needed to turn pixels into [`Ray`]s for one frame.
+#[derive(Clone, Debug)]
+pub struct RayGenerator {
+    camera: Camera,
+    voxel_from_world: Affine,
+    bounds: VoxelBox,
+    sample_distance: f64,
+    width: usize,
+    height: usize,
+    /// Transposed inverse of world_from_voxel's linear part: maps a voxel-space
+    /// gradient to a world-space one.
+    pub normal_from_gradient: [[f32; 3]; 3],
+}
+
+impl RayGenerator {
+    /// `sample_distance` in mm; `bounds` the voxel box rays are clipped to.
+    pub fn new(camera: Camera, geometry: &Geometry, bounds: VoxelBox, sample_distance: f64, width: usize, height: usize) -> Self {
+        let voxel_from_world = geometry.voxel_from_world();
+        let nfg: Mat3 = voxel_from_world.linear.transpose();
+        RayGenerator {
+            camera,
+            voxel_from_world,
+            bounds,
+            sample_distance,
+            width,
+            height,
+            normal_from_gradient: nfg.to_f32(),
+        }
+    }
+
+    pub fn width(&self) -> usize {
+        self.width
+    }
+    pub fn height(&self) -> usize {
+        self.height
+    }
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The ray through pixel (px, py).
+    pub fn ray(&self, px: usize, py: usize) -> Ray {
+        let (ow, dw) = self.camera.ray(px, py, self.width, self.height);
+        let o: Point3 = self.voxel_from_world.apply_point(ow);
+        let step: Vec3 = self.voxel_from_world.apply_vec(dw * self.sample_distance);
+        let (o, s) = (o.to_array(), step.to_array());
+        // Slab test in units of samples.
+        let mut t0 = f64::NEG_INFINITY;
+        let mut t1 = f64::INFINITY;
+        for a in 0..3 {
+            let (lo, hi) = (self.bounds.lo[a], self.bounds.hi[a]);
+            if s[a].abs() < 1e-300 {
+                if o[a] < lo || o[a] > hi {
+                    t1 = f64::NEG_INFINITY;
+                }
+            } else {
+                let ta = (lo - o[a]) / s[a];
+                let tb = (hi - o[a]) / s[a];
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+        }
+        // Samples in front of the origin only (the eye may be inside the box).
+        let n0 = t0.max(0.0).ceil();
+        let n1 = t1.floor();
+        let to_eye = (-dw).to_f32();
+        if !(n1 >= n0) || !n0.is_finite() {
+            return Ray {
+                o: [0.0; 3],
+                d: [0.0; 3],
+                count: 0,
+                to_eye,
+            };
+        }
+        let count = ((n1 - n0) as u64 + 1).min(u32::MAX as u64) as u32;
+        let first = [o[0] + n0 * s[0], o[1] + n0 * s[1], o[2] + n0 * s[2]];
+        Ray {
+            o: first.map(|v| v as f32),
+            d: s.map(|v| v as f32),
+            count,
+            to_eye,
+        }
+    }
+}
+
+/// Cell index and fraction of a coordinate along an axis of `dim` voxels:
+/// the base voxel `i` is clamped to `[0, dim-2]` and the fraction to [0, 1],
+/// so a position rounded a hair outside the box still reads valid voxels.
+#[inline(always)]
+pub fn locate(x: f32, dim: usize) -> (usize, f32) {
+    let max_cell = (dim - 2) as f32;
+    let fl = x.floor().clamp(0.0, max_cell);
+    let f = (x - fl).clamp(0.0, 1.0);
+    (fl as usize, f)
+}

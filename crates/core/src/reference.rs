@@ -1,0 +1,118 @@
+//! The reference raycaster: plain, readable, on the linear layout.
+//!
+//! This is the specification. Every optimized renderer (bricked layout, LUT
+//! addressing, block-wise traversal, threads, caches, skipping, SIMD) must
+//! produce this image — bit for bit where the arithmetic is the same, within
+//! a tolerance stated in its test otherwise. It reads voxels straight from
+//! [`Volume`] with clamped indices, one ray at a time, one sample at a time:
+//!
+//! 1. ray setup ([`crate::ray`]): samples every `Δs` mm, clipped to the box
+//!    of voxel centres;
+//! 2. trilinear resampling of the eight voxels of the sample's cell;
+//! 3. classification by the baked transfer function (opacity corrected for
+//!    `Δs`);
+//! 4. for visible samples, shading: gradients at the cell's eight grid points
+//!    (central differences or the 26-neighbour Sobel operator), interpolated
+//!    trilinearly, Blinn–Phong with a headlight;
+//! 5. front-to-back compositing with early ray termination (or MIP / MinIP /
+//!    average).
+
+use crate::composite::{self, BlendMode};
+use crate::interpolate::{trilinear, trilinear3, widen};
+use crate::ray::locate;
+use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
+use crate::shading::gradient::gradient;
+use crate::shading::lighting::shade;
+use crate::transfer::TransferFunction;
+use crate::volume::Volume;
+use rayon::prelude::*;
+
+/// One sample of a debugged ray (`brickcast render --debug-pixel`).
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct DebugSample {
+    /// Sample index along the ray (0 = first inside the volume).
+    pub m: u32,
+    /// Voxel-space position.
+    pub position: [f32; 3],
+    /// Base voxel of the cell.
+    pub cell: [usize; 3],
+    /// Interpolated data value (e.g. HU).
+    pub value: f64,
+    /// Classified colour and opacity (corrected for the sample distance), after shading.
+    pub rgba: [f32; 4],
+    /// Accumulated opacity after this sample.
+    pub accumulated_alpha: f32,
+}
+
+/// Renders `volume` with the reference raycaster (rows in parallel; each
+/// pixel's arithmetic is independent of the thread count).
+pub fn render(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings) -> Result<Image, RenderError> {
+    let info = VolumeInfo::of(volume);
+    let frame = Frame::new(&info, tf, settings)?;
+    let mut image = Image::new(settings.width, settings.height);
+    let w = settings.width;
+    image.pixels.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
+        for (px, out) in row.iter_mut().enumerate() {
+            *out = render_pixel(volume, &frame, px, py, None);
+        }
+    });
+    Ok(image)
+}
+
+/// Renders one pixel, optionally recording every sample.
+pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut debug: Option<&mut Vec<DebugSample>>) -> [f32; 4] {
+    let dims = volume.dims();
+    let ray = frame.rays.ray(px, py);
+    let mut acc = composite::initial(frame.blend);
+    for m in 0..ray.count {
+        let p = ray.position(m);
+        let (i, fx) = locate(p[0], dims[0]);
+        let (j, fy) = locate(p[1], dims[1]);
+        let (k, fz) = locate(p[2], dims[2]);
+        let f = [fx, fy, fz];
+        let corners: [u16; 8] = std::array::from_fn(|n| volume.get(i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1)));
+        let value = trilinear(widen(corners), f);
+        let mut rgba = [0.0f32; 4];
+        if frame.blend == BlendMode::Composite {
+            rgba = frame.table.classify(value);
+            if rgba[3] > 0.0 {
+                if frame.shading {
+                    let grads: [[f32; 3]; 8] = std::array::from_fn(|n| {
+                        let nbh = neighbourhood(volume, i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1));
+                        gradient(&nbh, frame.gradient)
+                    });
+                    let g = trilinear3(&grads, f);
+                    let c = shade([rgba[0], rgba[1], rgba[2]], g, &frame.rays.normal_from_gradient, ray.to_eye, &frame.lighting);
+                    rgba = [c[0], c[1], c[2], rgba[3]];
+                }
+                composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
+            }
+        } else {
+            composite::project(&mut acc, value, frame.blend);
+        }
+        if let Some(d) = debug.as_deref_mut() {
+            d.push(DebugSample {
+                m,
+                position: p,
+                cell: [i, j, k],
+                value: volume.mapping().to_value(value as f64),
+                rgba,
+                accumulated_alpha: acc[3],
+            });
+        }
+        if frame.blend == BlendMode::Composite && composite::terminated(acc[3], frame.ert_threshold) {
+            break;
+        }
+    }
+    composite::finish(acc, frame.blend, &frame.table)
+}
+
+/// The 27 stored values around grid point (i, j, k), indices clamped to the volume.
+pub fn neighbourhood(volume: &Volume, i: usize, j: usize, k: usize) -> [u16; 27] {
+    let d = volume.dims();
+    let c = |v: usize, dv: i64, n: usize| (v as i64 + dv).clamp(0, n as i64 - 1) as usize;
+    std::array::from_fn(|n| {
+        let (di, dj, dk) = ((n / 9) as i64 - 1, ((n / 3) % 3) as i64 - 1, (n % 3) as i64 - 1);
+        volume.get(c(i, di, d[0]), c(j, dj, d[1]), c(k, dk, d[2]))
+    })
+}

@@ -1,0 +1,211 @@
+//! The one entry point: settings → frame → image.
+//!
+//! [`RenderSettings`] are plain, validated once ([`RenderSettings::validate`]);
+//! [`Frame`] holds what one frame needs (rays, classification table,
+//! lighting) and is shared read-only by every renderer, so the reference and
+//! the fast paths start from the same numbers.
+
+use crate::camera::{Camera, CameraError, ViewSettings};
+use crate::composite::BlendMode;
+use crate::math::Point3;
+use crate::ray::{RayGenerator, VoxelBox};
+use crate::shading::{GradientEstimator, Lighting};
+use crate::transfer::{ClassificationTable, TransferFunction};
+use crate::volume::{Geometry, ValueMapping, Volume};
+
+/// Largest image edge accepted.
+pub const MAX_IMAGE_EDGE: usize = 16384;
+
+/// Errors in render settings.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum RenderError {
+    #[error("image size {0}x{1} is invalid (each side 1..={MAX_IMAGE_EDGE})")]
+    BadSize(usize, usize),
+    #[error("sample distance {0} mm is invalid: it must be finite, > 0 and between 1/64 of the smallest spacing and the volume's diagonal")]
+    BadSampleDistance(f64),
+    #[error("early ray termination threshold {0} is invalid: it must be in (0, 1] (1 switches it off)")]
+    BadErt(f32),
+    #[error("lighting coefficients must be finite and >= 0")]
+    BadLighting,
+    #[error(transparent)]
+    Camera(#[from] CameraError),
+}
+
+/// Everything a user can set about one rendering.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RenderSettings {
+    pub width: usize,
+    pub height: usize,
+    pub blend: BlendMode,
+    /// Millimetres between samples; `None`: half the smallest voxel spacing.
+    pub sample_distance: Option<f64>,
+    pub shading: bool,
+    pub gradient: GradientEstimator,
+    pub lighting: Lighting,
+    /// Early ray termination threshold; 1.0 is off.
+    pub ert_threshold: f32,
+    pub view: ViewSettings,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: 512,
+            height: 512,
+            blend: BlendMode::Composite,
+            sample_distance: None,
+            shading: true,
+            gradient: GradientEstimator::CentralDifference,
+            lighting: Lighting::default(),
+            ert_threshold: 0.99,
+            view: ViewSettings::default(),
+        }
+    }
+}
+
+/// What a renderer needs to know about a volume besides its samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VolumeInfo {
+    pub dims: [usize; 3],
+    pub geometry: Geometry,
+    pub mapping: ValueMapping,
+    pub stored_range: (u16, u16),
+}
+
+impl VolumeInfo {
+    pub fn of(v: &Volume) -> Self {
+        VolumeInfo {
+            dims: v.dims(),
+            geometry: *v.geometry(),
+            mapping: v.mapping(),
+            stored_range: v.stored_range(),
+        }
+    }
+    pub fn min_spacing(&self) -> f64 {
+        self.geometry.spacing.iter().copied().fold(f64::INFINITY, f64::min)
+    }
+    /// World-space bounding box of the voxel centres.
+    pub fn world_bounds(&self) -> (Point3, Point3) {
+        let w = self.geometry.world_from_voxel();
+        let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
+        let mut hi = Point3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        for c in 0..8 {
+            let p = [0, 1, 2].map(|a| if c >> a & 1 == 1 { (self.dims[a] - 1) as f64 } else { 0.0 });
+            let q = w.apply_point(Point3::from_array(p));
+            lo = Point3::new(lo.x.min(q.x), lo.y.min(q.y), lo.z.min(q.z));
+            hi = Point3::new(hi.x.max(q.x), hi.y.max(q.y), hi.z.max(q.z));
+        }
+        (lo, hi)
+    }
+    pub fn voxel_box(&self) -> VoxelBox {
+        VoxelBox {
+            lo: [0.0; 3],
+            hi: self.dims.map(|d| (d - 1) as f64),
+        }
+    }
+}
+
+impl RenderSettings {
+    /// Checks every field against the volume it will render.
+    pub fn validate(&self, info: &VolumeInfo) -> Result<(), RenderError> {
+        if !(1..=MAX_IMAGE_EDGE).contains(&self.width) || !(1..=MAX_IMAGE_EDGE).contains(&self.height) {
+            return Err(RenderError::BadSize(self.width, self.height));
+        }
+        if let Some(d) = self.sample_distance {
+            let (lo, hi) = info.world_bounds();
+            let diag = (hi - lo).length().max(info.min_spacing());
+            if !d.is_finite() || d <= 0.0 || d < info.min_spacing() / 64.0 || d > diag {
+                return Err(RenderError::BadSampleDistance(d));
+            }
+        }
+        if !(self.ert_threshold.is_finite() && self.ert_threshold > 0.0 && self.ert_threshold <= 1.0) {
+            return Err(RenderError::BadErt(self.ert_threshold));
+        }
+        let l = &self.lighting;
+        if ![l.ambient, l.diffuse, l.specular, l.specular_power].iter().all(|v| v.is_finite() && *v >= 0.0) {
+            return Err(RenderError::BadLighting);
+        }
+        self.view.validate()?;
+        Ok(())
+    }
+
+    /// The sample distance in mm.
+    pub fn sample_distance_mm(&self, info: &VolumeInfo) -> f64 {
+        self.sample_distance.unwrap_or(0.5 * info.min_spacing())
+    }
+}
+
+/// One frame's shared, read-only state.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub rays: RayGenerator,
+    pub table: ClassificationTable,
+    pub blend: BlendMode,
+    pub shading: bool,
+    pub gradient: GradientEstimator,
+    pub lighting: Lighting,
+    pub ert_threshold: f32,
+    pub sample_distance_mm: f64,
+}
+
+impl Frame {
+    pub fn new(info: &VolumeInfo, tf: &TransferFunction, settings: &RenderSettings) -> Result<Frame, RenderError> {
+        settings.validate(info)?;
+        let (lo, hi) = info.world_bounds();
+        let camera = Camera::frame(lo, hi, &settings.view);
+        let dist = settings.sample_distance_mm(info);
+        let rays = RayGenerator::new(camera, &info.geometry, info.voxel_box(), dist, settings.width, settings.height);
+        let table = ClassificationTable::for_range(tf, info.mapping, info.stored_range.0, info.stored_range.1, dist);
+        Ok(Frame {
+            rays,
+            table,
+            blend: settings.blend,
+            shading: settings.shading,
+            gradient: settings.gradient,
+            lighting: settings.lighting,
+            ert_threshold: settings.ert_threshold,
+            sample_distance_mm: dist,
+        })
+    }
+}
+
+/// A rendered image: premultiplied RGBA in `f32`, row 0 at the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub width: usize,
+    pub height: usize,
+    pub pixels: Vec<[f32; 4]>,
+}
+
+impl Image {
+    pub fn new(width: usize, height: usize) -> Self {
+        Image {
+            width,
+            height,
+            pixels: vec![[0.0; 4]; width * height],
+        }
+    }
+    /// 8-bit RGBA composited over an opaque `background` (alpha 255).
+    pub fn to_rgba8(&self, background: [f32; 3]) -> Vec<u8> {
+        let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+        let mut out = Vec::with_capacity(self.pixels.len() * 4);
+        for p in &self.pixels {
+            let t = 1.0 - p[3].clamp(0.0, 1.0);
+            out.extend_from_slice(&[q(p[0] + t * background[0]), q(p[1] + t * background[1]), q(p[2] + t * background[2]), 255]);
+        }
+        out
+    }
+    /// 8-bit RGBA with the accumulated opacity as alpha (no background):
+    /// colour un-premultiplied.
+    pub fn to_rgba8_transparent(&self) -> Vec<u8> {
+        let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
+        let mut out = Vec::with_capacity(self.pixels.len() * 4);
+        for p in &self.pixels {
+            let a = p[3].clamp(0.0, 1.0);
+            let u = |c: f32| if a > 0.0 { c / a } else { 0.0 };
+            out.extend_from_slice(&[q(u(p[0])), q(u(p[1])), q(u(p[2])), q(a)]);
+        }
+        out
+    }
+}

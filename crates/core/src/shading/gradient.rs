@@ -1,0 +1,99 @@
+//! Gradient estimators over the 26-neighbourhood of a grid point (§3.2, §5.1).
+//!
+//! Both estimators read the 27 values of [`VoxelLayout::neighbourhood`]
+//! (index `9(di+1) + 3(dj+1) + (dk+1)`), which the bricked layout serves
+//! through the 27-case LUT. At the volume's border the neighbourhood is
+//! clamped to the edge ([`clamped_neighbourhood`]); that path has a branch,
+//! taken only for grid points on the outer faces.
+//!
+//! [`VoxelLayout::neighbourhood`]: crate::volume::VoxelLayout::neighbourhood
+
+use crate::volume::VoxelLayout;
+
+/// How gradients are estimated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum GradientEstimator {
+    /// Central differences: 6 neighbours. Fast, the default.
+    #[default]
+    CentralDifference,
+    /// 3D Sobel-type operator over all 26 neighbours (weights 1-2-1 across
+    /// the derivative axis, normalized): smoother normals on noisy CT.
+    Sobel26,
+}
+
+/// Index of neighbour (di, dj, dk) ∈ {-1, 0, 1}³ in a 27-neighbourhood.
+#[inline(always)]
+pub const fn nb(di: i32, dj: i32, dk: i32) -> usize {
+    (9 * (di + 1) + 3 * (dj + 1) + (dk + 1)) as usize
+}
+
+/// Gradient (in stored units per voxel, voxel axes) from a neighbourhood.
+#[inline(always)]
+pub fn gradient(n: &[u16; 27], est: GradientEstimator) -> [f32; 3] {
+    let v = |i: usize| n[i] as f32;
+    match est {
+        GradientEstimator::CentralDifference => [
+            (v(nb(1, 0, 0)) - v(nb(-1, 0, 0))) * 0.5,
+            (v(nb(0, 1, 0)) - v(nb(0, -1, 0))) * 0.5,
+            (v(nb(0, 0, 1)) - v(nb(0, 0, -1))) * 0.5,
+        ],
+        GradientEstimator::Sobel26 => {
+            // Weight 2 on the axis-aligned ring, 1 on the diagonals; the
+            // smoothing kernel (1 2 1)⊗(1 2 1) sums to 16, the difference
+            // spans 2 voxels: divide by 32.
+            let w = |a: i32| if a == 0 { 2.0f32 } else { 1.0 };
+            let mut g = [0f32; 3];
+            for a in -1..=1 {
+                for b in -1..=1 {
+                    let wab = w(a) * w(b);
+                    g[0] += wab * (v(nb(1, a, b)) - v(nb(-1, a, b)));
+                    g[1] += wab * (v(nb(a, 1, b)) - v(nb(a, -1, b)));
+                    g[2] += wab * (v(nb(a, b, 1)) - v(nb(a, b, -1)));
+                }
+            }
+            [g[0] / 32.0, g[1] / 32.0, g[2] / 32.0]
+        }
+    }
+}
+
+/// The neighbourhood with indices clamped to the volume (any grid point).
+pub fn clamped_neighbourhood<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: usize) -> [u16; 27] {
+    let d = layout.dims();
+    let s = layout.samples();
+    let c = |v: usize, dv: i32, n: usize| (v as i64 + dv as i64).clamp(0, n as i64 - 1) as usize;
+    std::array::from_fn(|n| {
+        let (di, dj, dk) = ((n / 9) as i32 - 1, ((n / 3) % 3) as i32 - 1, (n % 3) as i32 - 1);
+        s[layout.address(c(i, di, d[0]), c(j, dj, d[1]), c(k, dk, d[2]))]
+    })
+}
+
+/// The neighbourhood of any grid point: the LUT path inside, clamped on the
+/// outer faces.
+#[inline(always)]
+pub fn neighbourhood<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: usize) -> [u16; 27] {
+    let d = layout.dims();
+    let interior = i >= 1 && j >= 1 && k >= 1 && i + 1 < d[0] && j + 1 < d[1] && k + 1 < d[2];
+    if interior {
+        layout.neighbourhood(i, j, k)
+    } else {
+        clamped_neighbourhood(layout, i, j, k)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gradient_of_a_ramp_is_constant() {
+        // v = 3i + 5j + 7k + 100
+        let n: [u16; 27] = std::array::from_fn(|n| {
+            let (i, j, k) = ((n / 9) as i32, ((n / 3) % 3) as i32, (n % 3) as i32);
+            (100 + 3 * i + 5 * j + 7 * k) as u16
+        });
+        for est in [GradientEstimator::CentralDifference, GradientEstimator::Sobel26] {
+            assert_eq!(gradient(&n, est), [3.0, 5.0, 7.0], "{est:?}");
+        }
+    }
+}
