@@ -1,0 +1,262 @@
+//! Command-line arguments (clap derive) and their parsers.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// brickcast — fast CPU direct volume rendering of large CT/MRI volumes.
+#[derive(Parser, Debug)]
+#[command(name = "brickcast", version, about, propagate_version = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Render a volume (or the built-in phantom) to a PNG image.
+    Render(RenderArgs),
+    /// Print what was loaded: format, dims, spacing, origin, direction, value range.
+    Info(InfoArgs),
+    /// Write the procedural CT phantom to a NRRD file.
+    Phantom(PhantomArgs),
+}
+
+/// Where the volume comes from.
+#[derive(Args, Debug, Clone, Default)]
+pub struct InputArgs {
+    /// Input file or DICOM directory (.nrrd, .nhdr, .nii, .nii.gz, .mhd, .mha, raw with --raw-*). Without it: the built-in CT phantom.
+    pub input: Option<PathBuf>,
+    /// Size of the built-in phantom when no input is given.
+    #[arg(long, value_name = "X,Y,Z", default_value = "256,256,256", value_parser = parse_dims)]
+    pub phantom_size: [usize; 3],
+    /// Raw input: dimensions.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_dims)]
+    pub raw_dims: Option<[usize; 3]>,
+    /// Raw input: element type (uint8, int8, uint16, int16, uint32, int32, float32, float64).
+    #[arg(long, value_name = "TYPE")]
+    pub raw_type: Option<String>,
+    /// Raw input: byte order.
+    #[arg(long, value_enum, default_value_t = EndianArg::Little)]
+    pub raw_endian: EndianArg,
+    /// Raw input: voxel spacing in mm.
+    #[arg(long, value_name = "X,Y,Z", default_value = "1,1,1", value_parser = parse_vec3)]
+    pub raw_spacing: [f64; 3],
+    /// Raw input: bytes to skip before the data.
+    #[arg(long, value_name = "BYTES", default_value_t = 0)]
+    pub raw_offset: u64,
+    /// DICOM: SeriesInstanceUID to load when a folder holds several series.
+    #[arg(long, value_name = "UID")]
+    pub series: Option<String>,
+    /// 4D input: which volume to load (0-based).
+    #[arg(long, value_name = "N")]
+    pub frame: Option<usize>,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, Default)]
+pub enum EndianArg {
+    #[default]
+    Little,
+    Big,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModeArg {
+    Composite,
+    Mip,
+    Minip,
+    Average,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ProjectionArg {
+    Ortho,
+    Perspective,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LayoutArg {
+    Linear,
+    Bricked,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RendererArg {
+    Reference,
+    Fast,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GradientArg {
+    Central,
+    Sobel,
+}
+
+/// Everything that shapes an image (shared by `render` and `bench`).
+#[derive(Args, Debug, Clone)]
+pub struct ViewArgs {
+    /// Image size.
+    #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size)]
+    pub size: (usize, usize),
+    /// Transfer-function preset: ct-bone, ct-skin, ct-vessels, ct-soft-tissue, ct-lung, mr-default.
+    #[arg(long, value_name = "NAME", conflicts_with = "tf")]
+    pub preset: Option<String>,
+    /// Transfer function from a JSON file {"colors": [[v,r,g,b],...], "opacities": [[v,a],...], "unit_distance": 1.0}.
+    #[arg(long, value_name = "FILE.json")]
+    pub tf: Option<PathBuf>,
+    /// How samples combine along a ray.
+    #[arg(long, value_enum, default_value_t = ModeArg::Composite)]
+    pub mode: ModeArg,
+    #[arg(long, value_enum, default_value_t = ProjectionArg::Ortho)]
+    pub projection: ProjectionArg,
+    /// Rotation about the view-up axis, degrees (VTK Azimuth).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub azimuth: f64,
+    /// Rotation about the right axis, degrees; positive looks from above (VTK Elevation).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub elevation: f64,
+    /// Rotation about the viewing direction, degrees (VTK Roll).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+    pub roll: f64,
+    /// Magnification (> 1 zooms in).
+    #[arg(long, default_value_t = 1.0)]
+    pub zoom: f64,
+    /// Distance between samples along a ray, mm (default: half the smallest voxel spacing).
+    #[arg(long, value_name = "MM")]
+    pub sample_distance: Option<f64>,
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
+    pub shading: OnOff,
+    /// Gradient estimator for shading.
+    #[arg(long, value_enum, default_value_t = GradientArg::Central)]
+    pub gradient: GradientArg,
+    /// Early ray termination threshold in (0, 1]; 1 switches it off.
+    #[arg(long, value_name = "THRESHOLD", default_value_t = 0.99)]
+    pub ert: f32,
+    /// Sample layout of the fast renderer.
+    #[arg(long, value_enum, default_value_t = LayoutArg::Bricked)]
+    pub layout: LayoutArg,
+    /// Brick dimensions (powers of two): N or NxNxN.
+    #[arg(long, value_name = "N|NxNxN", default_value = "32", value_parser = parse_brick)]
+    pub brick: [usize; 3],
+    /// Which renderer: the reference raycaster (the specification) or the fast one.
+    #[arg(long, value_enum, default_value_t = RendererArg::Fast)]
+    pub renderer: RendererArg,
+    /// Background colour, components in [0, 1].
+    #[arg(long, value_name = "R,G,B", default_value = "0,0,0", value_parser = parse_color)]
+    pub background: [f64; 3],
+}
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Output PNG.
+    #[arg(short, long, value_name = "OUT.png", default_value = "brickcast.png")]
+    pub output: PathBuf,
+    /// Print every sample of the ray through pixel X,Y (0,0 = top left).
+    #[arg(long, value_name = "X,Y", value_parser = parse_pixel)]
+    pub debug_pixel: Option<(usize, usize)>,
+}
+
+#[derive(Args, Debug)]
+pub struct InfoArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct PhantomArgs {
+    /// Output NRRD file.
+    #[arg(short, long, value_name = "FILE.nrrd")]
+    pub output: PathBuf,
+    /// Phantom dimensions.
+    #[arg(long, value_name = "X,Y,Z", default_value = "256,256,256", value_parser = parse_dims)]
+    pub size: [usize; 3],
+}
+
+fn parse_list<T: std::str::FromStr>(s: &str, sep: char, n: usize, what: &str) -> Result<Vec<T>, String> {
+    let parts: Vec<&str> = s.split(sep).map(str::trim).collect();
+    if parts.len() != n {
+        return Err(format!("expected {n} {what} separated by '{sep}', got '{s}'"));
+    }
+    parts
+        .iter()
+        .map(|p| p.parse::<T>().map_err(|_| format!("'{p}' is not a valid {what}")))
+        .collect()
+}
+
+pub fn parse_dims(s: &str) -> Result<[usize; 3], String> {
+    let v: Vec<usize> = parse_list(s, ',', 3, "integers")?;
+    let d = [v[0], v[1], v[2]];
+    brickcast_core::volume::check_dims(d).map_err(|e| e.to_string())?;
+    Ok(d)
+}
+
+pub fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = parse_list(s, ',', 3, "numbers")?;
+    if v.iter().any(|x| !x.is_finite() || *x <= 0.0) {
+        return Err(format!("'{s}': each value must be finite and > 0"));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+pub fn parse_color(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = parse_list(s, ',', 3, "numbers")?;
+    if v.iter().any(|x| !(0.0..=1.0).contains(x)) {
+        return Err(format!("'{s}': colour components must be in [0, 1]"));
+    }
+    Ok([v[0], v[1], v[2]])
+}
+
+pub fn parse_size(s: &str) -> Result<(usize, usize), String> {
+    let v: Vec<usize> = parse_list(&s.to_lowercase(), 'x', 2, "integers")?;
+    let max = brickcast_core::render::MAX_IMAGE_EDGE;
+    if v.iter().any(|&x| x == 0 || x > max) {
+        return Err(format!("'{s}': each side must be 1..={max}"));
+    }
+    Ok((v[0], v[1]))
+}
+
+pub fn parse_pixel(s: &str) -> Result<(usize, usize), String> {
+    let v: Vec<usize> = parse_list(s, ',', 2, "integers")?;
+    Ok((v[0], v[1]))
+}
+
+pub fn parse_brick(s: &str) -> Result<[usize; 3], String> {
+    let s = s.to_lowercase();
+    let v: Vec<usize> = if s.contains('x') {
+        parse_list(&s, 'x', 3, "integers")?
+    } else {
+        let n: usize = s.trim().parse().map_err(|_| format!("'{s}' is not a brick size"))?;
+        vec![n; 3]
+    };
+    let d = [v[0], v[1], v[2]];
+    brickcast_core::BrickShape::new(d).map_err(|e| e.to_string())?;
+    Ok(d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    #[test]
+    fn parsers_reject_bad_values() {
+        assert!(parse_brick("24").is_err());
+        assert_eq!(parse_brick("16x32x8").unwrap(), [16, 32, 8]);
+        assert!(parse_size("0x10").is_err());
+        assert!(parse_size("512").is_err());
+        assert!(parse_dims("1000000,1000000,1000000").is_err());
+        assert!(parse_vec3("1,0,1").is_err());
+        assert!(parse_color("1,2,0").is_err());
+    }
+}

@@ -1,0 +1,237 @@
+//! The subcommands.
+
+
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use brickcast_core::phantom::phantom;
+use brickcast_core::render::VolumeInfo;
+use brickcast_core::shading::GradientEstimator;
+use brickcast_core::transfer::presets;
+use brickcast_core::{reference, BlendMode, BrickShape, LayoutChoice, Projection, RenderSettings, Renderer, TransferFunction, ViewSettings, Volume};
+use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
+
+use crate::args::*;
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Render(a) => render(a),
+        Command::Info(a) => info(a),
+        Command::Phantom(a) => write_phantom(a),
+    }
+}
+
+/// Loads the input, or makes the phantom when there is none.
+pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
+    let Some(path) = &a.input else {
+        if a.raw_dims.is_some() || a.raw_type.is_some() {
+            bail!("--raw-dims/--raw-type need an input file");
+        }
+        let v = phantom(a.phantom_size).context("building the phantom")?;
+        let info = SourceInfo {
+            format: "phantom".into(),
+            dtype: "int16".into(),
+            modality: Some("CT".into()),
+            description: Some(format!("built-in procedural CT phantom {:?}", a.phantom_size)),
+            has_patient_orientation: true,
+            notes: vec![],
+        };
+        return Ok((v, info));
+    };
+    let raw = match (&a.raw_dims, &a.raw_type) {
+        (Some(dims), Some(t)) => Some(RawOptions {
+            dims: *dims,
+            dtype: t.parse().map_err(|e| anyhow::anyhow!("--raw-type: {e}"))?,
+            endian: match a.raw_endian {
+                EndianArg::Little => brickcast_io::Endian::Little,
+                EndianArg::Big => brickcast_io::Endian::Big,
+            },
+            spacing: a.raw_spacing,
+            header_offset: a.raw_offset,
+        }),
+        (None, None) => None,
+        _ => bail!("raw input needs both --raw-dims and --raw-type"),
+    };
+    let opts = LoadOptions {
+        raw,
+        series: a.series.clone(),
+        frame: a.frame,
+    };
+    let loaded = brickcast_io::load(path, &opts)?;
+    Ok((loaded.volume, loaded.info))
+}
+
+/// The transfer function the flags ask for (default `ct-bone` for CT-like data, `mr-default` otherwise).
+pub fn transfer_function(v: &ViewArgs, volume: &Volume, info: &SourceInfo) -> Result<TransferFunction> {
+    if let Some(path) = &v.tf {
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+        return TransferFunction::from_json(&text).with_context(|| format!("{}", path.display()));
+    }
+    let name = match &v.preset {
+        Some(n) => n.clone(),
+        None => {
+            let ct = info.modality.as_deref() == Some("CT") || volume.value_range().0 < -500.0;
+            (if ct { "ct-bone" } else { "mr-default" }).to_string()
+        }
+    };
+    Ok(presets::preset(&name, volume.value_range())?)
+}
+
+pub fn settings(v: &ViewArgs) -> RenderSettings {
+    RenderSettings {
+        width: v.size.0,
+        height: v.size.1,
+        blend: match v.mode {
+            ModeArg::Composite => BlendMode::Composite,
+            ModeArg::Mip => BlendMode::Mip,
+            ModeArg::Minip => BlendMode::MinIp,
+            ModeArg::Average => BlendMode::Average,
+        },
+        sample_distance: v.sample_distance,
+        shading: v.shading == OnOff::On,
+        gradient: match v.gradient {
+            GradientArg::Central => GradientEstimator::CentralDifference,
+            GradientArg::Sobel => GradientEstimator::Sobel26,
+        },
+        ert_threshold: v.ert,
+        view: ViewSettings {
+            projection: match v.projection {
+                ProjectionArg::Ortho => Projection::Orthographic,
+                ProjectionArg::Perspective => Projection::Perspective,
+            },
+            azimuth: v.azimuth,
+            elevation: v.elevation,
+            roll: v.roll,
+            zoom: v.zoom,
+            ..Default::default()
+        },
+        ..Default::default()
+    }
+}
+
+pub fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {
+    Ok(match v.layout {
+        LayoutArg::Linear => LayoutChoice::Linear,
+        LayoutArg::Bricked => LayoutChoice::Bricked(BrickShape::new(v.brick)?),
+    })
+}
+
+fn render(a: RenderArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let (volume, src) = load_input(&a.input)?;
+    let tf = transfer_function(&a.view, &volume, &src)?;
+    let settings = settings(&a.view);
+    let info = VolumeInfo::of(&volume);
+    settings.validate(&info)?;
+    let load_s = t0.elapsed().as_secs_f64();
+    if let Some((x, y)) = a.debug_pixel {
+        debug_pixel(&volume, &tf, &settings, &a.view, x, y)?;
+    }
+    let t1 = Instant::now();
+    let image = match a.view.renderer {
+        RendererArg::Reference => reference::render(&volume, &tf, &settings)?,
+        RendererArg::Fast => {
+            let renderer = Renderer::new(&volume, layout_choice(&a.view)?);
+            drop(volume);
+            renderer.render(&tf, &settings)?
+        }
+    };
+    let render_s = t1.elapsed().as_secs_f64();
+    let bg = a.view.background.map(|c| c as f32);
+    let rgba = image.to_rgba8(bg);
+    let rgb: Vec<u8> = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    brickcast_io::png_out::write_png_rgb8(&a.output, image.width as u32, image.height as u32, &rgb)?;
+    eprintln!(
+        "wrote {} ({}x{}) — load {:.2} s, render {:.3} s",
+        a.output.display(),
+        image.width,
+        image.height,
+        load_s,
+        render_s
+    );
+    Ok(())
+}
+
+fn debug_pixel(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings, v: &ViewArgs, x: usize, y: usize) -> Result<()> {
+    if x >= settings.width || y >= settings.height {
+        bail!("--debug-pixel {x},{y} is outside the {}x{} image", settings.width, settings.height);
+    }
+    let frame = brickcast_core::render::Frame::new(&VolumeInfo::of(volume), tf, settings)?;
+    let mut samples = Vec::new();
+    let rgba = reference::render_pixel(volume, &frame, x, y, Some(&mut samples));
+    let shape = BrickShape::new(v.brick)?;
+    let layout = brickcast_core::volume::BrickedLayout::new(volume, shape);
+    println!("pixel {x},{y}: {} samples, final premultiplied RGBA {:?}", samples.len(), rgba);
+    println!("{:>6} {:>28} {:>18} {:>6} {:>4} {:>9} {:>32} {:>8}", "m", "position (voxel)", "cell", "brick", "case", "value", "rgba", "acc_a");
+    for s in &samples {
+        let [i, j, k] = s.cell;
+        println!(
+            "{:>6} {:>28} {:>18} {:>6} {:>4} {:>9.2} {:>32} {:>8.5}",
+            s.m,
+            format!("{:.3},{:.3},{:.3}", s.position[0], s.position[1], s.position[2]),
+            format!("{i},{j},{k}"),
+            layout.brick_of(i, j, k),
+            layout.case_of(i, j, k),
+            s.value,
+            format!("{:.3},{:.3},{:.3},{:.4}", s.rgba[0], s.rgba[1], s.rgba[2], s.rgba[3]),
+            s.accumulated_alpha
+        );
+    }
+    Ok(())
+}
+
+fn info(a: InfoArgs) -> Result<()> {
+    let (v, src) = load_input(&a.input)?;
+    let g = v.geometry();
+    let (lo, hi) = v.value_range();
+    let dir: Vec<f64> = (0..3).flat_map(|r| g.direction.m[r]).collect();
+    if a.json {
+        let j = serde_json::json!({
+            "format": src.format,
+            "dims": v.dims(),
+            "spacing": g.spacing,
+            "origin": g.origin,
+            "direction": dir,
+            "dtype": src.dtype,
+            "value_range": [lo, hi],
+            "value_mapping": {"scale": v.mapping().scale, "offset": v.mapping().offset},
+            "memory_bytes": v.size_bytes(),
+            "modality": src.modality,
+            "description": src.description,
+            "notes": src.notes,
+        });
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        let d = v.dims();
+        println!("format      {}", src.format);
+        println!("dims        {} x {} x {}", d[0], d[1], d[2]);
+        println!("dtype       {}", src.dtype);
+        println!("spacing     {:.4} x {:.4} x {:.4} mm", g.spacing[0], g.spacing[1], g.spacing[2]);
+        println!("origin      {:.3}, {:.3}, {:.3} mm (LPS)", g.origin[0], g.origin[1], g.origin[2]);
+        for r in 0..3 {
+            let label = if r == 0 { "direction" } else { "" };
+            println!("{label:11} {:>8.5} {:>8.5} {:>8.5}", g.direction.m[r][0], g.direction.m[r][1], g.direction.m[r][2]);
+        }
+        println!("value range {lo} .. {hi}");
+        println!("memory      {:.1} MiB (16-bit samples)", v.size_bytes() as f64 / (1 << 20) as f64);
+        if let Some(m) = &src.modality {
+            println!("modality    {m}");
+        }
+        if let Some(s) = &src.description {
+            println!("description {s}");
+        }
+        for n in &src.notes {
+            println!("note        {n}");
+        }
+    }
+    Ok(())
+}
+
+fn write_phantom(a: PhantomArgs) -> Result<()> {
+    let t = Instant::now();
+    let v = phantom(a.size)?;
+    brickcast_io::nrrd::write(&a.output, &v)?;
+    eprintln!("wrote {} ({:?}, {:.1} s)", a.output.display(), a.size, t.elapsed().as_secs_f64());
+    Ok(())
+}
+

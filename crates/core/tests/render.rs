@@ -1,0 +1,237 @@
+//! Integration tests of the renderers against the reference raycaster and
+//! against known answers on procedural volumes.
+
+use brickcast_core::camera::ViewSettings;
+use brickcast_core::math::Mat3;
+use brickcast_core::shading::GradientEstimator;
+use brickcast_core::*;
+use proptest::prelude::*;
+
+fn geometry(spacing: [f64; 3]) -> Geometry {
+    Geometry {
+        spacing,
+        origin: [0.0; 3],
+        direction: Mat3::IDENTITY,
+    }
+}
+
+/// A random-ish smooth volume with structure at all scales (deterministic in `seed`).
+fn random_volume(dims: [usize; 3], seed: u64, spacing: [f64; 3]) -> Volume {
+    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut next = move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 33) as f64 / (1u64 << 31) as f64
+    };
+    let blobs: Vec<([f64; 3], f64, f64)> = (0..6)
+        .map(|_| ([next(), next(), next()], 0.1 + 0.3 * next(), 400.0 + 1600.0 * next()))
+        .collect();
+    let noise_amp = 200.0 * next();
+    let n = dims[0] * dims[1] * dims[2];
+    let mut data = Vec::with_capacity(n);
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let u = [i as f64 / dims[0] as f64, j as f64 / dims[1] as f64, k as f64 / dims[2] as f64];
+                let mut v = -1000.0;
+                for (c, r, h) in &blobs {
+                    let d2: f64 = (0..3).map(|a| (u[a] - c[a]).powi(2)).sum();
+                    v += h * (-d2 / (r * r)).exp();
+                }
+                v += noise_amp * next();
+                data.push(v.clamp(-1024.0, 3071.0) as i16);
+            }
+        }
+    }
+    Volume::from_i16(dims, &data, geometry(spacing)).unwrap()
+}
+
+fn random_tf(seed: u64) -> TransferFunction {
+    let mut s = seed;
+    let mut next = move || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 33) as f32 / (1u64 << 31) as f32
+    };
+    let mut xs: Vec<f64> = (0..5).map(|_| -1000.0 + 3000.0 * next() as f64).collect();
+    xs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let colors = xs.iter().map(|&x| (x, [next(), next(), next()])).collect();
+    let opacities = xs.iter().map(|&x| (x, if next() < 0.3 { 0.0 } else { next() })).collect();
+    TransferFunction::new(colors, opacities, 0.5 + 2.0 * next() as f64).unwrap()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
+
+    /// bricked == linear == reference, bit for bit, for random volumes, brick
+    /// shapes, views, transfer functions and blend modes.
+    #[test]
+    fn fast_renderers_equal_the_reference(
+        seed in 0u64..1_000_000,
+        dims in prop::array::uniform3(5usize..40),
+        brick in prop::array::uniform3(1u32..6),
+        az in -180.0f64..180.0, el in -89.0f64..89.0, roll in -180.0f64..180.0,
+        zoom in 0.5f64..3.0,
+        persp in any::<bool>(),
+        mode in 0usize..4,
+        shading in any::<bool>(),
+        sobel in any::<bool>(),
+        ert in prop::sample::select(vec![0.9f32, 0.99, 1.0]),
+        spacing in prop::array::uniform3(0.5f64..2.5),
+    ) {
+        let volume = random_volume(dims, seed, spacing);
+        let tf = random_tf(seed ^ 0xabcdef);
+        let settings = RenderSettings {
+            width: 24, height: 20,
+            blend: [BlendMode::Composite, BlendMode::Mip, BlendMode::MinIp, BlendMode::Average][mode],
+            shading,
+            gradient: if sobel { GradientEstimator::Sobel26 } else { GradientEstimator::CentralDifference },
+            ert_threshold: ert,
+            view: ViewSettings { azimuth: az, elevation: el, roll, zoom, projection: if persp { Projection::Perspective } else { Projection::Orthographic }, ..Default::default() },
+            ..Default::default()
+        };
+        let want = reference::render(&volume, &tf, &settings).unwrap();
+        let shape = BrickShape::new(brick.map(|l| 1usize << l)).unwrap();
+        let bricked = Renderer::new(&volume, LayoutChoice::Bricked(shape)).render(&tf, &settings).unwrap();
+        prop_assert_eq!(&bricked, &want, "bricked {}", shape);
+        let linear = Renderer::new(&volume, LayoutChoice::Linear).render(&tf, &settings).unwrap();
+        prop_assert_eq!(&linear, &want);
+    }
+}
+
+fn homogeneous(dims: [usize; 3], hu: i16, spacing: [f64; 3]) -> Volume {
+    Volume::from_i16(dims, &vec![hu; dims[0] * dims[1] * dims[2]], geometry(spacing)).unwrap()
+}
+
+/// A homogeneous cube seen along an axis composites to Beer–Lambert:
+/// 1 − (1 − α)^(d / unit), d the path length in mm, within 1/255.
+#[test]
+fn homogeneous_cube_composites_to_beer_lambert() {
+    let spacing = [1.0, 1.0, 1.0];
+    let v = homogeneous([33, 33, 33], 100, spacing);
+    let mut checked_continuous = 0;
+    for (alpha, unit, sd) in [(0.05f32, 1.0, 0.5), (0.02, 2.0, 0.25), (0.1, 1.0, 1.0), (0.01, 0.5, 0.3), (0.05, 1.0, 2.0), (0.2, 4.0, 4.0)] {
+        let tf = TransferFunction::new(vec![(0.0, [1.0, 1.0, 1.0])], vec![(0.0, alpha)], unit).unwrap();
+        let s = RenderSettings {
+            width: 9,
+            height: 9,
+            shading: false,
+            ert_threshold: 1.0,
+            sample_distance: Some(sd),
+            view: ViewSettings { zoom: 4.0, ..Default::default() },
+            ..Default::default()
+        };
+        let img = reference::render(&v, &tf, &s).unwrap();
+        let center = img.pixels[4 * 9 + 4];
+        // The ray crosses the 32 mm box of voxel centres; it takes N samples,
+        // N = 32/sd or one more depending on where the sample grid falls.
+        let info = VolumeInfo::of(&v);
+        let n = brickcast_core::render::Frame::new(&info, &tf, &s).unwrap().rays.ray(4, 4).count as f64;
+        assert!((n * sd - 32.0).abs() <= sd + 1e-9, "N = {n}");
+        // Beer–Lambert for the N·sd mm the samples stand for.
+        let want = 1.0 - (1.0 - alpha as f64).powf(n * sd / unit);
+        assert!((center[3] as f64 - want).abs() < 1e-4, "alpha {alpha} unit {unit} sd {sd}: got {} want {want}", center[3]);
+        // And for the continuous 32 mm path, within 1/255 when N·sd = 32.
+        if (n * sd - 32.0).abs() < 1e-9 {
+            let cont = 1.0 - (1.0 - alpha as f64).powf(32.0 / unit);
+            assert!((center[3] as f64 - cont).abs() < 1.0 / 255.0, "continuous {cont}");
+            checked_continuous += 1;
+        }
+    }
+    assert!(checked_continuous >= 2, "the continuous comparison ran {checked_continuous} times");
+}
+
+/// MIP of a volume with one bright voxel puts its value at that voxel's projection.
+#[test]
+fn mip_of_one_bright_voxel() {
+    let dims = [31, 31, 31];
+    let mut data = vec![-1000i16; 31 * 31 * 31];
+    let (bi, bj, bk) = (20usize, 15usize, 9usize);
+    data[bi + 31 * (bj + 31 * bk)] = 2000;
+    let v = Volume::from_i16(dims, &data, geometry([1.0; 3])).unwrap();
+    let tf = TransferFunction::new(vec![(-1000.0, [0.0; 3]), (2000.0, [1.0; 3])], vec![(-1000.0, 0.0), (2000.0, 1.0)], 1.0).unwrap();
+    // Anterior view: image x ↔ +i (patient left on the right), image y ↔ −k.
+    // Zoom so that one pixel is one voxel: visible height = 2·radius/zoom.
+    let radius = (3.0f64 * 30.0 * 30.0).sqrt() / 2.0;
+    let s = RenderSettings {
+        width: 31,
+        height: 31,
+        blend: BlendMode::Mip,
+        view: ViewSettings { zoom: 2.0 * radius / 31.0, ..Default::default() },
+        ..Default::default()
+    };
+    let img = reference::render(&v, &tf, &s).unwrap();
+    let (mut best, mut at) = (0.0, 0);
+    for (n, p) in img.pixels.iter().enumerate() {
+        if p[3] > best {
+            best = p[3];
+            at = n;
+        }
+    }
+    let (px, py) = (at % 31, at / 31);
+    assert_eq!((px, py), (bi + 0, 30 - bk), "brightest pixel");
+    // Exactly on the voxel the sampled maximum is the voxel's value (up to sampling).
+    assert!(best > 0.5, "peak opacity {best}");
+}
+
+/// Anisotropic spacing scales the image: a cube of voxels with spacing
+/// (1, 1, 2.5) looks 2.5× taller than wide from the front.
+#[test]
+fn anisotropic_spacing_scales_the_image() {
+    let v = homogeneous([21, 21, 21], 500, [1.0, 1.0, 2.5]);
+    let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.0), (400.0, 1.0)], 1.0).unwrap();
+    let s = RenderSettings { width: 200, height: 200, shading: false, ..Default::default() };
+    let img = reference::render(&v, &tf, &s).unwrap();
+    let covered = |row: usize, col: usize| img.pixels[row * 200 + col][3] > 0.5;
+    let width = (0..200).filter(|&c| covered(100, c)).count() as f64;
+    let height = (0..200).filter(|&r| covered(r, 100)).count() as f64;
+    let ratio = height / width;
+    assert!((ratio - 2.5).abs() < 0.1, "height/width = {ratio}");
+}
+
+/// Shading off gives the unshaded classification colour; ERT 1.0 is off.
+#[test]
+fn shading_off_and_ert_off() {
+    let v = homogeneous([17, 17, 17], 300, [1.0; 3]);
+    let tf = TransferFunction::new(vec![(0.0, [0.2, 0.4, 0.8])], vec![(0.0, 1.0)], 1.0).unwrap();
+    let s = RenderSettings { width: 5, height: 5, shading: false, view: ViewSettings { zoom: 3.0, ..Default::default() }, ..Default::default() };
+    let p = reference::render(&v, &tf, &s).unwrap().pixels[12];
+    assert_eq!(p, [0.2, 0.4, 0.8, 1.0]);
+    // With alpha 0.3 and ERT off, every sample contributes: alpha is the
+    // product formula, strictly above the 0.99 threshold's early stop.
+    let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.3)], 1.0).unwrap();
+    let on = RenderSettings { ert_threshold: 0.99, ..s.clone() };
+    let off = RenderSettings { ert_threshold: 1.0, ..s };
+    let a_on = reference::render(&v, &tf, &on).unwrap().pixels[12][3];
+    let a_off = reference::render(&v, &tf, &off).unwrap().pixels[12][3];
+    assert!(a_on >= 0.99 && a_on < a_off, "on {a_on} off {a_off}");
+}
+
+/// The image does not depend on the number of threads.
+#[test]
+fn image_is_independent_of_thread_count() {
+    let v = random_volume([30, 26, 34], 7, [0.8, 0.8, 1.6]);
+    let tf = random_tf(3);
+    let s = RenderSettings { width: 40, height: 32, ..Default::default() };
+    let r = Renderer::new(&v, LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()));
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| r.render(&tf, &s).unwrap());
+    let four = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap().install(|| r.render(&tf, &s).unwrap());
+    assert_eq!(one, four);
+}
+
+/// Bad settings are errors, not panics.
+#[test]
+fn bad_settings_are_errors() {
+    let v = homogeneous([8, 8, 8], 0, [1.0; 3]);
+    let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.5)], 1.0).unwrap();
+    let bad = [
+        RenderSettings { width: 0, ..Default::default() },
+        RenderSettings { sample_distance: Some(0.0), ..Default::default() },
+        RenderSettings { sample_distance: Some(f64::NAN), ..Default::default() },
+        RenderSettings { sample_distance: Some(1e9), ..Default::default() },
+        RenderSettings { ert_threshold: 1.5, ..Default::default() },
+        RenderSettings { view: ViewSettings { zoom: -1.0, ..Default::default() }, ..Default::default() },
+        RenderSettings { view: ViewSettings { azimuth: f64::INFINITY, ..Default::default() }, ..Default::default() },
+    ];
+    for s in bad {
+        assert!(reference::render(&v, &tf, &s).is_err(), "{s:?}");
+    }
+}
