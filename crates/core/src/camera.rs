@@ -31,6 +31,11 @@ pub struct ViewSettings {
     pub zoom: f64,
     /// Full vertical view angle of the perspective camera before zoom (degrees).
     pub view_angle: f64,
+    /// Moves the camera towards the focal point: the framing distance is
+    /// divided by `dolly` (VTK `Dolly`). Values > ~1.5 put a perspective eye
+    /// inside the volume (fly-through); for orthographic views only the
+    /// near plane moves, not the image.
+    pub dolly: f64,
 }
 
 impl Default for ViewSettings {
@@ -42,6 +47,7 @@ impl Default for ViewSettings {
             roll: 0.0,
             zoom: 1.0,
             view_angle: 30.0,
+            dolly: 1.0,
         }
     }
 }
@@ -55,6 +61,8 @@ pub enum CameraError {
     BadZoom(f64),
     #[error("view angle must be in (0, 170) degrees, got {0}")]
     BadViewAngle(f64),
+    #[error("dolly must be in (0, 1000], got {0}")]
+    BadDolly(f64),
 }
 
 impl ViewSettings {
@@ -69,6 +77,9 @@ impl ViewSettings {
         }
         if !(self.view_angle.is_finite() && self.view_angle > 0.0 && self.view_angle < 170.0) {
             return Err(CameraError::BadViewAngle(self.view_angle));
+        }
+        if !(self.dolly.is_finite() && self.dolly > 0.0 && self.dolly <= 1000.0) {
+            return Err(CameraError::BadDolly(self.dolly));
         }
         Ok(())
     }
@@ -112,7 +123,7 @@ impl Camera {
         let half_angle = (view.view_angle / 2.0).to_radians();
         let distance = match view.projection {
             Projection::Orthographic => 3.0 * radius,
-            Projection::Perspective => radius / half_angle.sin(),
+            Projection::Perspective => radius / half_angle.sin() / view.dolly,
         };
         let zoom = view.zoom;
         Camera {

@@ -23,14 +23,17 @@ pub mod phantom;
 pub mod ray;
 pub mod reference;
 pub mod render;
+pub mod scheduler;
 pub mod renderer;
 pub mod shading;
 pub mod transfer;
+pub mod traversal;
 pub mod volume;
 
 pub use camera::{Projection, ViewSettings};
 pub use composite::BlendMode;
 pub use render::{Image, RenderError, RenderSettings, VolumeInfo};
-pub use renderer::{LayoutChoice, Renderer};
+pub use renderer::{LayoutChoice, Renderer, Traversal};
+pub use scheduler::Parallelism;
 pub use transfer::{TransferError, TransferFunction};
 pub use volume::{BrickShape, Geometry, ValueMapping, Volume, VolumeError};

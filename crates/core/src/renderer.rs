@@ -1,16 +1,28 @@
-//! The fast renderer: the reference's arithmetic over a chosen layout.
+//! The fast renderer: the reference's arithmetic over a chosen layout and
+//! traversal, on a persistent SMP × SMT pool.
 //!
 //! `Renderer` owns the volume's samples in the layout it was built with (the
-//! caller may drop its `Volume` afterwards) and renders frames from
-//! [`RenderSettings`]. With the linear layout it is the paper's "common
-//! raycaster"; with the bricked layout it addresses neighbours through the
-//! §3.2 tables. Both give the reference image bit for bit.
+//! caller may drop its `Volume` afterwards), the precomputed octant block
+//! lists and the thread pool, and renders frames from [`RenderSettings`].
+//! * [`Traversal::RayByRay`]: each ray from entry to exit (rows shared among
+//!   the workers); on the linear layout it is the paper's "common raycaster".
+//! * [`Traversal::BlockWise`] (bricked layout only, the default): §3.3's
+//!   thrashless traversal with §4's per-(block, worker) ray lists.
+//!
+//! Every combination gives the reference image bit for bit: each ray takes
+//! the same samples in the same order with the same arithmetic, whichever
+//! thread takes them and in whichever block order.
 
-use rayon::prelude::*;
-
-use crate::kernel::{march, RayState, Unbounded};
+use crate::camera::Projection;
+use crate::composite;
+use crate::kernel::{march, Exit, InBlock, RayState, Unbounded};
+use crate::math::Point3;
+use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
+use crate::scheduler::{ParallelError, Parallelism, PassSync, Pool};
 use crate::transfer::TransferFunction;
+use crate::traversal::queues::RayQueues;
+use crate::traversal::{BlockLists, BlockOrder};
 use crate::volume::{BrickShape, BrickedLayout, LinearLayout, Volume, VoxelLayout};
 
 /// Which memory layout a renderer uses.
@@ -20,74 +32,239 @@ pub enum LayoutChoice {
     Bricked(BrickShape),
 }
 
-enum Storage {
-    Linear(LinearLayout),
-    Bricked(BrickedLayout),
+/// How rays are scheduled.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Traversal {
+    /// Block-wise where the layout is bricked, ray by ray otherwise.
+    #[default]
+    Auto,
+    RayByRay,
+    BlockWise,
 }
 
-/// A renderer holding one volume in one layout.
+/// Rays handed to one SMT lane at a time within a block.
+const SMT_CHUNK: usize = 16;
+
+enum Storage {
+    Linear(LinearLayout),
+    Bricked(BrickedLayout, BlockLists),
+}
+
+/// A renderer holding one volume in one layout, with its thread pool.
 pub struct Renderer {
     info: VolumeInfo,
     storage: Storage,
+    pool: Pool,
+    traversal: Traversal,
 }
 
 impl Renderer {
-    /// Copies `volume` into `layout`.
+    /// Copies `volume` into `layout`; threads as detected.
     pub fn new(volume: &Volume, layout: LayoutChoice) -> Self {
+        Self::with_parallelism(volume, layout, Parallelism::detect(), Traversal::Auto).expect("detected parallelism is valid")
+    }
+
+    /// Copies `volume` into `layout` with an explicit thread layout and traversal.
+    pub fn with_parallelism(volume: &Volume, layout: LayoutChoice, par: Parallelism, traversal: Traversal) -> Result<Self, ParallelError> {
         let storage = match layout {
             LayoutChoice::Linear => Storage::Linear(LinearLayout::new(volume)),
-            LayoutChoice::Bricked(shape) => Storage::Bricked(BrickedLayout::new(volume, shape)),
+            LayoutChoice::Bricked(shape) => {
+                let b = BrickedLayout::new(volume, shape);
+                let lists = BlockLists::new(b.bricks());
+                Storage::Bricked(b, lists)
+            }
         };
-        Renderer {
+        Ok(Renderer {
             info: VolumeInfo::of(volume),
             storage,
-        }
+            pool: Pool::new(par)?,
+            traversal,
+        })
     }
 
     pub fn info(&self) -> &VolumeInfo {
         &self.info
     }
 
+    pub fn parallelism(&self) -> Parallelism {
+        self.pool.parallelism()
+    }
+
     /// Bytes of sample storage (padding included).
     pub fn layout_bytes(&self) -> usize {
         match &self.storage {
             Storage::Linear(l) => l.size_bytes(),
-            Storage::Bricked(b) => b.size_bytes(),
+            Storage::Bricked(b, _) => b.size_bytes(),
         }
     }
 
     /// The bricked layout, when this renderer uses one.
     pub fn bricked(&self) -> Option<&BrickedLayout> {
         match &self.storage {
-            Storage::Bricked(b) => Some(b),
+            Storage::Bricked(b, _) => Some(b),
             Storage::Linear(_) => None,
         }
     }
 
-    /// Renders one frame, ray by ray (rows in parallel).
+    /// Renders one frame.
     pub fn render(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<Image, RenderError> {
         let frame = Frame::new(&self.info, tf, settings)?;
         Ok(match &self.storage {
-            Storage::Linear(l) => render_rays(l, &frame),
-            Storage::Bricked(b) => render_rays(b, &frame),
+            Storage::Linear(l) => self.render_rays(l, &frame),
+            Storage::Bricked(b, lists) => match self.traversal {
+                Traversal::RayByRay => self.render_rays(b, &frame),
+                Traversal::Auto | Traversal::BlockWise => {
+                    let order = self.block_order(b, lists, &frame);
+                    self.render_blocks(b, &order, &frame)
+                }
+            },
         })
+    }
+
+    /// The block lists of this frame's view.
+    fn block_order<'a>(&self, b: &BrickedLayout, lists: &'a BlockLists, frame: &Frame) -> std::borrow::Cow<'a, BlockOrder> {
+        let cam = frame.rays.camera();
+        let voxel_from_world = self.info.geometry.voxel_from_world();
+        match cam.projection {
+            Projection::Orthographic => {
+                let d = voxel_from_world.apply_vec(cam.direction()).to_f32();
+                std::borrow::Cow::Borrowed(lists.octant(d))
+            }
+            Projection::Perspective => {
+                let eye: Point3 = voxel_from_world.apply_point(cam.position);
+                std::borrow::Cow::Owned(lists.perspective(eye.to_vec(), b.shape().log2()))
+            }
+        }
+    }
+
+    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame) -> Image {
+        use rayon::prelude::*;
+        let (w, h) = (frame.rays.width(), frame.rays.height());
+        let mut image = Image::new(w, h);
+        self.pool.install(|| {
+            image.pixels.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
+                for (px, out) in row.iter_mut().enumerate() {
+                    let mut s = new_state(frame, px, py, w);
+                    march(layout, frame, &mut s, &Unbounded);
+                    *out = composite::finish(s.acc, frame.blend, &frame.table);
+                }
+            })
+        });
+        image
+    }
+
+    fn render_blocks(&self, layout: &BrickedLayout, order: &BlockOrder, frame: &Frame) -> Image {
+        let par = self.pool.parallelism();
+        let workers = par.workers();
+        let (w, h) = (frame.rays.width(), frame.rays.height());
+        let mut image = Image::new(w, h);
+        let sink = PixelSink::new(&mut image.pixels);
+        let queues = RayQueues::new(layout.brick_count(), workers);
+        let sync = PassSync::new(order.lists.len(), par);
+        let dims = layout.dims();
+        let log2 = layout.shape().log2();
+        let blocks = layout.bricks();
+        self.pool.run(|wk| {
+            // Ray setup: interleaved rows; each ray joins the list of the
+            // block holding its first sample.
+            for py in (wk.index..h).step_by(workers) {
+                for px in 0..w {
+                    let s = new_state(frame, px, py, w);
+                    if s.ray.count == 0 {
+                        continue;
+                    }
+                    let p = s.ray.position(0);
+                    let b = layout.brick_of(locate(p[0], dims[0]).0, locate(p[1], dims[1]).0, locate(p[2], dims[2]).0);
+                    // SAFETY: setup pass; each worker pushes to its own lists only,
+                    // nobody reads until the barrier below.
+                    unsafe { queues.push(b, wk.index, s) };
+                }
+            }
+            sync.all.wait();
+            for (pass, list) in order.lists.iter().enumerate() {
+                loop {
+                    let idx = sync.next_block(pass, wk, par.smt);
+                    if idx >= list.len() {
+                        break;
+                    }
+                    let block = list[idx] as usize;
+                    let mut r = 0usize;
+                    for src in 0..workers {
+                        // SAFETY: `block` is in the current pass and was drawn
+                        // by this core only; pushes go to later passes.
+                        let rays = unsafe { queues.list(block, src) };
+                        for s in rays {
+                            if (r / SMT_CHUNK) % par.smt == wk.lane {
+                                let mut s = *s;
+                                let mut current = block;
+                                loop {
+                                    let bound = InBlock { log2, blocks, current };
+                                    match march(layout, frame, &mut s, &bound) {
+                                        Exit::Done => {
+                                            // SAFETY: each pixel has one ray, finished once.
+                                            unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) };
+                                            break;
+                                        }
+                                        Exit::Left(next) if order.order[next] as usize > pass => {
+                                            // SAFETY: `next` is in a later pass; own list.
+                                            unsafe { queues.push(next, wk.index, s) };
+                                            break;
+                                        }
+                                        // Rounding stepped against the order: keep marching here.
+                                        Exit::Left(next) => current = next,
+                                    }
+                                }
+                            }
+                            r += 1;
+                        }
+                    }
+                    sync.core_barriers[wk.core].wait();
+                    if wk.lane == 0 {
+                        // SAFETY: every lane of this core is past the block.
+                        unsafe { queues.clear(block) };
+                    }
+                }
+                sync.all.wait();
+            }
+        });
+        image
     }
 }
 
-fn render_rays<L: VoxelLayout>(layout: &L, frame: &Frame) -> Image {
-    let (w, h) = (frame.rays.width(), frame.rays.height());
-    let mut image = Image::new(w, h);
-    image.pixels.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
-        for (px, out) in row.iter_mut().enumerate() {
-            let mut s = RayState {
-                ray: frame.rays.ray(px, py),
-                m: 0,
-                pixel: (py * w + px) as u32,
-                acc: crate::composite::initial(frame.blend),
-            };
-            march(layout, frame, &mut s, &Unbounded);
-            *out = crate::composite::finish(s.acc, frame.blend, &frame.table);
+#[inline]
+fn new_state(frame: &Frame, px: usize, py: usize, w: usize) -> RayState {
+    RayState {
+        ray: frame.rays.ray(px, py),
+        m: 0,
+        pixel: (py * w + px) as u32,
+        acc: composite::initial(frame.blend),
+    }
+}
+
+/// Shared write access to the image, one pixel per ray.
+struct PixelSink {
+    ptr: *mut [f32; 4],
+    len: usize,
+}
+
+// SAFETY: writes go to distinct pixels (one ray per pixel, finished once),
+// and the image outlives the frame's `Pool::run`.
+unsafe impl Sync for PixelSink {}
+unsafe impl Send for PixelSink {}
+
+impl PixelSink {
+    fn new(pixels: &mut [[f32; 4]]) -> Self {
+        PixelSink {
+            ptr: pixels.as_mut_ptr(),
+            len: pixels.len(),
         }
-    });
-    image
+    }
+    /// # Safety
+    /// No other thread writes pixel `i` during the frame.
+    #[inline]
+    unsafe fn write(&self, i: usize, v: [f32; 4]) {
+        assert!(i < self.len);
+        // SAFETY: in bounds (checked) and exclusive by the contract.
+        unsafe { self.ptr.add(i).write(v) }
+    }
 }

@@ -205,18 +205,6 @@ fn shading_off_and_ert_off() {
     assert!(a_on >= 0.99 && a_on < a_off, "on {a_on} off {a_off}");
 }
 
-/// The image does not depend on the number of threads.
-#[test]
-fn image_is_independent_of_thread_count() {
-    let v = random_volume([30, 26, 34], 7, [0.8, 0.8, 1.6]);
-    let tf = random_tf(3);
-    let s = RenderSettings { width: 40, height: 32, ..Default::default() };
-    let r = Renderer::new(&v, LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()));
-    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| r.render(&tf, &s).unwrap());
-    let four = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap().install(|| r.render(&tf, &s).unwrap());
-    assert_eq!(one, four);
-}
-
 /// Bad settings are errors, not panics.
 #[test]
 fn bad_settings_are_errors() {

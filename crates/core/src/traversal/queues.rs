@@ -1,0 +1,81 @@
+//! Per-(block, worker) ray lists (paper §4.1–4.2).
+//!
+//! Every block has one list per worker (`count_physical × count_logical`
+//! lists). A worker appends only to *its own* list of a block, and only to
+//! blocks of a later block list than the one being processed; the lists of
+//! a block are read only while that block is processed, by the workers of
+//! the one core that took it. So no two threads ever touch one list at the
+//! same time and no lock is needed; the discipline is what makes the
+//! `unsafe` below sound, and [`crate::scheduler`] is its only user.
+//!
+//! Memory is bounded by the image, not by the volume: every ray is in
+//! exactly one list, and a block's lists are freed once the block is done.
+
+use std::cell::UnsafeCell;
+
+use crate::kernel::RayState;
+
+/// The ray lists of all blocks.
+pub struct RayQueues {
+    lists: Vec<UnsafeCell<Vec<RayState>>>,
+    workers: usize,
+}
+
+// SAFETY: access follows the discipline in the module doc; every accessor is
+// `unsafe` and states the part of it the caller must keep.
+unsafe impl Sync for RayQueues {}
+
+impl RayQueues {
+    pub fn new(blocks: usize, workers: usize) -> Self {
+        RayQueues {
+            lists: (0..blocks * workers).map(|_| UnsafeCell::new(Vec::new())).collect(),
+            workers,
+        }
+    }
+
+    pub fn workers(&self) -> usize {
+        self.workers
+    }
+
+    /// Appends `ray` to worker `w`'s list of `block`.
+    ///
+    /// # Safety
+    /// Only worker `w` calls this with `w`, and no thread reads `block`'s
+    /// lists concurrently (the block belongs to a later pass).
+    #[inline]
+    pub unsafe fn push(&self, block: usize, w: usize, ray: RayState) {
+        // SAFETY: by the contract above this thread is the list's only user.
+        unsafe { (*self.lists[block * self.workers + w].get()).push(ray) }
+    }
+
+    /// The list of worker `w` for `block`, to read.
+    ///
+    /// # Safety
+    /// Nobody pushes to `block` while the returned slice lives (the block is
+    /// in the current pass) and nobody calls [`Self::clear`] on it.
+    #[inline]
+    pub unsafe fn list(&self, block: usize, w: usize) -> &[RayState] {
+        // SAFETY: by the contract above the list is not mutated meanwhile.
+        unsafe { &*self.lists[block * self.workers + w].get() }
+    }
+
+    /// Frees the lists of `block`.
+    ///
+    /// # Safety
+    /// No other thread reads or writes `block`'s lists meanwhile.
+    pub unsafe fn clear(&self, block: usize) {
+        for w in 0..self.workers {
+            // SAFETY: exclusive by the contract above.
+            unsafe { *self.lists[block * self.workers + w].get() = Vec::new() }
+        }
+    }
+
+    /// Rays currently queued for `block` (all workers).
+    ///
+    /// # Safety
+    /// As for [`Self::list`].
+    pub unsafe fn len(&self, block: usize) -> usize {
+        // SAFETY: forwarded contract.
+        (0..self.workers).map(|w| unsafe { self.list(block, w) }.len()).sum()
+    }
+}
