@@ -20,6 +20,8 @@ pub enum Command {
     Info(InfoArgs),
     /// Write the procedural CT phantom to a NRRD file.
     Phantom(PhantomArgs),
+    /// Render an orbit of frames and report timings (accepts every `render` option).
+    Bench(BenchArgs),
 }
 
 /// Where the volume comes from.
@@ -93,6 +95,12 @@ pub enum RendererArg {
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TraversalArg {
+    Block,
+    Ray,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum GradientArg {
     Central,
     Sobel,
@@ -132,6 +140,9 @@ pub struct ViewArgs {
     pub sample_distance: Option<f64>,
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     pub shading: OnOff,
+    /// Per-pixel jitter of the sample positions (against wood-grain rings).
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
+    pub jitter: OnOff,
     /// Gradient estimator for shading.
     #[arg(long, value_enum, default_value_t = GradientArg::Central)]
     pub gradient: GradientArg,
@@ -147,6 +158,18 @@ pub struct ViewArgs {
     /// Which renderer: the reference raycaster (the specification) or the fast one.
     #[arg(long, value_enum, default_value_t = RendererArg::Fast)]
     pub renderer: RendererArg,
+    /// Moves the camera towards the focal point (VTK Dolly); > ~1.5 flies a perspective camera into the volume.
+    #[arg(long, default_value_t = 1.0)]
+    pub dolly: f64,
+    /// Physical cores to render on (default: detected).
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Threads per core that share a block (SMT; default: detected).
+    #[arg(long, value_name = "K")]
+    pub smt: Option<usize>,
+    /// Ray scheduling of the fast renderer: block-wise (§3.3, bricked layout) or ray by ray.
+    #[arg(long, value_enum, default_value_t = TraversalArg::Block)]
+    pub traversal: TraversalArg,
     /// Background colour, components in [0, 1].
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0", value_parser = parse_color)]
     pub background: [f64; 3],
@@ -164,6 +187,20 @@ pub struct RenderArgs {
     /// Print every sample of the ray through pixel X,Y (0,0 = top left).
     #[arg(long, value_name = "X,Y", value_parser = parse_pixel)]
     pub debug_pixel: Option<(usize, usize)>,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Frames in the orbit (azimuth steps of 360°/N), after one warm-up frame.
+    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u32).range(1..=100000))]
+    pub frames: u32,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args, Debug)]

@@ -8,7 +8,9 @@ use brickcast_core::phantom::phantom;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::shading::GradientEstimator;
 use brickcast_core::transfer::presets;
-use brickcast_core::{reference, BlendMode, BrickShape, LayoutChoice, Projection, RenderSettings, Renderer, TransferFunction, ViewSettings, Volume};
+use brickcast_core::{
+    reference, BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, TransferFunction, Traversal, ViewSettings, Volume,
+};
 use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
 
 use crate::args::*;
@@ -18,6 +20,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(a) => render(a),
         Command::Info(a) => info(a),
         Command::Phantom(a) => write_phantom(a),
+        Command::Bench(a) => crate::bench::bench(a),
     }
 }
 
@@ -71,7 +74,14 @@ pub fn transfer_function(v: &ViewArgs, volume: &Volume, info: &SourceInfo) -> Re
         Some(n) => n.clone(),
         None => {
             let ct = info.modality.as_deref() == Some("CT") || volume.value_range().0 < -500.0;
-            (if ct { "ct-bone" } else { "mr-default" }).to_string()
+            let projection = v.mode != ModeArg::Composite;
+            (match (ct, projection) {
+                (true, false) => "ct-bone",
+                (true, true) => "ct-gray",
+                (false, false) => "mr-default",
+                (false, true) => "gray",
+            })
+            .to_string()
         }
     };
     Ok(presets::preset(&name, volume.value_range())?)
@@ -94,6 +104,7 @@ pub fn settings(v: &ViewArgs) -> RenderSettings {
             GradientArg::Sobel => GradientEstimator::Sobel26,
         },
         ert_threshold: v.ert,
+        jitter: v.jitter == OnOff::On,
         view: ViewSettings {
             projection: match v.projection {
                 ProjectionArg::Ortho => Projection::Orthographic,
@@ -103,10 +114,22 @@ pub fn settings(v: &ViewArgs) -> RenderSettings {
             elevation: v.elevation,
             roll: v.roll,
             zoom: v.zoom,
+            dolly: v.dolly,
             ..Default::default()
         },
         ..Default::default()
     }
+}
+
+/// The fast renderer the flags ask for.
+pub fn fast_renderer(v: &ViewArgs, volume: &Volume) -> Result<Renderer> {
+    let detected = Parallelism::detect();
+    let par = Parallelism::new(v.threads.unwrap_or(detected.cores), v.smt.unwrap_or(detected.smt))?;
+    let traversal = match v.traversal {
+        TraversalArg::Block => Traversal::Auto,
+        TraversalArg::Ray => Traversal::RayByRay,
+    };
+    Ok(Renderer::with_parallelism(volume, layout_choice(v)?, par, traversal)?)
 }
 
 pub fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {
@@ -131,7 +154,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let image = match a.view.renderer {
         RendererArg::Reference => reference::render(&volume, &tf, &settings)?,
         RendererArg::Fast => {
-            let renderer = Renderer::new(&volume, layout_choice(&a.view)?);
+            let renderer = fast_renderer(&a.view, &volume)?;
             drop(volume);
             renderer.render(&tf, &settings)?
         }

@@ -4,6 +4,7 @@
 //! (`RenderSettings::validate`); errors are one line and exit non-zero.
 
 mod args;
+mod bench;
 mod commands;
 
 use clap::Parser;

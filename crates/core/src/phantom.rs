@@ -1,12 +1,17 @@
 //! A deterministic procedural CT phantom of a head and neck, in HU.
 //!
 //! Air (−1000), skin and subcutaneous fat, soft tissue (~40), a skull-like
-//! bone shell (cortical ~1400 around diploë ~600) open at the base, brain with
-//! ventricles, eyes, a nose on the anterior side (−y in LPS, so the default
-//! anterior view shows the face), cervical vertebrae, contrast-filled carotid
-//! arteries (~350) and a ring of intracranial vessels, plus ±15 HU of
-//! deterministic noise. The patient's extent is ~256 mm along each axis
-//! whatever the dims, so unequal dims give anisotropic spacing.
+//! bone shell (cortical ~1400 around diploë ~600) open at the base, with
+//! orbits, brain with ventricles, eyes, a nose on the anterior side (−y in
+//! LPS, so the default anterior view shows the face), cervical vertebrae,
+//! contrast-filled carotid arteries (~350) and a ring of intracranial
+//! vessels, plus ±15 HU of deterministic noise.
+//!
+//! Tissues are layered with soft edges about one voxel wide (a smoothstep of
+//! an approximate signed distance), as partial-volume averaging blurs real
+//! CT; hard binary edges would alias into staircases. The patient's extent is
+//! 256 mm along each axis whatever the dims, so unequal dims give anisotropic
+//! spacing.
 
 use rayon::prelude::*;
 
@@ -16,79 +21,85 @@ use crate::volume::{Geometry, Volume, VolumeError};
 /// Physical extent of the phantom along each axis (mm).
 pub const EXTENT_MM: f64 = 256.0;
 
-/// HU of the phantom at normalized position `u` ∈ [-1, 1]³ (x: right→left,
-/// y: anterior→posterior, z: inferior→superior), before noise.
-pub fn hu_at(u: [f64; 3]) -> f64 {
+fn sq(v: f64) -> f64 {
+    v * v
+}
+
+/// Approximate signed distance to an axis-aligned ellipsoid (normalized units).
+fn ellipsoid(u: [f64; 3], c: [f64; 3], r: [f64; 3]) -> f64 {
+    let k = (sq((u[0] - c[0]) / r[0]) + sq((u[1] - c[1]) / r[1]) + sq((u[2] - c[2]) / r[2])).sqrt();
+    (k - 1.0) * r[0].min(r[1]).min(r[2])
+}
+
+/// Signed distance to an infinite elliptic cylinder along z, cut to z in [z0, z1].
+fn cylinder(u: [f64; 3], c: [f64; 2], r: [f64; 2], z0: f64, z1: f64) -> f64 {
+    let k = (sq((u[0] - c[0]) / r[0]) + sq((u[1] - c[1]) / r[1])).sqrt();
+    let radial = (k - 1.0) * r[0].min(r[1]);
+    radial.max(z0 - u[2]).max(u[2] - z1)
+}
+
+/// Signed distance to a tube of radius `r` around the curve x = cx(z), y = cy(z).
+fn tube(u: [f64; 3], cx: f64, cy: f64, r: f64, z0: f64, z1: f64) -> f64 {
+    let radial = (sq(u[0] - cx) + sq(u[1] - cy)).sqrt() - r;
+    radial.max(z0 - u[2]).max(u[2] - z1)
+}
+
+/// HU at normalized position `u` ∈ [-1, 1]³ (x: right→left, y:
+/// anterior→posterior, z: inferior→superior), before noise; `w` is the
+/// half-width of tissue edges in the same units.
+pub fn hu_at(u: [f64; 3], w: f64) -> f64 {
     let [x, y, z] = u;
-    let sq = |v: f64| v * v;
-    // Ellipsoid "radius": < 1 inside.
-    let ell = |c: [f64; 3], r: [f64; 3]| (sq((x - c[0]) / r[0]) + sq((y - c[1]) / r[1]) + sq((z - c[2]) / r[2])).sqrt();
-    let head_c = [0.0, 0.0, 0.25];
-    let head_r = [0.55, 0.66, 0.62];
-    let head = ell(head_c, head_r);
-    let neck = (sq(x / 0.3) + sq((y - 0.05) / 0.32)).sqrt();
-    let nose = ell([0.0, -0.66, 0.18], [0.07, 0.12, 0.13]);
-    let in_neck = neck < 1.0 && z < 0.0;
-    let body = head < 1.0 || in_neck || nose < 1.0;
-    if !body {
-        return -1000.0;
-    }
-    // Distance-like depth below the surface (0 at the skin).
-    let depth = if head < 1.0 { 1.0 - head } else if in_neck { 1.0 - neck } else { 1.0 - nose };
-    let mut hu = if depth < 0.012 {
-        30.0 // skin
-    } else if depth < 0.04 {
-        -90.0 // subcutaneous fat
-    } else {
-        40.0 // muscle / soft tissue
+    // coverage of a region with signed distance d (negative inside)
+    let cover = |d: f64| {
+        let t = ((w - d) / (2.0 * w)).clamp(0.0, 1.0);
+        t * t * (3.0 - 2.0 * t)
     };
-    // Skull: ellipsoidal shell, open below the skull base.
-    if (0.86..0.95).contains(&head) && z > -0.02 {
-        let mid = (head - 0.905).abs();
-        hu = if mid < 0.02 { 600.0 } else { 1400.0 };
-    }
-    if head < 0.86 && z > -0.02 {
-        hu = 35.0; // brain
-        let vent = ell([0.07, 0.05, 0.32], [0.05, 0.2, 0.07]).min(ell([-0.07, 0.05, 0.32], [0.05, 0.2, 0.07]));
-        if vent < 1.0 {
-            hu = 5.0;
-        }
-    }
-    // Eyes (anterior, above the nose).
-    for ex in [-0.2, 0.2] {
-        if ell([ex, -0.5, 0.3], [0.1, 0.1, 0.1]) < 1.0 {
-            hu = 10.0;
-        }
-    }
-    // Cervical vertebrae: bodies stacked along z with discs between them.
-    if z < 0.05 {
-        let r = (sq(x / 0.09) + sq((y - 0.12) / 0.08)).sqrt();
-        let level = (z + 1.0) / 0.13;
-        let in_disc = level.fract() < 0.18;
-        if r < 1.0 && !in_disc {
-            hu = if r > 0.75 { 900.0 } else { 280.0 };
-        }
-        // Spinal canal behind the body, ring of bone (the arch).
-        let rc = (sq(x / 0.07) + sq((y - 0.26) / 0.06)).sqrt();
-        if rc < 1.0 && !in_disc {
-            hu = if rc > 0.7 { 800.0 } else { 20.0 };
-        }
-    }
+    let mut hu = -1000.0;
+    let mut layer = |d: f64, value: f64| {
+        let c = cover(d);
+        hu += (value - hu) * c;
+    };
+    let head_c = [0.0, 0.0, 0.22];
+    let head_r = [0.70, 0.84, 0.74];
+    let head = ellipsoid(u, head_c, head_r);
+    let neck = cylinder(u, [0.0, 0.06], [0.38, 0.40], -1.2, 0.0);
+    let nose = ellipsoid(u, [0.0, -0.84, 0.12], [0.09, 0.14, 0.16]);
+    let body = head.min(neck).min(nose);
+    layer(body, 30.0); // skin
+    layer(body + 0.012, -90.0); // subcutaneous fat
+    layer(body + 0.04, 40.0); // muscle and soft tissue
+    // Skull: shell between two scaled ellipsoids, cut at the skull base.
+    let outer = ellipsoid(u, head_c, head_r.map(|r| r * 0.95));
+    let inner = ellipsoid(u, head_c, head_r.map(|r| r * 0.86));
+    let base = -0.08 - z;
+    let shell = outer.max(-inner).max(base);
+    let eyes = ellipsoid(u, [-0.26, -0.63, 0.26], [0.13; 3]).min(ellipsoid(u, [0.26, -0.63, 0.26], [0.13; 3]));
+    layer(shell.max(-eyes), 1400.0);
+    let diploe = ellipsoid(u, head_c, head_r.map(|r| r * 0.925)).max(-ellipsoid(u, head_c, head_r.map(|r| r * 0.885)));
+    layer(diploe.max(base).max(-eyes), 600.0);
+    layer(inner.max(base), 35.0); // brain
+    let vent = ellipsoid(u, [0.09, 0.06, 0.3], [0.06, 0.24, 0.08]).min(ellipsoid(u, [-0.09, 0.06, 0.3], [0.06, 0.24, 0.08]));
+    layer(vent, 5.0);
+    layer(eyes, 10.0);
+    // Cervical vertebrae: bodies with discs, and the arch behind the canal.
+    let level = ((z + 1.0) / 0.15).rem_euclid(1.0);
+    // Signed distance to the vertebra's span along z: > 0 inside a disc.
+    let disc = if level < 0.2 { 0.2 - level } else { -(level - 0.2).min(1.0 - level) } * 0.15;
+    let vb = cylinder(u, [0.0, 0.16], [0.12, 0.1], -1.2, -0.02).max(disc);
+    layer(vb, 900.0);
+    layer(cylinder(u, [0.0, 0.16], [0.09, 0.07], -1.2, -0.02).max(disc), 280.0);
+    let arch = cylinder(u, [0.0, 0.33], [0.09, 0.08], -1.2, -0.02).max(disc);
+    layer(arch, 800.0);
+    layer(cylinder(u, [0.0, 0.33], [0.06, 0.05], -1.2, 0.0), 20.0); // spinal canal
     // Carotids: curved tubes up the neck into the skull base.
     for side in [-1.0, 1.0] {
-        if (-1.0..0.15).contains(&z) {
-            let cx = side * (0.16 - 0.04 * (z + 1.0) * (z + 1.0) / 1.3);
-            let cy = -0.04 + 0.05 * (3.0 * z).sin();
-            if sq(x - cx) + sq(y - cy) < sq(0.028) {
-                hu = 350.0;
-            }
-        }
+        let cx = side * (0.21 - 0.05 * sq(z + 1.0) / 1.3);
+        let cy = -0.05 + 0.05 * (3.0 * z).sin();
+        layer(tube(u, cx, cy, 0.034, -1.2, 0.16), 350.0);
     }
-    // Ring of intracranial arteries (circle-of-Willis-like), z ≈ 0.12.
+    // Ring of intracranial arteries (circle-of-Willis-like), z ≈ 0.1.
     let rr = (sq(x) + sq(y - 0.02)).sqrt();
-    if sq(rr - 0.12) + sq(z - 0.12) < sq(0.014) {
-        hu = 350.0;
-    }
+    layer((sq(rr - 0.15) + sq(z - 0.1)).sqrt() - 0.018, 350.0);
     hu
 }
 
@@ -106,6 +117,8 @@ pub fn phantom(dims: [usize; 3]) -> Result<Volume, VolumeError> {
     let n = crate::volume::check_dims(dims)?;
     let spacing = dims.map(|d| EXTENT_MM / d as f64);
     let origin = [0, 1, 2].map(|a| -EXTENT_MM / 2.0 + spacing[a] / 2.0);
+    // Edges one voxel wide on the coarsest axis.
+    let w = 1.0 / *dims.iter().min().expect("3 dims") as f64;
     let mut data = vec![0i16; n];
     let slice = dims[0] * dims[1];
     data.par_chunks_mut(slice).enumerate().for_each(|(k, plane)| {
@@ -114,9 +127,9 @@ pub fn phantom(dims: [usize; 3]) -> Result<Volume, VolumeError> {
             let uy = (j as f64 + 0.5) / dims[1] as f64 * 2.0 - 1.0;
             for i in 0..dims[0] {
                 let ux = (i as f64 + 0.5) / dims[0] as f64 * 2.0 - 1.0;
-                let hu = hu_at([ux, uy, uz]);
-                let v = if hu <= -1000.0 { hu + 10.0 * noise(i, j, k) } else { hu + 15.0 * noise(i, j, k) };
-                plane[i + dims[0] * j] = v.round().clamp(-1024.0, 3071.0) as i16;
+                let hu = hu_at([ux, uy, uz], w);
+                let amp = if hu <= -990.0 { 10.0 } else { 15.0 };
+                plane[i + dims[0] * j] = (hu + amp * noise(i, j, k)).round().clamp(-1024.0, 3071.0) as i16;
             }
         }
     });

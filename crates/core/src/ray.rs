@@ -2,10 +2,13 @@
 //! exactly the same positions.
 //!
 //! A ray is marched in voxel index coordinates. Its samples lie at
-//! `t = n · Δs` (n integer) along the world-space ray from its origin (the eye
-//! for perspective, the image plane for orthographic views): anchoring the
-//! samples to the ray and not to the volume's entry point means that skipping
-//! empty space never moves a sample. Sample `m` of the ray (the m-th one
+//! `t = (n + j) · Δs` (n integer) along the world-space ray from its origin
+//! (the eye for perspective, the image plane for orthographic views), where
+//! `j ∈ [0, 1)` is a fixed per-pixel jitter (a hash of the pixel, or 0 with
+//! jitter off). Anchoring the samples to the ray and not to the volume's
+//! entry point means that skipping empty space never moves a sample; the
+//! jitter turns the wood-grain rings that a common sampling depth draws on
+//! sharp surfaces into fine, deterministic noise. Sample `m` of the ray (the m-th one
 //! inside the volume box `[0, dims-1]`) is at `o + m·d` computed in `f32`,
 //! where `o` is the first such sample and `d` the per-sample step, both
 //! rounded once from `f64`. Every renderer computes positions with
@@ -53,6 +56,7 @@ pub struct RayGenerator {
     sample_distance: f64,
     width: usize,
     height: usize,
+    jitter: bool,
     /// Transposed inverse of world_from_voxel's linear part: maps a voxel-space
     /// gradient to a world-space one.
     pub normal_from_gradient: [[f32; 3]; 3],
@@ -60,7 +64,7 @@ pub struct RayGenerator {
 
 impl RayGenerator {
     /// `sample_distance` in mm; `bounds` the voxel box rays are clipped to.
-    pub fn new(camera: Camera, geometry: &Geometry, bounds: VoxelBox, sample_distance: f64, width: usize, height: usize) -> Self {
+    pub fn new(camera: Camera, geometry: &Geometry, bounds: VoxelBox, sample_distance: f64, width: usize, height: usize, jitter: bool) -> Self {
         let voxel_from_world = geometry.voxel_from_world();
         let nfg: Mat3 = voxel_from_world.linear.transpose();
         RayGenerator {
@@ -70,6 +74,7 @@ impl RayGenerator {
             sample_distance,
             width,
             height,
+            jitter,
             normal_from_gradient: nfg.to_f32(),
         }
     }
@@ -106,9 +111,10 @@ impl RayGenerator {
                 t1 = t1.min(ta.max(tb));
             }
         }
-        // Samples in front of the origin only (the eye may be inside the box).
-        let n0 = t0.max(0.0).ceil();
-        let n1 = t1.floor();
+        // Samples at n + j, in front of the origin only (the eye may be inside the box).
+        let j = if self.jitter { pixel_jitter(px, py) } else { 0.0 };
+        let n0 = (t0.max(0.0) - j).ceil().max(0.0);
+        let n1 = (t1 - j).floor();
         let to_eye = (-dw).to_f32();
         if !(n1 >= n0) || !n0.is_finite() {
             return Ray {
@@ -119,7 +125,8 @@ impl RayGenerator {
             };
         }
         let count = ((n1 - n0) as u64 + 1).min(u32::MAX as u64) as u32;
-        let first = [o[0] + n0 * s[0], o[1] + n0 * s[1], o[2] + n0 * s[2]];
+        let t = n0 + j;
+        let first = [o[0] + t * s[0], o[1] + t * s[1], o[2] + t * s[2]];
         Ray {
             o: first.map(|v| v as f32),
             d: s.map(|v| v as f32),
@@ -127,6 +134,15 @@ impl RayGenerator {
             to_eye,
         }
     }
+}
+
+/// Deterministic per-pixel offset in [0, 1) (an integer hash).
+pub fn pixel_jitter(px: usize, py: usize) -> f64 {
+    let mut h = (px as u64) << 32 | py as u64;
+    h = (h ^ (h >> 33)).wrapping_mul(0xFF51_AFD7_ED55_8CCD);
+    h = (h ^ (h >> 33)).wrapping_mul(0xC4CE_B9FE_1A85_EC53);
+    h ^= h >> 33;
+    (h >> 40) as f64 / (1u64 << 24) as f64
 }
 
 /// Cell index and fraction of a coordinate along an axis of `dim` voxels:

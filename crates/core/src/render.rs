@@ -45,6 +45,9 @@ pub struct RenderSettings {
     pub lighting: Lighting,
     /// Early ray termination threshold; 1.0 is off.
     pub ert_threshold: f32,
+    /// Offset each pixel's samples by a fixed per-pixel fraction of the sample
+    /// distance (see `ray`), against wood-grain artifacts.
+    pub jitter: bool,
     pub view: ViewSettings,
 }
 
@@ -59,6 +62,7 @@ impl Default for RenderSettings {
             gradient: GradientEstimator::CentralDifference,
             lighting: Lighting::default(),
             ert_threshold: 0.99,
+            jitter: true,
             view: ViewSettings::default(),
         }
     }
@@ -155,7 +159,7 @@ impl Frame {
         let (lo, hi) = info.world_bounds();
         let camera = Camera::frame(lo, hi, &settings.view);
         let dist = settings.sample_distance_mm(info);
-        let rays = RayGenerator::new(camera, &info.geometry, info.voxel_box(), dist, settings.width, settings.height);
+        let rays = RayGenerator::new(camera, &info.geometry, info.voxel_box(), dist, settings.width, settings.height, settings.jitter);
         let table = ClassificationTable::for_range(tf, info.mapping, info.stored_range.0, info.stored_range.1, dist);
         Ok(Frame {
             rays,

@@ -108,17 +108,24 @@ impl Renderer {
 
     /// Renders one frame.
     pub fn render(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<Image, RenderError> {
+        Ok(self.render_with_stats(tf, settings)?.0)
+    }
+
+    /// Renders one frame and counts its work.
+    pub fn render_with_stats(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<(Image, FrameStats), RenderError> {
         let frame = Frame::new(&self.info, tf, settings)?;
-        Ok(match &self.storage {
-            Storage::Linear(l) => self.render_rays(l, &frame),
+        let stats = FrameStats::default();
+        let image = match &self.storage {
+            Storage::Linear(l) => self.render_rays(l, &frame, &stats),
             Storage::Bricked(b, lists) => match self.traversal {
-                Traversal::RayByRay => self.render_rays(b, &frame),
+                Traversal::RayByRay => self.render_rays(b, &frame, &stats),
                 Traversal::Auto | Traversal::BlockWise => {
                     let order = self.block_order(b, lists, &frame);
-                    self.render_blocks(b, &order, &frame)
+                    self.render_blocks(b, &order, &frame, &stats)
                 }
             },
-        })
+        };
+        Ok((image, stats))
     }
 
     /// The block lists of this frame's view.
@@ -137,23 +144,26 @@ impl Renderer {
         }
     }
 
-    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame) -> Image {
+    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame, stats: &FrameStats) -> Image {
         use rayon::prelude::*;
         let (w, h) = (frame.rays.width(), frame.rays.height());
         let mut image = Image::new(w, h);
         self.pool.install(|| {
             image.pixels.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
+                let mut samples = 0u64;
                 for (px, out) in row.iter_mut().enumerate() {
                     let mut s = new_state(frame, px, py, w);
                     march(layout, frame, &mut s, &Unbounded);
+                    samples += s.m as u64;
                     *out = composite::finish(s.acc, frame.blend, &frame.table);
                 }
+                stats.add_samples(samples);
             })
         });
         image
     }
 
-    fn render_blocks(&self, layout: &BrickedLayout, order: &BlockOrder, frame: &Frame) -> Image {
+    fn render_blocks(&self, layout: &BrickedLayout, order: &BlockOrder, frame: &Frame, stats: &FrameStats) -> Image {
         let par = self.pool.parallelism();
         let workers = par.workers();
         let (w, h) = (frame.rays.width(), frame.rays.height());
@@ -165,6 +175,7 @@ impl Renderer {
         let log2 = layout.shape().log2();
         let blocks = layout.bricks();
         self.pool.run(|wk| {
+            let mut samples = 0u64;
             // Ray setup: interleaved rows; each ray joins the list of the
             // block holding its first sample.
             for py in (wk.index..h).step_by(workers) {
@@ -201,6 +212,7 @@ impl Renderer {
                                     let bound = InBlock { log2, blocks, current };
                                     match march(layout, frame, &mut s, &bound) {
                                         Exit::Done => {
+                                            samples += s.m as u64;
                                             // SAFETY: each pixel has one ray, finished once.
                                             unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) };
                                             break;
@@ -226,8 +238,26 @@ impl Renderer {
                 }
                 sync.all.wait();
             }
+            stats.add_samples(samples);
         });
         image
+    }
+}
+
+/// Work counted during one frame (outside the per-sample loop: each worker
+/// sums locally and adds once).
+#[derive(Debug, Default)]
+pub struct FrameStats {
+    samples: std::sync::atomic::AtomicU64,
+}
+
+impl FrameStats {
+    fn add_samples(&self, n: u64) {
+        self.samples.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    }
+    /// Resample positions processed (classified), over all rays.
+    pub fn samples(&self) -> u64 {
+        self.samples.load(std::sync::atomic::Ordering::Relaxed)
     }
 }
 

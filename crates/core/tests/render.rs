@@ -115,6 +115,7 @@ fn homogeneous_cube_composites_to_beer_lambert() {
             height: 9,
             shading: false,
             ert_threshold: 1.0,
+            jitter: false,
             sample_distance: Some(sd),
             view: ViewSettings { zoom: 4.0, ..Default::default() },
             ..Default::default()

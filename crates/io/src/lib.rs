@@ -68,7 +68,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         return Err(Error::new(path, ErrorKind::Unsupported("directories (DICOM series) are not supported yet".into())));
     }
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
-    if name.ends_with(".nrrd") || name.ends_with(".nhdr") {
+    if name.ends_with(".nrrd") || name.ends_with(".nhdr") || nrrd::has_magic(path) {
         return nrrd::load(path);
     }
     if name.ends_with(".raw") {

@@ -19,7 +19,7 @@ use crate::volume::VoxelLayout;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RayState {
     pub ray: Ray,
-    /// Next sample index.
+    /// Next sample index; once the ray is done, the number of samples taken.
     pub m: u32,
     /// Pixel index `py * width + px`.
     pub pixel: u32,
@@ -105,7 +105,8 @@ fn march_composite<L: VoxelLayout, B: BlockBound>(layout: &L, frame: &Frame, s: 
             }
             composite::over(&mut acc, rgb, rgba[3]);
             if composite::terminated(acc[3], frame.ert_threshold) {
-                m = ray.count;
+                // `m` counts the samples taken; a finished ray is never marched again.
+                m += 1;
                 break Exit::Done;
             }
         }

@@ -38,6 +38,14 @@ pub const PRESETS: &[PresetInfo] = &[
         description: "lung parenchyma and airways (−950…−400 HU), translucent",
     },
     PresetInfo {
+        name: "ct-gray",
+        description: "grey ramp −1000…1500 HU, for MIP / MinIP / average projections",
+    },
+    PresetInfo {
+        name: "gray",
+        description: "grey ramp over the volume's value range (any modality), for projections",
+    },
+    PresetInfo {
         name: "mr-default",
         description: "generic MR: opacity ramp over the upper 80% of the value range",
     },
@@ -102,6 +110,12 @@ pub fn preset(name: &str, value_range: (f64, f64)) -> Result<TransferFunction, T
             ],
             &[(-1000.0, 0.0), (-950.0, 0.0), (-800.0, 0.06), (-500.0, 0.12), (-400.0, 0.0), (3000.0, 0.0)],
         ),
+        "ct-gray" => tf(&[(-1000.0, [0.0; 3]), (1500.0, [1.0; 3])], &[(-1000.0, 0.0), (1500.0, 1.0)]),
+        "gray" => {
+            let (lo, hi) = value_range;
+            let hi = if hi > lo { hi } else { lo + 1.0 };
+            tf(&[(lo, [0.0; 3]), (hi, [1.0; 3])], &[(lo, 0.0), (hi, 1.0)])
+        }
         "mr-default" => {
             let (lo, hi) = value_range;
             let span = if hi > lo { hi - lo } else { 1.0 };

@@ -1,0 +1,124 @@
+//! `brickcast bench`: an orbit of frames, timed.
+//!
+//! One warm-up frame, then N frames at azimuth steps of 360°/N from the
+//! requested view. Reports median/min/max ms per frame, frames/s, samples/s
+//! (resample positions classified), peak RSS, and the settings used.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use brickcast_core::render::VolumeInfo;
+use brickcast_core::{reference, RenderSettings};
+
+use crate::args::{BenchArgs, RendererArg};
+use crate::commands::{fast_renderer, load_input, settings, transfer_function};
+
+/// Peak resident set size of this process in MiB (Linux `VmHWM`), if known.
+pub fn peak_rss_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+pub fn bench(a: BenchArgs) -> Result<()> {
+    let t_load = Instant::now();
+    let (volume, src) = load_input(&a.input)?;
+    let tf = transfer_function(&a.view, &volume, &src)?;
+    let base = settings(&a.view);
+    let info = VolumeInfo::of(&volume);
+    base.validate(&info)?;
+    let volume_mib = volume.size_bytes() as f64 / (1 << 20) as f64;
+    let load_s = t_load.elapsed().as_secs_f64();
+    let t_prep = Instant::now();
+    let fast = match a.view.renderer {
+        RendererArg::Fast => Some(fast_renderer(&a.view, &volume)?),
+        RendererArg::Reference => None,
+    };
+    let prep_s = t_prep.elapsed().as_secs_f64();
+    let keep_volume = fast.is_none();
+    let volume = if keep_volume { Some(volume) } else { None };
+    let frame_at = |n: u32| -> Result<(f64, u64)> {
+        let mut s: RenderSettings = base.clone();
+        s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / a.frames as f64;
+        let t = Instant::now();
+        let samples = match (&fast, &volume) {
+            (Some(r), _) => r.render_with_stats(&tf, &s)?.1.samples(),
+            (None, Some(v)) => {
+                reference::render(v, &tf, &s)?;
+                0
+            }
+            (None, None) => unreachable!("one renderer exists"),
+        };
+        Ok((t.elapsed().as_secs_f64() * 1e3, samples))
+    };
+    frame_at(0)?; // warm-up
+    let mut ms = Vec::with_capacity(a.frames as usize);
+    let mut samples = 0u64;
+    for n in 0..a.frames {
+        let (t, s) = frame_at(n)?;
+        ms.push(t);
+        samples += s;
+    }
+    let total_s: f64 = ms.iter().sum::<f64>() / 1e3;
+    let mut sorted = ms.clone();
+    sorted.sort_by(|x, y| x.total_cmp(y));
+    let median = if sorted.len() % 2 == 1 {
+        sorted[sorted.len() / 2]
+    } else {
+        (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2]) / 2.0
+    };
+    let (min, max) = (sorted[0], sorted[sorted.len() - 1]);
+    let fps = 1e3 / median;
+    let samples_per_s = if total_s > 0.0 { samples as f64 / total_s } else { 0.0 };
+    let par = fast.as_ref().map(|r| r.parallelism());
+    let settings_json = serde_json::json!({
+        "input": a.input.input.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| format!("phantom {:?}", a.input.phantom_size)),
+        "dims": info.dims,
+        "spacing": info.geometry.spacing,
+        "size": [base.width, base.height],
+        "preset": a.view.preset,
+        "tf": a.view.tf.as_ref().map(|p| p.display().to_string()),
+        "mode": format!("{:?}", a.view.mode).to_lowercase(),
+        "projection": format!("{:?}", a.view.projection).to_lowercase(),
+        "sample_distance_mm": base.sample_distance_mm(&info),
+        "shading": base.shading,
+        "ert": base.ert_threshold,
+        "renderer": format!("{:?}", a.view.renderer).to_lowercase(),
+        "layout": format!("{:?}", a.view.layout).to_lowercase(),
+        "brick": a.view.brick,
+        "traversal": format!("{:?}", a.view.traversal).to_lowercase(),
+        "threads": par.map(|p| p.cores),
+        "smt": par.map(|p| p.smt),
+        "frames": a.frames,
+        "zoom": base.view.zoom,
+    });
+    let peak = peak_rss_mib();
+    if a.json {
+        let j = serde_json::json!({
+            "median_ms": median,
+            "min_ms": min,
+            "max_ms": max,
+            "fps": fps,
+            "samples_per_s": samples_per_s,
+            "samples_per_frame": samples as f64 / a.frames as f64,
+            "peak_rss_mib": peak,
+            "volume_mib": volume_mib,
+            "load_s": load_s,
+            "prepare_s": prep_s,
+            "settings": settings_json,
+        });
+        println!("{}", serde_json::to_string(&j)?);
+    } else {
+        println!("frames      {} (after 1 warm-up)", a.frames);
+        println!("ms/frame    median {median:.2}  min {min:.2}  max {max:.2}");
+        println!("fps         {fps:.2}");
+        println!("samples/s   {:.1} M", samples_per_s / 1e6);
+        if let Some(p) = peak {
+            println!("peak RSS    {p:.1} MiB (volume {volume_mib:.1} MiB)");
+        }
+        println!("load {load_s:.2} s, prepare {prep_s:.2} s");
+        println!("settings    {settings_json}");
+    }
+    Ok(())
+}
