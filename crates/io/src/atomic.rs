@@ -17,20 +17,13 @@ use crate::error::Error;
 ///
 /// Errors name `path` (not the temporary name). The temporary file never
 /// outlives a failed call.
-pub fn write_atomic(
-    path: &Path,
-    f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>,
-) -> Result<(), Error> {
+pub fn write_atomic(path: &Path, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> Result<(), Error> {
     let mut tmp = TempFile {
         path: crate::temp_path_for(path),
         renamed: false,
     };
     let result = (|| {
-        let file = OpenOptions::new()
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&tmp.path)?;
+        let file = OpenOptions::new().write(true).create(true).truncate(true).open(&tmp.path)?;
         let mut w = BufWriter::with_capacity(1 << 20, file);
         f(&mut w)?;
         w.flush()?;
@@ -88,8 +81,7 @@ mod tests {
     use super::*;
 
     fn scratch(name: &str) -> PathBuf {
-        let dir =
-            std::env::temp_dir().join(format!("brickcast-atomic-{}-{name}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("brickcast-atomic-{}-{name}", std::process::id()));
         let _ = fs::remove_dir_all(&dir);
         fs::create_dir_all(&dir).unwrap();
         dir

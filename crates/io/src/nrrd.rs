@@ -22,8 +22,8 @@
 //! Invariants: every header field is checked before it sizes anything;
 //! dims pass [`check_dims`] before any allocation; raw data is checked
 //! against the real file size, and compressed data is decompressed through
-//! `take(expected + 1)`, so a lying header or a gzip bomb cannot make us
-//! allocate more than the volume the header describes. Geometry comes out
+//! `take(expected)` plus a one-byte probe, so a lying header or a gzip bomb
+//! cannot make us allocate more than the volume the header describes. Geometry comes out
 //! in LPS: RAS (and LAS) directions and origin are converted by negating x
 //! and y (x).
 
@@ -35,7 +35,7 @@ use std::path::{Path, PathBuf};
 use brickcast_core::math::{Mat3, Vec3};
 use brickcast_core::volume::check_dims;
 use brickcast_core::{Geometry, ValueMapping, Volume};
-use flate2::bufread::{MultiGzDecoder, ZlibDecoder};
+use flate2::bufread::{GzDecoder, ZlibDecoder};
 use flate2::write::GzEncoder;
 use flate2::Compression;
 
@@ -82,12 +82,7 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
         _ => h.endian.unwrap_or_default(),
     };
     let volume = match h.brickcast_mapping(&mut notes) {
-        Some(mapping) => Volume::new(
-            plan.dims,
-            decode_u16(&bytes, endian),
-            mapping,
-            plan.geometry,
-        ),
+        Some(mapping) => Volume::new(plan.dims, decode_u16(&bytes, endian), mapping, plan.geometry),
         None => decode_samples(&bytes, h.dtype, endian, plan.dims, plan.geometry),
     }
     .map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
@@ -141,13 +136,11 @@ pub fn write(path: &Path, volume: &Volume) -> Result<(), Error> {
             match sample {
                 SampleKind::Short { offset } => {
                     // In range by construction (SampleKind::for_volume checked it).
-                    chunk.iter().for_each(|&s| {
-                        buf.extend_from_slice(&((s as i32 + offset) as i16).to_le_bytes())
-                    })
+                    chunk
+                        .iter()
+                        .for_each(|&s| buf.extend_from_slice(&((s as i32 + offset) as i16).to_le_bytes()))
                 }
-                SampleKind::UShort { .. } => chunk
-                    .iter()
-                    .for_each(|&s| buf.extend_from_slice(&s.to_le_bytes())),
+                SampleKind::UShort { .. } => chunk.iter().for_each(|&s| buf.extend_from_slice(&s.to_le_bytes())),
             }
             gz.write_all(&buf)?;
         }
@@ -177,9 +170,7 @@ impl SampleKind {
         let (lo, hi) = v.value_range();
         let integral = m.scale == 1.0 && m.offset.fract() == 0.0 && m.offset.abs() <= 65536.0;
         if integral && lo >= i16::MIN as f64 && hi <= i16::MAX as f64 {
-            SampleKind::Short {
-                offset: m.offset as i32,
-            }
+            SampleKind::Short { offset: m.offset as i32 }
         } else {
             SampleKind::UShort { mapping: Some(m) }
         }
@@ -190,9 +181,7 @@ fn header_text(volume: &Volume, sample: SampleKind) -> String {
     let g = volume.geometry();
     let d = volume.dims();
     let vec3 = |v: [f64; 3]| format!("({},{},{})", v[0], v[1], v[2]);
-    let dirs: Vec<String> = (0..3)
-        .map(|a| vec3((g.direction.col(a) * g.spacing[a]).to_array()))
-        .collect();
+    let dirs: Vec<String> = (0..3).map(|a| vec3((g.direction.col(a) * g.spacing[a]).to_array())).collect();
     let mut s = String::new();
     // `write!` to a String cannot fail.
     let _ = writeln!(s, "NRRD0004");
@@ -280,8 +269,7 @@ fn read_header(path: &Path) -> Result<RawHeader, Error> {
             break;
         }
         // `data file: LIST`: the rest of the header is file names, not fields.
-        if matches!(header.fields.last(), Some((n, v, _)) if n == "datafile" && v.split_whitespace().next() == Some("LIST"))
-        {
+        if matches!(header.fields.last(), Some((n, v, _)) if n == "datafile" && v.split_whitespace().next() == Some("LIST")) {
             break;
         }
     }
@@ -301,10 +289,7 @@ fn check_magic(path: &Path, first: &[u8]) -> Result<(), Error> {
             let shown: String = text.chars().take(16).collect();
             Err(Error::invalid(
                 path,
-                format!(
-                    "not a NRRD file: it starts with '{}', not 'NRRD000'",
-                    shown.escape_debug()
-                ),
+                format!("not a NRRD file: it starts with '{}', not 'NRRD000'", shown.escape_debug()),
             ))
         }
     }
@@ -315,14 +300,11 @@ fn parse_line(path: &Path, text: &str, line_no: usize, h: &mut RawHeader) -> Res
     if text.starts_with('#') {
         return Ok(());
     }
-    let field_sep = text
-        .find(": ")
-        .or_else(|| text.ends_with(':').then_some(text.len() - 1));
+    let field_sep = text.find(": ").or_else(|| text.ends_with(':').then_some(text.len() - 1));
     let kv_sep = text.find(":=");
     match (field_sep, kv_sep) {
         (_, Some(k)) if field_sep.is_none_or(|f| k < f) => {
-            h.keyvals
-                .push((text[..k].to_string(), text[k + 2..].to_string()));
+            h.keyvals.push((text[..k].to_string(), text[k + 2..].to_string()));
         }
         (Some(f), _) => {
             // Field names are matched without case or spaces ("data file" ==
@@ -417,30 +399,17 @@ struct Plan {
 
 impl Header {
     fn parse(path: &Path, raw: &RawHeader) -> Result<Header, Error> {
-        let get = |name: &str| {
-            raw.fields
-                .iter()
-                .find(|(n, _, _)| n == name)
-                .map(|(_, v, l)| (v.as_str(), *l))
-        };
-        let inv = |line: usize, field: &str, msg: String| {
-            Error::invalid(path, format!("line {line}: '{field}': {msg}"))
-        };
+        let get = |name: &str| raw.fields.iter().find(|(n, _, _)| n == name).map(|(_, v, l)| (v.as_str(), *l));
+        let inv = |line: usize, field: &str, msg: String| Error::invalid(path, format!("line {line}: '{field}': {msg}"));
         let mut notes = Vec::new();
 
-        let (type_str, _) =
-            get("type").ok_or_else(|| Error::invalid(path, "required field 'type' is missing"))?;
+        let (type_str, _) = get("type").ok_or_else(|| Error::invalid(path, "required field 'type' is missing"))?;
         let dtype = parse_type(path, type_str)?;
 
-        let (dim_str, dim_line) = get("dimension")
-            .ok_or_else(|| Error::invalid(path, "required field 'dimension' is missing"))?;
-        let dimension: usize = dim_str.parse().map_err(|_| {
-            inv(
-                dim_line,
-                "dimension",
-                format!("'{dim_str}' is not a whole number"),
-            )
-        })?;
+        let (dim_str, dim_line) = get("dimension").ok_or_else(|| Error::invalid(path, "required field 'dimension' is missing"))?;
+        let dimension: usize = dim_str
+            .parse()
+            .map_err(|_| inv(dim_line, "dimension", format!("'{dim_str}' is not a whole number")))?;
         if dimension != 3 && dimension != 4 {
             return Err(Error::unsupported(
                 path,
@@ -448,19 +417,12 @@ impl Header {
             ));
         }
 
-        let (sizes_str, sizes_line) = get("sizes")
-            .ok_or_else(|| Error::invalid(path, "required field 'sizes' is missing"))?;
+        let (sizes_str, sizes_line) = get("sizes").ok_or_else(|| Error::invalid(path, "required field 'sizes' is missing"))?;
         let sizes = sizes_str
             .split_whitespace()
             .map(|t| t.parse::<usize>().ok().filter(|&s| s > 0).ok_or(t))
             .collect::<Result<Vec<_>, _>>()
-            .map_err(|t| {
-                inv(
-                    sizes_line,
-                    "sizes",
-                    format!("'{t}' is not a positive whole number"),
-                )
-            })?;
+            .map_err(|t| inv(sizes_line, "sizes", format!("'{t}' is not a positive whole number")))?;
         if sizes.len() != dimension {
             return Err(inv(
                 sizes_line,
@@ -469,31 +431,24 @@ impl Header {
             ));
         }
 
-        let (enc_str, _) = get("encoding")
-            .ok_or_else(|| Error::invalid(path, "required field 'encoding' is missing"))?;
+        let (enc_str, _) = get("encoding").ok_or_else(|| Error::invalid(path, "required field 'encoding' is missing"))?;
         let encoding = parse_encoding(path, enc_str)?;
 
         let endian = match get("endian") {
             Some((e, line)) => Some(match e.to_ascii_lowercase().as_str() {
                 "little" => Endian::Little,
                 "big" => Endian::Big,
-                _ => {
-                    return Err(inv(
-                        line,
-                        "endian",
-                        format!("'{e}' is neither 'little' nor 'big'"),
-                    ))
-                }
+                _ => return Err(inv(line, "endian", format!("'{e}' is neither 'little' nor 'big'"))),
             }),
             None => None,
         };
-        if endian.is_none()
-            && dtype.size() > 1
-            && matches!(encoding, Encoding::Raw | Encoding::Gzip | Encoding::Hex)
-        {
+        if endian.is_none() && dtype.size() > 1 && matches!(encoding, Encoding::Raw | Encoding::Gzip | Encoding::Hex) {
             return Err(Error::invalid(
                 path,
-                format!("required field 'endian' is missing ({}-byte type '{type_str}' with encoding '{enc_str}')", dtype.size()),
+                format!(
+                    "required field 'endian' is missing ({}-byte type '{type_str}' with encoding '{enc_str}')",
+                    dtype.size()
+                ),
             ));
         }
 
@@ -503,18 +458,11 @@ impl Header {
         };
         let space_dim = match (get("spacedimension"), space) {
             (Some((s, line)), sp) => {
-                let n: usize = s.parse().map_err(|_| {
-                    inv(
-                        line,
-                        "space dimension",
-                        format!("'{s}' is not a whole number"),
-                    )
-                })?;
+                let n: usize = s
+                    .parse()
+                    .map_err(|_| inv(line, "space dimension", format!("'{s}' is not a whole number")))?;
                 if n != 3 {
-                    return Err(Error::unsupported(
-                        path,
-                        format!("space dimension {n} (only 3-D spaces are read)"),
-                    ));
+                    return Err(Error::unsupported(path, format!("space dimension {n} (only 3-D spaces are read)")));
                 }
                 if sp.is_some() {
                     notes.push("both 'space' and 'space dimension' given; they agree".into());
@@ -525,23 +473,15 @@ impl Header {
             (None, None) => None,
         };
         match space {
-            Some(Space::ScannerXyz) => {
-                notes.push("space 'scanner-xyz' read as LPS (DICOM patient coordinates)".into())
-            }
-            Some(Space::RightHanded3d) => {
-                notes.push("space '3D-right-handed' has no anatomical meaning; read as LPS".into())
-            }
+            Some(Space::ScannerXyz) => notes.push("space 'scanner-xyz' read as LPS (DICOM patient coordinates)".into()),
+            Some(Space::RightHanded3d) => notes.push("space '3D-right-handed' has no anatomical meaning; read as LPS".into()),
             _ => {}
         }
 
         let directions = match get("spacedirections") {
             Some((s, line)) => {
                 if space_dim.is_none() {
-                    return Err(inv(
-                        line,
-                        "space directions",
-                        "given without 'space' or 'space dimension'".into(),
-                    ));
+                    return Err(inv(line, "space directions", "given without 'space' or 'space dimension'".into()));
                 }
                 let v = parse_vectors(s).map_err(|m| inv(line, "space directions", m))?;
                 if v.len() != dimension {
@@ -560,13 +500,7 @@ impl Header {
                 let v = parse_vectors(s).map_err(|m| inv(line, "space origin", m))?;
                 match v.as_slice() {
                     [Some(o)] => Some(*o),
-                    _ => {
-                        return Err(inv(
-                            line,
-                            "space origin",
-                            format!("'{s}' is not one vector (x,y,z)"),
-                        ))
-                    }
+                    _ => return Err(inv(line, "space origin", format!("'{s}' is not one vector (x,y,z)"))),
                 }
             }
             None => None,
@@ -579,11 +513,7 @@ impl Header {
                     .collect::<Result<Vec<_>, _>>()
                     .map_err(|t| inv(line, "spacings", format!("'{t}' is not a number")))?;
                 if v.len() != dimension {
-                    return Err(inv(
-                        line,
-                        "spacings",
-                        format!("{} values for dimension {dimension}", v.len()),
-                    ));
+                    return Err(inv(line, "spacings", format!("{} values for dimension {dimension}", v.len())));
                 }
                 Some(v)
             }
@@ -591,16 +521,9 @@ impl Header {
         };
         let kinds = match get("kinds") {
             Some((s, line)) => {
-                let v: Vec<String> = s
-                    .split_whitespace()
-                    .map(|k| k.to_ascii_lowercase())
-                    .collect();
+                let v: Vec<String> = s.split_whitespace().map(|k| k.to_ascii_lowercase()).collect();
                 if v.len() != dimension {
-                    return Err(inv(
-                        line,
-                        "kinds",
-                        format!("{} kinds for dimension {dimension}", v.len()),
-                    ));
+                    return Err(inv(line, "kinds", format!("{} kinds for dimension {dimension}", v.len())));
                 }
                 Some(v)
             }
@@ -608,42 +531,29 @@ impl Header {
         };
         let byte_skip = match get("byteskip") {
             Some((s, line)) => {
-                let b: i64 = s.parse().ok().filter(|&b| b >= -1).ok_or_else(|| {
-                    inv(
-                        line,
-                        "byte skip",
-                        format!("'{s}' is not a whole number ≥ -1"),
-                    )
-                })?;
+                let b: i64 = s
+                    .parse()
+                    .ok()
+                    .filter(|&b| b >= -1)
+                    .ok_or_else(|| inv(line, "byte skip", format!("'{s}' is not a whole number ≥ -1")))?;
                 if b == -1 && encoding != Encoding::Raw {
-                    return Err(inv(
-                        line,
-                        "byte skip",
-                        "-1 is only allowed with encoding 'raw'".into(),
-                    ));
+                    return Err(inv(line, "byte skip", "-1 is only allowed with encoding 'raw'".into()));
                 }
                 b
             }
             None => 0,
         };
         let line_skip = match get("lineskip") {
-            Some((s, line)) => s.parse().map_err(|_| {
-                inv(
-                    line,
-                    "line skip",
-                    format!("'{s}' is not a whole number ≥ 0"),
-                )
-            })?,
+            Some((s, line)) => s
+                .parse()
+                .map_err(|_| inv(line, "line skip", format!("'{s}' is not a whole number ≥ 0")))?,
             None => 0,
         };
         let data_file = match get("datafile") {
             Some((s, line)) => {
                 let first = s.split_whitespace().next().unwrap_or("");
                 if first == "LIST" {
-                    return Err(Error::unsupported(
-                        path,
-                        "'data file: LIST' (data split over several files)",
-                    ));
+                    return Err(Error::unsupported(path, "'data file: LIST' (data split over several files)"));
                 }
                 if s.contains('%') && s.split_whitespace().count() >= 4 {
                     return Err(Error::unsupported(
@@ -661,11 +571,7 @@ impl Header {
         if let Some((s, line)) = get("measurementframe") {
             let v = parse_vectors(s).map_err(|m| inv(line, "measurement frame", m))?;
             if v.len() != 3 || v.iter().any(|c| c.is_none()) {
-                return Err(inv(
-                    line,
-                    "measurement frame",
-                    format!("'{s}' is not three vectors"),
-                ));
+                return Err(inv(line, "measurement frame", format!("'{s}' is not three vectors")));
             }
             notes.push(format!(
                 "measurement frame {s} recorded; it applies to vector and tensor values, not to this scalar volume"
@@ -673,16 +579,11 @@ impl Header {
         }
         if let Some((s, _)) = get("spaceunits") {
             let units: Vec<&str> = s.split_whitespace().map(|u| u.trim_matches('"')).collect();
-            if units
-                .iter()
-                .any(|u| *u != "mm" && *u != "millimeters" && *u != "millimetres")
-            {
+            if units.iter().any(|u| *u != "mm" && *u != "millimeters" && *u != "millimetres") {
                 notes.push(format!("space units {s} read as millimetres"));
             }
         }
-        let content = get("content")
-            .map(|(s, _)| s.to_string())
-            .filter(|s| !s.is_empty());
+        let content = get("content").map(|(s, _)| s.to_string()).filter(|s| !s.is_empty());
 
         for (name, _, line) in &raw.fields {
             if !KNOWN_FIELDS.contains(&name.as_str()) {
@@ -713,34 +614,27 @@ impl Header {
     fn plan(&self, path: &Path) -> Result<Plan, Error> {
         let mut notes = self.notes.clone();
         let spatial = self.spatial_axes(path)?;
-        let dims = [
-            self.sizes[spatial[0]],
-            self.sizes[spatial[1]],
-            self.sizes[spatial[2]],
-        ];
+        let dims = [self.sizes[spatial[0]], self.sizes[spatial[1]], self.sizes[spatial[2]]];
         // Before anything is sized from the header.
         let voxels = check_dims(dims).map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
 
         let flip = self.space.map(Space::to_lps).unwrap_or([1.0; 3]);
         let to_lps = |v: [f64; 3]| [v[0] * flip[0], v[1] * flip[1], v[2] * flip[2]];
         let mut spacing = [1.0; 3];
-        let mut cols = [
-            Vec3::new(1.0, 0.0, 0.0),
-            Vec3::new(0.0, 1.0, 0.0),
-            Vec3::new(0.0, 0.0, 1.0),
-        ];
+        let mut cols = [Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::new(0.0, 0.0, 1.0)];
         match &self.directions {
             Some(dirs) => {
                 for (c, &axis) in spatial.iter().enumerate() {
                     // spatial_axes only picks axes whose direction is a vector.
-                    let v = dirs[axis].ok_or_else(|| {
-                        Error::invalid(path, format!("axis {axis} has no space direction"))
-                    })?;
+                    let v = dirs[axis].ok_or_else(|| Error::invalid(path, format!("axis {axis} has no space direction")))?;
                     let len = Vec3::from_array(v).length();
                     if !len.is_finite() || len <= 0.0 {
                         return Err(Error::invalid(
                             path,
-                            format!("space direction of axis {axis} is ({},{},{}): its length (the spacing) must be finite and > 0", v[0], v[1], v[2]),
+                            format!(
+                                "space direction of axis {axis} is ({},{},{}): its length (the spacing) must be finite and > 0",
+                                v[0], v[1], v[2]
+                            ),
                         ));
                     }
                     spacing[c] = len;
@@ -765,8 +659,7 @@ impl Header {
                             spacing[c] = s;
                         }
                     }
-                    None => notes
-                        .push("no 'space directions' or 'spacings': spacing 1 mm assumed".into()),
+                    None => notes.push("no 'space directions' or 'spacings': spacing 1 mm assumed".into()),
                 }
                 // Axis-aligned in the named space.
                 for (c, col) in cols.iter_mut().enumerate() {
@@ -795,9 +688,7 @@ impl Header {
             origin,
             direction: Mat3::from_cols(cols[0], cols[1], cols[2]),
         };
-        geometry
-            .validate()
-            .map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
+        geometry.validate().map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
         Ok(Plan {
             dims,
             voxels,
@@ -811,10 +702,7 @@ impl Header {
     /// 3-D one).
     fn spatial_axes(&self, path: &Path) -> Result<[usize; 3], Error> {
         let dimension = self.sizes.len();
-        let by_kind: Option<Vec<bool>> = self
-            .kinds
-            .as_ref()
-            .map(|k| k.iter().map(|k| !is_non_spatial_kind(k)).collect());
+        let by_kind: Option<Vec<bool>> = self.kinds.as_ref().map(|k| k.iter().map(|k| !is_non_spatial_kind(k)).collect());
         let is_spatial: Vec<bool> = match (&self.directions, by_kind) {
             (Some(dirs), _) => dirs.iter().map(Option::is_some).collect(),
             (None, Some(v)) if dimension == 3 || v.iter().filter(|&&s| s).count() == 3 => v,
@@ -843,11 +731,7 @@ impl Header {
         }
         for &a in &extra {
             if self.sizes[a] != 1 {
-                let kind = self
-                    .kinds
-                    .as_ref()
-                    .map(|k| format!(" (kind '{}')", k[a]))
-                    .unwrap_or_default();
+                let kind = self.kinds.as_ref().map(|k| format!(" (kind '{}')", k[a])).unwrap_or_default();
                 return Err(Error::unsupported(
                     path,
                     format!(
@@ -869,12 +753,9 @@ impl Header {
                 .and_then(|(_, v)| v.trim().parse::<f64>().ok())
         };
         let (scale, offset) = (get(KEY_SCALE)?, get(KEY_OFFSET)?);
-        let ok =
-            self.dtype == DType::U16 && scale.is_finite() && scale != 0.0 && offset.is_finite();
+        let ok = self.dtype == DType::U16 && scale.is_finite() && scale != 0.0 && offset.is_finite();
         if ok {
-            notes.push(format!(
-                "value = stored × {scale} + {offset} (brickcast value mapping)"
-            ));
+            notes.push(format!("value = stored × {scale} + {offset} (brickcast value mapping)"));
             Some(ValueMapping { scale, offset })
         } else {
             notes.push("brickcast value-mapping keys ignored: they need type ushort and a finite, non-zero scale".into());
@@ -928,17 +809,11 @@ fn is_non_spatial_kind(k: &str) -> bool {
 
 /// Every NRRD spelling of the element types.
 fn parse_type(path: &Path, s: &str) -> Result<DType, Error> {
-    let t = s
-        .split_whitespace()
-        .collect::<Vec<_>>()
-        .join(" ")
-        .to_ascii_lowercase();
+    let t = s.split_whitespace().collect::<Vec<_>>().join(" ").to_ascii_lowercase();
     Ok(match t.as_str() {
         "signed char" | "int8" | "int8_t" | "char" => DType::I8,
         "uchar" | "unsigned char" | "uint8" | "uint8_t" => DType::U8,
-        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => {
-            DType::I16
-        }
+        "short" | "short int" | "signed short" | "signed short int" | "int16" | "int16_t" => DType::I16,
         "ushort" | "unsigned short" | "unsigned short int" | "uint16" | "uint16_t" => DType::U16,
         "int" | "signed int" | "int32" | "int32_t" => DType::I32,
         "uint" | "unsigned int" | "uint32" | "uint32_t" => DType::U32,
@@ -961,12 +836,7 @@ fn parse_type(path: &Path, s: &str) -> Result<DType, Error> {
                 format!("type '{s}' (64-bit integers; convert to int32 or float)"),
             ))
         }
-        "block" => {
-            return Err(Error::unsupported(
-                path,
-                "type 'block' (opaque blocks, not numbers)",
-            ))
-        }
+        "block" => return Err(Error::unsupported(path, "type 'block' (opaque blocks, not numbers)")),
         _ => return Err(Error::invalid(path, format!("unknown type '{s}'"))),
     })
 }
@@ -980,15 +850,10 @@ fn parse_encoding(path: &Path, s: &str) -> Result<Encoding, Error> {
         "bz2" | "bzip2" => {
             return Err(Error::unsupported(
                 path,
-                format!("encoding '{s}' (bzip2); re-save as raw or gzip"),
+                format!("encoding '{s}' (bzip2 is not built in); re-save as raw or gzip"),
             ))
         }
-        "zrl" | "zstd" => {
-            return Err(Error::unsupported(
-                path,
-                format!("encoding '{s}'; re-save as raw or gzip"),
-            ))
-        }
+        "zrl" | "zstd" => return Err(Error::unsupported(path, format!("encoding '{s}'; re-save as raw or gzip"))),
         _ => return Err(Error::invalid(path, format!("unknown encoding '{s}'"))),
     })
 }
@@ -1002,18 +867,10 @@ fn parse_space(path: &Path, line: usize, s: &str) -> Result<Space, Error> {
         "scanner-xyz" => Space::ScannerXyz,
         "3d-right-handed" => Space::RightHanded3d,
         _ if t.ends_with("-time") => {
-            return Err(Error::unsupported(
-                path,
-                format!("space '{s}' (4-D space with time)"),
-            ));
+            return Err(Error::unsupported(path, format!("space '{s}' (4-D space with time)")));
         }
         "3d-left-handed" => return Err(Error::unsupported(path, "space '3D-left-handed'")),
-        _ => {
-            return Err(Error::invalid(
-                path,
-                format!("line {line}: unknown space '{s}'"),
-            ))
-        }
+        _ => return Err(Error::invalid(path, format!("line {line}: unknown space '{s}'"))),
     })
 }
 
@@ -1038,11 +895,7 @@ fn parse_vectors(s: &str) -> Result<Vec<Option<[f64; 3]>>, String> {
         };
         let comps = inner
             .split(',')
-            .map(|c| {
-                c.trim()
-                    .parse::<f64>()
-                    .map_err(|_| format!("'{}' is not a number", c.trim()))
-            })
+            .map(|c| c.trim().parse::<f64>().map_err(|_| format!("'{}' is not a number", c.trim())))
             .collect::<Result<Vec<_>, _>>()?;
         let v: [f64; 3] = comps
             .as_slice()
@@ -1116,23 +969,14 @@ impl DataSource {
 
     /// Reads exactly `expected` sample bytes in file byte order, starting at
     /// `base` (+ line skip, + byte skip).
-    fn read(
-        &self,
-        h: &Header,
-        base: u64,
-        expected: u64,
-        notes: &mut Vec<String>,
-    ) -> Result<Vec<u8>, Error> {
+    fn read(&self, h: &Header, base: u64, expected: u64, notes: &mut Vec<String>) -> Result<Vec<u8>, Error> {
         let file_len = std::fs::metadata(&self.path).map_err(|e| self.io(e))?.len();
         let mut file = File::open(&self.path).map_err(|e| self.io(e))?;
         file.seek(SeekFrom::Start(base)).map_err(|e| self.io(e))?;
         let mut r = BufReader::new(file);
         let skipped = skip_lines(&mut r, h.line_skip).map_err(|e| self.io(e))?;
         let Some(skipped) = skipped else {
-            return Err(self.truncated(format!(
-                "'line skip: {}' passes the end of the file",
-                h.line_skip
-            )));
+            return Err(self.truncated(format!("'line skip: {}' passes the end of the file", h.line_skip)));
         };
         let start = base + skipped;
         let what = || format!("sizes {:?} of {}", h.sizes, h.dtype.name());
@@ -1151,11 +995,9 @@ impl DataSource {
                 } else {
                     start.saturating_add(h.byte_skip as u64)
                 };
-                check_span(&self.path, start, expected, file_len, what).map_err(|e| {
-                    match e.kind {
-                        ErrorKind::Truncated(m) => self.truncated(m),
-                        kind => Error { kind, ..e },
-                    }
+                check_span(&self.path, start, expected, file_len, what).map_err(|e| match e.kind {
+                    ErrorKind::Truncated(m) => self.truncated(m),
+                    kind => Error { kind, ..e },
                 })?;
                 let trailing = file_len - start - expected;
                 if trailing > 0 {
@@ -1163,12 +1005,7 @@ impl DataSource {
                 }
                 read_span(&self.path, start, expected)
             }
-            Encoding::Gzip => self.read_gzip(
-                r,
-                h.byte_skip as u64,
-                expected,
-                file_len.saturating_sub(start),
-            ),
+            Encoding::Gzip => self.read_gzip(r, h.byte_skip as u64, expected, file_len.saturating_sub(start), notes),
             Encoding::Ascii | Encoding::Hex => {
                 let mut text = Vec::new();
                 // Bounded by the real file size.
@@ -1183,26 +1020,38 @@ impl DataSource {
         }
     }
 
-    /// Decompresses at most `expected + 1` bytes, so a bomb cannot allocate
-    /// more than the header's volume, and checks the length is exact.
+    /// Decompresses at most `expected` bytes (plus a one-byte probe), so a bomb
+    /// cannot allocate more than the header's volume, and checks the length is exact.
     fn read_gzip(
         &self,
         mut r: BufReader<File>,
         byte_skip: u64,
         expected: u64,
         compressed: u64,
+        notes: &mut Vec<String>,
     ) -> Result<Vec<u8>, Error> {
         let head = r.fill_buf().map_err(|e| self.io(e))?;
         if head.len() < 2 {
-            return Err(self.truncated("the compressed data is empty".into()));
+            return Err(self.truncated("the compressed data are missing or empty".into()));
         }
         // Teem writes gzip; some writers wrap the deflate stream in zlib instead.
         let zlib = head[0] == 0x78 && (u16::from(head[0]) << 8 | u16::from(head[1])) % 31 == 0;
-        let mut dec: Box<dyn Read> = if zlib {
-            Box::new(ZlibDecoder::new(r))
-        } else {
-            Box::new(MultiGzDecoder::new(r))
+        if zlib {
+            return self.inflate(&mut ZlibDecoder::new(r), byte_skip, expected, compressed);
+        }
+        let mut members = GzMembers {
+            dec: Some(GzDecoder::new(r)),
+            junk: false,
         };
+        let bytes = self.inflate(&mut members, byte_skip, expected, compressed)?;
+        if members.junk {
+            notes.push("bytes after the last gzip member were ignored".into());
+        }
+        Ok(bytes)
+    }
+
+    /// Skips `byte_skip` decompressed bytes, then reads exactly `expected`.
+    fn inflate(&self, dec: &mut impl Read, byte_skip: u64, expected: u64, compressed: u64) -> Result<Vec<u8>, Error> {
         let describe = |e: io::Error, got: u64| -> Error {
             match e.kind() {
                 io::ErrorKind::UnexpectedEof => self.truncated(format!(
@@ -1215,40 +1064,36 @@ impl DataSource {
             }
         };
         if byte_skip > 0 {
-            let skipped = io::copy(&mut (&mut dec).take(byte_skip), &mut io::sink())
-                .map_err(|e| describe(e, 0))?;
+            let skipped = io::copy(&mut dec.take(byte_skip), &mut io::sink()).map_err(|e| describe(e, 0))?;
             if skipped < byte_skip {
                 return Err(self.truncated(format!(
                     "the data decompress to {skipped} bytes, fewer than 'byte skip: {byte_skip}'"
                 )));
             }
         }
-        let cap = usize::try_from(expected).map_err(|_| {
-            Error::unsupported(
-                &self.path,
-                format!("{expected} bytes do not fit in memory on this platform"),
-            )
-        })?;
+        let cap = usize::try_from(expected)
+            .map_err(|_| Error::unsupported(&self.path, format!("{expected} bytes do not fit in memory on this platform")))?;
         // Deflate expands at most ~1032:1: don't reserve more than the
         // compressed bytes could produce (the Vec grows if the ratio is real).
-        let mut bytes = Vec::with_capacity(
-            cap.min(compressed.saturating_mul(1032).saturating_add(1 << 16) as usize),
-        );
-        if let Err(e) = (&mut dec).take(expected + 1).read_to_end(&mut bytes) {
+        let mut bytes = Vec::with_capacity(cap.min(compressed.saturating_mul(1032).saturating_add(1 << 16) as usize));
+        if let Err(e) = dec.take(expected).read_to_end(&mut bytes) {
             return Err(describe(e, bytes.len() as u64));
         }
         let got = bytes.len() as u64;
-        if got > expected {
-            return Err(self.invalid(format!(
-                "the compressed data decompress to more than the {expected} bytes the header promises"
-            )));
-        }
         if got < expected {
-            return Err(self.truncated(format!(
-                "the compressed data decompress to {got} bytes, header promises {expected}"
-            )));
+            return Err(self.truncated(format!("the compressed data decompress to {got} bytes, header promises {expected}")));
         }
-        Ok(bytes)
+        // One more byte tells "exactly as promised" from "more than promised"
+        // without allocating for the excess; it also reads and checks the
+        // stream's trailer (CRC and length).
+        let mut probe = [0u8; 1];
+        match dec.read(&mut probe) {
+            Ok(0) => Ok(bytes),
+            Ok(_) => Err(self.invalid(format!(
+                "the compressed data decompress to more than the {expected} bytes the header promises"
+            ))),
+            Err(e) => Err(describe(e, got)),
+        }
     }
 
     /// Whitespace- or comma-separated numbers, converted to little-endian
@@ -1266,46 +1111,23 @@ impl DataSource {
         let text = String::from_utf8_lossy(text);
         let mut out = Vec::with_capacity(expected as usize);
         let mut count = 0u64;
-        for tok in text
-            .split(|c: char| c.is_whitespace() || c == ',')
-            .filter(|t| !t.is_empty())
-        {
+        for tok in text.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()) {
             if count == voxels {
-                return Err(
-                    self.invalid(format!("more than the {voxels} values the header promises"))
-                );
+                return Err(self.invalid(format!("more than the {voxels} values the header promises")));
             }
-            let bad = || {
-                self.invalid(format!(
-                    "value {} '{tok}' is not a valid {}",
-                    count + 1,
-                    dtype.name()
-                ))
-            };
+            let bad = || self.invalid(format!("value {} '{tok}' is not a valid {}", count + 1, dtype.name()));
             match dtype {
-                DType::F32 => {
-                    out.extend_from_slice(&tok.parse::<f32>().map_err(|_| bad())?.to_le_bytes())
-                }
-                DType::F64 => {
-                    out.extend_from_slice(&tok.parse::<f64>().map_err(|_| bad())?.to_le_bytes())
-                }
+                DType::F32 => out.extend_from_slice(&tok.parse::<f32>().map_err(|_| bad())?.to_le_bytes()),
+                DType::F64 => out.extend_from_slice(&tok.parse::<f64>().map_err(|_| bad())?.to_le_bytes()),
                 _ => {
                     let v = parse_int(tok).ok_or_else(bad)?;
                     let ok = match dtype {
                         DType::U8 => u8::try_from(v).map(|x| out.push(x)).is_ok(),
                         DType::I8 => i8::try_from(v).map(|x| out.push(x as u8)).is_ok(),
-                        DType::U16 => u16::try_from(v)
-                            .map(|x| out.extend_from_slice(&x.to_le_bytes()))
-                            .is_ok(),
-                        DType::I16 => i16::try_from(v)
-                            .map(|x| out.extend_from_slice(&x.to_le_bytes()))
-                            .is_ok(),
-                        DType::U32 => u32::try_from(v)
-                            .map(|x| out.extend_from_slice(&x.to_le_bytes()))
-                            .is_ok(),
-                        DType::I32 => i32::try_from(v)
-                            .map(|x| out.extend_from_slice(&x.to_le_bytes()))
-                            .is_ok(),
+                        DType::U16 => u16::try_from(v).map(|x| out.extend_from_slice(&x.to_le_bytes())).is_ok(),
+                        DType::I16 => i16::try_from(v).map(|x| out.extend_from_slice(&x.to_le_bytes())).is_ok(),
+                        DType::U32 => u32::try_from(v).map(|x| out.extend_from_slice(&x.to_le_bytes())).is_ok(),
+                        DType::I32 => i32::try_from(v).map(|x| out.extend_from_slice(&x.to_le_bytes())).is_ok(),
                         DType::F32 | DType::F64 => false,
                     };
                     if !ok {
@@ -1316,9 +1138,7 @@ impl DataSource {
             count += 1;
         }
         if count < voxels {
-            return Err(self.truncated(format!(
-                "only {count} values of the {voxels} the header promises"
-            )));
+            return Err(self.truncated(format!("only {count} values of the {voxels} the header promises")));
         }
         Ok(out)
     }
@@ -1347,21 +1167,47 @@ impl DataSource {
                 None => high = Some(nibble),
                 Some(h) => {
                     if out.len() as u64 == expected {
-                        return Err(self.invalid(format!(
-                            "the hex data hold more than the {expected} bytes the header promises"
-                        )));
+                        return Err(self.invalid(format!("the hex data hold more than the {expected} bytes the header promises")));
                     }
                     out.push(h << 4 | nibble);
                 }
             }
         }
         if (out.len() as u64) < expected || high.is_some() {
-            return Err(self.truncated(format!(
-                "the hex data hold {} bytes, header promises {expected}",
-                out.len()
-            )));
+            return Err(self.truncated(format!("the hex data hold {} bytes, header promises {expected}", out.len())));
         }
         Ok(out)
+    }
+}
+
+/// Concatenated gzip members read as one stream (RFC 1952 §2.2). Each
+/// member's CRC and length are checked; bytes after the last member that do
+/// not start another one are ignored, as zlib's `gzread` (and so teem) does,
+/// and flagged in `junk`.
+struct GzMembers {
+    dec: Option<GzDecoder<BufReader<File>>>,
+    junk: bool,
+}
+
+impl Read for GzMembers {
+    fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
+        loop {
+            let Some(dec) = self.dec.as_mut() else { return Ok(0) };
+            let n = dec.read(buf)?;
+            if n > 0 || buf.is_empty() {
+                return Ok(n);
+            }
+            // This member ended, verified. Another one may follow.
+            let Some(dec) = self.dec.take() else { return Ok(0) };
+            let mut input = dec.into_inner();
+            let rest = input.fill_buf()?;
+            if rest.starts_with(&[0x1f, 0x8b]) {
+                self.dec = Some(GzDecoder::new(input));
+            } else {
+                self.junk = !rest.is_empty();
+                return Ok(0);
+            }
+        }
     }
 }
 
@@ -1403,15 +1249,7 @@ mod tests {
     #[test]
     fn vectors_parse_with_none_and_spaces() {
         let v = parse_vectors("none ( 1, 0,0) (0,-2.5,0)(0,0,3)").unwrap();
-        assert_eq!(
-            v,
-            vec![
-                None,
-                Some([1.0, 0.0, 0.0]),
-                Some([0.0, -2.5, 0.0]),
-                Some([0.0, 0.0, 3.0])
-            ]
-        );
+        assert_eq!(v, vec![None, Some([1.0, 0.0, 0.0]), Some([0.0, -2.5, 0.0]), Some([0.0, 0.0, 3.0])]);
         assert!(parse_vectors("(1,0)").is_err());
         assert!(parse_vectors("(1,0,nan)").is_err());
         assert!(parse_vectors("(1,0,0").is_err());
@@ -1465,34 +1303,14 @@ mod tests {
     fn sample_kind_choice() {
         let g = Geometry::default();
         let hu = Volume::from_i16([2, 2, 2], &[-1000, 0, 1, 2, 3, 4, 5, 3000], g).unwrap();
-        assert!(matches!(
-            SampleKind::for_volume(&hu),
-            SampleKind::Short { offset: -32768 }
-        ));
+        assert!(matches!(SampleKind::for_volume(&hu), SampleKind::Short { offset: -32768 }));
         let u8v = Volume::from_u8([2, 2, 2], &[0, 1, 2, 3, 4, 5, 6, 255], g).unwrap();
-        assert!(matches!(
-            SampleKind::for_volume(&u8v),
-            SampleKind::UShort { mapping: None }
-        ));
-        let f =
-            Volume::from_f32([2, 2, 2], &[0.0, 0.5, 1.0, 0.25, 0.75, 0.1, 0.2, 0.3], g).unwrap();
-        assert!(matches!(
-            SampleKind::for_volume(&f),
-            SampleKind::UShort { mapping: Some(_) }
-        ));
-        let wide =
-            Volume::from_f64_values([2, 2, 2], &[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 60000.0], g)
-                .unwrap();
-        assert!(matches!(
-            SampleKind::for_volume(&wide),
-            SampleKind::UShort { mapping: None }
-        ));
-        let big =
-            Volume::from_f64_values([2, 2, 2], &[-1e5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, -9e4], g)
-                .unwrap();
-        assert!(matches!(
-            SampleKind::for_volume(&big),
-            SampleKind::UShort { mapping: Some(_) }
-        ));
+        assert!(matches!(SampleKind::for_volume(&u8v), SampleKind::UShort { mapping: None }));
+        let f = Volume::from_f32([2, 2, 2], &[0.0, 0.5, 1.0, 0.25, 0.75, 0.1, 0.2, 0.3], g).unwrap();
+        assert!(matches!(SampleKind::for_volume(&f), SampleKind::UShort { mapping: Some(_) }));
+        let wide = Volume::from_f64_values([2, 2, 2], &[0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 60000.0], g).unwrap();
+        assert!(matches!(SampleKind::for_volume(&wide), SampleKind::UShort { mapping: None }));
+        let big = Volume::from_f64_values([2, 2, 2], &[-1e5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, -9e4], g).unwrap();
+        assert!(matches!(SampleKind::for_volume(&big), SampleKind::UShort { mapping: Some(_) }));
     }
 }

@@ -21,14 +21,7 @@ pub fn write_png_rgb8(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Resul
     write_png(path, width, height, rgb, png::ColorType::Rgb, 3)
 }
 
-fn write_png(
-    path: &Path,
-    width: u32,
-    height: u32,
-    pixels: &[u8],
-    color: png::ColorType,
-    channels: usize,
-) -> Result<(), Error> {
+fn write_png(path: &Path, width: u32, height: u32, pixels: &[u8], color: png::ColorType, channels: usize) -> Result<(), Error> {
     if width == 0 || height == 0 {
         return Err(Error::invalid(
             path,

@@ -185,20 +185,16 @@ pub fn load(path: &Path, opts: &RawOptions) -> Result<Loaded, Error> {
         spacing: opts.spacing,
         ..Geometry::default()
     };
-    geometry
-        .validate()
-        .map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
+    geometry.validate().map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
 
     let expected = data_bytes(n, opts.dtype);
-    let file_len = std::fs::metadata(path)
-        .map_err(|e| Error::io(path, e))?
-        .len();
+    let file_len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
     check_span(path, opts.header_offset, expected, file_len, || {
         format!("dims {:?} of {}", opts.dims, opts.dtype)
     })?;
     let bytes = read_span(path, opts.header_offset, expected)?;
-    let volume = decode_samples(&bytes, opts.dtype, opts.endian, opts.dims, geometry)
-        .map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
+    let volume =
+        decode_samples(&bytes, opts.dtype, opts.endian, opts.dims, geometry).map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
     drop(bytes);
 
     let mut notes = vec!["raw input has no orientation: origin 0, identity direction".to_string()];
@@ -228,19 +224,11 @@ pub(crate) fn data_bytes(voxels: usize, dtype: DType) -> u64 {
 /// Checks that `expected` bytes starting at `offset` lie inside a file of
 /// `file_len` bytes; the error states both sizes. `what` describes the data
 /// ("dims [..] of int16") and is only built on failure.
-pub(crate) fn check_span(
-    path: &Path,
-    offset: u64,
-    expected: u64,
-    file_len: u64,
-    what: impl FnOnce() -> String,
-) -> Result<(), Error> {
+pub(crate) fn check_span(path: &Path, offset: u64, expected: u64, file_len: u64, what: impl FnOnce() -> String) -> Result<(), Error> {
     if offset > file_len {
         return Err(Error::truncated(
             path,
-            format!(
-                "data should start at byte {offset}, past the end of the file ({file_len} bytes)"
-            ),
+            format!("data should start at byte {offset}, past the end of the file ({file_len} bytes)"),
         ));
     }
     let available = file_len - offset;
@@ -260,19 +248,11 @@ pub(crate) fn check_span(
 /// against the file size with [`check_span`]; a file that shrinks meanwhile
 /// is reported as truncated.
 pub(crate) fn read_span(path: &Path, offset: u64, len: u64) -> Result<Vec<u8>, Error> {
-    let cap = usize::try_from(len).map_err(|_| {
-        Error::unsupported(
-            path,
-            format!("{len} bytes do not fit in memory on this platform"),
-        )
-    })?;
+    let cap = usize::try_from(len).map_err(|_| Error::unsupported(path, format!("{len} bytes do not fit in memory on this platform")))?;
     let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
-    file.seek(SeekFrom::Start(offset))
-        .map_err(|e| Error::io(path, e))?;
+    file.seek(SeekFrom::Start(offset)).map_err(|e| Error::io(path, e))?;
     let mut bytes = Vec::with_capacity(cap);
-    file.take(len)
-        .read_to_end(&mut bytes)
-        .map_err(|e| Error::io(path, e))?;
+    file.take(len).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
     if bytes.len() != cap {
         return Err(Error::truncated(
             path,
@@ -332,12 +312,7 @@ pub(crate) fn decode_samples(
                 geometry,
             )
         }
-        DType::U16 => Volume::new(
-            dims,
-            decode_u16(bytes, endian),
-            ValueMapping::IDENTITY,
-            geometry,
-        ),
+        DType::U16 => Volume::new(dims, decode_u16(bytes, endian), ValueMapping::IDENTITY, geometry),
         DType::I16 => {
             // Same stored values as `Volume::from_i16` ((v as i32 + 32768) as u16
             // == bits ^ 0x8000), without an intermediate `Vec<i16>`.
@@ -345,26 +320,10 @@ pub(crate) fn decode_samples(
             stored.iter_mut().for_each(|s| *s ^= 0x8000);
             Volume::new(dims, stored, ValueMapping::SIGNED16, geometry)
         }
-        DType::U32 => Volume::from_f64_values(
-            dims,
-            &wide::<4>(bytes, endian, |b| u32::from_le_bytes(b) as f64),
-            geometry,
-        ),
-        DType::I32 => Volume::from_f64_values(
-            dims,
-            &wide::<4>(bytes, endian, |b| i32::from_le_bytes(b) as f64),
-            geometry,
-        ),
-        DType::F32 => Volume::from_f64_values(
-            dims,
-            &wide::<4>(bytes, endian, |b| f32::from_le_bytes(b) as f64),
-            geometry,
-        ),
-        DType::F64 => Volume::from_f64_values(
-            dims,
-            &wide::<8>(bytes, endian, f64::from_le_bytes),
-            geometry,
-        ),
+        DType::U32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| u32::from_le_bytes(b) as f64), geometry),
+        DType::I32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| i32::from_le_bytes(b) as f64), geometry),
+        DType::F32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| f32::from_le_bytes(b) as f64), geometry),
+        DType::F64 => Volume::from_f64_values(dims, &wide::<8>(bytes, endian, f64::from_le_bytes), geometry),
     }
 }
 
@@ -379,11 +338,7 @@ pub(crate) fn decode_u16(bytes: &[u8], endian: Endian) -> Vec<u16> {
 
 /// `N`-byte samples as f64: each chunk is put in little-endian order, then
 /// `from_le` reads it.
-fn wide<const N: usize>(
-    bytes: &[u8],
-    endian: Endian,
-    from_le: impl Fn([u8; N]) -> f64,
-) -> Vec<f64> {
+fn wide<const N: usize>(bytes: &[u8], endian: Endian, from_le: impl Fn([u8; N]) -> f64) -> Vec<f64> {
     bytes
         .chunks_exact(N)
         .map(|c| {
@@ -453,36 +408,16 @@ mod tests {
     fn floats_are_quantized_with_recorded_mapping() {
         let vals = [0.0f32, 0.5, 1.0, 0.25, 0.75, 0.1, 0.2, 0.3];
         let bytes: Vec<u8> = vals.iter().flat_map(|v| v.to_be_bytes()).collect();
-        let vol =
-            decode_samples(&bytes, DType::F32, Endian::Big, DIMS, Geometry::default()).unwrap();
+        let vol = decode_samples(&bytes, DType::F32, Endian::Big, DIMS, Geometry::default()).unwrap();
         assert!((vol.value(1, 0, 0) - 0.5).abs() < 1e-4);
         assert!((vol.value(0, 1, 0) - 1.0).abs() < 1e-4);
     }
 
     #[test]
     fn wrong_length_is_an_error_not_a_panic() {
-        let r = decode_samples(
-            &[0u8; 15],
-            DType::I16,
-            Endian::Little,
-            DIMS,
-            Geometry::default(),
-        );
-        assert!(matches!(
-            r,
-            Err(VolumeError::LengthMismatch {
-                expected: 8,
-                got: 7,
-                ..
-            })
-        ));
-        let r = decode_samples(
-            &[0u8; 8],
-            DType::U8,
-            Endian::Little,
-            [1_000_000; 3],
-            Geometry::default(),
-        );
+        let r = decode_samples(&[0u8; 15], DType::I16, Endian::Little, DIMS, Geometry::default());
+        assert!(matches!(r, Err(VolumeError::LengthMismatch { expected: 8, got: 7, .. })));
+        let r = decode_samples(&[0u8; 8], DType::U8, Endian::Little, [1_000_000; 3], Geometry::default());
         assert!(matches!(r, Err(VolumeError::TooLarge(_))));
     }
 

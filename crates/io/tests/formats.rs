@@ -51,9 +51,7 @@ fn i16_le(v: &[i16]) -> Vec<u8> {
 
 /// `n` HU-like samples: a ramp from -1000.
 fn ramp(n: usize) -> Vec<i16> {
-    (0..n)
-        .map(|i| (i as i32 * 37 % 3000 - 1000) as i16)
-        .collect()
+    (0..n).map(|i| (i as i32 * 37 % 3000 - 1000) as i16).collect()
 }
 
 /// Asserts an error whose Display names the file and contains every needle.
@@ -116,11 +114,7 @@ fn raw_loads_every_dtype_and_byte_order() {
             let signed = matches!(d, DType::I8 | DType::I16 | DType::I32);
             for (n, &v) in vals.iter().enumerate() {
                 let want = if signed { v - 60.0 } else { v };
-                assert_eq!(
-                    l.volume.value(n % 4, (n / 4) % 3, n / 12),
-                    want,
-                    "{d} {endian} voxel {n}"
-                );
+                assert_eq!(l.volume.value(n % 4, (n / 4) % 3, n / 12), want, "{d} {endian} voxel {n}");
             }
             assert_eq!(l.volume.geometry().spacing, [0.5, 0.75, 2.0]);
             assert_eq!(l.info.format, "raw");
@@ -157,11 +151,7 @@ fn raw_huge_dims_fail_fast() {
     let dir = scratch("raw_huge");
     let p = write_file(&dir, "tiny.raw", &[0; 8]);
     let t = Instant::now();
-    let e = assert_err(
-        raw::load(&p, &RawOptions::new([1_000_000; 3], DType::F64)),
-        &p,
-        &["too large"],
-    );
+    let e = assert_err(raw::load(&p, &RawOptions::new([1_000_000; 3], DType::F64)), &p, &["too large"]);
     assert!(matches!(e.kind, ErrorKind::Volume(_)));
     assert!(t.elapsed() < Duration::from_secs(1));
 }
@@ -183,10 +173,7 @@ fn raw_trailing_bytes_are_noted() {
     let p = write_file(&dir, "v.raw", &[7; 12]);
     let l = raw::load(&p, &RawOptions::new([2, 2, 2], DType::U8)).unwrap();
     assert!(
-        l.info
-            .notes
-            .iter()
-            .any(|n| n.contains("4 bytes after the data")),
+        l.info.notes.iter().any(|n| n.contains("4 bytes after the data")),
         "{:?}",
         l.info.notes
     );
@@ -196,17 +183,9 @@ fn raw_trailing_bytes_are_noted() {
 fn dispatch_by_extension() {
     let dir = scratch("dispatch");
     let p = write_file(&dir, "v.raw", &[0; 8]);
-    assert_err(
-        brickcast_io::load(&p, &LoadOptions::default()),
-        &p,
-        &["--raw-dims"],
-    );
+    assert_err(brickcast_io::load(&p, &LoadOptions::default()), &p, &["--raw-dims"]);
     let p = write_file(&dir, "v.xyz", &[0; 8]);
-    assert_err(
-        brickcast_io::load(&p, &LoadOptions::default()),
-        &p,
-        &["unknown file type"],
-    );
+    assert_err(brickcast_io::load(&p, &LoadOptions::default()), &p, &["unknown file type"]);
     let p = dir.join("missing.nrrd");
     assert_err(brickcast_io::load(&p, &LoadOptions::default()), &p, &[]);
     let data = i16_le(&ramp(24));
@@ -252,28 +231,17 @@ fn nrrd_ras_is_converted_to_lps() {
     let dir = scratch("nrrd_ras");
     let hdr = "type: uchar\ndimension: 3\nspace: RAS\nsizes: 2 2 2\n\
                space directions: (1,0,0) (0,2,0) (0,0,3)\nencoding: raw\nspace origin: (5,6,7)";
-    let p = write_file(
-        &dir,
-        "ras.nrrd",
-        &nrrd_bytes(hdr, &[1, 2, 3, 4, 5, 6, 7, 8]),
-    );
+    let p = write_file(&dir, "ras.nrrd", &nrrd_bytes(hdr, &[1, 2, 3, 4, 5, 6, 7, 8]));
     let l = nrrd::load(&p).unwrap();
     let g = l.volume.geometry();
     assert_eq!(g.spacing, [1.0, 2.0, 3.0]);
     assert_eq!(g.origin, [-5.0, -6.0, 7.0]);
     assert_eq!(g.direction, Mat3::diag([-1.0, -1.0, 1.0]));
     // The same world point either way: voxel (1,1,1) is RAS (6,8,10) = LPS (-6,-8,10).
-    assert_eq!(
-        l.volume.world_from_index([1.0, 1.0, 1.0]).to_array(),
-        [-6.0, -8.0, 10.0]
-    );
+    assert_eq!(l.volume.world_from_index([1.0, 1.0, 1.0]).to_array(), [-6.0, -8.0, 10.0]);
     assert_eq!(l.volume.mapping(), ValueMapping::IDENTITY);
     assert_eq!(l.volume.get(1, 1, 1), 8);
-    assert!(
-        l.info.notes.iter().any(|n| n.contains("LPS")),
-        "{:?}",
-        l.info.notes
-    );
+    assert!(l.info.notes.iter().any(|n| n.contains("LPS")), "{:?}", l.info.notes);
 }
 
 #[test]
@@ -298,9 +266,7 @@ fn nrrd_oblique_directions_are_normalized() {
 fn nrrd_spacings_without_directions() {
     let dir = scratch("nrrd_spacings");
     let hdr = "type: float\ndimension: 3\nsizes: 2 2 2\nspacings: 0.5 0.5 1.25\nendian: big\nencoding: raw";
-    let data: Vec<u8> = (0..8)
-        .flat_map(|i| (i as f32 * 0.25).to_be_bytes())
-        .collect();
+    let data: Vec<u8> = (0..8).flat_map(|i| (i as f32 * 0.25).to_be_bytes()).collect();
     let p = write_file(&dir, "sp.nrrd", &nrrd_bytes(hdr, &data));
     let l = nrrd::load(&p).unwrap();
     assert_eq!(l.volume.geometry().spacing, [0.5, 0.5, 1.25]);
@@ -338,6 +304,24 @@ fn nrrd_gzip_and_zlib() {
     let v = nrrd::load(&p).unwrap().volume;
     assert_eq!(v.value(3, 2, 1), hu[23] as f64);
 
+    // A trailing newline after the gzip member is ignored (as zlib's gzread does).
+    let mut trailing = gzip(&i16_le(&hu));
+    trailing.push(b'\n');
+    let p = write_file(&dir, "gz-newline.nrrd", &nrrd_bytes(&hdr, &trailing));
+    let l = nrrd::load(&p).unwrap();
+    assert_eq!(l.volume.value(3, 2, 1), hu[23] as f64);
+    assert!(
+        l.info.notes.iter().any(|n| n.contains("after the last gzip member")),
+        "{:?}",
+        l.info.notes
+    );
+    // Two concatenated members are one stream.
+    let bytes = i16_le(&hu);
+    let mut two = gzip(&bytes[..20]);
+    two.extend(gzip(&bytes[20..]));
+    let p = write_file(&dir, "gz-two.nrrd", &nrrd_bytes(&hdr, &two));
+    assert_eq!(nrrd::load(&p).unwrap().volume.value(3, 2, 1), hu[23] as f64);
+
     let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
     z.write_all(&i16_le(&hu)).unwrap();
     let hdr = HDR_I16.replace("encoding: raw", "encoding: gz");
@@ -349,11 +333,7 @@ fn nrrd_gzip_and_zlib() {
 fn nrrd_ascii_and_hex() {
     let dir = scratch("nrrd_text");
     let hdr = "type: int\ndimension: 3\nsizes: 2 2 2\nencoding: ascii";
-    let p = write_file(
-        &dir,
-        "a.nrrd",
-        &nrrd_bytes(hdr, b"-5 4 3\n2, 1 0\n60000 7\n"),
-    );
+    let p = write_file(&dir, "a.nrrd", &nrrd_bytes(hdr, b"-5 4 3\n2, 1 0\n60000 7\n"));
     let v = nrrd::load(&p).unwrap().volume;
     assert_eq!(v.value(0, 0, 0), -5.0);
     assert_eq!(v.value(0, 0, 1), 1.0);
@@ -371,19 +351,11 @@ fn nrrd_ascii_and_hex() {
     assert_err(nrrd::load(&p), &p, &["256", "uint8"]);
 
     let hdr = "type: ushort\ndimension: 3\nsizes: 2 2 2\nendian: big\nencoding: hex";
-    let p = write_file(
-        &dir,
-        "h.nrrd",
-        &nrrd_bytes(hdr, b"0001 0002 0003 0004\n0005 0006 0007 ff08\n"),
-    );
+    let p = write_file(&dir, "h.nrrd", &nrrd_bytes(hdr, b"0001 0002 0003 0004\n0005 0006 0007 ff08\n"));
     let v = nrrd::load(&p).unwrap().volume;
     assert_eq!(v.get(1, 0, 0), 2);
     assert_eq!(v.get(1, 1, 1), 0xff08);
-    let p = write_file(
-        &dir,
-        "hbad.nrrd",
-        &nrrd_bytes(hdr, b"0001 0002 0003 0004\n0005 0006 0007 zz08\n"),
-    );
+    let p = write_file(&dir, "hbad.nrrd", &nrrd_bytes(hdr, b"0001 0002 0003 0004\n0005 0006 0007 zz08\n"));
     assert_err(nrrd::load(&p), &p, &["hex digit"]);
 }
 
@@ -431,10 +403,7 @@ fn nrrd_detached_with_line_and_byte_skip() {
 
     let hdr = "NRRD0004\ntype: short\ndimension: 3\nsizes: 4 3 2\nendian: little\nencoding: raw\ndata file: v%03d.raw 1 2 1\n";
     let p = write_file(&dir, "pattern.nhdr", hdr.as_bytes());
-    assert!(matches!(
-        nrrd::load(&p).unwrap_err().kind,
-        ErrorKind::Unsupported(_)
-    ));
+    assert!(matches!(nrrd::load(&p).unwrap_err().kind, ErrorKind::Unsupported(_)));
 
     let p = write_file(
         &dir,
@@ -449,21 +418,13 @@ fn nrrd_4d_singleton_and_not() {
     let dir = scratch("nrrd_4d");
     let hdr = "type: uchar\ndimension: 4\nspace: LPS\nsizes: 1 2 2 2\n\
                space directions: none (1,0,0) (0,1,0) (0,0,1)\nkinds: list domain domain domain\nencoding: raw";
-    let p = write_file(
-        &dir,
-        "lead.nrrd",
-        &nrrd_bytes(hdr, &[1, 2, 3, 4, 5, 6, 7, 8]),
-    );
+    let p = write_file(&dir, "lead.nrrd", &nrrd_bytes(hdr, &[1, 2, 3, 4, 5, 6, 7, 8]));
     let v = nrrd::load(&p).unwrap().volume;
     assert_eq!(v.dims(), [2, 2, 2]);
     assert_eq!(v.get(1, 1, 1), 8);
 
     let hdr = "type: uchar\ndimension: 4\nsizes: 2 2 2 1\nencoding: raw";
-    let p = write_file(
-        &dir,
-        "trail.nrrd",
-        &nrrd_bytes(hdr, &[1, 2, 3, 4, 5, 6, 7, 8]),
-    );
+    let p = write_file(&dir, "trail.nrrd", &nrrd_bytes(hdr, &[1, 2, 3, 4, 5, 6, 7, 8]));
     assert_eq!(nrrd::load(&p).unwrap().volume.dims(), [2, 2, 2]);
 
     let hdr = "type: uchar\ndimension: 4\nsizes: 2 2 2 3\nkinds: domain domain domain time\nencoding: raw";
@@ -471,13 +432,9 @@ fn nrrd_4d_singleton_and_not() {
     let e = assert_err(nrrd::load(&p), &p, &["axis 3", "time", "3 samples"]);
     assert!(matches!(e.kind, ErrorKind::Unsupported(_)));
 
-    let hdr =
-        "type: uchar\ndimension: 3\nsizes: 3 4 4\nkinds: RGB-color domain domain\nencoding: raw";
+    let hdr = "type: uchar\ndimension: 3\nsizes: 3 4 4\nkinds: RGB-color domain domain\nencoding: raw";
     let p = write_file(&dir, "rgb.nrrd", &nrrd_bytes(hdr, &[0; 48]));
-    assert!(matches!(
-        nrrd::load(&p).unwrap_err().kind,
-        ErrorKind::Unsupported(_)
-    ));
+    assert!(matches!(nrrd::load(&p).unwrap_err().kind, ErrorKind::Unsupported(_)));
 
     let hdr = "type: uchar\ndimension: 2\nsizes: 4 4\nencoding: raw";
     let p = write_file(&dir, "2d.nrrd", &nrrd_bytes(hdr, &[0; 16]));
@@ -492,18 +449,14 @@ fn nrrd_measurement_frame_and_unknown_fields_are_noted() {
                measurement frame: (1,0,0) (0,1,0) (0,0,1)\nfrobnicate: yes\nencoding: raw";
     let p = write_file(&dir, "mf.nrrd", &nrrd_bytes(hdr, &[0; 8]));
     let notes = nrrd::load(&p).unwrap().info.notes;
-    assert!(
-        notes.iter().any(|n| n.contains("measurement frame")),
-        "{notes:?}"
-    );
+    assert!(notes.iter().any(|n| n.contains("measurement frame")), "{notes:?}");
     assert!(notes.iter().any(|n| n.contains("frobnicate")), "{notes:?}");
 }
 
 #[test]
 fn nrrd_crlf_header() {
     let dir = scratch("nrrd_crlf");
-    let mut b = b"NRRD0005\r\ntype: uchar\r\ndimension: 3\r\nsizes: 2 2 2\r\nencoding: raw\r\n\r\n"
-        .to_vec();
+    let mut b = b"NRRD0005\r\ntype: uchar\r\ndimension: 3\r\nsizes: 2 2 2\r\nencoding: raw\r\n\r\n".to_vec();
     b.extend([9u8; 8]);
     let p = write_file(&dir, "crlf.nrrd", &b);
     assert_eq!(nrrd::load(&p).unwrap().volume.get(1, 1, 1), 9);
@@ -527,17 +480,31 @@ fn nrrd_truncated_gzip() {
     let hdr = HDR_I16.replace("raw", "gzip");
     let gz = gzip(&i16_le(&ramp(24)));
     for cut in [gz.len() - 1, gz.len() - 9, gz.len() / 2, 12, 1, 0] {
-        let p = write_file(
-            &dir,
-            &format!("cut{cut}.nrrd"),
-            &nrrd_bytes(&hdr, &gz[..cut]),
-        );
+        let p = write_file(&dir, &format!("cut{cut}.nrrd"), &nrrd_bytes(&hdr, &gz[..cut]));
         let e = assert_err(nrrd::load(&p), &p, &[]);
-        assert!(
-            matches!(e.kind, ErrorKind::Truncated(_) | ErrorKind::Invalid(_)),
-            "{e}"
-        );
+        assert!(matches!(e.kind, ErrorKind::Truncated(_) | ErrorKind::Invalid(_)), "{e}");
     }
+    // All data present but the trailer's CRC is wrong.
+    let mut bad_crc = gz.clone();
+    let at = gz.len() - 8;
+    bad_crc[at] ^= 0xff;
+    let p = write_file(&dir, "crc.nrrd", &nrrd_bytes(&hdr, &bad_crc));
+    let e = assert_err(nrrd::load(&p), &p, &["corrupt"]);
+    assert!(matches!(e.kind, ErrorKind::Invalid(_)), "{e}");
+}
+
+#[test]
+fn nrrd_gzip_byte_skip_applies_to_decompressed_data() {
+    let dir = scratch("gz_skip");
+    let hu = ramp(24);
+    let mut raw = b"0123456789".to_vec();
+    raw.extend(i16_le(&hu));
+    let hdr = format!("{}\nbyte skip: 10", HDR_I16.replace("raw", "gzip"));
+    let p = write_file(&dir, "skip.nrrd", &nrrd_bytes(&hdr, &gzip(&raw)));
+    assert_eq!(nrrd::load(&p).unwrap().volume.value(3, 2, 1), hu[23] as f64);
+    let hdr = format!("{}\nbyte skip: 100", HDR_I16.replace("raw", "gzip"));
+    let p = write_file(&dir, "skip-past.nrrd", &nrrd_bytes(&hdr, &gzip(&raw)));
+    assert_err(nrrd::load(&p), &p, &["byte skip: 100"]);
 }
 
 #[test]
@@ -577,11 +544,7 @@ fn nrrd_huge_sizes_fail_fast() {
     let dir = scratch("bad_huge");
     for enc in ["raw", "gzip", "ascii"] {
         let hdr = format!("type: short\ndimension: 3\nsizes: 1000000 1000000 1000000\nendian: little\nencoding: {enc}");
-        let p = write_file(
-            &dir,
-            &format!("huge-{enc}.nrrd"),
-            &nrrd_bytes(&hdr, &[0; 16]),
-        );
+        let p = write_file(&dir, &format!("huge-{enc}.nrrd"), &nrrd_bytes(&hdr, &[0; 16]));
         let t = Instant::now();
         let e = assert_err(nrrd::load(&p), &p, &["too large"]);
         assert!(matches!(e.kind, ErrorKind::Volume(_)));
@@ -610,36 +573,16 @@ fn nrrd_bad_header_fields() {
             &["unknown type", "quaternion"],
             false,
         ),
-        (
-            "int64",
-            HDR_I16.replace("short", "long long"),
-            &["64-bit"],
-            true,
-        ),
+        ("int64", HDR_I16.replace("short", "long long"), &["64-bit"], true),
         (
             "unknown-enc",
             HDR_I16.replace("encoding: raw", "encoding: lzma9"),
             &["unknown encoding", "lzma9"],
             false,
         ),
-        (
-            "bzip2",
-            HDR_I16.replace("encoding: raw", "encoding: bzip2"),
-            &["bzip2"],
-            true,
-        ),
-        (
-            "no-sizes",
-            HDR_I16.replace("sizes: 4 3 2\n", ""),
-            &["'sizes' is missing"],
-            false,
-        ),
-        (
-            "no-type",
-            HDR_I16.replace("type: short\n", ""),
-            &["'type' is missing"],
-            false,
-        ),
+        ("bzip2", HDR_I16.replace("encoding: raw", "encoding: bzip2"), &["bzip2"], true),
+        ("no-sizes", HDR_I16.replace("sizes: 4 3 2\n", ""), &["'sizes' is missing"], false),
+        ("no-type", HDR_I16.replace("type: short\n", ""), &["'type' is missing"], false),
         (
             "no-dimension",
             HDR_I16.replace("dimension: 3\n", ""),
@@ -658,48 +601,18 @@ fn nrrd_bad_header_fields() {
             &["'endian' is missing"],
             false,
         ),
-        (
-            "bad-endian",
-            HDR_I16.replace("little", "middle"),
-            &["middle"],
-            false,
-        ),
-        (
-            "sizes-junk",
-            HDR_I16.replace("4 3 2", "4 x 2"),
-            &["sizes", "'x'"],
-            false,
-        ),
-        (
-            "sizes-zero",
-            HDR_I16.replace("4 3 2", "4 0 2"),
-            &["sizes", "'0'"],
-            false,
-        ),
-        (
-            "sizes-count",
-            HDR_I16.replace("4 3 2", "4 3"),
-            &["2 sizes", "dimension 3"],
-            false,
-        ),
-        (
-            "sizes-one",
-            HDR_I16.replace("4 3 2", "4 3 1"),
-            &["at least 2"],
-            false,
-        ),
+        ("bad-endian", HDR_I16.replace("little", "middle"), &["middle"], false),
+        ("sizes-junk", HDR_I16.replace("4 3 2", "4 x 2"), &["sizes", "'x'"], false),
+        ("sizes-zero", HDR_I16.replace("4 3 2", "4 0 2"), &["sizes", "'0'"], false),
+        ("sizes-count", HDR_I16.replace("4 3 2", "4 3"), &["2 sizes", "dimension 3"], false),
+        ("sizes-one", HDR_I16.replace("4 3 2", "4 3 1"), &["at least 2"], false),
         (
             "dimension-junk",
             HDR_I16.replace("dimension: 3", "dimension: three"),
             &["three"],
             false,
         ),
-        (
-            "duplicate",
-            format!("{HDR_I16}\ntype: short"),
-            &["appears twice"],
-            false,
-        ),
+        ("duplicate", format!("{HDR_I16}\ntype: short"), &["appears twice"], false),
         (
             "garbage-line",
             format!("{HDR_I16}\nthis is not a field"),
@@ -736,18 +649,8 @@ fn nrrd_bad_header_fields() {
             &["space origin"],
             false,
         ),
-        (
-            "byte-skip",
-            format!("{HDR_I16}\nbyte skip: -7"),
-            &["byte skip", "-7"],
-            false,
-        ),
-        (
-            "line-skip-past",
-            format!("{HDR_I16}\nline skip: 1000"),
-            &["line skip"],
-            false,
-        ),
+        ("byte-skip", format!("{HDR_I16}\nbyte skip: -7"), &["byte skip", "-7"], false),
+        ("line-skip-past", format!("{HDR_I16}\nline skip: 1000"), &["line skip"], false),
         ("version", HDR_I16.to_string(), &["NRRD version"], true),
     ];
     for (name, hdr, needles, unsupported) in cases {
@@ -757,11 +660,7 @@ fn nrrd_bad_header_fields() {
         }
         let p = write_file(&dir, &format!("{name}.nrrd"), &bytes);
         let e = assert_err(nrrd::load(&p), &p, needles);
-        assert_eq!(
-            matches!(e.kind, ErrorKind::Unsupported(_)),
-            *unsupported,
-            "{name}: {e}"
-        );
+        assert_eq!(matches!(e.kind, ErrorKind::Unsupported(_)), *unsupported, "{name}: {e}");
     }
 }
 
@@ -911,10 +810,7 @@ fn png_rgba_and_rgb_roundtrip() {
     let p = dir.join("a.png");
     png_out::write_png_rgba8(&p, w, h, &rgba).unwrap();
     let (info, pixels) = decode_png(&p);
-    assert_eq!(
-        (info.width, info.height, info.color_type),
-        (w, h, png::ColorType::Rgba)
-    );
+    assert_eq!((info.width, info.height, info.color_type), (w, h, png::ColorType::Rgba));
     assert_eq!(pixels, rgba);
 
     let rgb: Vec<u8> = (0..w * h * 3).map(|i| (i * 7 % 256) as u8).collect();
@@ -925,11 +821,7 @@ fn png_rgba_and_rgb_roundtrip() {
     assert_eq!(pixels, rgb);
 
     let p = dir.join("bad.png");
-    assert_err(
-        png_out::write_png_rgba8(&p, w, h, &rgb),
-        &p,
-        &["45 bytes", "needs 60"],
-    );
+    assert_err(png_out::write_png_rgba8(&p, w, h, &rgb), &p, &["45 bytes", "needs 60"]);
     assert!(!p.exists());
 }
 
@@ -946,16 +838,11 @@ fn decode_png(p: &Path) -> (png::OutputInfo, Vec<u8>) {
 // Sample data (scripts/fetch-sample-data.sh)
 
 fn sample(name: &str) -> Option<PathBuf> {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../data")
-        .join(name);
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name);
     if p.exists() {
         Some(p)
     } else {
-        println!(
-            "note: {} absent; run scripts/fetch-sample-data.sh to test it",
-            p.display()
-        );
+        println!("note: {} absent; run scripts/fetch-sample-data.sh to test it", p.display());
         None
     }
 }
@@ -975,20 +862,11 @@ fn sample_ct_chest() {
     let v = &l.volume;
     assert_eq!(v.dims(), [128, 128, 34]);
     let g = v.geometry();
-    assert_eq!(
-        g.spacing,
-        [3.04687595367432, 3.04687595367432, 9.9999999999999964]
-    );
+    assert_eq!(g.spacing, [3.04687595367432, 3.04687595367432, 9.9999999999999964]);
     assert_eq!(g.direction, Mat3::diag([-1.0, -1.0, 1.0]));
-    assert_eq!(
-        g.origin,
-        [193.09599304199222, 216.39599609374994, -340.24999999999994]
-    );
+    assert_eq!(g.origin, [193.09599304199222, 216.39599609374994, -340.24999999999994]);
     assert!(l.info.has_patient_orientation);
-    assert_eq!(
-        (l.info.format.as_str(), l.info.dtype.as_str()),
-        ("nrrd", "int32")
-    );
+    assert_eq!((l.info.format.as_str(), l.info.dtype.as_str()), ("nrrd", "int32"));
 
     // Integral int32 HU are stored exactly (scale 1). -3024 pads outside
     // the scanner's field of view.
@@ -998,11 +876,7 @@ fn sample_ct_chest() {
     // Air outside the body is about -1000 HU, and there is a lot of it.
     let air_hu = v.value(0, 64, 17);
     assert!((-1100.0..=-900.0).contains(&air_hu), "air {air_hu}");
-    let air = v
-        .data()
-        .iter()
-        .filter(|&&s| (-1100.0..=-900.0).contains(&hu(s)))
-        .count();
+    let air = v.data().iter().filter(|&&s| (-1100.0..=-900.0).contains(&hu(s))).count();
     assert!(air > 100_000, "{air} air voxels");
     // Bone is above 300 HU; soft tissue at the centre of the middle slice.
     let bone = v.data().iter().filter(|&&s| hu(s) > 300.0).count();
