@@ -13,11 +13,12 @@ use std::path::{Path, PathBuf};
 
 use brickcast_core::Volume;
 
+pub mod atomic;
+pub mod dicom;
 pub mod error;
-pub mod raw;
 pub mod nrrd;
 pub mod png_out;
-pub mod atomic;
+pub mod raw;
 
 pub use error::{Error, ErrorKind};
 pub use raw::{DType, Endian, RawOptions};
@@ -65,7 +66,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     }
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if meta.is_dir() {
-        return Err(Error::new(path, ErrorKind::Unsupported("directories (DICOM series) are not supported yet".into())));
+        return dicom::load_dir(path, opts);
     }
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") || nrrd::has_magic(path) {
@@ -76,6 +77,9 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
             path,
             ErrorKind::Invalid("a raw file needs --raw-dims and --raw-type (it has no header)".into()),
         ));
+    }
+    if name.ends_with(".dcm") || name.ends_with(".dicom") || !name.contains('.') || dicom::looks_like_dicom(path) {
+        return dicom::load_file(path, opts);
     }
     Err(Error::new(path, ErrorKind::Unsupported(format!("unknown file type '{name}'"))))
 }

@@ -1,0 +1,174 @@
+//! Element-length guard, run on every file before dicom-object reads it.
+//!
+//! Invariant: a file passes only if no element, item or value in it claims
+//! more bytes than the file has left after its header. dicom-object reserves
+//! and zero-fills a buffer of the claimed length *before* reading a value, so
+//! without this check a 674-byte file (pydicom's `UN_sequence.dcm`, whose
+//! undefined-length UN element dicom-rs parses with the wrong VR encoding)
+//! makes it allocate 3.6 GB. The walk uses dicom-rs's own lazy token reader,
+//! so it sees the lengths exactly as the full read will; values are skipped,
+//! never loaded, so the guard allocates nothing sized by the file.
+//!
+//! Not covered: the Deflated Explicit VR Little Endian syntax, whose data set
+//! is compressed (its lengths bound the inflated stream, not the file).
+
+use std::fs::File;
+use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::path::Path;
+
+use dicom_dictionary_std::tags;
+use dicom_encoding::TransferSyntaxIndex;
+use dicom_parser::dataset::lazy_read::LazyDataSetReader;
+use dicom_parser::dataset::LazyDataToken;
+use dicom_parser::StatefulDecode;
+use dicom_transfer_syntax_registry::TransferSyntaxRegistry;
+
+const DEFLATED: [&str; 2] = ["1.2.840.10008.1.2.1.99", "1.2.840.10008.1.2.8.1"];
+
+/// A length that runs past the end of the file.
+#[derive(Debug)]
+pub(crate) struct Overrun {
+    /// The overrun is in the pixel data: the header before it is sound, the
+    /// file is truncated.
+    pub in_pixel_data: bool,
+    pub message: String,
+}
+
+impl From<String> for Overrun {
+    fn from(message: String) -> Self {
+        Overrun {
+            in_pixel_data: false,
+            message,
+        }
+    }
+}
+
+/// Checks the claimed lengths of every element of the DICOM file at `path`.
+/// `Ok` also for files that are not DICOM at all: dicom-object rejects those
+/// without reading any value.
+pub(crate) fn check_lengths(path: &Path) -> Result<(), Overrun> {
+    let mut f = File::open(path).map_err(|e| e.to_string())?;
+    let file_len = f.metadata().map_err(|e| e.to_string())?.len();
+    let mut head = [0u8; 132];
+    let n = read_up_to(&mut f, &mut head).map_err(|e| e.to_string())?;
+    // Where dicom-object finds the meta group (see its `detect_preamble`).
+    let meta_start = if n >= 132 && &head[128..132] == b"DICM" {
+        132
+    } else if n >= 4 && &head[..4] == b"DICM" {
+        4
+    } else {
+        return Ok(());
+    };
+    let (ts_uid, data_start) = walk_meta(&mut f, meta_start, file_len)?;
+    let Some(ts) = TransferSyntaxRegistry.get(&ts_uid) else {
+        return Ok(()); // dicom-object refuses unknown syntaxes before the data set
+    };
+    if DEFLATED.contains(&ts_uid.as_str()) || !ts.can_decode_dataset() {
+        return Ok(());
+    }
+    f.seek(SeekFrom::Start(data_start)).map_err(|e| e.to_string())?;
+    let mut reader = LazyDataSetReader::new_with_ts(BufReader::new(f), ts).map_err(|e| e.to_string())?;
+    let too_long = |what: &str, len: u32, at: Option<u64>, pixels: bool| -> Result<(), Overrun> {
+        let left = at.map_or(file_len, |at| file_len.saturating_sub(at));
+        if len != u32::MAX && len as u64 > left {
+            let message = match at {
+                Some(at) => format!("{what} at byte {at} claims {len} bytes, but the file has only {left} bytes left"),
+                None => format!("{what} claims {len} bytes, more than the whole file ({file_len} bytes)"),
+            };
+            Err(Overrun {
+                in_pixel_data: pixels,
+                message,
+            })
+        } else {
+            Ok(())
+        }
+    };
+    let malformed = |e: &dyn std::fmt::Display| format!("malformed data set: {e}");
+    let mut in_pixel_sequence = false;
+    while let Some(token) = reader.advance() {
+        match token.map_err(|e| malformed(&e))? {
+            LazyDataToken::ElementHeader(h) => too_long(&format!("element {}", h.tag), h.len.0, None, h.tag == tags::PIXEL_DATA)?,
+            LazyDataToken::SequenceStart { tag, len } => too_long(&format!("sequence {tag}"), len.0, None, false)?,
+            LazyDataToken::PixelSequenceStart => in_pixel_sequence = true,
+            LazyDataToken::ItemStart { len } => too_long("item", len.0, None, in_pixel_sequence)?,
+            LazyDataToken::LazyValue { header, decoder } => {
+                let pixels = header.tag == tags::PIXEL_DATA;
+                too_long(&format!("value of {}", header.tag), header.len.0, Some(decoder.position()), pixels)?;
+                decoder.skip_bytes(header.len.0).map_err(|e| Overrun {
+                    in_pixel_data: pixels,
+                    message: malformed(&e),
+                })?;
+            }
+            LazyDataToken::LazyItemValue { len, decoder } => {
+                too_long("pixel data fragment", len, Some(decoder.position()), true)?;
+                decoder.skip_bytes(len).map_err(|e| Overrun {
+                    in_pixel_data: true,
+                    message: malformed(&e),
+                })?;
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Walks the file meta group (always explicit VR little endian) from
+/// `start`; returns the transfer syntax UID and where the data set begins.
+fn walk_meta(f: &mut File, start: u64, file_len: u64) -> Result<(String, u64), String> {
+    f.seek(SeekFrom::Start(start)).map_err(|e| e.to_string())?;
+    let mut r = BufReader::new(f);
+    let mut pos = start;
+    let mut ts = String::new();
+    loop {
+        let mut h = [0u8; 8];
+        if read_up_to(&mut r, &mut h).map_err(|e| e.to_string())? < 8 {
+            break;
+        }
+        let group = u16::from_le_bytes([h[0], h[1]]);
+        if group != 0x0002 {
+            break;
+        }
+        let element = u16::from_le_bytes([h[2], h[3]]);
+        let vr = [h[4], h[5]];
+        let long = matches!(
+            &vr,
+            b"OB" | b"OD" | b"OF" | b"OL" | b"OV" | b"OW" | b"SQ" | b"UC" | b"UN" | b"UR" | b"UT" | b"SV" | b"UV"
+        );
+        let (len, header) = if long {
+            let mut l = [0u8; 4];
+            r.read_exact(&mut l).map_err(|e| e.to_string())?;
+            (u32::from_le_bytes(l) as u64, 12)
+        } else {
+            (u16::from_le_bytes([h[6], h[7]]) as u64, 8)
+        };
+        pos += header;
+        if pos + len > file_len {
+            return Err(format!(
+                "meta element (0002,{element:04X}) claims {len} bytes, but the file has only {} bytes left",
+                file_len.saturating_sub(pos)
+            ));
+        }
+        if element == 0x0010 && len <= 64 {
+            let mut v = vec![0u8; len as usize];
+            r.read_exact(&mut v).map_err(|e| e.to_string())?;
+            ts = String::from_utf8_lossy(&v)
+                .trim_matches(|c: char| c == '\0' || c == ' ')
+                .to_string();
+        } else {
+            r.seek_relative(len as i64).map_err(|e| e.to_string())?;
+        }
+        pos += len;
+    }
+    Ok((ts, pos))
+}
+
+fn read_up_to(r: &mut impl Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match r.read(&mut buf[n..])? {
+            0 => break,
+            k => n += k,
+        }
+    }
+    Ok(n)
+}
