@@ -158,6 +158,12 @@ pub struct ViewArgs {
     /// Which renderer: the reference raycaster (the specification) or the fast one.
     #[arg(long, value_enum, default_value_t = RendererArg::Fast)]
     pub renderer: RendererArg,
+    /// Crop box in world (LPS) mm: X0,Y0,Z0,X1,Y1,Z1.
+    #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", value_parser = parse_crop, allow_hyphen_values = true)]
+    pub crop: Option<[[f64; 3]; 2]>,
+    /// Clip plane in world mm: point and normal PX,PY,PZ,NX,NY,NZ; the side the normal points to is kept.
+    #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", value_parser = parse_six, allow_hyphen_values = true)]
+    pub clip: Option<[[f64; 3]; 2]>,
     /// Moves the camera towards the focal point (VTK Dolly); > ~1.5 flies a perspective camera into the volume.
     #[arg(long, default_value_t = 1.0)]
     pub dolly: f64,
@@ -254,6 +260,22 @@ pub fn parse_color(s: &str) -> Result<[f64; 3], String> {
         return Err(format!("'{s}': colour components must be in [0, 1]"));
     }
     Ok([v[0], v[1], v[2]])
+}
+
+pub fn parse_six(s: &str) -> Result<[[f64; 3]; 2], String> {
+    let v: Vec<f64> = parse_list(s, ',', 6, "numbers")?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("'{s}': values must be finite"));
+    }
+    Ok([[v[0], v[1], v[2]], [v[3], v[4], v[5]]])
+}
+
+pub fn parse_crop(s: &str) -> Result<[[f64; 3]; 2], String> {
+    let b = parse_six(s)?;
+    if (0..3).any(|a| b[0][a] >= b[1][a]) {
+        return Err(format!("'{s}': the crop box needs X0 < X1, Y0 < Y1, Z0 < Z1"));
+    }
+    Ok(b)
 }
 
 pub fn parse_size(s: &str) -> Result<(usize, usize), String> {

@@ -1,6 +1,5 @@
 //! The subcommands.
 
-
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
@@ -9,7 +8,8 @@ use brickcast_core::render::VolumeInfo;
 use brickcast_core::shading::GradientEstimator;
 use brickcast_core::transfer::presets;
 use brickcast_core::{
-    reference, BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, TransferFunction, Traversal, ViewSettings, Volume,
+    reference, BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, TransferFunction, Traversal,
+    ViewSettings, Volume,
 };
 use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
 
@@ -105,6 +105,10 @@ pub fn settings(v: &ViewArgs) -> RenderSettings {
         },
         ert_threshold: v.ert,
         jitter: v.jitter == OnOff::On,
+        clipping: brickcast_core::ray::Clipping {
+            crop: v.crop,
+            plane: v.clip,
+        },
         view: ViewSettings {
             projection: match v.projection {
                 ProjectionArg::Ortho => Projection::Orthographic,
@@ -185,7 +189,10 @@ fn debug_pixel(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings
     let shape = BrickShape::new(v.brick)?;
     let layout = brickcast_core::volume::BrickedLayout::new(volume, shape);
     println!("pixel {x},{y}: {} samples, final premultiplied RGBA {:?}", samples.len(), rgba);
-    println!("{:>6} {:>28} {:>18} {:>6} {:>4} {:>9} {:>32} {:>8}", "m", "position (voxel)", "cell", "brick", "case", "value", "rgba", "acc_a");
+    println!(
+        "{:>6} {:>28} {:>18} {:>6} {:>4} {:>9} {:>32} {:>8}",
+        "m", "position (voxel)", "cell", "brick", "case", "value", "rgba", "acc_a"
+    );
     for s in &samples {
         let [i, j, k] = s.cell;
         println!(
@@ -233,7 +240,10 @@ fn info(a: InfoArgs) -> Result<()> {
         println!("origin      {:.3}, {:.3}, {:.3} mm (LPS)", g.origin[0], g.origin[1], g.origin[2]);
         for r in 0..3 {
             let label = if r == 0 { "direction" } else { "" };
-            println!("{label:11} {:>8.5} {:>8.5} {:>8.5}", g.direction.m[r][0], g.direction.m[r][1], g.direction.m[r][2]);
+            println!(
+                "{label:11} {:>8.5} {:>8.5} {:>8.5}",
+                g.direction.m[r][0], g.direction.m[r][1], g.direction.m[r][2]
+            );
         }
         println!("value range {lo} .. {hi}");
         println!("memory      {:.1} MiB (16-bit samples)", v.size_bytes() as f64 / (1 << 20) as f64);
@@ -257,4 +267,3 @@ fn write_phantom(a: PhantomArgs) -> Result<()> {
     eprintln!("wrote {} ({:?}, {:.1} s)", a.output.display(), a.size, t.elapsed().as_secs_f64());
     Ok(())
 }
-

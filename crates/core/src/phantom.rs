@@ -68,7 +68,7 @@ pub fn hu_at(u: [f64; 3], w: f64) -> f64 {
     layer(body, 30.0); // skin
     layer(body + 0.012, -90.0); // subcutaneous fat
     layer(body + 0.04, 40.0); // muscle and soft tissue
-    // Skull: shell between two scaled ellipsoids, cut at the skull base.
+                              // Skull: shell between two scaled ellipsoids, cut at the skull base.
     let outer = ellipsoid(u, head_c, head_r.map(|r| r * 0.95));
     let inner = ellipsoid(u, head_c, head_r.map(|r| r * 0.86));
     let base = -0.08 - z;
@@ -84,14 +84,18 @@ pub fn hu_at(u: [f64; 3], w: f64) -> f64 {
     // Cervical vertebrae: bodies with discs, and the arch behind the canal.
     let level = ((z + 1.0) / 0.15).rem_euclid(1.0);
     // Signed distance to the vertebra's span along z: > 0 inside a disc.
-    let disc = if level < 0.2 { 0.2 - level } else { -(level - 0.2).min(1.0 - level) } * 0.15;
+    let disc = if level < 0.2 {
+        0.2 - level
+    } else {
+        -(level - 0.2).min(1.0 - level)
+    } * 0.15;
     let vb = cylinder(u, [0.0, 0.16], [0.12, 0.1], -1.2, -0.02).max(disc);
     layer(vb, 900.0);
     layer(cylinder(u, [0.0, 0.16], [0.09, 0.07], -1.2, -0.02).max(disc), 280.0);
     let arch = cylinder(u, [0.0, 0.33], [0.09, 0.08], -1.2, -0.02).max(disc);
     layer(arch, 800.0);
     layer(cylinder(u, [0.0, 0.33], [0.06, 0.05], -1.2, 0.0), 20.0); // spinal canal
-    // Carotids: curved tubes up the neck into the skull base.
+                                                                    // Carotids: curved tubes up the neck into the skull base.
     for side in [-1.0, 1.0] {
         let cx = side * (0.21 - 0.05 * sq(z + 1.0) / 1.3);
         let cy = -0.05 + 0.05 * (3.0 * z).sin();
@@ -105,7 +109,9 @@ pub fn hu_at(u: [f64; 3], w: f64) -> f64 {
 
 /// Deterministic noise in [-1, 1) from a voxel index (a 64-bit mix hash).
 fn noise(i: usize, j: usize, k: usize) -> f64 {
-    let mut h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ (k as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+    let mut h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (k as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
     h ^= h >> 31;
     h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
     h ^= h >> 29;

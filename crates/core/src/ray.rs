@@ -47,6 +47,67 @@ pub struct VoxelBox {
     pub hi: [f64; 3],
 }
 
+/// Regions of world space that rays are restricted to, besides the volume.
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Clipping {
+    /// Axis-aligned crop box in world (LPS) millimetres: `[lo, hi]`.
+    pub crop: Option<[[f64; 3]; 2]>,
+    /// Clip plane `(point, normal)` in world mm: the half-space
+    /// `(p − point)·normal ≥ 0` is kept.
+    pub plane: Option<[[f64; 3]; 2]>,
+}
+
+impl Clipping {
+    /// Checks for finite numbers, a non-empty box and a non-zero normal.
+    pub fn validate(&self) -> Result<(), String> {
+        if let Some([lo, hi]) = self.crop {
+            if lo.iter().chain(&hi).any(|v| !v.is_finite()) || (0..3).any(|a| lo[a] >= hi[a]) {
+                return Err(format!("crop box {lo:?}..{hi:?} must be finite with lo < hi on every axis"));
+            }
+        }
+        if let Some([p, n]) = self.plane {
+            if p.iter().chain(&n).any(|v| !v.is_finite()) || n.iter().map(|v| v * v).sum::<f64>() < 1e-18 {
+                return Err("clip plane needs a finite point and a non-zero normal".into());
+            }
+        }
+        Ok(())
+    }
+
+    /// Narrows `[t0, t1]` (units of `step` along `o + t·step`, world space).
+    fn clip(&self, o: Point3, step: Vec3, t0: &mut f64, t1: &mut f64) {
+        let (o, s) = (o.to_array(), step.to_array());
+        if let Some([lo, hi]) = self.crop {
+            for a in 0..3 {
+                if s[a].abs() < 1e-300 {
+                    if o[a] < lo[a] || o[a] > hi[a] {
+                        *t1 = f64::NEG_INFINITY;
+                    }
+                } else {
+                    let ta = (lo[a] - o[a]) / s[a];
+                    let tb = (hi[a] - o[a]) / s[a];
+                    *t0 = t0.max(ta.min(tb));
+                    *t1 = t1.min(ta.max(tb));
+                }
+            }
+        }
+        if let Some([p, n]) = self.plane {
+            // (o + t s − p)·n ≥ 0  ⇔  t (s·n) ≥ (p − o)·n
+            let sn = s[0] * n[0] + s[1] * n[1] + s[2] * n[2];
+            let rhs = (p[0] - o[0]) * n[0] + (p[1] - o[1]) * n[1] + (p[2] - o[2]) * n[2];
+            if sn.abs() < 1e-300 {
+                if rhs > 0.0 {
+                    *t1 = f64::NEG_INFINITY;
+                }
+            } else if sn > 0.0 {
+                *t0 = t0.max(rhs / sn);
+            } else {
+                *t1 = t1.min(rhs / sn);
+            }
+        }
+    }
+}
+
 /// Everything needed to turn pixels into [`Ray`]s for one frame.
 #[derive(Clone, Debug)]
 pub struct RayGenerator {
@@ -57,6 +118,7 @@ pub struct RayGenerator {
     width: usize,
     height: usize,
     jitter: bool,
+    clipping: Clipping,
     /// Transposed inverse of world_from_voxel's linear part: maps a voxel-space
     /// gradient to a world-space one.
     pub normal_from_gradient: [[f32; 3]; 3],
@@ -64,7 +126,16 @@ pub struct RayGenerator {
 
 impl RayGenerator {
     /// `sample_distance` in mm; `bounds` the voxel box rays are clipped to.
-    pub fn new(camera: Camera, geometry: &Geometry, bounds: VoxelBox, sample_distance: f64, width: usize, height: usize, jitter: bool) -> Self {
+    pub fn new(
+        camera: Camera,
+        geometry: &Geometry,
+        bounds: VoxelBox,
+        sample_distance: f64,
+        width: usize,
+        height: usize,
+        jitter: bool,
+        clipping: Clipping,
+    ) -> Self {
         let voxel_from_world = geometry.voxel_from_world();
         let nfg: Mat3 = voxel_from_world.linear.transpose();
         RayGenerator {
@@ -75,6 +146,7 @@ impl RayGenerator {
             width,
             height,
             jitter,
+            clipping,
             normal_from_gradient: nfg.to_f32(),
         }
     }
@@ -111,12 +183,15 @@ impl RayGenerator {
                 t1 = t1.min(ta.max(tb));
             }
         }
+        // Crop box and clip plane: the same parameter t in world space.
+        self.clipping.clip(ow, dw * self.sample_distance, &mut t0, &mut t1);
         // Samples at n + j, in front of the origin only (the eye may be inside the box).
         let j = if self.jitter { pixel_jitter(px, py) } else { 0.0 };
         let n0 = (t0.max(0.0) - j).ceil().max(0.0);
         let n1 = (t1 - j).floor();
         let to_eye = (-dw).to_f32();
-        if !(n1 >= n0) || !n0.is_finite() {
+        // NaN-safe: a ray that misses has n1 < n0 or non-finite bounds.
+        if n1.partial_cmp(&n0) != Some(std::cmp::Ordering::Greater) && n1 != n0 || !n0.is_finite() {
             return Ray {
                 o: [0.0; 3],
                 d: [0.0; 3],

@@ -82,7 +82,13 @@ pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut de
                         gradient(&nbh, frame.gradient)
                     });
                     let g = trilinear3(&grads, f);
-                    let c = shade([rgba[0], rgba[1], rgba[2]], g, &frame.rays.normal_from_gradient, ray.to_eye, &frame.lighting);
+                    let c = shade(
+                        [rgba[0], rgba[1], rgba[2]],
+                        g,
+                        &frame.rays.normal_from_gradient,
+                        ray.to_eye,
+                        &frame.lighting,
+                    );
                     rgba = [c[0], c[1], c[2], rgba[3]];
                 }
                 composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);

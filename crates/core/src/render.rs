@@ -8,7 +8,7 @@
 use crate::camera::{Camera, CameraError, ViewSettings};
 use crate::composite::BlendMode;
 use crate::math::Point3;
-use crate::ray::{RayGenerator, VoxelBox};
+use crate::ray::{Clipping, RayGenerator, VoxelBox};
 use crate::shading::{GradientEstimator, Lighting};
 use crate::transfer::{ClassificationTable, TransferFunction};
 use crate::volume::{Geometry, ValueMapping, Volume};
@@ -21,12 +21,16 @@ pub const MAX_IMAGE_EDGE: usize = 16384;
 pub enum RenderError {
     #[error("image size {0}x{1} is invalid (each side 1..={MAX_IMAGE_EDGE})")]
     BadSize(usize, usize),
-    #[error("sample distance {0} mm is invalid: it must be finite, > 0 and between 1/64 of the smallest spacing and the volume's diagonal")]
+    #[error(
+        "sample distance {0} mm is invalid: it must be finite, > 0 and between 1/64 of the smallest spacing and the volume's diagonal"
+    )]
     BadSampleDistance(f64),
     #[error("early ray termination threshold {0} is invalid: it must be in (0, 1] (1 switches it off)")]
     BadErt(f32),
     #[error("lighting coefficients must be finite and >= 0")]
     BadLighting,
+    #[error("{0}")]
+    BadClipping(String),
     #[error(transparent)]
     Camera(#[from] CameraError),
 }
@@ -48,6 +52,8 @@ pub struct RenderSettings {
     /// Offset each pixel's samples by a fixed per-pixel fraction of the sample
     /// distance (see `ray`), against wood-grain artifacts.
     pub jitter: bool,
+    /// Crop box and clip plane (world mm), honoured by every renderer.
+    pub clipping: Clipping,
     pub view: ViewSettings,
 }
 
@@ -63,6 +69,7 @@ impl Default for RenderSettings {
             lighting: Lighting::default(),
             ert_threshold: 0.99,
             jitter: true,
+            clipping: Clipping::default(),
             view: ViewSettings::default(),
         }
     }
@@ -127,10 +134,14 @@ impl RenderSettings {
             return Err(RenderError::BadErt(self.ert_threshold));
         }
         let l = &self.lighting;
-        if ![l.ambient, l.diffuse, l.specular, l.specular_power].iter().all(|v| v.is_finite() && *v >= 0.0) {
+        if ![l.ambient, l.diffuse, l.specular, l.specular_power]
+            .iter()
+            .all(|v| v.is_finite() && *v >= 0.0)
+        {
             return Err(RenderError::BadLighting);
         }
         self.view.validate()?;
+        self.clipping.validate().map_err(RenderError::BadClipping)?;
         Ok(())
     }
 
@@ -159,7 +170,16 @@ impl Frame {
         let (lo, hi) = info.world_bounds();
         let camera = Camera::frame(lo, hi, &settings.view);
         let dist = settings.sample_distance_mm(info);
-        let rays = RayGenerator::new(camera, &info.geometry, info.voxel_box(), dist, settings.width, settings.height, settings.jitter);
+        let rays = RayGenerator::new(
+            camera,
+            &info.geometry,
+            info.voxel_box(),
+            dist,
+            settings.width,
+            settings.height,
+            settings.jitter,
+            settings.clipping,
+        );
         let table = ClassificationTable::for_range(tf, info.mapping, info.stored_range.0, info.stored_range.1, dist);
         Ok(Frame {
             rays,
@@ -196,7 +216,12 @@ impl Image {
         let mut out = Vec::with_capacity(self.pixels.len() * 4);
         for p in &self.pixels {
             let t = 1.0 - p[3].clamp(0.0, 1.0);
-            out.extend_from_slice(&[q(p[0] + t * background[0]), q(p[1] + t * background[1]), q(p[2] + t * background[2]), 255]);
+            out.extend_from_slice(&[
+                q(p[0] + t * background[0]),
+                q(p[1] + t * background[1]),
+                q(p[2] + t * background[2]),
+                255,
+            ]);
         }
         out
     }

@@ -45,6 +45,8 @@ pub enum Traversal {
 /// Rays handed to one SMT lane at a time within a block.
 const SMT_CHUNK: usize = 16;
 
+// One per renderer, never moved in a hot path: the variants' sizes don't matter.
+#[allow(clippy::large_enum_variant)]
 enum Storage {
     Linear(LinearLayout),
     Bricked(BrickedLayout, BlockLists),

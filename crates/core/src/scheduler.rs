@@ -37,13 +37,17 @@ pub enum ParallelError {
 }
 
 impl Parallelism {
-    /// Detected physical cores, with the detected threads per core.
+    /// Detected physical cores, with the detected threads per core;
+    /// `BRICKCAST_THREADS` and `BRICKCAST_SMT` override them (the test
+    /// suite runs at 1, 2 and 4 threads this way). Invalid values are ignored.
     pub fn detect() -> Self {
         let t = Topology::detect();
-        Parallelism {
-            cores: t.physical,
-            smt: (t.logical / t.physical).max(1),
-        }
+        let env = |name: &str| std::env::var(name).ok().and_then(|v| v.trim().parse::<usize>().ok());
+        let cores = env("BRICKCAST_THREADS").filter(|n| (1..=256).contains(n)).unwrap_or(t.physical);
+        let smt = env("BRICKCAST_SMT")
+            .filter(|n| (1..=8).contains(n))
+            .unwrap_or((t.logical / t.physical).max(1));
+        Parallelism { cores, smt }
     }
     pub fn new(cores: usize, smt: usize) -> Result<Self, ParallelError> {
         if !(1..=256).contains(&cores) {

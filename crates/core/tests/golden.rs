@@ -44,7 +44,10 @@ fn check(case: &str, rgb: &[u8], w: u32, h: u32) -> Result<(), String> {
         return Ok(());
     }
     let Some((gw, gh, want)) = read_png(&path) else {
-        return Err(format!("{case}: no golden image at {} (bless with BRICKCAST_BLESS=1)", path.display()));
+        return Err(format!(
+            "{case}: no golden image at {} (bless with BRICKCAST_BLESS=1)",
+            path.display()
+        ));
     };
     if (gw, gh) != (w, h) || want.len() != rgb.len() {
         return Err(format!("{case}: size {w}x{h} != golden {gw}x{gh}"));
@@ -58,7 +61,10 @@ fn check(case: &str, rgb: &[u8], w: u32, h: u32) -> Result<(), String> {
         write_png(&out.join(format!("{case}.actual.png")), w, h, rgb);
         let amp: Vec<u8> = diffs.iter().map(|d| d.saturating_mul(16)).collect();
         write_png(&out.join(format!("{case}.diff.png")), w, h, &amp);
-        return Err(format!("{case}: max channel difference {max}/255, {off} pixels off by > 1; see {}", out.display()));
+        return Err(format!(
+            "{case}: max channel difference {max}/255, {off} pixels off by > 1; see {}",
+            out.display()
+        ));
     }
     Ok(())
 }
@@ -70,10 +76,21 @@ fn presets_and_blend_modes_on_the_phantom() {
     let mut cases: Vec<(String, TransferFunction, BlendMode, f64)> = presets::PRESETS
         .iter()
         .filter(|p| !p.name.contains("gray"))
-        .map(|p| (p.name.to_string(), presets::preset(p.name, volume.value_range()).unwrap(), BlendMode::Composite, 20.0))
+        .map(|p| {
+            (
+                p.name.to_string(),
+                presets::preset(p.name, volume.value_range()).unwrap(),
+                BlendMode::Composite,
+                20.0,
+            )
+        })
         .collect();
     let gray = presets::preset("ct-gray", volume.value_range()).unwrap();
-    for (name, mode) in [("mip", BlendMode::Mip), ("minip", BlendMode::MinIp), ("average", BlendMode::Average)] {
+    for (name, mode) in [
+        ("mip", BlendMode::Mip),
+        ("minip", BlendMode::MinIp),
+        ("average", BlendMode::Average),
+    ] {
         cases.push((name.to_string(), gray.clone(), mode, 0.0));
     }
     let mut failures = Vec::new();
@@ -82,7 +99,12 @@ fn presets_and_blend_modes_on_the_phantom() {
             width: 128,
             height: 128,
             blend,
-            view: ViewSettings { azimuth: az, elevation: 10.0, zoom: 1.3, ..Default::default() },
+            view: ViewSettings {
+                azimuth: az,
+                elevation: 10.0,
+                zoom: 1.3,
+                ..Default::default()
+            },
             ..Default::default()
         };
         let img = renderer.render(&tf, &s).unwrap();

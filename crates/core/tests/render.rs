@@ -108,7 +108,14 @@ fn homogeneous_cube_composites_to_beer_lambert() {
     let spacing = [1.0, 1.0, 1.0];
     let v = homogeneous([33, 33, 33], 100, spacing);
     let mut checked_continuous = 0;
-    for (alpha, unit, sd) in [(0.05f32, 1.0, 0.5), (0.02, 2.0, 0.25), (0.1, 1.0, 1.0), (0.01, 0.5, 0.3), (0.05, 1.0, 2.0), (0.2, 4.0, 4.0)] {
+    for (alpha, unit, sd) in [
+        (0.05f32, 1.0, 0.5),
+        (0.02, 2.0, 0.25),
+        (0.1, 1.0, 1.0),
+        (0.01, 0.5, 0.3),
+        (0.05, 1.0, 2.0),
+        (0.2, 4.0, 4.0),
+    ] {
         let tf = TransferFunction::new(vec![(0.0, [1.0, 1.0, 1.0])], vec![(0.0, alpha)], unit).unwrap();
         let s = RenderSettings {
             width: 9,
@@ -117,7 +124,10 @@ fn homogeneous_cube_composites_to_beer_lambert() {
             ert_threshold: 1.0,
             jitter: false,
             sample_distance: Some(sd),
-            view: ViewSettings { zoom: 4.0, ..Default::default() },
+            view: ViewSettings {
+                zoom: 4.0,
+                ..Default::default()
+            },
             ..Default::default()
         };
         let img = reference::render(&v, &tf, &s).unwrap();
@@ -129,7 +139,11 @@ fn homogeneous_cube_composites_to_beer_lambert() {
         assert!((n * sd - 32.0).abs() <= sd + 1e-9, "N = {n}");
         // Beer–Lambert for the N·sd mm the samples stand for.
         let want = 1.0 - (1.0 - alpha as f64).powf(n * sd / unit);
-        assert!((center[3] as f64 - want).abs() < 1e-4, "alpha {alpha} unit {unit} sd {sd}: got {} want {want}", center[3]);
+        assert!(
+            (center[3] as f64 - want).abs() < 1e-4,
+            "alpha {alpha} unit {unit} sd {sd}: got {} want {want}",
+            center[3]
+        );
         // And for the continuous 32 mm path, within 1/255 when N·sd = 32.
         if (n * sd - 32.0).abs() < 1e-9 {
             let cont = 1.0 - (1.0 - alpha as f64).powf(32.0 / unit);
@@ -148,7 +162,12 @@ fn mip_of_one_bright_voxel() {
     let (bi, bj, bk) = (20usize, 15usize, 9usize);
     data[bi + 31 * (bj + 31 * bk)] = 2000;
     let v = Volume::from_i16(dims, &data, geometry([1.0; 3])).unwrap();
-    let tf = TransferFunction::new(vec![(-1000.0, [0.0; 3]), (2000.0, [1.0; 3])], vec![(-1000.0, 0.0), (2000.0, 1.0)], 1.0).unwrap();
+    let tf = TransferFunction::new(
+        vec![(-1000.0, [0.0; 3]), (2000.0, [1.0; 3])],
+        vec![(-1000.0, 0.0), (2000.0, 1.0)],
+        1.0,
+    )
+    .unwrap();
     // Anterior view: image x ↔ +i (patient left on the right), image y ↔ −k.
     // Zoom so that one pixel is one voxel: visible height = 2·radius/zoom.
     let radius = (3.0f64 * 30.0 * 30.0).sqrt() / 2.0;
@@ -156,7 +175,10 @@ fn mip_of_one_bright_voxel() {
         width: 31,
         height: 31,
         blend: BlendMode::Mip,
-        view: ViewSettings { zoom: 2.0 * radius / 31.0, ..Default::default() },
+        view: ViewSettings {
+            zoom: 2.0 * radius / 31.0,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let img = reference::render(&v, &tf, &s).unwrap();
@@ -179,7 +201,12 @@ fn mip_of_one_bright_voxel() {
 fn anisotropic_spacing_scales_the_image() {
     let v = homogeneous([21, 21, 21], 500, [1.0, 1.0, 2.5]);
     let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.0), (400.0, 1.0)], 1.0).unwrap();
-    let s = RenderSettings { width: 200, height: 200, shading: false, ..Default::default() };
+    let s = RenderSettings {
+        width: 200,
+        height: 200,
+        shading: false,
+        ..Default::default()
+    };
     let img = reference::render(&v, &tf, &s).unwrap();
     let covered = |row: usize, col: usize| img.pixels[row * 200 + col][3] > 0.5;
     let width = (0..200).filter(|&c| covered(100, c)).count() as f64;
@@ -193,13 +220,25 @@ fn anisotropic_spacing_scales_the_image() {
 fn shading_off_and_ert_off() {
     let v = homogeneous([17, 17, 17], 300, [1.0; 3]);
     let tf = TransferFunction::new(vec![(0.0, [0.2, 0.4, 0.8])], vec![(0.0, 1.0)], 1.0).unwrap();
-    let s = RenderSettings { width: 5, height: 5, shading: false, view: ViewSettings { zoom: 3.0, ..Default::default() }, ..Default::default() };
+    let s = RenderSettings {
+        width: 5,
+        height: 5,
+        shading: false,
+        view: ViewSettings {
+            zoom: 3.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let p = reference::render(&v, &tf, &s).unwrap().pixels[12];
     assert_eq!(p, [0.2, 0.4, 0.8, 1.0]);
     // With alpha 0.3 and ERT off, every sample contributes: alpha is the
     // product formula, strictly above the 0.99 threshold's early stop.
     let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.3)], 1.0).unwrap();
-    let on = RenderSettings { ert_threshold: 0.99, ..s.clone() };
+    let on = RenderSettings {
+        ert_threshold: 0.99,
+        ..s.clone()
+    };
     let off = RenderSettings { ert_threshold: 1.0, ..s };
     let a_on = reference::render(&v, &tf, &on).unwrap().pixels[12][3];
     let a_off = reference::render(&v, &tf, &off).unwrap().pixels[12][3];
@@ -212,13 +251,40 @@ fn bad_settings_are_errors() {
     let v = homogeneous([8, 8, 8], 0, [1.0; 3]);
     let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.5)], 1.0).unwrap();
     let bad = [
-        RenderSettings { width: 0, ..Default::default() },
-        RenderSettings { sample_distance: Some(0.0), ..Default::default() },
-        RenderSettings { sample_distance: Some(f64::NAN), ..Default::default() },
-        RenderSettings { sample_distance: Some(1e9), ..Default::default() },
-        RenderSettings { ert_threshold: 1.5, ..Default::default() },
-        RenderSettings { view: ViewSettings { zoom: -1.0, ..Default::default() }, ..Default::default() },
-        RenderSettings { view: ViewSettings { azimuth: f64::INFINITY, ..Default::default() }, ..Default::default() },
+        RenderSettings {
+            width: 0,
+            ..Default::default()
+        },
+        RenderSettings {
+            sample_distance: Some(0.0),
+            ..Default::default()
+        },
+        RenderSettings {
+            sample_distance: Some(f64::NAN),
+            ..Default::default()
+        },
+        RenderSettings {
+            sample_distance: Some(1e9),
+            ..Default::default()
+        },
+        RenderSettings {
+            ert_threshold: 1.5,
+            ..Default::default()
+        },
+        RenderSettings {
+            view: ViewSettings {
+                zoom: -1.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        RenderSettings {
+            view: ViewSettings {
+                azimuth: f64::INFINITY,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
     ];
     for s in bad {
         assert!(reference::render(&v, &tf, &s).is_err(), "{s:?}");

@@ -24,7 +24,16 @@ fn volume(dims: [usize; 3], seed: u64, spacing: [f64; 3], direction: Mat3) -> Vo
             (smooth + (s % 300) as f64 - 150.0) as i16
         })
         .collect();
-    Volume::from_i16(dims, &data, Geometry { spacing, origin: [3.0, -7.0, 11.0], direction }).unwrap()
+    Volume::from_i16(
+        dims,
+        &data,
+        Geometry {
+            spacing,
+            origin: [3.0, -7.0, 11.0],
+            direction,
+        },
+    )
+    .unwrap()
 }
 
 fn tf() -> TransferFunction {
@@ -69,10 +78,25 @@ proptest! {
 #[test]
 fn image_is_independent_of_threads_and_smt() {
     let v = volume([40, 36, 44], 5, [0.7, 0.7, 2.5], Mat3::IDENTITY);
-    let s = RenderSettings { width: 64, height: 48, view: ViewSettings { azimuth: 33.0, elevation: 21.0, ..Default::default() }, ..Default::default() };
+    let s = RenderSettings {
+        width: 64,
+        height: 48,
+        view: ViewSettings {
+            azimuth: 33.0,
+            elevation: 21.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let want = reference::render(&v, &tf(), &s).unwrap();
     for (cores, smt) in [(1, 1), (2, 1), (4, 1), (1, 2), (2, 2)] {
-        let r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()), Parallelism::new(cores, smt).unwrap(), Traversal::BlockWise).unwrap();
+        let r = Renderer::with_parallelism(
+            &v,
+            LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+            Parallelism::new(cores, smt).unwrap(),
+            Traversal::BlockWise,
+        )
+        .unwrap();
         assert_eq!(r.render(&tf(), &s).unwrap(), want, "{cores} cores × {smt}");
         // And the pool survives across frames.
         assert_eq!(r.render(&tf(), &s).unwrap(), want, "second frame, {cores} cores × {smt}");
@@ -84,11 +108,35 @@ fn image_is_independent_of_threads_and_smt() {
 #[test]
 fn grazing_views_along_axes_and_diagonals() {
     let v = volume([32, 32, 32], 11, [1.0; 3], Mat3::IDENTITY);
-    for (az, el) in [(0.0, 0.0), (90.0, 0.0), (45.0, 0.0), (45.0, 35.264389682754654), (0.0, 90.0), (180.0, -45.0), (-135.0, -35.26)] {
+    for (az, el) in [
+        (0.0, 0.0),
+        (90.0, 0.0),
+        (45.0, 0.0),
+        (45.0, 35.264389682754654),
+        (0.0, 90.0),
+        (180.0, -45.0),
+        (-135.0, -35.26),
+    ] {
         for projection in [Projection::Orthographic, Projection::Perspective] {
-            let s = RenderSettings { width: 33, height: 33, view: ViewSettings { azimuth: az, elevation: el, projection, ..Default::default() }, ..Default::default() };
+            let s = RenderSettings {
+                width: 33,
+                height: 33,
+                view: ViewSettings {
+                    azimuth: az,
+                    elevation: el,
+                    projection,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
             let want = reference::render(&v, &tf(), &s).unwrap();
-            let r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()), Parallelism::new(2, 1).unwrap(), Traversal::BlockWise).unwrap();
+            let r = Renderer::with_parallelism(
+                &v,
+                LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+                Parallelism::new(2, 1).unwrap(),
+                Traversal::BlockWise,
+            )
+            .unwrap();
             assert_eq!(r.render(&tf(), &s).unwrap(), want, "az {az} el {el} {projection:?}");
         }
     }
@@ -104,7 +152,14 @@ fn perspective_camera_inside_the_volume() {
         let s = RenderSettings {
             width: 30,
             height: 30,
-            view: ViewSettings { azimuth: az, elevation: 10.0, projection: Projection::Perspective, view_angle: 60.0, dolly: 5.0, ..Default::default() },
+            view: ViewSettings {
+                azimuth: az,
+                elevation: 10.0,
+                projection: Projection::Perspective,
+                view_angle: 60.0,
+                dolly: 5.0,
+                ..Default::default()
+            },
             ..Default::default()
         };
         let info = VolumeInfo::of(&v);
@@ -112,7 +167,13 @@ fn perspective_camera_inside_the_volume() {
         let eye = v.geometry().voxel_from_world().apply_point(frame.rays.camera().position);
         assert!(eye.to_array().iter().all(|&c| c > 0.0 && c < 39.0), "eye {eye:?} should be inside");
         let want = reference::render(&v, &tf(), &s).unwrap();
-        let r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()), Parallelism::new(2, 2).unwrap(), Traversal::BlockWise).unwrap();
+        let r = Renderer::with_parallelism(
+            &v,
+            LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+            Parallelism::new(2, 2).unwrap(),
+            Traversal::BlockWise,
+        )
+        .unwrap();
         assert_eq!(r.render(&tf(), &s).unwrap(), want, "az {az}");
     }
 }
@@ -122,18 +183,37 @@ fn perspective_camera_inside_the_volume() {
 /// orthographic octant lists and perspective eye-block lists.
 #[test]
 fn block_lists_are_front_to_back_along_every_ray() {
-    let v = volume([50, 37, 29], 1, [0.8, 1.0, 1.9], Mat3::rotation(brickcast_core::math::Vec3::new(1.0, 0.5, 0.2), 23.0));
+    let v = volume(
+        [50, 37, 29],
+        1,
+        [0.8, 1.0, 1.9],
+        Mat3::rotation(brickcast_core::math::Vec3::new(1.0, 0.5, 0.2), 23.0),
+    );
     let shape = BrickShape::new([8, 4, 16]).unwrap();
     let layout = BrickedLayout::new(&v, shape);
     let lists = BlockLists::new(layout.bricks());
     let info = VolumeInfo::of(&v);
     let dims = v.dims();
     let mut checked = 0usize;
-    for (az, el, persp, angle) in [(10.0, 20.0, false, 30.0), (-100.0, 60.0, false, 30.0), (170.0, -30.0, true, 30.0), (45.0, 45.0, true, 150.0), (0.0, 0.0, true, 160.0), (30.0, 10.0, true, 60.0)] {
+    for (az, el, persp, angle) in [
+        (10.0, 20.0, false, 30.0),
+        (-100.0, 60.0, false, 30.0),
+        (170.0, -30.0, true, 30.0),
+        (45.0, 45.0, true, 150.0),
+        (0.0, 0.0, true, 160.0),
+        (30.0, 10.0, true, 60.0),
+    ] {
         let s = RenderSettings {
             width: 40,
             height: 40,
-            view: ViewSettings { azimuth: az, elevation: el, projection: if persp { Projection::Perspective } else { Projection::Orthographic }, view_angle: angle, dolly: if angle == 60.0 { 5.0 } else { 1.0 }, ..Default::default() },
+            view: ViewSettings {
+                azimuth: az,
+                elevation: el,
+                projection: if persp { Projection::Perspective } else { Projection::Orthographic },
+                view_angle: angle,
+                dolly: if angle == 60.0 { 5.0 } else { 1.0 },
+                ..Default::default()
+            },
             ..Default::default()
         };
         let frame = Frame::new(&info, &tf(), &s).unwrap();
@@ -160,4 +240,64 @@ fn block_lists_are_front_to_back_along_every_ray() {
         }
     }
     assert!(checked > 10_000);
+}
+
+/// A crop box and a clip plane are honoured by the block-wise renderer
+/// exactly as by the reference, and they do remove what they should.
+#[test]
+fn crop_and_clip_equal_the_reference() {
+    use brickcast_core::ray::Clipping;
+    let v = volume([40, 40, 40], 9, [1.0; 3], Mat3::IDENTITY);
+    let base = RenderSettings {
+        width: 40,
+        height: 40,
+        view: ViewSettings {
+            azimuth: 30.0,
+            elevation: 20.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let full = reference::render(&v, &tf(), &base).unwrap();
+    let clippings = [
+        Clipping {
+            crop: Some([[5.0, -5.0, 12.0], [30.0, 20.0, 40.0]]),
+            plane: None,
+        },
+        Clipping {
+            crop: None,
+            plane: Some([[23.0, 13.0, 30.0], [1.0, 0.5, -0.3]]),
+        },
+        Clipping {
+            crop: Some([[3.0, -7.0, 11.0], [20.0, 30.0, 50.0]]),
+            plane: Some([[23.0, 13.0, 30.0], [0.0, -1.0, 0.0]]),
+        },
+    ];
+    for c in clippings {
+        let s = RenderSettings {
+            clipping: c,
+            ..base.clone()
+        };
+        let want = reference::render(&v, &tf(), &s).unwrap();
+        assert_ne!(want, full, "{c:?} should change the image");
+        for (cores, smt) in [(1, 1), (2, 2)] {
+            let r = Renderer::with_parallelism(
+                &v,
+                LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+                Parallelism::new(cores, smt).unwrap(),
+                Traversal::BlockWise,
+            )
+            .unwrap();
+            assert_eq!(r.render(&tf(), &s).unwrap(), want, "{c:?}");
+        }
+    }
+    // A crop box outside the volume leaves nothing.
+    let s = RenderSettings {
+        clipping: Clipping {
+            crop: Some([[-100.0; 3], [-90.0; 3]]),
+            plane: None,
+        },
+        ..base
+    };
+    assert!(reference::render(&v, &tf(), &s).unwrap().pixels.iter().all(|p| p[3] == 0.0));
 }

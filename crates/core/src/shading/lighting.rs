@@ -37,7 +37,9 @@ pub fn shade(color: [f32; 3], g: [f32; 3], normal_from_gradient: &[[f32; 3]; 3],
     ];
     let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
     let (diffuse, spec) = if len2 > 1e-12 {
-        let cos = ((n[0] * to_eye[0] + n[1] * to_eye[1] + n[2] * to_eye[2]) / len2.sqrt()).abs().min(1.0);
+        let cos = ((n[0] * to_eye[0] + n[1] * to_eye[1] + n[2] * to_eye[2]) / len2.sqrt())
+            .abs()
+            .min(1.0);
         (cos, cos.powf(l.specular_power))
     } else {
         (1.0, 0.0)

@@ -30,11 +30,7 @@ pub enum TransferError {
     #[error("transfer function needs at least one {0} point")]
     Empty(&'static str),
     #[error("{what} point {index}: {problem}")]
-    BadPoint {
-        what: &'static str,
-        index: usize,
-        problem: String,
-    },
+    BadPoint { what: &'static str, index: usize, problem: String },
     #[error("unit_distance must be finite and > 0, got {0}")]
     BadUnitDistance(f64),
     #[error("invalid transfer-function JSON: {0}")]
@@ -132,7 +128,11 @@ impl TransferFunction {
 
     pub fn to_json(&self) -> String {
         let j = TransferJson {
-            colors: self.colors.iter().map(|(v, c)| [*v, c[0] as f64, c[1] as f64, c[2] as f64]).collect(),
+            colors: self
+                .colors
+                .iter()
+                .map(|(v, c)| [*v, c[0] as f64, c[1] as f64, c[2] as f64])
+                .collect(),
             opacities: self.opacities.iter().map(|(v, a)| [*v, *a as f64]).collect(),
             unit_distance: self.unit_distance,
         };

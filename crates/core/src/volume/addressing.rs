@@ -128,10 +128,10 @@ pub fn build_lut27(shape: BrickShape, bricks: [usize; 3]) -> Lut27 {
             for a in 0..3 {
                 off += match (d[a], digits[a]) {
                     (1, _) => 0,
-                    (2, 1) => s.cross[a],   // +1 from the last position
-                    (2, _) => s.inner[a],   // +1 inside
-                    (0, 2) => -s.cross[a],  // -1 from the first position
-                    _ => -s.inner[a],       // -1 inside
+                    (2, 1) => s.cross[a],  // +1 from the last position
+                    (2, _) => s.inner[a],  // +1 inside
+                    (0, 2) => -s.cross[a], // -1 from the first position
+                    _ => -s.inner[a],      // -1 inside
                 };
             }
             lut[case][n] = off;

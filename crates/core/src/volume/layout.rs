@@ -228,7 +228,13 @@ mod tests {
     fn numbered(dims: [usize; 3]) -> Volume {
         let n = dims[0] * dims[1] * dims[2];
         // Each voxel holds its own linear index, so a fetched value names the voxel.
-        Volume::new(dims, (0..n).map(|v| v as u16).collect(), ValueMapping::IDENTITY, Geometry::default()).unwrap()
+        Volume::new(
+            dims,
+            (0..n).map(|v| v as u16).collect(),
+            ValueMapping::IDENTITY,
+            Geometry::default(),
+        )
+        .unwrap()
     }
 
     /// Exhaustive: for every cell and every interior grid point of small

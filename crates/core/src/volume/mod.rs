@@ -37,11 +37,7 @@ pub enum VolumeError {
     #[error("dims {0:?} are too large (at most {MAX_DIM} per axis and {MAX_VOXELS} voxels)")]
     TooLarge([usize; 3]),
     #[error("sample count {got} does not match dims {dims:?} ({expected} voxels)")]
-    LengthMismatch {
-        dims: [usize; 3],
-        expected: usize,
-        got: usize,
-    },
+    LengthMismatch { dims: [usize; 3], expected: usize, got: usize },
     #[error("spacing {0:?} is invalid: each value must be finite and > 0")]
     BadSpacing([f64; 3]),
     #[error("origin {0:?} is not finite")]
@@ -63,10 +59,7 @@ pub struct ValueMapping {
 
 impl ValueMapping {
     /// Unsigned data stored as is.
-    pub const IDENTITY: ValueMapping = ValueMapping {
-        scale: 1.0,
-        offset: 0.0,
-    };
+    pub const IDENTITY: ValueMapping = ValueMapping { scale: 1.0, offset: 0.0 };
     /// Signed 16-bit data (CT in HU): stored = value + 32768.
     pub const SIGNED16: ValueMapping = ValueMapping {
         scale: 1.0,

@@ -1,0 +1,222 @@
+//! The `brickcast` binary end to end: the default render, info --json, and
+//! bad input — each bad input a clear one-line error and a non-zero exit,
+//! never a panic.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn brickcast(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_brickcast"))
+        .args(args)
+        .output()
+        .expect("run brickcast")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("brickcast-cli-test-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+/// Fails unless the command exited non-zero with an error that mentions
+/// every `needle`, without a panic.
+fn assert_clean_error(o: &Output, needles: &[&str]) {
+    let e = stderr(o);
+    assert!(!o.status.success(), "expected failure, got success; stderr: {e}");
+    assert!(!e.contains("panicked"), "panic: {e}");
+    for n in needles {
+        assert!(e.to_lowercase().contains(&n.to_lowercase()), "error should mention '{n}': {e}");
+    }
+}
+
+#[test]
+fn default_render_writes_a_png() {
+    let out = tmp("default.png");
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "64,64,64",
+        "--size",
+        "96x80",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&out).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG");
+    // No temporary file is left next to the output.
+    let leftovers: Vec<_> = std::fs::read_dir(out.parent().unwrap())
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn reference_and_fast_write_the_same_png() {
+    let (a, b) = (tmp("ref.png"), tmp("fast.png"));
+    let common = [
+        "render",
+        "--phantom-size",
+        "48,40,56",
+        "--size",
+        "64x64",
+        "--azimuth",
+        "40",
+        "--elevation",
+        "-20",
+    ];
+    let mut ra = common.to_vec();
+    ra.extend(["--renderer", "reference", "-o", a.to_str().unwrap()]);
+    let mut rb = common.to_vec();
+    rb.extend(["--brick", "8x16x4", "--threads", "2", "--smt", "2", "-o", b.to_str().unwrap()]);
+    assert!(brickcast(&ra).status.success());
+    assert!(brickcast(&rb).status.success());
+    assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+}
+
+#[test]
+fn phantom_then_info_json() {
+    let f = tmp("ph.nrrd");
+    let o = brickcast(&["phantom", "-o", f.to_str().unwrap(), "--size", "20,24,28"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = brickcast(&["info", f.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["dims"], serde_json::json!([20, 24, 28]));
+    assert_eq!(j["direction"].as_array().unwrap().len(), 9);
+    assert_eq!(j["dtype"], "int16");
+    let sp: Vec<f64> = j["spacing"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert!((sp[0] - 256.0 / 20.0).abs() < 1e-6 && (sp[2] - 256.0 / 28.0).abs() < 1e-6, "{sp:?}");
+    let vr = j["value_range"].as_array().unwrap();
+    assert!(vr[0].as_f64().unwrap() <= -1000.0 && vr[1].as_f64().unwrap() >= 1000.0);
+}
+
+#[test]
+fn debug_pixel_prints_every_sample() {
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "32,32,32",
+        "--size",
+        "16x16",
+        "--debug-pixel",
+        "8,8",
+        "-o",
+        tmp("dbg.png").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("pixel 8,8:") && out.contains("case") && out.lines().count() > 10,
+        "{out}"
+    );
+}
+
+#[test]
+fn bad_flags_are_clear_errors() {
+    let out = tmp("x.png");
+    let o = out.to_str().unwrap();
+    assert_clean_error(&brickcast(&["render", "--brick", "24", "-o", o]), &["power of two"]);
+    assert_clean_error(&brickcast(&["render", "--size", "0x5", "-o", o]), &["size"]);
+    assert_clean_error(
+        &brickcast(&["render", "--ert", "2", "-o", o, "--phantom-size", "8,8,8"]),
+        &["termination"],
+    );
+    assert_clean_error(
+        &brickcast(&["render", "--sample-distance", "0", "-o", o, "--phantom-size", "8,8,8"]),
+        &["sample distance"],
+    );
+    assert_clean_error(
+        &brickcast(&["render", "--zoom", "-3", "-o", o, "--phantom-size", "8,8,8"]),
+        &["zoom"],
+    );
+    assert_clean_error(
+        &brickcast(&["render", "--preset", "ct-bones", "-o", o, "--phantom-size", "8,8,8"]),
+        &["unknown preset"],
+    );
+    assert_clean_error(
+        &brickcast(&["render", "--threads", "0", "-o", o, "--phantom-size", "8,8,8"]),
+        &["threads"],
+    );
+    assert_clean_error(
+        &brickcast(&["render", "--phantom-size", "1000000,1000000,1000000", "-o", o]),
+        &["too large"],
+    );
+    assert_clean_error(
+        &brickcast(&[
+            "render",
+            "--debug-pixel",
+            "99,99",
+            "--size",
+            "8x8",
+            "-o",
+            o,
+            "--phantom-size",
+            "8,8,8",
+        ]),
+        &["outside"],
+    );
+    assert_clean_error(&brickcast(&["render", "--background", "2,0,0", "-o", o]), &["[0, 1]"]);
+}
+
+#[test]
+fn bad_files_are_clear_errors() {
+    let o = tmp("y.png");
+    let o = o.to_str().unwrap();
+    let missing = tmp("does-not-exist.nrrd");
+    assert_clean_error(
+        &brickcast(&["render", missing.to_str().unwrap(), "-o", o]),
+        &["does-not-exist.nrrd"],
+    );
+    // NRRD header lying about its size.
+    let lying = tmp("lying.nrrd");
+    std::fs::write(
+        &lying,
+        b"NRRD0004\ntype: short\ndimension: 3\nsizes: 64 64 64\nencoding: raw\nendian: little\n\n\x01\x02\x03\x04",
+    )
+    .unwrap();
+    assert_clean_error(&brickcast(&["info", lying.to_str().unwrap()]), &["lying.nrrd", "truncated"]);
+    // Absurd dims must fail before allocating.
+    let huge = tmp("huge.nrrd");
+    std::fs::write(
+        &huge,
+        b"NRRD0004\ntype: short\ndimension: 3\nsizes: 1000000 1000000 1000000\nencoding: raw\nendian: little\n\n\x00\x00",
+    )
+    .unwrap();
+    assert_clean_error(&brickcast(&["info", huge.to_str().unwrap()]), &["huge.nrrd"]);
+    // Unknown type.
+    let unk = tmp("unk.nrrd");
+    std::fs::write(&unk, b"NRRD0004\ntype: quaternion\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n\n").unwrap();
+    assert_clean_error(&brickcast(&["info", unk.to_str().unwrap()]), &["unk.nrrd", "quaternion"]);
+    // A bad transfer-function file.
+    let tf = tmp("bad-tf.json");
+    std::fs::write(&tf, br#"{"colors": [[0, 1, 1, 1]], "opacities": [[10, 0.5], [0, 0.2]]}"#).unwrap();
+    assert_clean_error(
+        &brickcast(&["render", "--tf", tf.to_str().unwrap(), "--phantom-size", "8,8,8", "-o", o]),
+        &["bad-tf.json", "sorted"],
+    );
+    // Raw file shorter than its flags say.
+    let raw = tmp("short.raw");
+    std::fs::write(&raw, [0u8; 100]).unwrap();
+    assert_clean_error(
+        &brickcast(&["info", raw.to_str().unwrap(), "--raw-dims", "10,10,10", "--raw-type", "int16"]),
+        &["short.raw"],
+    );
+}
+
+#[test]
+fn bench_json_has_the_promised_fields() {
+    let o = brickcast(&["bench", "--phantom-size", "32,32,32", "--size", "32x32", "--frames", "3", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in ["median_ms", "min_ms", "max_ms", "fps", "samples_per_s", "peak_rss_mib", "settings"] {
+        assert!(j.get(k).is_some(), "missing {k}: {j}");
+    }
+    assert!(j["samples_per_s"].as_f64().unwrap() > 0.0);
+}
