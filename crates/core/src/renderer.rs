@@ -58,6 +58,10 @@ pub struct Renderer {
     storage: Storage,
     pool: Pool,
     traversal: Traversal,
+    /// Frames are rendered one at a time: every frame uses all workers with
+    /// barriers sized to the pool, so two concurrent frames would deadlock.
+    /// Callers on several threads (the server) simply queue here.
+    frame_lock: std::sync::Mutex<()>,
 }
 
 impl Renderer {
@@ -81,6 +85,7 @@ impl Renderer {
             storage,
             pool: Pool::new(par)?,
             traversal,
+            frame_lock: std::sync::Mutex::new(()),
         })
     }
 
@@ -116,6 +121,8 @@ impl Renderer {
     /// Renders one frame and counts its work.
     pub fn render_with_stats(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<(Image, FrameStats), RenderError> {
         let frame = Frame::new(&self.info, tf, settings)?;
+        // A poisoned lock only means another frame panicked; this one starts afresh.
+        let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         let stats = FrameStats::default();
         let image = match &self.storage {
             Storage::Linear(l) => self.render_rays(l, &frame, &stats),

@@ -190,7 +190,7 @@ fn mip_of_one_bright_voxel() {
         }
     }
     let (px, py) = (at % 31, at / 31);
-    assert_eq!((px, py), (bi + 0, 30 - bk), "brightest pixel");
+    assert_eq!((px, py), (bi, 30 - bk), "brightest pixel");
     // Exactly on the voxel the sampled maximum is the voxel's value (up to sampling).
     assert!(best > 0.5, "peak opacity {best}");
 }

@@ -301,3 +301,32 @@ fn crop_and_clip_equal_the_reference() {
     };
     assert!(reference::render(&v, &tf(), &s).unwrap().pixels.iter().all(|p| p[3] == 0.0));
 }
+
+/// One renderer used from several threads at once (as the server does):
+/// frames queue, none deadlocks, every image is right.
+#[test]
+fn concurrent_frames_from_several_threads() {
+    let v = volume([24, 24, 24], 2, [1.0; 3], Mat3::IDENTITY);
+    let r = Renderer::with_parallelism(
+        &v,
+        LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+        Parallelism::new(2, 1).unwrap(),
+        Traversal::BlockWise,
+    )
+    .unwrap();
+    let s = RenderSettings {
+        width: 16,
+        height: 16,
+        ..Default::default()
+    };
+    let want = reference::render(&v, &tf(), &s).unwrap();
+    std::thread::scope(|sc| {
+        for _ in 0..4 {
+            sc.spawn(|| {
+                for _ in 0..5 {
+                    assert_eq!(r.render(&tf(), &s).unwrap(), want);
+                }
+            });
+        }
+    });
+}
