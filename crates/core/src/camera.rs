@@ -8,6 +8,10 @@
 //! `elevation` about the right axis (positive looks down from above), `roll`
 //! about the viewing direction, and `zoom` divides the parallel scale (ortho)
 //! or the view angle (perspective), all as `vtkCamera::Azimuth/Elevation/Roll/Zoom`.
+//!
+//! An interactive viewer (trackball) sets the orientation directly instead:
+//! `orientation` is the rotation taking the anterior camera to the wanted
+//! one, and `pan` shifts the camera in its image plane.
 
 use crate::math::{Mat3, Point3, Vec3};
 
@@ -36,6 +40,14 @@ pub struct ViewSettings {
     /// inside the volume (fly-through); for orthographic views only the
     /// near plane moves, not the image.
     pub dolly: f64,
+    /// Rotation `world_from_anterior` (row-major) applied to the anterior
+    /// camera instead of azimuth/elevation/roll: its columns are the
+    /// camera's right, direction of projection and view-up in world space.
+    /// Must be a rotation to within 1e-3 (it is re-orthonormalized).
+    pub orientation: Option<[[f64; 3]; 3]>,
+    /// Shift of camera and focal point in the image plane, along right and
+    /// up, in units of half the visible image height at the focal point.
+    pub pan: [f64; 2],
 }
 
 impl Default for ViewSettings {
@@ -48,6 +60,8 @@ impl Default for ViewSettings {
             zoom: 1.0,
             view_angle: 30.0,
             dolly: 1.0,
+            orientation: None,
+            pan: [0.0, 0.0],
         }
     }
 }
@@ -63,6 +77,10 @@ pub enum CameraError {
     BadViewAngle(f64),
     #[error("dolly must be in (0, 1000], got {0}")]
     BadDolly(f64),
+    #[error("orientation must be a finite rotation matrix (orthonormal columns, determinant +1, to within 1e-3)")]
+    BadOrientation,
+    #[error("pan must be finite and within ±1000, got {0:?}")]
+    BadPan([f64; 2]),
 }
 
 impl ViewSettings {
@@ -80,6 +98,18 @@ impl ViewSettings {
         }
         if !(self.dolly.is_finite() && self.dolly > 0.0 && self.dolly <= 1000.0) {
             return Err(CameraError::BadDolly(self.dolly));
+        }
+        if let Some(m) = self.orientation {
+            let r = Mat3 { m };
+            let finite = m.iter().flatten().all(|v| v.is_finite());
+            let rtr = r.transpose() * r;
+            let orthonormal = (0..3).all(|i| (0..3).all(|j| (rtr.m[i][j] - if i == j { 1.0 } else { 0.0 }).abs() < 1e-3));
+            if !(finite && orthonormal && r.determinant() > 0.0) {
+                return Err(CameraError::BadOrientation);
+            }
+        }
+        if !self.pan.iter().all(|v| v.is_finite() && v.abs() <= 1000.0) {
+            return Err(CameraError::BadPan(self.pan));
         }
         Ok(())
     }
@@ -105,6 +135,44 @@ impl Camera {
     pub fn frame(lo: Point3, hi: Point3, view: &ViewSettings) -> Camera {
         let center = Point3::new((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0, (lo.z + hi.z) / 2.0);
         let radius = ((hi - lo).length() / 2.0).max(1e-6);
+        let (dop, up) = match view.orientation {
+            Some(m) => {
+                // Gram–Schmidt, so that a matrix accumulated in f32 by a
+                // trackball still gives an exactly orthonormal camera.
+                let r = Mat3 { m };
+                let dop = r.col(1).normalized();
+                let up = r.col(2);
+                (dop, (up - dop * dop.dot(up)).normalized())
+            }
+            None => Self::anterior_rotated(view),
+        };
+        let half_angle = (view.view_angle / 2.0).to_radians();
+        let distance = match view.projection {
+            Projection::Orthographic => 3.0 * radius,
+            Projection::Perspective => radius / half_angle.sin() / view.dolly,
+        };
+        let zoom = view.zoom;
+        // Pan: half the visible height at the focal point is the parallel
+        // scale (ortho) or distance · tan(half the zoomed angle) (perspective).
+        let half_height = match view.projection {
+            Projection::Orthographic => radius / zoom,
+            Projection::Perspective => distance * half_angle.tan() / zoom,
+        };
+        let right = dop.cross(up).normalized();
+        let focal_point = center + (right * view.pan[0] + up * view.pan[1]) * half_height;
+        Camera {
+            projection: view.projection,
+            position: focal_point - dop * distance,
+            focal_point,
+            view_up: up,
+            parallel_scale: radius / zoom,
+            view_angle: (2.0 * (half_angle.tan() / zoom).atan()).to_degrees(),
+        }
+    }
+
+    /// Direction of projection and view-up: the anterior view turned by
+    /// azimuth, elevation and roll.
+    fn anterior_rotated(view: &ViewSettings) -> (Vec3, Vec3) {
         // Anterior view: from −y looking towards +y, head (+z) up.
         let mut dop = Vec3::new(0.0, 1.0, 0.0);
         let mut up = Vec3::new(0.0, 0.0, 1.0);
@@ -120,20 +188,7 @@ impl Camera {
         // Roll: about the direction of projection.
         let r = Mat3::rotation(dop, -view.roll);
         up = (r * up).normalized();
-        let half_angle = (view.view_angle / 2.0).to_radians();
-        let distance = match view.projection {
-            Projection::Orthographic => 3.0 * radius,
-            Projection::Perspective => radius / half_angle.sin() / view.dolly,
-        };
-        let zoom = view.zoom;
-        Camera {
-            projection: view.projection,
-            position: center - dop * distance,
-            focal_point: center,
-            view_up: up,
-            parallel_scale: radius / zoom,
-            view_angle: (2.0 * (half_angle.tan() / zoom).atan()).to_degrees(),
-        }
+        (dop, up)
     }
 
     /// Unit direction of projection.
@@ -199,5 +254,62 @@ mod tests {
         };
         let c = Camera::frame(Point3::new(-1.0, -1.0, -1.0), Point3::new(1.0, 1.0, 1.0), &v);
         assert!((c.position.z - c.focal_point.z) > 0.0, "positive elevation looks from above");
+    }
+
+    #[test]
+    fn orientation_matches_azimuth_elevation_roll_and_pan_shifts_in_the_image_plane() {
+        let (lo, hi) = (Point3::new(-1.0, -2.0, -3.0), Point3::new(4.0, 2.0, 3.0));
+        for (az, el, roll) in [(0.0, 0.0, 0.0), (30.0, 0.0, 0.0), (-70.0, 40.0, 15.0), (200.0, -89.0, 90.0)] {
+            let angles = ViewSettings {
+                azimuth: az,
+                elevation: el,
+                roll,
+                ..Default::default()
+            };
+            let a = Camera::frame(lo, hi, &angles);
+            // The same camera as a rotation: columns right, dop, up.
+            let r = Mat3::from_cols(a.right(), a.direction(), a.view_up);
+            let explicit = ViewSettings {
+                orientation: Some(r.m),
+                azimuth: 123.0, // ignored
+                ..Default::default()
+            };
+            explicit.validate().unwrap();
+            let b = Camera::frame(lo, hi, &explicit);
+            assert!((a.position - b.position).length() < 1e-9, "{az} {el} {roll}");
+            assert!((a.view_up - b.view_up).length() < 1e-12);
+        }
+        // Pan [1, 0]: the focal point moves right by half the visible height.
+        for projection in [Projection::Orthographic, Projection::Perspective] {
+            let v = ViewSettings {
+                projection,
+                zoom: 2.0,
+                ..Default::default()
+            };
+            let c0 = Camera::frame(lo, hi, &v);
+            let c1 = Camera::frame(lo, hi, &ViewSettings { pan: [1.0, -0.5], ..v });
+            let shift = c1.focal_point - c0.focal_point;
+            assert!(
+                (c1.position - c0.position - shift).length() < 1e-9,
+                "camera and focal point move together"
+            );
+            let half_height = match projection {
+                Projection::Orthographic => c0.parallel_scale,
+                Projection::Perspective => (c0.focal_point - c0.position).length() * (c0.view_angle / 2.0).to_radians().tan(),
+            };
+            assert!((shift.dot(c0.right()) - half_height).abs() < 1e-9);
+            assert!((shift.dot(c0.view_up) + 0.5 * half_height).abs() < 1e-9);
+        }
+        // Not a rotation: rejected.
+        let mirror = ViewSettings {
+            orientation: Some([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]),
+            ..Default::default()
+        };
+        assert_eq!(mirror.validate(), Err(CameraError::BadOrientation));
+        let nan = ViewSettings {
+            pan: [f64::NAN, 0.0],
+            ..Default::default()
+        };
+        assert!(nan.validate().is_err());
     }
 }
