@@ -10,6 +10,7 @@ use crate::composite::BlendMode;
 use crate::math::Point3;
 use crate::ray::{Clipping, RayGenerator, VoxelBox};
 use crate::shading::{GradientEstimator, Lighting};
+use crate::skip::AccelSettings;
 use crate::transfer::{ClassificationTable, TransferFunction};
 use crate::volume::{Geometry, ValueMapping, Volume};
 
@@ -54,6 +55,8 @@ pub struct RenderSettings {
     pub jitter: bool,
     /// Crop box and clip plane (world mm), honoured by every renderer.
     pub clipping: Clipping,
+    /// Acceleration structures (§5) the fast renderer uses; the image is the same with any of them.
+    pub accel: AccelSettings,
     pub view: ViewSettings,
 }
 
@@ -70,6 +73,7 @@ impl Default for RenderSettings {
             ert_threshold: 0.99,
             jitter: true,
             clipping: Clipping::default(),
+            accel: AccelSettings::default(),
             view: ViewSettings::default(),
         }
     }
@@ -162,6 +166,7 @@ pub struct Frame {
     pub lighting: Lighting,
     pub ert_threshold: f32,
     pub sample_distance_mm: f64,
+    pub accel: AccelSettings,
 }
 
 impl Frame {
@@ -190,6 +195,7 @@ impl Frame {
             lighting: settings.lighting,
             ert_threshold: settings.ert_threshold,
             sample_distance_mm: dist,
+            accel: settings.accel,
         })
     }
 }

@@ -15,14 +15,17 @@
 
 use crate::camera::Projection;
 use crate::composite;
-use crate::kernel::{march, Exit, InBlock, RayState, Unbounded};
+use crate::kernel::{march, BlockGradientCache, CellGradientCache, Exit, Gradients, InBlock, NoGradientCache, RayState, Skip, Unbounded};
 use crate::math::Point3;
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::scheduler::{ParallelError, Parallelism, PassSync, Pool};
+use crate::skip::{GradientCache, InvisibilityCache, NodeVisibility};
+use crate::transfer::visibility::OpacitySat;
 use crate::transfer::TransferFunction;
 use crate::traversal::queues::RayQueues;
 use crate::traversal::{BlockLists, BlockOrder};
+use crate::volume::minmax::MinMaxOctree;
 use crate::volume::{BrickShape, BrickedLayout, LinearLayout, Volume, VoxelLayout};
 
 /// Which memory layout a renderer uses.
@@ -49,7 +52,38 @@ const SMT_CHUNK: usize = 16;
 #[allow(clippy::large_enum_variant)]
 enum Storage {
     Linear(LinearLayout),
-    Bricked(BrickedLayout, BlockLists),
+    Bricked(BrickedLayout, BlockLists, Accel),
+}
+
+/// The §5 structures of a bricked renderer.
+struct Accel {
+    /// Built once per volume.
+    octree: MinMaxOctree,
+    /// Shared across frames; reset when the classification changes.
+    cells: InvisibilityCache,
+    /// Valid for `key`.
+    classified: std::sync::Mutex<Option<Classified>>,
+}
+
+/// What depends on the classification: valid while the transfer function's
+/// revision and the sample distance are unchanged.
+struct Classified {
+    key: (u64, u64),
+    sat: OpacitySat,
+    nodes: NodeVisibility,
+}
+
+/// Bytes of every acceleration structure (for BENCHMARKS.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct MemoryReport {
+    pub volume_samples: usize,
+    pub min_max_octree: usize,
+    pub node_visibility: usize,
+    pub opacity_sat: usize,
+    pub invisibility_cache: usize,
+    /// One per worker while a frame renders.
+    pub gradient_cache_per_worker: usize,
+    pub block_lists: usize,
 }
 
 /// A renderer holding one volume in one layout, with its thread pool.
@@ -77,7 +111,12 @@ impl Renderer {
             LayoutChoice::Bricked(shape) => {
                 let b = BrickedLayout::new(volume, shape);
                 let lists = BlockLists::new(b.bricks());
-                Storage::Bricked(b, lists)
+                let accel = Accel {
+                    octree: MinMaxOctree::build(&b),
+                    cells: InvisibilityCache::new(b.samples().len()),
+                    classified: std::sync::Mutex::new(None),
+                };
+                Storage::Bricked(b, lists, accel)
             }
         };
         Ok(Renderer {
@@ -101,14 +140,44 @@ impl Renderer {
     pub fn layout_bytes(&self) -> usize {
         match &self.storage {
             Storage::Linear(l) => l.size_bytes(),
-            Storage::Bricked(b, _) => b.size_bytes(),
+            Storage::Bricked(b, ..) => b.size_bytes(),
+        }
+    }
+
+    /// Bytes of the volume and of every acceleration structure.
+    pub fn memory_report(&self) -> MemoryReport {
+        match &self.storage {
+            Storage::Linear(l) => MemoryReport {
+                volume_samples: l.size_bytes(),
+                ..Default::default()
+            },
+            Storage::Bricked(b, lists, accel) => {
+                let c = accel.classified.lock().unwrap_or_else(|e| e.into_inner());
+                MemoryReport {
+                    volume_samples: b.size_bytes(),
+                    min_max_octree: accel.octree.size_bytes(),
+                    node_visibility: c.as_ref().map_or(0, |c| c.nodes.size_bytes()),
+                    opacity_sat: c.as_ref().map_or(0, |c| c.sat.size_bytes()),
+                    invisibility_cache: accel.cells.size_bytes(),
+                    gradient_cache_per_worker: BlockGradientCache::new(b.shape().dims()).size_bytes(),
+                    block_lists: lists.size_bytes(),
+                }
+            }
+        }
+    }
+
+    /// Cells currently in the invisibility cache.
+    pub fn invisible_cells(&self) -> u64 {
+        match &self.storage {
+            Storage::Bricked(_, _, accel) => accel.cells.count(),
+            Storage::Linear(_) => 0,
         }
     }
 
     /// The bricked layout, when this renderer uses one.
     pub fn bricked(&self) -> Option<&BrickedLayout> {
         match &self.storage {
-            Storage::Bricked(b, _) => Some(b),
+            Storage::Bricked(b, ..) => Some(b),
             Storage::Linear(_) => None,
         }
     }
@@ -125,14 +194,27 @@ impl Renderer {
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         let stats = FrameStats::default();
         let image = match &self.storage {
-            Storage::Linear(l) => self.render_rays(l, &frame, &stats),
-            Storage::Bricked(b, lists) => match self.traversal {
-                Traversal::RayByRay => self.render_rays(b, &frame, &stats),
-                Traversal::Auto | Traversal::BlockWise => {
-                    let order = self.block_order(b, lists, &frame);
-                    self.render_blocks(b, &order, &frame, &stats)
+            Storage::Linear(l) => self.render_rays(l, &frame, &stats, &Skip::OFF),
+            Storage::Bricked(b, lists, accel) => {
+                let mut classified = accel.classified.lock().unwrap_or_else(|e| e.into_inner());
+                let key = (tf.revision(), frame.sample_distance_mm.to_bits());
+                if classified.as_ref().map(|c| c.key) != Some(key) {
+                    // The classification changed: reclassify nodes, forget invisible cells (§5.3).
+                    let sat = OpacitySat::new(&frame.table);
+                    let nodes = NodeVisibility::classify(&accel.octree, &sat, b.brick_count());
+                    accel.cells.clear();
+                    *classified = Some(Classified { key, sat, nodes });
                 }
-            },
+                let c = classified.as_ref().expect("just set");
+                let skip = skip_for(&frame, b, &accel.octree, c, &accel.cells);
+                match self.traversal {
+                    Traversal::RayByRay => self.render_rays(b, &frame, &stats, &skip),
+                    Traversal::Auto | Traversal::BlockWise => {
+                        let order = self.block_order(b, lists, &frame);
+                        self.render_blocks(b, &order, &frame, &stats, &skip)
+                    }
+                }
+            }
         };
         Ok((image, stats))
     }
@@ -153,17 +235,33 @@ impl Renderer {
         }
     }
 
-    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame, stats: &FrameStats) -> Image {
+    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame, stats: &FrameStats, skip: &Skip) -> Image {
+        match frame.accel.gradient_cache {
+            GradientCache::None => self.render_rays_with(layout, frame, stats, skip, || NoGradientCache),
+            // Without blocks there is no block cache: per cell is the best.
+            _ => self.render_rays_with(layout, frame, stats, skip, CellGradientCache::default),
+        }
+    }
+
+    fn render_rays_with<L: VoxelLayout, G: Gradients>(
+        &self,
+        layout: &L,
+        frame: &Frame,
+        stats: &FrameStats,
+        skip: &Skip,
+        make: impl Fn() -> G + Sync,
+    ) -> Image {
         use rayon::prelude::*;
         let (w, h) = (frame.rays.width(), frame.rays.height());
         let mut image = Image::new(w, h);
         self.pool.install(|| {
             image.pixels.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
                 let mut samples = 0u64;
+                let mut grads = make();
                 for (px, out) in row.iter_mut().enumerate() {
                     let mut s = new_state(frame, px, py, w);
-                    march(layout, frame, &mut s, &Unbounded);
-                    samples += s.m as u64;
+                    grads.start_ray();
+                    march(layout, frame, &mut s, &Unbounded, skip, &mut grads, &mut samples);
                     *out = composite::finish(s.acc, frame.blend, &frame.table);
                 }
                 stats.add_samples(samples);
@@ -172,7 +270,24 @@ impl Renderer {
         image
     }
 
-    fn render_blocks(&self, layout: &BrickedLayout, order: &BlockOrder, frame: &Frame, stats: &FrameStats) -> Image {
+    fn render_blocks(&self, layout: &BrickedLayout, order: &BlockOrder, frame: &Frame, stats: &FrameStats, skip: &Skip) -> Image {
+        let brick = layout.shape().dims();
+        match frame.accel.gradient_cache {
+            GradientCache::None => self.render_blocks_with(layout, order, frame, stats, skip, || NoGradientCache),
+            GradientCache::Cell => self.render_blocks_with(layout, order, frame, stats, skip, CellGradientCache::default),
+            GradientCache::Block => self.render_blocks_with(layout, order, frame, stats, skip, || BlockGradientCache::new(brick)),
+        }
+    }
+
+    fn render_blocks_with<G: Gradients>(
+        &self,
+        layout: &BrickedLayout,
+        order: &BlockOrder,
+        frame: &Frame,
+        stats: &FrameStats,
+        skip: &Skip,
+        make: impl Fn() -> G + Sync,
+    ) -> Image {
         let par = self.pool.parallelism();
         let workers = par.workers();
         let (w, h) = (frame.rays.width(), frame.rays.height());
@@ -183,8 +298,13 @@ impl Renderer {
         let dims = layout.dims();
         let log2 = layout.shape().log2();
         let blocks = layout.bricks();
+        let origin_of = |b: usize| {
+            let bc = [b % blocks[0], (b / blocks[0]) % blocks[1], b / (blocks[0] * blocks[1])];
+            [0, 1, 2].map(|a| bc[a] << log2[a])
+        };
         self.pool.run(|wk| {
             let mut samples = 0u64;
+            let mut grads = make();
             // Ray setup: interleaved rows; each ray joins the list of the
             // block holding its first sample.
             for py in (wk.index..h).step_by(workers) {
@@ -208,6 +328,7 @@ impl Renderer {
                         break;
                     }
                     let block = list[idx] as usize;
+                    grads.enter_block(origin_of(block));
                     let mut r = 0usize;
                     for src in 0..workers {
                         // SAFETY: `block` is in the current pass and was drawn
@@ -217,11 +338,11 @@ impl Renderer {
                             if (r / SMT_CHUNK) % par.smt == wk.lane {
                                 let mut s = *s;
                                 let mut current = block;
+                                grads.start_ray();
                                 loop {
                                     let bound = InBlock { log2, blocks, current };
-                                    match march(layout, frame, &mut s, &bound) {
+                                    match march(layout, frame, &mut s, &bound, skip, &mut grads, &mut samples) {
                                         Exit::Done => {
-                                            samples += s.m as u64;
                                             // SAFETY: each pixel has one ray, finished once.
                                             unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) };
                                             break;
@@ -232,7 +353,10 @@ impl Renderer {
                                             break;
                                         }
                                         // Rounding stepped against the order: keep marching here.
-                                        Exit::Left(next) => current = next,
+                                        Exit::Left(next) => {
+                                            current = next;
+                                            grads.enter_block(origin_of(next));
+                                        }
                                     }
                                 }
                             }
@@ -264,9 +388,32 @@ impl FrameStats {
     fn add_samples(&self, n: u64) {
         self.samples.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
     }
-    /// Resample positions processed (classified), over all rays.
+    /// Samples resampled and classified, over all rays (skipped samples are not counted).
     pub fn samples(&self) -> u64 {
         self.samples.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// The skipping context of a frame.
+fn skip_for<'a>(frame: &Frame, b: &BrickedLayout, octree: &MinMaxOctree, c: &'a Classified, cells: &'a InvisibilityCache) -> Skip<'a> {
+    let a = frame.accel;
+    // Skipping is exact only for compositing (projections read every sample).
+    if frame.blend != crate::composite::BlendMode::Composite {
+        return Skip::OFF;
+    }
+    let depth = octree.depth();
+    let levels = match (a.skip_blocks, a.skip_octree) {
+        (true, true) => Some((0, depth)),
+        (true, false) => Some((0, 0)),
+        (false, true) if depth > 0 => Some((1, depth)),
+        _ => None,
+    };
+    Skip {
+        nodes: levels.map(|(lo, hi)| (&c.nodes, lo, hi)),
+        cells: a.invisibility_cache.then_some(cells),
+        sat: Some(&c.sat),
+        log2: b.shape().log2(),
+        blocks: b.bricks(),
     }
 }
 

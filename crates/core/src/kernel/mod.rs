@@ -1,25 +1,49 @@
 //! The per-ray march: the only hot code.
 //!
-//! Same steps, same arithmetic and same order as [`crate::reference`], but
-//! over any [`VoxelLayout`] (monomorphized: no `dyn`, no allocation, and no
+//! Same steps, same arithmetic and same order as [`crate::reference`], over
+//! any [`VoxelLayout`] (monomorphized: no `dyn`, no allocation, and no
 //! branch on the layout per sample; the bricked layout reaches neighbours
-//! through the §3.2 tables). A march can stop when the ray's cell leaves the
-//! current block ([`BlockBound`]), which is how the block-wise traversal
-//! (§3.3) moves rays from one block's list to the next.
+//! through the §3.2 tables). On top of the reference's steps, per sample:
+//!
+//! 1. **Node skipping** (§5.2, [`Skip`]): if the sample's cell lies in a
+//!    min-max octree node (or block) with no visible value, jump to the first
+//!    sample past that node. Because samples are anchored to the ray
+//!    (`crate::ray`), a jump never moves a sample.
+//! 2. **Block bound** (§3.3, [`BlockBound`]): stop when the cell leaves the
+//!    current block; the traversal moves the ray to that block's list.
+//! 3. **Cell invisibility cache** (§5.3): skip cells known invisible;
+//!    classify a new cell's eight voxels through the opacity SAT and
+//!    remember it if invisible.
+//! 4. Trilinear resampling, classification; for visible samples, gradients
+//!    from a [`Gradients`] source (no cache, per cell, or per block §5.1),
+//!    shading and compositing; early termination.
+//!
+//! Skipped samples are exactly the ones whose opacity is zero, which add
+//! nothing, so the image equals the reference's bit for bit.
+
+pub mod gradients;
 
 use crate::composite::{self, BlendMode};
 use crate::interpolate::{trilinear, trilinear3, widen};
 use crate::ray::{locate, Ray};
 use crate::render::Frame;
-use crate::shading::gradient::{gradient, neighbourhood};
 use crate::shading::lighting::shade;
+use crate::skip::{InvisibilityCache, NodeVisibility};
+use crate::transfer::visibility::OpacitySat;
+use crate::volume::minmax::{level_offset, node_index};
 use crate::volume::VoxelLayout;
 
-/// The state of one ray between marches (see `traversal` for its size).
+pub use gradients::{BlockGradientCache, CellGradientCache, Gradients, NoGradientCache};
+
+/// The state of one ray between marches: 64 bytes, one cache line. The ray
+/// (origin, step, count, light direction: 40 bytes) is stored rather than
+/// recomputed from the pixel because perspective rays differ per pixel and
+/// recomputing costs a matrix product and a box clip per block visit; the
+/// accumulator is 16 bytes; the sample index and pixel 4 each.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RayState {
     pub ray: Ray,
-    /// Next sample index; once the ray is done, the number of samples taken.
+    /// Next sample index.
     pub m: u32,
     /// Pixel index `py * width + px`.
     pub pixel: u32,
@@ -31,7 +55,7 @@ pub struct RayState {
 pub enum Exit {
     /// The ray has left the volume or terminated early.
     Done,
-    /// The next sample's cell lies in another block: continue there.
+    /// The next visible sample's cell lies in another block: continue there.
     Left(usize),
 }
 
@@ -64,17 +88,124 @@ impl BlockBound for InBlock {
     }
 }
 
+/// The skipping structures a march may use (all valid for this frame's
+/// classification; see [`crate::skip`]).
+#[derive(Clone, Copy)]
+pub struct Skip<'a> {
+    /// Node visibility with the levels to test, `[coarsest, finest]`
+    /// (0 = the block); `None`: no node skipping.
+    pub nodes: Option<(&'a NodeVisibility, u32, u32)>,
+    pub cells: Option<&'a InvisibilityCache>,
+    pub sat: Option<&'a OpacitySat>,
+    /// Brick grid: log2 of the brick edges and bricks per axis.
+    pub log2: [u32; 3],
+    pub blocks: [usize; 3],
+}
+
+impl Skip<'_> {
+    /// No skipping at all.
+    pub const OFF: Skip<'static> = Skip {
+        nodes: None,
+        cells: None,
+        sat: None,
+        log2: [0; 3],
+        blocks: [0; 3],
+    };
+
+    /// The voxel box `[lo, hi]` of the coarsest invisible node holding cell
+    /// (i, j, k), or `None` when the finest tested node is visible.
+    #[inline(always)]
+    fn invisible_node(&self, i: usize, j: usize, k: usize) -> Option<([f32; 3], [f32; 3])> {
+        let (nodes, coarse, fine) = self.nodes?;
+        let l2 = self.log2;
+        let block = (i >> l2[0]) + self.blocks[0] * ((j >> l2[1]) + self.blocks[1] * (k >> l2[2]));
+        let local = [i & ((1 << l2[0]) - 1), j & ((1 << l2[1]) - 1), k & ((1 << l2[2]) - 1)];
+        let node_at = |l: u32| {
+            let c = [local[0] >> (l2[0] - l), local[1] >> (l2[1] - l), local[2] >> (l2[2] - l)];
+            (level_offset(l) + node_index(c, l), c)
+        };
+        if nodes.visible(block, node_at(fine).0) {
+            return None;
+        }
+        // The coarsest invisible level: the longest jump.
+        let mut level = fine;
+        for l in coarse..fine {
+            if !nodes.visible(block, node_at(l).0) {
+                level = l;
+                break;
+            }
+        }
+        let (_, c) = node_at(level);
+        let origin = [i - local[0], j - local[1], k - local[2]];
+        let lo: [f32; 3] = std::array::from_fn(|a| (origin[a] + (c[a] << (l2[a] - level))) as f32);
+        let hi: [f32; 3] = std::array::from_fn(|a| lo[a] + (1usize << (l2[a] - level)) as f32);
+        Some((lo, hi))
+    }
+}
+
+/// Distance inside node faces within which a sample is not trusted to lie
+/// in the node (voxels): far above `f32` position error (~1e-4 voxel for a
+/// 4096-voxel axis), far below a cell.
+const FACE_MARGIN: f64 = 0.01;
+
+/// The next sample to process after sample `m`, whose cell lies in the
+/// invisible node `[lo, hi]`: past every sample that lies inside the node
+/// shrunk by [`FACE_MARGIN`] (those cannot round into another cell), or just
+/// `m + 1` when sample `m` itself is near a face.
+#[inline]
+fn skip_past(ray: &Ray, m: u32, lo: [f32; 3], hi: [f32; 3]) -> u32 {
+    let mut t_in = f64::NEG_INFINITY;
+    let mut t_out = f64::INFINITY;
+    for a in 0..3 {
+        let (o, d) = (ray.o[a] as f64, ray.d[a] as f64);
+        let (l, h) = (lo[a] as f64 + FACE_MARGIN, hi[a] as f64 - FACE_MARGIN);
+        if d == 0.0 {
+            if o < l || o > h {
+                return m + 1;
+            }
+        } else {
+            let (ta, tb) = ((l - o) / d, (h - o) / d);
+            t_in = t_in.max(ta.min(tb));
+            t_out = t_out.min(ta.max(tb));
+        }
+    }
+    if (m as f64) < t_in || t_out < m as f64 {
+        return m + 1;
+    }
+    let next = (t_out.floor() + 1.0).min(ray.count as f64);
+    (next as u32).max(m + 1)
+}
+
 /// Marches `s` from sample `s.m` until it finishes or leaves the block.
 #[inline]
-pub fn march<L: VoxelLayout, B: BlockBound>(layout: &L, frame: &Frame, s: &mut RayState, bound: &B) -> Exit {
+///
+/// `processed` is increased by the samples actually resampled (skipped ones
+/// are not counted).
+pub fn march<L: VoxelLayout, B: BlockBound, G: Gradients>(
+    layout: &L,
+    frame: &Frame,
+    s: &mut RayState,
+    bound: &B,
+    skip: &Skip,
+    grads: &mut G,
+    processed: &mut u64,
+) -> Exit {
     match frame.blend {
-        BlendMode::Composite => march_composite(layout, frame, s, bound),
-        mode => march_projection(layout, frame, s, bound, mode),
+        BlendMode::Composite => march_composite(layout, frame, s, bound, skip, grads, processed),
+        mode => march_projection(layout, s, bound, mode, processed),
     }
 }
 
 #[inline(always)]
-fn march_composite<L: VoxelLayout, B: BlockBound>(layout: &L, frame: &Frame, s: &mut RayState, bound: &B) -> Exit {
+fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients>(
+    layout: &L,
+    frame: &Frame,
+    s: &mut RayState,
+    bound: &B,
+    skip: &Skip,
+    grads: &mut G,
+    processed: &mut u64,
+) -> Exit {
     let dims = layout.dims();
     let ray = s.ray;
     let mut acc = s.acc;
@@ -87,26 +218,40 @@ fn march_composite<L: VoxelLayout, B: BlockBound>(layout: &L, frame: &Frame, s: 
         let (i, fx) = locate(p[0], dims[0]);
         let (j, fy) = locate(p[1], dims[1]);
         let (k, fz) = locate(p[2], dims[2]);
+        if let Some((lo, hi)) = skip.invisible_node(i, j, k) {
+            m = skip_past(&ray, m, lo, hi);
+            continue;
+        }
         if let Some(b) = bound.left(i, j, k) {
             break Exit::Left(b);
         }
+        let corners = layout.cell(i, j, k);
+        if let (Some(cells), Some(sat)) = (skip.cells, skip.sat) {
+            let address = layout.address(i, j, k);
+            if cells.is_invisible(address) {
+                m += 1;
+                continue;
+            }
+            let (lo, hi) = corners.iter().fold((u16::MAX, 0u16), |(a, b), &v| (a.min(v), b.max(v)));
+            if !sat.any_visible(lo, hi) {
+                cells.mark_invisible(address);
+                m += 1;
+                continue;
+            }
+        }
         let f = [fx, fy, fz];
-        let value = trilinear(widen(layout.cell(i, j, k)), f);
+        *processed += 1;
+        let value = trilinear(widen(corners), f);
         let rgba = frame.table.classify(value);
         if rgba[3] > 0.0 {
             let mut rgb = [rgba[0], rgba[1], rgba[2]];
             if frame.shading {
-                let grads: [[f32; 3]; 8] = std::array::from_fn(|n| {
-                    let nbh = neighbourhood(layout, i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1));
-                    gradient(&nbh, frame.gradient)
-                });
-                let g = trilinear3(&grads, f);
+                let g = trilinear3(&grads.corners(layout, i, j, k, frame.gradient), f);
                 rgb = shade(rgb, g, &frame.rays.normal_from_gradient, ray.to_eye, &frame.lighting);
             }
             composite::over(&mut acc, rgb, rgba[3]);
             if composite::terminated(acc[3], frame.ert_threshold) {
-                // `m` counts the samples taken; a finished ray is never marched again.
-                m += 1;
+                m = ray.count;
                 break Exit::Done;
             }
         }
@@ -118,7 +263,7 @@ fn march_composite<L: VoxelLayout, B: BlockBound>(layout: &L, frame: &Frame, s: 
 }
 
 #[inline(always)]
-fn march_projection<L: VoxelLayout, B: BlockBound>(layout: &L, frame: &Frame, s: &mut RayState, bound: &B, mode: BlendMode) -> Exit {
+fn march_projection<L: VoxelLayout, B: BlockBound>(layout: &L, s: &mut RayState, bound: &B, mode: BlendMode, processed: &mut u64) -> Exit {
     let dims = layout.dims();
     let ray = s.ray;
     let mut acc = s.acc;
@@ -135,10 +280,10 @@ fn march_projection<L: VoxelLayout, B: BlockBound>(layout: &L, frame: &Frame, s:
             break Exit::Left(b);
         }
         let value = trilinear(widen(layout.cell(i, j, k)), [fx, fy, fz]);
+        *processed += 1;
         composite::project(&mut acc, value, mode);
         m += 1;
     };
-    let _ = frame;
     s.acc = acc;
     s.m = m;
     exit

@@ -13,6 +13,7 @@
 //! invisibility cache) are valid while the revision is unchanged.
 
 pub mod presets;
+pub mod visibility;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 

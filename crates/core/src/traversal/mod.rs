@@ -103,6 +103,11 @@ impl BlockLists {
     pub fn blocks(&self) -> [usize; 3] {
         self.blocks
     }
+
+    /// Bytes of the eight precomputed orders.
+    pub fn size_bytes(&self) -> usize {
+        self.octants.iter().map(|o| o.order.len() * 4 * 2).sum()
+    }
 }
 
 #[cfg(test)]

@@ -17,6 +17,7 @@
 pub mod addressing;
 pub mod brick;
 pub mod layout;
+pub mod minmax;
 
 use crate::math::{Affine, Mat3, Point3, Vec3};
 

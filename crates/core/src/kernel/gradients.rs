@@ -1,0 +1,106 @@
+//! Gradient sources for the kernel: none, per cell, per block (§5.1).
+//!
+//! All three return the eight corner gradients of a cell computed by the
+//! same estimator from the same neighbourhood ([`crate::shading::gradient`]),
+//! so they are interchangeable bit for bit; they differ only in how often a
+//! gradient is recomputed.
+
+use crate::shading::gradient::{gradient, neighbourhood};
+use crate::shading::GradientEstimator;
+use crate::volume::VoxelLayout;
+
+/// Supplies the gradients at the eight corners of cell (i, j, k).
+pub trait Gradients {
+    fn corners<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8];
+    /// A new ray starts (cell caches forget their cell).
+    fn start_ray(&mut self) {}
+    /// Processing moves to the block with voxel origin `origin`.
+    fn enter_block(&mut self, _origin: [usize; 3]) {}
+}
+
+/// Estimates every corner every time.
+pub struct NoGradientCache;
+
+impl Gradients for NoGradientCache {
+    #[inline(always)]
+    fn corners<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
+        std::array::from_fn(|n| gradient(&neighbourhood(layout, i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1)), est))
+    }
+}
+
+/// Keeps the current cell's eight gradients while the ray stays in it.
+pub struct CellGradientCache {
+    cell: [usize; 3],
+    g: [[f32; 3]; 8],
+}
+
+impl Default for CellGradientCache {
+    fn default() -> Self {
+        CellGradientCache {
+            cell: [usize::MAX; 3],
+            g: [[0.0; 3]; 8],
+        }
+    }
+}
+
+impl Gradients for CellGradientCache {
+    #[inline(always)]
+    fn corners<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
+        if self.cell != [i, j, k] {
+            self.g = NoGradientCache.corners(layout, i, j, k, est);
+            self.cell = [i, j, k];
+        }
+        self.g
+    }
+    fn start_ray(&mut self) {
+        self.cell = [usize::MAX; 3];
+    }
+}
+
+/// One gradient per grid point of the current block's cells, (Bx+1)(By+1)(Bz+1)
+/// entries of three `f32`, and a presence bit per entry (§5.1). Per worker.
+pub struct BlockGradientCache {
+    origin: [usize; 3],
+    extent: [usize; 3],
+    grads: Vec<[f32; 3]>,
+    present: Vec<u64>,
+}
+
+impl BlockGradientCache {
+    /// A cache for blocks of `brick` voxels.
+    pub fn new(brick: [usize; 3]) -> Self {
+        let extent = brick.map(|b| b + 1);
+        let n = extent[0] * extent[1] * extent[2];
+        BlockGradientCache {
+            origin: [0; 3],
+            extent,
+            grads: vec![[0.0; 3]; n],
+            present: vec![0; n.div_ceil(64)],
+        }
+    }
+    /// Bytes used (gradients and presence bits).
+    pub fn size_bytes(&self) -> usize {
+        self.grads.len() * 12 + self.present.len() * 8
+    }
+}
+
+impl Gradients for BlockGradientCache {
+    #[inline(always)]
+    fn corners<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
+        let e = self.extent;
+        let (li, lj, lk) = (i - self.origin[0], j - self.origin[1], k - self.origin[2]);
+        std::array::from_fn(|n| {
+            let (di, dj, dk) = (n & 1, n >> 1 & 1, n >> 2 & 1);
+            let idx = (li + di) + e[0] * ((lj + dj) + e[1] * (lk + dk));
+            if self.present[idx / 64] >> (idx % 64) & 1 == 0 {
+                self.grads[idx] = gradient(&neighbourhood(layout, i + di, j + dj, k + dk), est);
+                self.present[idx / 64] |= 1 << (idx % 64);
+            }
+            self.grads[idx]
+        })
+    }
+    fn enter_block(&mut self, origin: [usize; 3]) {
+        self.origin = origin;
+        self.present.fill(0);
+    }
+}
