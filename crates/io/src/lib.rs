@@ -16,9 +16,12 @@ use brickcast_core::Volume;
 pub mod atomic;
 pub mod dicom;
 pub mod error;
+pub mod metaimage;
+pub mod nifti;
 pub mod nrrd;
 pub mod png_out;
 pub mod raw;
+mod scaled;
 
 pub use error::{Error, ErrorKind};
 pub use raw::{DType, Endian, RawOptions};
@@ -77,6 +80,15 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
             path,
             ErrorKind::Invalid("a raw file needs --raw-dims and --raw-type (it has no header)".into()),
         ));
+    }
+    if [".nii", ".nii.gz", ".hdr", ".img", ".hdr.gz", ".img.gz"]
+        .iter()
+        .any(|e| name.ends_with(e))
+    {
+        return nifti::load(path, opts);
+    }
+    if name.ends_with(".mhd") || name.ends_with(".mha") {
+        return metaimage::load(path, opts);
     }
     if name.ends_with(".dcm") || name.ends_with(".dicom") || !name.contains('.') || dicom::looks_like_dicom(path) {
         return dicom::load_file(path, opts);
