@@ -12,6 +12,8 @@ use std::fs;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
+mod support;
+
 use brickcast_io::{dicom, ErrorKind, LoadOptions, Loaded};
 use dicom_core::{DataElement, PrimitiveValue, VR};
 use dicom_dictionary_std::tags;
@@ -661,4 +663,130 @@ fn every_pydicom_test_file_loads_or_errs_cleanly() {
     }
     eprintln!("pydicom test files: {ok} loaded, {err} clean errors, {} panics", panics.len());
     assert!(panics.is_empty(), "panicked on: {panics:?}");
+}
+
+// ---------------------------------------------------------------- multi-frame
+
+/// An enhanced (functional-group) multi-frame file made from MR_small: four
+/// frames stored out of position order, each frame = MR_small + 10·frame,
+/// with a per-frame RescaleIntercept of -frame.
+fn write_enhanced(src: &Path, to: &Path) {
+    use dicom_core::value::DataSetSequence;
+    use dicom_object::InMemDicomObject;
+    let mut obj = dicom_object::open_file(src).unwrap();
+    let words: Vec<i16> = match obj.get(tags::PIXEL_DATA).unwrap().value().primitive().unwrap() {
+        PrimitiveValue::U16(w) => w.iter().map(|&v| v as i16).collect(),
+        PrimitiveValue::I16(w) => w.to_vec(),
+        PrimitiveValue::U8(b) => b.chunks(2).map(|c| i16::from_le_bytes([c[0], c[1]])).collect(),
+        other => panic!("unexpected PixelData {other:?}"),
+    };
+    let frames: Vec<u16> = (0..4).flat_map(|f| words.iter().map(move |&v| (v + 10 * f) as u16)).collect();
+    set(&mut obj, tags::PIXEL_DATA, VR::OW, PrimitiveValue::U16(frames.into()));
+    set(&mut obj, tags::NUMBER_OF_FRAMES, VR::IS, "4");
+    for t in [tags::IMAGE_POSITION_PATIENT, tags::IMAGE_ORIENTATION_PATIENT, tags::PIXEL_SPACING] {
+        obj.remove_element(t);
+    }
+    let item = |elements: Vec<DataElement<InMemDicomObject>>| InMemDicomObject::from_element_iter(elements);
+    let seq = |tag, items: Vec<InMemDicomObject>| DataElement::new(tag, VR::SQ, DataSetSequence::from(items));
+    let shared = item(vec![
+        seq(
+            tags::PLANE_ORIENTATION_SEQUENCE,
+            vec![item(vec![DataElement::new(
+                tags::IMAGE_ORIENTATION_PATIENT,
+                VR::DS,
+                PrimitiveValue::from("1\\0\\0\\0\\1\\0"),
+            )])],
+        ),
+        seq(
+            tags::PIXEL_MEASURES_SEQUENCE,
+            vec![item(vec![DataElement::new(
+                tags::PIXEL_SPACING,
+                VR::DS,
+                PrimitiveValue::from("0.8\\0.9"),
+            )])],
+        ),
+    ]);
+    let z = [6.0, 0.0, 4.0, 2.0];
+    let per_frame: Vec<InMemDicomObject> = (0..4)
+        .map(|f| {
+            item(vec![
+                seq(
+                    tags::PLANE_POSITION_SEQUENCE,
+                    vec![item(vec![DataElement::new(
+                        tags::IMAGE_POSITION_PATIENT,
+                        VR::DS,
+                        PrimitiveValue::from(format!("-5\\7\\{}", z[f])),
+                    )])],
+                ),
+                seq(
+                    tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE,
+                    vec![item(vec![
+                        DataElement::new(tags::RESCALE_INTERCEPT, VR::DS, PrimitiveValue::from(format!("{}", -(f as i32)))),
+                        DataElement::new(tags::RESCALE_SLOPE, VR::DS, PrimitiveValue::from("1")),
+                    ])],
+                ),
+            ])
+        })
+        .collect();
+    obj.put(seq(tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE, vec![shared]));
+    obj.put(seq(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE, per_frame));
+    obj.write_to_file(to).unwrap();
+}
+
+#[test]
+fn enhanced_multiframe_uses_per_frame_positions_and_rescale() {
+    let Some(data) = data_dir() else { return };
+    let dir = scratch("enhanced");
+    let file = dir.join("enhanced.dcm");
+    write_enhanced(&data.join("pydicom-test-files/MR_small.dcm"), &file);
+    let l = load(&file).unwrap();
+    let g = l.volume.geometry();
+    assert_eq!(l.volume.dims(), [64, 64, 4]);
+    assert_eq!(g.spacing, [0.9, 0.8, 2.0]);
+    assert_eq!(g.origin, [-5.0, 7.0, 0.0]);
+    // Sorted by position: z = 0, 2, 4, 6 are frames 1, 3, 2, 0.
+    for (k, f) in [1i64, 3, 2, 0].iter().enumerate() {
+        assert_eq!(slice_sum(&l, k), 2_125_338 + (10 * f - f) * 64 * 64, "slice {k} (frame {f})");
+    }
+    assert_eq!(l.volume.mapping(), brickcast_core::ValueMapping::SIGNED16);
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+// ------------------------------------------------------------ mutation fuzzing
+
+#[test]
+fn mutated_dicom_files_never_panic() {
+    let Some(data) = data_dir() else { return };
+    let pyd = data.join("pydicom-test-files");
+    let dir = scratch("mutate");
+    let mut rng = support::Rng(0x9E37_79B9_7F4A_7C15);
+    let mut outcomes = [0usize; 2];
+    for src in [
+        "MR_small.dcm",
+        "CT_small.dcm",
+        "MR_small_RLE.dcm",
+        "MR_small_jp2klossless.dcm",
+        "MR_small_jpeg_ls_lossless.dcm",
+        "JPEG2000.dcm",
+        "image_dfl.dcm",
+    ] {
+        // A valid two-slice series, then one slice corrupted per round.
+        write_series(&pyd.join(src), &dir, "1.2.826.0.1.3680043.9.7790", 2, axial(1.0), |_, _| {});
+        let original = fs::read(dir.join("s001.dcm")).unwrap();
+        let t = std::time::Instant::now();
+        for round in 0..150 {
+            fs::write(dir.join("s001.dcm"), support::mutate(&original, &mut rng)).unwrap();
+            match catch_unwind(AssertUnwindSafe(|| load(&dir))) {
+                Ok(r) => outcomes[r.is_ok() as usize] += 1,
+                Err(_) => {
+                    let keep = std::env::temp_dir().join(format!("brickcast-panic-{src}-{round}.dcm"));
+                    fs::copy(dir.join("s001.dcm"), &keep).unwrap();
+                    panic!("panicked on a mutation of {src} (round {round}), kept as {}", keep.display());
+                }
+            }
+        }
+        eprintln!("{src}: {:.2} s", t.elapsed().as_secs_f64());
+    }
+    eprintln!("mutated DICOM series: {} loaded, {} clean errors", outcomes[1], outcomes[0]);
+    fs::remove_dir_all(&dir).unwrap();
 }

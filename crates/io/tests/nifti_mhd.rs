@@ -12,6 +12,8 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+mod support;
+
 use brickcast_io::{ErrorKind, LoadOptions, Loaded};
 
 fn data_dir() -> Option<PathBuf> {
@@ -454,5 +456,46 @@ fn bad_metaimage_files_are_clear_errors() {
             assert!(matches!(e.kind, ErrorKind::Truncated(_)));
         }
     }
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+// ------------------------------------------------------------ mutation fuzzing
+
+#[test]
+fn mutated_nifti_and_metaimage_files_never_panic() {
+    let dir = scratch("mutate");
+    let mut nii = nifti_header(&[6, 5, 4], 4, 16, [0.5, 0.5, 2.0]);
+    nii.extend(i16_bytes(120));
+    let mut mha = mhd(
+        "TransformMatrix = 1 0 0 0 1 0 0 0 1\nOffset = 1 2 3\nElementSpacing = 1 1 1\n",
+        "LOCAL",
+    )
+    .replace("DimSize = 4 3 2", "DimSize = 6 5 4")
+    .into_bytes();
+    mha.extend(i16_bytes(120));
+    let mut zmha = mhd("CompressedData = True\n", "LOCAL").into_bytes();
+    zmha.extend(zlib(&i16_bytes(24)));
+    let sources: [(&str, Vec<u8>); 4] = [("m.nii", nii.clone()), ("m.nii.gz", gzip(&nii)), ("m.mha", mha), ("z.mha", zmha)];
+    let mut rng = support::Rng(0xD1B5_4A32_D192_ED03);
+    let mut outcomes = [0usize; 2];
+    for (name, original) in &sources {
+        let p = dir.join(name);
+        for round in 0..300 {
+            let bytes = support::mutate(original, &mut rng);
+            fs::write(&p, &bytes).unwrap();
+            match std::panic::catch_unwind(|| load(&p)) {
+                Ok(r) => outcomes[r.is_ok() as usize] += 1,
+                Err(_) => {
+                    let keep = std::env::temp_dir().join(format!("brickcast-panic-{round}-{name}"));
+                    fs::write(&keep, &bytes).unwrap();
+                    panic!("panicked on a mutation of {name} (round {round}), kept as {}", keep.display());
+                }
+            }
+        }
+    }
+    eprintln!(
+        "mutated NIfTI/MetaImage files: {} loaded, {} clean errors",
+        outcomes[1], outcomes[0]
+    );
     fs::remove_dir_all(&dir).unwrap();
 }

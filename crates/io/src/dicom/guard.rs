@@ -63,11 +63,37 @@ pub(crate) fn check_lengths(path: &Path) -> Result<(), Overrun> {
     let Some(ts) = TransferSyntaxRegistry.get(&ts_uid) else {
         return Ok(()); // dicom-object refuses unknown syntaxes before the data set
     };
-    if DEFLATED.contains(&ts_uid.as_str()) || !ts.can_decode_dataset() {
+    if !ts.can_decode_dataset() {
         return Ok(());
     }
     f.seek(SeekFrom::Start(data_start)).map_err(|e| e.to_string())?;
-    let mut reader = LazyDataSetReader::new_with_ts(BufReader::new(f), ts).map_err(|e| e.to_string())?;
+    if DEFLATED.contains(&ts_uid.as_str()) {
+        // The data set is one deflate stream: inflate it (bounded) and check
+        // the lengths against what it inflates to, as dicom-object will see it.
+        let mut inflated = Vec::new();
+        flate2::read::DeflateDecoder::new(BufReader::new(f))
+            .take(MAX_INFLATED + 1)
+            .read_to_end(&mut inflated)
+            .map_err(|e| format!("corrupt deflated data set: {e}"))?;
+        if inflated.len() as u64 > MAX_INFLATED {
+            return Err(format!("the deflated data set inflates to more than {MAX_INFLATED} bytes").into());
+        }
+        let explicit_le = TransferSyntaxRegistry
+            .get("1.2.840.10008.1.2.1")
+            .ok_or_else(|| "explicit VR little endian is not registered".to_string())?;
+        let len = inflated.len() as u64;
+        return walk_tokens(std::io::Cursor::new(inflated), explicit_le, len);
+    }
+    walk_tokens(BufReader::new(f), ts, file_len)
+}
+
+/// Largest inflated data set of a deflated file that is checked (and read).
+const MAX_INFLATED: u64 = 1 << 30;
+
+/// Walks every token from the source's current position; `file_len` is the
+/// length of the whole source.
+fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, file_len: u64) -> Result<(), Overrun> {
+    let mut reader = LazyDataSetReader::new_with_ts(source, ts).map_err(|e| e.to_string())?;
     let too_long = |what: &str, len: u32, at: Option<u64>, pixels: bool| -> Result<(), Overrun> {
         let left = at.map_or(file_len, |at| file_len.saturating_sub(at));
         if len != u32::MAX && len as u64 > left {

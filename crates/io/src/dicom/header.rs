@@ -68,6 +68,11 @@ const DICOMDIR_SOP_CLASS: &str = "1.2.840.10008.1.3.10";
 
 /// Reads one file's header (everything before the pixel data).
 pub(crate) fn scan_file(path: &Path) -> Scanned {
+    let scanned = super::shielded(path, "the DICOM parser", || Ok(scan_file_unshielded(path)));
+    scanned.unwrap_or_else(|e| Scanned::Skipped(SkipReason::Malformed(e.kind.to_string())))
+}
+
+fn scan_file_unshielded(path: &Path) -> Scanned {
     // Pixel data running past the end of the file is a truncated slice (an
     // error if its series is loaded); any other overrun makes the header
     // itself untrustworthy.

@@ -54,9 +54,11 @@ pub(crate) fn check_transfer_syntax(path: &Path, uid: &str) -> Result<(), Error>
 /// Decodes `jobs` (frame index, output slice of `rows·cols` samples) of one file.
 pub(crate) fn decode_file(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32, &mut [u16])>) -> Result<Vec<RawRange>, Error> {
     check_transfer_syntax(path, &pixel.transfer_syntax)?;
-    let obj = OpenFileOptions::new()
-        .open_file(path)
-        .map_err(|e| Error::invalid(path, format!("cannot read the DICOM file: {e}")))?;
+    let obj = super::shielded(path, "the DICOM parser", || {
+        OpenFileOptions::new()
+            .open_file(path)
+            .map_err(|e| Error::invalid(path, format!("cannot read the DICOM file: {e}")))
+    })?;
     let ts = TransferSyntaxRegistry
         .get(&pixel.transfer_syntax)
         .ok_or_else(|| Error::unsupported(path, format!("transfer syntax {}", pixel.transfer_syntax)))?;
@@ -153,11 +155,14 @@ fn decode_encapsulated(
     frame: u32,
     out: &mut [u16],
 ) -> Result<RawRange, Error> {
-    let decoded = obj.decode_pixel_data_frame(frame).map_err(|e| {
-        Error::unsupported(
-            path,
-            format!("cannot decode {ts_name} pixel data (frame {}): {}", frame + 1, error_chain(&e)),
-        )
+    let what = format!("the {ts_name} decoder");
+    let decoded = super::shielded(path, &what, || {
+        obj.decode_pixel_data_frame(frame).map_err(|e| {
+            Error::unsupported(
+                path,
+                format!("cannot decode {ts_name} pixel data (frame {}): {}", frame + 1, error_chain(&e)),
+            )
+        })
     })?;
     let n = out.len();
     let data = decoded.data();
