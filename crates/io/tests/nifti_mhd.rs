@@ -29,6 +29,9 @@ fn data_dir() -> Option<PathBuf> {
 fn crossformat() -> Option<PathBuf> {
     let data = data_dir()?;
     let out = data.join("crossformat");
+    // Tests run in parallel: one generates, the others wait for it.
+    static GENERATE: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one_at_a_time = GENERATE.lock().unwrap_or_else(|e| e.into_inner());
     if !out.join(".complete").exists() {
         let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/make-crossformat-data.py");
         let ok = std::process::Command::new("python3")
