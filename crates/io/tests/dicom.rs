@@ -618,8 +618,8 @@ fn folders_without_images_are_errors() {
         "rtplan.dcm",
         "test-SR.dcm",
         "waveform_ecg.dcm",
-        "rtdose.dcm",
-        "SC_rgb.dcm",
+        "SC_rgb_rle.dcm",
+        "rtdose_rle.dcm",
     ] {
         if pyd.join(f).exists() {
             fs::copy(pyd.join(f), dir.join(f)).unwrap();
@@ -789,4 +789,25 @@ fn mutated_dicom_files_never_panic() {
     }
     eprintln!("mutated DICOM series: {} loaded, {} clean errors", outcomes[1], outcomes[0]);
     fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn rt_dose_32_bit_multiframe_matches_pydicom() {
+    let Some(data) = data_dir() else { return };
+    // pydicom: 10×10×15 uint32 frames at GridFrameOffsetVector 0, 5, …, 70 mm,
+    // DoseGridScaling 1e-6; dose min 0.795, max 1.254, sum 1519.91 Gy,
+    // frame 2, row 5, column 3 = 0.98 Gy.
+    for file in ["rtdose.dcm", "rtdose_expb.dcm"] {
+        let l = load(&data.join("pydicom-test-files").join(file)).unwrap();
+        let v = &l.volume;
+        assert_eq!(v.dims(), [10, 10, 15], "{file}");
+        assert_eq!(v.geometry().spacing, [10.0, 10.0, 5.0], "{file}");
+        assert_eq!(v.geometry().origin, [189.43125, 199.43125, -761.87], "{file}");
+        let step = v.mapping().scale;
+        let (lo, hi) = v.value_range();
+        assert!((lo - 0.795).abs() <= step && (hi - 1.254).abs() <= step, "{file}: {lo} {hi}");
+        assert!((v.value(3, 5, 2) - 0.98).abs() <= step, "{file}");
+        let sum: f64 = (0..1500).map(|n| v.value(n % 10, (n / 10) % 10, n / 100)).sum();
+        assert!((sum - 1519.91).abs() <= 1500.0 * step, "{file}: {sum}");
+    }
 }

@@ -129,9 +129,13 @@ fn slices_of(
     let bits_allocated = int(obj, tags::BITS_ALLOCATED).unwrap_or(16);
     let bits_stored = int(obj, tags::BITS_STORED).unwrap_or(bits_allocated);
     let high_bit = int(obj, tags::HIGH_BIT).unwrap_or(bits_stored - 1);
-    if !matches!(bits_allocated, 8 | 16) {
+    let native = TransferSyntaxRegistry
+        .get(&transfer_syntax)
+        .is_some_and(|ts| !ts.is_encapsulated_pixel_data());
+    if !(matches!(bits_allocated, 8 | 16) || (bits_allocated == 32 && native)) {
         return Err(SkipReason::Unsupported(format!(
-            "BitsAllocated {bits_allocated} (only 8 and 16 are read)"
+            "BitsAllocated {bits_allocated}{} (8 and 16 are read, and 32 uncompressed)",
+            if native { "" } else { " with a compressed transfer syntax" }
         )));
     }
     if bits_stored < 1 || bits_stored > bits_allocated || high_bit < bits_stored - 1 || high_bit >= bits_allocated {
@@ -193,7 +197,12 @@ fn slices_of(
     let top_position = floats(obj, tags::IMAGE_POSITION_PATIENT);
     let top_orientation = floats(obj, tags::IMAGE_ORIENTATION_PATIENT);
     let top_spacing = floats(obj, tags::PIXEL_SPACING);
-    let top_rescale = rescale_of(obj);
+    // RT dose: value = stored × DoseGridScaling (in Gy), when no rescale is given.
+    let top_rescale = rescale_of(obj).or_else(|| {
+        float(obj, tags::DOSE_GRID_SCALING)
+            .filter(|s| *s != 0.0)
+            .map(|slope| Rescale { slope, intercept: 0.0 })
+    });
     // Old-style multi-frame (RT dose, some NM): one position, frames offset along the normal.
     let grid_offsets = floats(obj, tags::GRID_FRAME_OFFSET_VECTOR);
 

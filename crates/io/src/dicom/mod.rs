@@ -22,7 +22,9 @@
 //! the volume uses [`ValueMapping::SIGNED16`], exactly as
 //! [`Volume::from_i16`] would; any other shared slope/intercept is kept as an
 //! exact [`ValueMapping`]; slopes or intercepts that differ between slices are
-//! quantized to 65536 levels (and noted).
+//! quantized to 65536 levels (and noted). 32-bit samples (uncompressed only:
+//! RT dose, with `DoseGridScaling` as the slope) take a separate path through
+//! `f64` and are quantized by [`Volume::from_f64_values`].
 //!
 //! Limitation (upstream): dicom-object sizes each element's buffer by the
 //! length in its header before reading it, so a crafted file whose PixelData
@@ -358,46 +360,19 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
     }
 
     let total_planes = series.len();
-    let asm = assemble(series, opts.frame, dir)?;
-    notes.extend(asm.notes);
+    let mut asm = assemble(series, opts.frame, dir)?;
+    notes.append(&mut asm.notes);
     let dims = asm.dims;
     let n = check_dims(dims).map_err(|e| Error::new(dir, e.into()))?;
-    let slice_len = dims[0] * dims[1];
-
-    // Decode: each file once, straight into its slices of the buffer.
-    let mut data = vec![0u16; n];
-    let mut ranges = vec![(0i32, 0i32); dims[2]];
-    {
-        let mut chunks: Vec<Option<&mut [u16]>> = data.chunks_mut(slice_len).map(Some).collect();
-        let mut by_file: BTreeMap<&Path, Vec<(usize, u32)>> = BTreeMap::new();
-        for (k, s) in asm.slices.iter().enumerate() {
-            by_file.entry(s.path.as_path()).or_default().push((k, s.frame));
+    let volume = if asm.slices.iter().any(|s| s.pixel.bits_allocated == 32) {
+        if let Some(s) = asm.slices.iter().find(|s| s.pixel.bits_allocated != 32) {
+            return Err(Error::unsupported(&s.path, "a series mixing 32-bit and narrower slices"));
         }
-        let work: Vec<FileJob> = by_file
-            .into_iter()
-            .map(|(path, ks)| FileJob {
-                path,
-                pixel: &asm.slices[ks[0].0].pixel,
-                slices: ks.iter().map(|&(k, _)| k).collect(),
-                outs: ks.iter().filter_map(|&(k, f)| chunks[k].take().map(|c| (f, c))).collect(),
-            })
-            .collect();
-        // Collecting into a Result stops the other workers at the first error.
-        let decoded = work
-            .into_par_iter()
-            .map(|job| pixels::decode_file(job.path, job.pixel, job.outs).map(|r| (job.slices, r)))
-            .collect::<Result<Vec<_>, Error>>()?;
-        for (slices, rs) in decoded {
-            for (k, range) in slices.into_iter().zip(rs) {
-                ranges[k] = range;
-            }
-        }
-    }
-
-    let rescales: Vec<Rescale> = asm.slices.iter().map(|s| s.rescale).collect();
-    let biases: Vec<i32> = asm.slices.iter().map(|s| pixels::bias(&s.pixel)).collect();
-    let (mapping, note) = finish(&mut data, slice_len, &ranges, &rescales, &biases).map_err(|m| Error::invalid(&first.path, m))?;
-    notes.extend(note);
+        notes.push("32-bit samples: values quantized to 16 bits (the mapping records the step)".into());
+        decode_wide(&asm, n, dir)?
+    } else {
+        decode_narrow(&asm, n, dir, &mut notes)?
+    };
     if asm.slices.iter().any(|s| s.pixel.monochrome1) {
         notes.push("MONOCHROME1: stored values inverted over their range so that bright is high".into());
     }
@@ -425,7 +400,6 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
     }
     notes.extend(skipped_notes);
 
-    let volume = Volume::new(dims, data, mapping, asm.geometry).map_err(|e| Error::new(dir, e.into()))?;
     let p = &first.pixel;
     let dtype = format!(
         "{}int{}{}",
@@ -456,6 +430,59 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
     Ok((loaded, report))
 }
 
+/// The 8/16-bit path: decode into the volume's `u16` buffer, then apply
+/// the modality LUT in place (peak memory: the volume + one file per worker).
+fn decode_narrow(asm: &series::Assembled, n: usize, dir: &Path, notes: &mut Vec<String>) -> Result<Volume, Error> {
+    let dims = asm.dims;
+    let slice_len = dims[0] * dims[1];
+    // Decode: each file once, straight into its slices of the buffer.
+    let mut data = vec![0u16; n];
+    let mut ranges = vec![(0i32, 0i32); dims[2]];
+    {
+        let work = file_jobs(asm, &mut data, slice_len);
+        // Collecting into a Result stops the other workers at the first error.
+        let decoded = work
+            .into_par_iter()
+            .map(|job| pixels::decode_file(job.path, job.pixel, job.outs).map(|r| (job.slices, r)))
+            .collect::<Result<Vec<_>, Error>>()?;
+        for (slices, rs) in decoded {
+            for (k, range) in slices.into_iter().zip(rs) {
+                ranges[k] = range;
+            }
+        }
+    }
+
+    let rescales: Vec<Rescale> = asm.slices.iter().map(|s| s.rescale).collect();
+    let biases: Vec<i32> = asm.slices.iter().map(|s| pixels::bias(&s.pixel)).collect();
+    let (mapping, note) = finish(&mut data, slice_len, &ranges, &rescales, &biases).map_err(|m| Error::invalid(&asm.slices[0].path, m))?;
+    notes.extend(note);
+    Volume::new(dims, data, mapping, asm.geometry).map_err(|e| Error::new(dir, e.into()))
+}
+
+/// The 32-bit path: raw values as f64, rescaled per slice, then quantized by
+/// [`Volume::from_f64_values`] (peak: 8 bytes per voxel plus the volume).
+fn decode_wide(asm: &series::Assembled, n: usize, dir: &Path) -> Result<Volume, Error> {
+    let slice_len = asm.dims[0] * asm.dims[1];
+    let mut values = vec![0f64; n];
+    {
+        let work = file_jobs(asm, &mut values, slice_len);
+        work.into_par_iter()
+            .map(|job| pixels::decode_file_wide(job.path, job.pixel, job.outs))
+            .collect::<Result<Vec<()>, Error>>()?;
+    }
+    for (k, s) in values.chunks_mut(slice_len).enumerate() {
+        let r = asm.slices[k].rescale;
+        if !r.slope.is_finite() || r.slope == 0.0 || !r.intercept.is_finite() {
+            return Err(Error::invalid(
+                &asm.slices[k].path,
+                format!("RescaleSlope {} / RescaleIntercept {} are not usable", r.slope, r.intercept),
+            ));
+        }
+        s.iter_mut().for_each(|v| *v = *v * r.slope + r.intercept);
+    }
+    Volume::from_f64_values(asm.dims, &values, asm.geometry).map_err(|e| Error::new(dir, e.into()))
+}
+
 /// Runs `f`, turning a panic inside dicom-rs or one of its codecs into an
 /// error for `path`. Found by the mutation test: the RLE decoder indexes past
 /// its buffer on corrupt segments. Our own code does not panic on input; this
@@ -476,12 +503,30 @@ pub(crate) fn shielded<T>(path: &Path, what: &str, f: impl FnOnce() -> Result<T,
 }
 
 /// One file's share of the decode pass: its frames and where they go.
-struct FileJob<'a> {
+struct FileJob<'a, T> {
     path: &'a Path,
     pixel: &'a series::PixelFormat,
     /// Slice index in the volume of each entry of `outs`.
     slices: Vec<usize>,
-    outs: Vec<(u32, &'a mut [u16])>,
+    outs: Vec<(u32, &'a mut [T])>,
+}
+
+/// Splits `buffer` into slices and hands each file the slices it fills.
+fn file_jobs<'a, T>(asm: &'a series::Assembled, buffer: &'a mut [T], slice_len: usize) -> Vec<FileJob<'a, T>> {
+    let mut chunks: Vec<Option<&mut [T]>> = buffer.chunks_mut(slice_len).map(Some).collect();
+    let mut by_file: BTreeMap<&Path, Vec<(usize, u32)>> = BTreeMap::new();
+    for (k, s) in asm.slices.iter().enumerate() {
+        by_file.entry(s.path.as_path()).or_default().push((k, s.frame));
+    }
+    by_file
+        .into_iter()
+        .map(|(path, ks)| FileJob {
+            path,
+            pixel: &asm.slices[ks[0].0].pixel,
+            slices: ks.iter().map(|&(k, _)| k).collect(),
+            outs: ks.iter().filter_map(|&(k, f)| chunks[k].take().map(|c| (f, c))).collect(),
+        })
+        .collect()
 }
 
 /// Applies the modality LUT to `raw + bias` samples in place and returns the

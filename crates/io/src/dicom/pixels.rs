@@ -101,6 +101,76 @@ pub(crate) fn decode_file(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32, &mut
     }
 }
 
+/// Decodes 32-bit native samples (RT dose, some parametric maps) of one file
+/// as raw values (`BitsStored`, sign and MONOCHROME1 as in [`extract`]);
+/// the caller rescales them and quantizes the volume.
+pub(crate) fn decode_file_wide(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32, &mut [f64])>) -> Result<(), Error> {
+    use dicom_core::value::{PrimitiveValue, Value};
+    check_transfer_syntax(path, &pixel.transfer_syntax)?;
+    let obj = super::shielded(path, "the DICOM parser", || {
+        OpenFileOptions::new()
+            .open_file(path)
+            .map_err(|e| Error::invalid(path, format!("cannot read the DICOM file: {e}")))
+    })?;
+    let big_endian = TransferSyntaxRegistry
+        .get(&pixel.transfer_syntax)
+        .is_some_and(|ts| ts.endianness() == Endianness::Big);
+    let el = obj
+        .get(tags::PIXEL_DATA)
+        .ok_or_else(|| Error::invalid(path, "the image has no PixelData element"))?;
+    let words: std::borrow::Cow<[u32]> = match el.value() {
+        Value::Primitive(PrimitiveValue::U32(w)) => std::borrow::Cow::Borrowed(&w[..]),
+        Value::Primitive(PrimitiveValue::I32(w)) => w.iter().map(|&v| v as u32).collect(),
+        Value::Primitive(PrimitiveValue::U8(b)) => b
+            .chunks_exact(4)
+            .map(|c| {
+                let a = [c[0], c[1], c[2], c[3]];
+                if big_endian {
+                    u32::from_be_bytes(a)
+                } else {
+                    u32::from_le_bytes(a)
+                }
+            })
+            .collect(),
+        Value::Primitive(PrimitiveValue::U16(w)) => w
+            .chunks_exact(2)
+            .map(|c| {
+                if big_endian {
+                    (c[0] as u32) << 16 | c[1] as u32
+                } else {
+                    (c[1] as u32) << 16 | c[0] as u32
+                }
+            })
+            .collect(),
+        _ => return Err(Error::unsupported(path, "32-bit PixelData in an unexpected form")),
+    };
+    let bits = pixel.bits_stored as u32;
+    let shift = (pixel.high_bit + 1 - pixel.bits_stored) as u32;
+    let mask = if bits >= 32 { u32::MAX as u64 } else { (1u64 << bits) - 1 };
+    let sign = 1i64 << (bits - 1);
+    let (lo, hi) = if pixel.signed { (-sign, sign - 1) } else { (0, mask as i64) };
+    for (frame, out) in jobs {
+        let start = frame as usize * out.len();
+        let src = words.get(start..start + out.len()).ok_or_else(|| {
+            Error::truncated(
+                path,
+                format!("PixelData ends before frame {} of {}", frame + 1, pixel.number_of_frames),
+            )
+        })?;
+        for (o, &w) in out.iter_mut().zip(src) {
+            let mut v = ((w >> shift) as u64 & mask) as i64;
+            if pixel.signed && v & sign != 0 {
+                v -= sign << 1;
+            }
+            if pixel.monochrome1 {
+                v = lo + hi - v;
+            }
+            *o = v as f64;
+        }
+    }
+    Ok(())
+}
+
 /// Native pixel data as dicom-object holds it in memory.
 enum Native<'a> {
     /// 8-bit samples.
