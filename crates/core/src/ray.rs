@@ -163,6 +163,34 @@ impl RayGenerator {
 
     /// The ray through pixel (px, py).
     pub fn ray(&self, px: usize, py: usize) -> Ray {
+        self.ray_with_t0(px, py).0
+    }
+
+    /// The orthographic pixel grid in voxel space: pixel (px, py)'s ray is
+    /// `origin + px·du + py·dv + t·step` (t in samples). `None` for perspective.
+    pub fn ortho_basis(&self) -> Option<OrthoBasis> {
+        if self.camera.projection != crate::camera::Projection::Orthographic {
+            return None;
+        }
+        let at = |px: usize, py: usize| {
+            self.voxel_from_world
+                .apply_point(self.camera.ray(px, py, self.width, self.height).0)
+                .to_array()
+        };
+        let o = at(0, 0);
+        let (x, y) = (at(1, 0), at(0, 1));
+        let dw = self.camera.direction();
+        Some(OrthoBasis {
+            origin: o,
+            du: [0, 1, 2].map(|a| x[a] - o[a]),
+            dv: [0, 1, 2].map(|a| y[a] - o[a]),
+            step: self.voxel_from_world.apply_vec(dw * self.sample_distance).to_array(),
+        })
+    }
+
+    /// The ray through pixel (px, py) and the ray parameter (in samples from
+    /// the world-space origin) of its sample 0.
+    pub fn ray_with_t0(&self, px: usize, py: usize) -> (Ray, f64) {
         let (ow, dw) = self.camera.ray(px, py, self.width, self.height);
         let o: Point3 = self.voxel_from_world.apply_point(ow);
         let step: Vec3 = self.voxel_from_world.apply_vec(dw * self.sample_distance);
@@ -192,23 +220,34 @@ impl RayGenerator {
         let to_eye = (-dw).to_f32();
         // NaN-safe: a ray that misses has n1 < n0 or non-finite bounds.
         if n1.partial_cmp(&n0) != Some(std::cmp::Ordering::Greater) && n1 != n0 || !n0.is_finite() {
-            return Ray {
+            let miss = Ray {
                 o: [0.0; 3],
                 d: [0.0; 3],
                 count: 0,
                 to_eye,
             };
+            return (miss, f64::INFINITY);
         }
         let count = ((n1 - n0) as u64 + 1).min(u32::MAX as u64) as u32;
         let t = n0 + j;
         let first = [o[0] + t * s[0], o[1] + t * s[1], o[2] + t * s[2]];
-        Ray {
+        let ray = Ray {
             o: first.map(|v| v as f32),
             d: s.map(|v| v as f32),
             count,
             to_eye,
-        }
+        };
+        (ray, t)
     }
+}
+
+/// See [`RayGenerator::ortho_basis`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OrthoBasis {
+    pub origin: [f64; 3],
+    pub du: [f64; 3],
+    pub dv: [f64; 3],
+    pub step: [f64; 3],
 }
 
 /// Deterministic per-pixel offset in [0, 1) (an integer hash).
@@ -225,8 +264,9 @@ pub fn pixel_jitter(px: usize, py: usize) -> f64 {
 /// so a position rounded a hair outside the box still reads valid voxels.
 #[inline(always)]
 pub fn locate(x: f32, dim: usize) -> (usize, f32) {
-    let max_cell = (dim - 2) as f32;
-    let fl = x.floor().clamp(0.0, max_cell);
-    let f = (x - fl).clamp(0.0, 1.0);
-    (fl as usize, f)
+    // Truncation is floor for x >= 0 and avoids a libm call on baseline
+    // x86-64; negative x (and NaN) clamp to cell 0 either way.
+    let i = (x.max(0.0) as usize).min(dim - 2);
+    let f = (x - i as f32).clamp(0.0, 1.0);
+    (i, f)
 }

@@ -20,6 +20,7 @@ use crate::math::Point3;
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::scheduler::{ParallelError, Parallelism, PassSync, Pool};
+use crate::skip::entry::{self, EntryPoints};
 use crate::skip::{GradientCache, InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
 use crate::transfer::TransferFunction;
@@ -194,7 +195,7 @@ impl Renderer {
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         let stats = FrameStats::default();
         let image = match &self.storage {
-            Storage::Linear(l) => self.render_rays(l, &frame, &stats, &Skip::OFF),
+            Storage::Linear(l) => self.render_rays(l, &frame, &stats, &Skip::OFF, &Setup { entry: None }),
             Storage::Bricked(b, lists, accel) => {
                 let mut classified = accel.classified.lock().unwrap_or_else(|e| e.into_inner());
                 let key = (tf.revision(), frame.sample_distance_mm.to_bits());
@@ -207,11 +208,20 @@ impl Renderer {
                 }
                 let c = classified.as_ref().expect("just set");
                 let skip = skip_for(&frame, b, &accel.octree, c, &accel.cells);
+                let entry = match (frame.accel.entry_points, skip.nodes, frame.rays.ortho_basis()) {
+                    (true, Some((nodes, lo, hi)), Some(basis)) => {
+                        let (w, h) = (frame.rays.width(), frame.rays.height());
+                        self.pool
+                            .install(|| entry::build(&basis, w, h, b.shape().dims(), b.bricks(), nodes, (lo, hi)))
+                    }
+                    _ => None,
+                };
+                let setup = Setup { entry: entry.as_ref() };
                 match self.traversal {
-                    Traversal::RayByRay => self.render_rays(b, &frame, &stats, &skip),
+                    Traversal::RayByRay => self.render_rays(b, &frame, &stats, &skip, &setup),
                     Traversal::Auto | Traversal::BlockWise => {
                         let order = self.block_order(b, lists, &frame);
-                        self.render_blocks(b, &order, &frame, &stats, &skip)
+                        self.render_blocks(b, &order, &frame, &stats, &skip, &setup)
                     }
                 }
             }
@@ -235,11 +245,11 @@ impl Renderer {
         }
     }
 
-    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame, stats: &FrameStats, skip: &Skip) -> Image {
+    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame, stats: &FrameStats, skip: &Skip, setup: &Setup) -> Image {
         match frame.accel.gradient_cache {
-            GradientCache::None => self.render_rays_with(layout, frame, stats, skip, || NoGradientCache),
+            GradientCache::None => self.render_rays_with(layout, frame, stats, skip, setup, || NoGradientCache),
             // Without blocks there is no block cache: per cell is the best.
-            _ => self.render_rays_with(layout, frame, stats, skip, CellGradientCache::default),
+            _ => self.render_rays_with(layout, frame, stats, skip, setup, CellGradientCache::default),
         }
     }
 
@@ -249,6 +259,7 @@ impl Renderer {
         frame: &Frame,
         stats: &FrameStats,
         skip: &Skip,
+        setup: &Setup,
         make: impl Fn() -> G + Sync,
     ) -> Image {
         use rayon::prelude::*;
@@ -259,7 +270,7 @@ impl Renderer {
                 let mut samples = 0u64;
                 let mut grads = make();
                 for (px, out) in row.iter_mut().enumerate() {
-                    let mut s = new_state(frame, px, py, w);
+                    let mut s = setup.state(frame, px, py, w);
                     grads.start_ray();
                     march(layout, frame, &mut s, &Unbounded, skip, &mut grads, &mut samples);
                     *out = composite::finish(s.acc, frame.blend, &frame.table);
@@ -270,12 +281,20 @@ impl Renderer {
         image
     }
 
-    fn render_blocks(&self, layout: &BrickedLayout, order: &BlockOrder, frame: &Frame, stats: &FrameStats, skip: &Skip) -> Image {
+    fn render_blocks(
+        &self,
+        layout: &BrickedLayout,
+        order: &BlockOrder,
+        frame: &Frame,
+        stats: &FrameStats,
+        skip: &Skip,
+        setup: &Setup,
+    ) -> Image {
         let brick = layout.shape().dims();
         match frame.accel.gradient_cache {
-            GradientCache::None => self.render_blocks_with(layout, order, frame, stats, skip, || NoGradientCache),
-            GradientCache::Cell => self.render_blocks_with(layout, order, frame, stats, skip, CellGradientCache::default),
-            GradientCache::Block => self.render_blocks_with(layout, order, frame, stats, skip, || BlockGradientCache::new(brick)),
+            GradientCache::None => self.render_blocks_with(layout, order, frame, stats, skip, setup, || NoGradientCache),
+            GradientCache::Cell => self.render_blocks_with(layout, order, frame, stats, skip, setup, CellGradientCache::default),
+            GradientCache::Block => self.render_blocks_with(layout, order, frame, stats, skip, setup, || BlockGradientCache::new(brick)),
         }
     }
 
@@ -286,6 +305,7 @@ impl Renderer {
         frame: &Frame,
         stats: &FrameStats,
         skip: &Skip,
+        setup: &Setup,
         make: impl Fn() -> G + Sync,
     ) -> Image {
         let par = self.pool.parallelism();
@@ -309,11 +329,11 @@ impl Renderer {
             // block holding its first sample.
             for py in (wk.index..h).step_by(workers) {
                 for px in 0..w {
-                    let s = new_state(frame, px, py, w);
-                    if s.ray.count == 0 {
+                    let s = setup.state(frame, px, py, w);
+                    if s.m >= s.ray.count {
                         continue;
                     }
-                    let p = s.ray.position(0);
+                    let p = s.ray.position(s.m);
                     let b = layout.brick_of(locate(p[0], dims[0]).0, locate(p[1], dims[1]).0, locate(p[2], dims[2]).0);
                     // SAFETY: setup pass; each worker pushes to its own lists only,
                     // nobody reads until the barrier below.
@@ -417,13 +437,35 @@ fn skip_for<'a>(frame: &Frame, b: &BrickedLayout, octree: &MinMaxOctree, c: &'a 
     }
 }
 
-#[inline]
-fn new_state(frame: &Frame, px: usize, py: usize, w: usize) -> RayState {
-    RayState {
-        ray: frame.rays.ray(px, py),
-        m: 0,
-        pixel: (py * w + px) as u32,
-        acc: composite::initial(frame.blend),
+/// How rays start: at sample 0, or at their entry point.
+struct Setup<'a> {
+    entry: Option<&'a EntryPoints>,
+}
+
+impl Setup<'_> {
+    /// The initial state of pixel (px, py)'s ray.
+    #[inline]
+    fn state(&self, frame: &Frame, px: usize, py: usize, w: usize) -> RayState {
+        let (ray, t0) = frame.rays.ray_with_t0(px, py);
+        let m = match self.entry {
+            None => 0,
+            Some(e) => {
+                // The entry parameter is conservative (never behind a visible
+                // sample); one more sample of slack costs nothing.
+                let te = e.t[py * w + px] as f64;
+                if te.is_finite() {
+                    ((te - t0).ceil() - 1.0).clamp(0.0, ray.count as f64) as u32
+                } else {
+                    ray.count
+                }
+            }
+        };
+        RayState {
+            ray,
+            m,
+            pixel: (py * w + px) as u32,
+            acc: composite::initial(frame.blend),
+        }
     }
 }
 

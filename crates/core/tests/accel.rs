@@ -68,12 +68,13 @@ fn window(lo: f64, hi: f64) -> TransferFunction {
 
 fn all_switches() -> Vec<AccelSettings> {
     let mut v = Vec::new();
-    for bits in 0..8 {
+    for bits in 0..16 {
         for gc in [GradientCache::None, GradientCache::Cell, GradientCache::Block] {
             v.push(AccelSettings {
                 skip_blocks: bits & 1 == 1,
                 skip_octree: bits & 2 == 2,
                 invisibility_cache: bits & 4 == 4,
+                entry_points: bits & 8 == 8,
                 gradient_cache: gc,
             });
         }

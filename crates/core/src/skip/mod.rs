@@ -17,6 +17,8 @@
 //! combination renders the reference image bit for bit — in `Composite`
 //! mode. MIP, MinIP and average read every sample; there, skipping is off.
 
+pub mod entry;
+
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
@@ -36,6 +38,9 @@ pub struct AccelSettings {
     pub invisibility_cache: bool,
     /// Gradient caching (§5.1).
     pub gradient_cache: GradientCache,
+    /// Start rays at the entry-point buffer's depth (orthographic views, §5.2),
+    /// at the granularity of the node levels skipped above.
+    pub entry_points: bool,
 }
 
 /// Where gradients are cached (paper Figure 6).
@@ -64,12 +69,14 @@ impl AccelSettings {
         skip_octree: true,
         invisibility_cache: true,
         gradient_cache: GradientCache::Block,
+        entry_points: true,
     };
     pub const NONE: AccelSettings = AccelSettings {
         skip_blocks: false,
         skip_octree: false,
         invisibility_cache: false,
         gradient_cache: GradientCache::None,
+        entry_points: false,
     };
 }
 
