@@ -1,0 +1,245 @@
+"""Type stubs for brickcast's native module (src/*.rs). Re-exported by ``brickcast``."""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_Vec3 = Sequence[float]
+_Matrix3 = Union[Sequence[Sequence[float]], Sequence[float], npt.ArrayLike]
+
+class Volume:
+    """A 3D scalar volume (CT, MR, ...) placed in patient space (LPS, mm). Immutable.
+
+    ``array`` is indexed ``[z, y, x]`` (numpy shape ``(nz, ny, nx)``) whatever
+    its memory order; C order is copied in one sweep, any other strides
+    (Fortran order, ``arr.T``, stepped slices) by a cache-blocked gather.
+    Either way the samples are copied exactly once, into brickcast's 16-bit
+    stored samples (2 bytes a voxel); the array is not referenced afterwards.
+
+    Accepted dtypes (as the CLI's ``--raw-type``): uint8, int8, uint16, int16
+    (HU exact), uint32, int32, float32, float64 (integral data spanning at
+    most 65536 values exact, others quantized to 65536 levels over their
+    range; NaN stored as the minimum). Other dtypes raise ``TypeError``; not
+    3D, fewer than 2 voxels on an axis, non-finite or non-positive spacing,
+    a singular direction raise ``ValueError``.
+
+    ``spacing`` and ``origin`` are (x, y, z); ``direction`` is a 3x3 matrix
+    (or 9 numbers, row-major, as SimpleITK's ``GetDirection()``) whose column
+    c is the world direction of axis c; default identity. ``modality``
+    ("CT", "MR") only steers the default transfer function.
+    """
+
+    def __init__(
+        self,
+        array: npt.ArrayLike,
+        spacing: _Vec3 = (1.0, 1.0, 1.0),
+        origin: _Vec3 = (0.0, 0.0, 0.0),
+        direction: Optional[_Matrix3] = None,
+        *,
+        modality: Optional[str] = None,
+    ) -> None: ...
+    @property
+    def dims(self) -> Tuple[int, int, int]:
+        """Voxel counts (x, y, z)."""
+    @property
+    def shape(self) -> Tuple[int, int, int]:
+        """numpy shape of :attr:`array`: (z, y, x)."""
+    @property
+    def spacing(self) -> Tuple[float, float, float]:
+        """Millimetres between voxel centres along x, y, z."""
+    @property
+    def origin(self) -> Tuple[float, float, float]:
+        """World (LPS mm) position of voxel (0, 0, 0)."""
+    @property
+    def direction(self) -> npt.NDArray[np.float64]:
+        """3x3; column c is the world direction of axis c."""
+    @property
+    def affine(self) -> npt.NDArray[np.float64]:
+        """4x4: world (LPS mm) = affine @ (i, j, k, 1)."""
+    @property
+    def dtype(self) -> str:
+        """Element type of the source ("int16", "float32", ...)."""
+    @property
+    def modality(self) -> Optional[str]: ...
+    @property
+    def value_range(self) -> Tuple[float, float]:
+        """(min, max) data value (HU for CT)."""
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the stored samples (2 per voxel)."""
+    @property
+    def array(self) -> np.ndarray:
+        """The data values as a new [z, y, x] C-ordered array.
+
+        dtype: int16 for signed 16-bit (HU), uint8/uint16/int8 where the source was,
+        else float32 (float32 sources) or float64, with values as stored (quantized floats).
+        """
+    def info(self) -> Dict[str, Any]:
+        """What ``brickcast info --json`` prints: format, dims, spacing, origin, direction, dtype, value_range, ..."""
+
+class TransferFunction:
+    """Piecewise-linear colour and opacity over data values (HU for CT). Immutable.
+
+    ``colors``: rows (value, r, g, b), components in [0, 1]; ``opacities``: rows
+    (value, alpha); values non-decreasing. Alpha holds over ``unit_distance``
+    mm and is corrected for the sample distance (VTK's scalar opacity unit
+    distance). Bad points raise ``ValueError`` naming the point.
+    """
+
+    def __init__(
+        self,
+        colors: Union[Sequence[Sequence[float]], npt.ArrayLike],
+        opacities: Union[Sequence[Sequence[float]], npt.ArrayLike],
+        unit_distance: float = 1.0,
+    ) -> None: ...
+    @staticmethod
+    def preset(
+        name: str, *, volume: Optional[Volume] = None, value_range: Optional[Tuple[float, float]] = None
+    ) -> TransferFunction:
+        """A named preset (``brickcast.presets()``). ``gray`` and ``mr-default`` are relative
+        to a value range: pass ``volume=`` or ``value_range=``. Unknown names raise ``ValueError``."""
+    @staticmethod
+    def from_json(text: str) -> TransferFunction:
+        """Parses the CLI's ``--tf`` JSON: {"colors": [[v, r, g, b], ...], "opacities": [[v, a], ...], "unit_distance": 1.0}."""
+    def to_json(self) -> str: ...
+    @property
+    def colors(self) -> List[Tuple[float, float, float, float]]: ...
+    @property
+    def opacities(self) -> List[Tuple[float, float]]: ...
+    @property
+    def unit_distance(self) -> float: ...
+    @property
+    def revision(self) -> int:
+        """Unique per transfer function; caches key on it."""
+
+class Camera:
+    """View parameters with VTK's meanings (degrees), validated when set.
+
+    The default camera faces the patient's anterior, head up (patient right on
+    the image's left), framed on the volume. ``azimuth`` turns about view-up,
+    ``elevation`` about the right axis (positive looks from above), ``roll``
+    about the view direction; ``zoom`` > 1 magnifies; ``projection`` is
+    "ortho" or "perspective" (``view_angle``, ``dolly``: perspective). ``pan``
+    shifts in the image plane (half image heights); ``orientation``, a 3x3
+    rotation, replaces azimuth/elevation/roll (trackball viewers).
+    """
+
+    azimuth: float
+    elevation: float
+    roll: float
+    zoom: float
+    projection: str
+    view_angle: float
+    dolly: float
+    pan: Tuple[float, float]
+    orientation: Optional[List[List[float]]]
+    def __init__(
+        self,
+        azimuth: float = 0.0,
+        elevation: float = 0.0,
+        roll: float = 0.0,
+        zoom: float = 1.0,
+        projection: str = "ortho",
+        *,
+        view_angle: float = 30.0,
+        dolly: float = 1.0,
+        pan: Tuple[float, float] = (0.0, 0.0),
+        orientation: Optional[_Matrix3] = None,
+    ) -> None: ...
+    def orbited(self, degrees: float) -> Camera:
+        """A copy with ``degrees`` added to the azimuth (one turntable step)."""
+
+class Renderer:
+    """Renders volumes to numpy images on a persistent thread pool.
+
+    Holds the bricked copy of the last :class:`Volume` rendered (keyed on the
+    object, which is immutable): rendering it again, with any transfer
+    function or camera, does not re-brick. ``threads`` (physical cores) and
+    ``smt`` (threads per core) default to the detected ones (or
+    ``BRICKCAST_THREADS`` / ``BRICKCAST_SMT``); ``brick`` is a power of two or
+    three (x, y, z); ``layout`` "bricked" or "linear"; ``traversal`` "block" or "ray".
+    """
+
+    def __init__(
+        self,
+        threads: Optional[int] = None,
+        smt: Optional[int] = None,
+        brick: Union[int, Tuple[int, int, int]] = 32,
+        *,
+        layout: str = "bricked",
+        traversal: str = "block",
+    ) -> None: ...
+    def render(
+        self,
+        volume: Volume,
+        tf: Union[TransferFunction, str, None] = None,
+        camera: Optional[Camera] = None,
+        *,
+        size: Tuple[int, int] = (512, 512),
+        mode: str = "composite",
+        shading: bool = True,
+        background: Optional[_Vec3] = None,
+        transparent: bool = False,
+        dtype: str = "uint8",
+        sample_distance: Optional[float] = None,
+        gradient: str = "central",
+        ert: float = 0.99,
+        jitter: bool = True,
+        crop: Optional[Sequence[float]] = None,
+        clip: Optional[Sequence[float]] = None,
+        accel: str = "all",
+    ) -> np.ndarray:
+        """Renders one frame, with the GIL released; returns (height, width, 4).
+
+        * ``tf``: a TransferFunction, a preset name (over this volume's range), or
+          None for the CLI's default (ct-bone / ct-gray for CT-like data, mr-default / gray otherwise).
+        * ``size``: (width, height), each 1..16384.
+        * ``mode``: "composite", "mip", "minip" or "average".
+        * ``background``: RGB in [0, 1] (default black) under an opaque uint8 image: then
+          ``image[..., :3]`` is exactly what ``brickcast render`` writes to PNG.
+        * ``transparent=True``: uint8 RGBA with the accumulated opacity as alpha (straight colour).
+        * ``dtype="float32"``: the renderer's premultiplied RGBA, unclamped by 8-bit rounding.
+        * ``sample_distance`` (mm; default half the smallest spacing), ``gradient``
+          ("central" or "sobel"), ``ert`` (early ray termination, 1 = off), ``jitter``,
+          ``crop`` (x0, y0, z0, x1, y1, z1 world mm), ``clip`` (px, py, pz, nx, ny, nz: the side
+          the normal points to is kept), ``accel`` ("all" or "none"): as the CLI's flags.
+
+        Bad values raise ``ValueError``; a wrong argument type ``TypeError``.
+        """
+    def clear(self) -> None:
+        """Frees the bricked copy (rebuilt by the next render)."""
+    @property
+    def threads(self) -> int: ...
+    @property
+    def smt(self) -> int: ...
+    def stats(self) -> Dict[str, Any]:
+        """brickings, frames, cached_volume, layout_bytes, threads, smt, last_brick_ms,
+        last_render_ms, last_convert_ms, last_samples."""
+
+def load(
+    path: Union[str, os.PathLike],
+    *,
+    series: Optional[str] = None,
+    frame: Optional[int] = None,
+    raw_dims: Optional[Tuple[int, int, int]] = None,
+    raw_type: Optional[str] = None,
+    raw_endian: str = "little",
+    raw_spacing: Optional[_Vec3] = None,
+    raw_offset: int = 0,
+) -> Volume:
+    """Loads any input the CLI opens: NRRD, NIfTI, MetaImage, a DICOM file or series
+    directory (``series``: SeriesInstanceUID), raw with ``raw_*``; ``frame`` picks one
+    volume of 4D data. Missing files raise ``FileNotFoundError``, bad contents ``ValueError``."""
+
+def phantom(size: Tuple[int, int, int] = (256, 256, 256)) -> Volume:
+    """The CLI's built-in procedural CT phantom (HU), size (x, y, z)."""
+
+def presets_dict() -> Dict[str, str]: ...
+def encode_png(image: npt.NDArray[np.uint8]) -> bytes:
+    """PNG bytes of an 8-bit (height, width, 3 or 4) image."""

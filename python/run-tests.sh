@@ -1,0 +1,50 @@
+#!/usr/bin/env bash
+# Builds the Python package into a fresh venv and runs python/tests with pytest.
+#
+#   python/run-tests.sh [pytest args...]
+#
+# Everything comes from PyPI with pip (maturin through the build backend).
+# The optional interop packages (SimpleITK, nibabel, imageio + Pillow,
+# IPython) are installed one by one; a test whose package did not install
+# skips. napari is heavy (Qt): set BRICKCAST_TEST_NAPARI=1 to install it too.
+#
+# Cargo builds go to $CARGO_TARGET_DIR (default: the repository's target/),
+# so after `cargo build --release -p brickcast-cli` the wheel reuses the
+# release artifacts of the shared crates. The CLI binary is built here for
+# the pixel-identity tests and passed on as $BRICKCAST_CLI.
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+repo=$PWD
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$repo/target}"
+venv="${BRICKCAST_VENV:-$CARGO_TARGET_DIR/python-venv}"
+pip_q() { "$venv/bin/python" -m pip install --disable-pip-version-check -q "$@"; }
+
+t0=$(date +%s)
+echo "--- brickcast CLI (release) for the pixel-identity tests"
+cargo build --release -q -p brickcast-cli
+export BRICKCAST_CLI="$CARGO_TARGET_DIR/release/brickcast"
+
+echo "--- venv $venv"
+if [ ! -x "$venv/bin/python" ]; then
+  python3 -m venv "$venv"
+fi
+pip_q pytest numpy
+
+echo "--- pip install ./python (maturin, release)"
+pip_q --force-reinstall --no-deps ./python  # numpy, its one dependency, is in already
+
+echo "--- optional interop packages (tests skip those that did not install)"
+optional=(SimpleITK nibabel imageio pillow ipython)
+if [ "${BRICKCAST_TEST_NAPARI:-0}" = 1 ]; then
+  optional+=("napari[pyqt5]")
+fi
+for p in "${optional[@]}"; do
+  if ! pip_q "$p" >/dev/null 2>&1; then
+    echo "    $p: not installed (its tests will skip)"
+  fi
+done
+echo "    setup took $(($(date +%s) - t0)) s"
+
+echo "--- pytest"
+cd "$repo/python"
+exec "$venv/bin/python" -m pytest tests -q -rs "$@"

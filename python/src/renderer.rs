@@ -1,0 +1,342 @@
+//! `brickcast.Renderer`: a core [`Renderer`](brickcast_core::Renderer) for the
+//! last volume rendered, kept between calls.
+//!
+//! The core renderer owns the bricked copy of one volume and its thread
+//! pool. This wrapper keeps one, keyed on the Python [`Volume`]'s identity:
+//! rendering the same `Volume` again reuses the bricks; a new transfer
+//! function or camera changes nothing that is cached (the classification
+//! table is baked per frame from the transfer function, in the core); a
+//! different `Volume` replaces the bricks (the old ones are freed first).
+//!
+//! Everything after argument parsing runs with the GIL released: bricking,
+//! the frame, and the conversion to 8-bit pixels.
+
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use brickcast_core::ray::Clipping;
+use brickcast_core::render::RenderSettings;
+use brickcast_core::shading::GradientEstimator;
+use brickcast_core::skip::AccelSettings;
+use brickcast_core::{BlendMode, BrickShape, LayoutChoice, Parallelism, TransferFunction as CoreTf, Traversal};
+use numpy::{PyArray1, PyArrayMethods};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::camera::Camera;
+use crate::errors::value_error;
+use crate::transfer::{preset_for, TransferFunction};
+use crate::volume::{vec3, Volume};
+
+/// The cached core renderer and the volume it was built from.
+struct Cached {
+    volume_id: u64,
+    renderer: Arc<brickcast_core::Renderer>,
+}
+
+#[derive(Default, Clone, Copy)]
+struct Counters {
+    brickings: u64,
+    frames: u64,
+    last_brick_ms: f64,
+    last_render_ms: f64,
+    last_convert_ms: f64,
+    last_samples: u64,
+}
+
+/// Renders volumes to numpy images; holds the bricked copy of the last volume.
+#[pyclass(frozen, module = "brickcast", name = "Renderer")]
+pub struct Renderer {
+    par: Parallelism,
+    layout: LayoutChoice,
+    traversal: Traversal,
+    cache: Mutex<Option<Cached>>,
+    counters: Mutex<Counters>,
+}
+
+fn brick_shape(obj: Option<&Bound<'_, PyAny>>) -> PyResult<[usize; 3]> {
+    let Some(obj) = obj else { return Ok([32; 3]) };
+    if let Ok(n) = obj.extract::<usize>() {
+        return Ok([n; 3]);
+    }
+    let v: Vec<usize> = obj
+        .extract()
+        .map_err(|_| PyValueError::new_err(format!("brick must be an int or 3 ints (x, y, z), got {obj}")))?;
+    v.try_into()
+        .map_err(|_| PyValueError::new_err("brick must be an int or 3 ints (x, y, z)"))
+}
+
+/// The transfer function the CLI would choose: `tf` as given, a preset by
+/// name over the volume's range, or (None) `ct-bone`/`ct-gray` for CT-like
+/// data and `mr-default`/`gray` otherwise (`brickcast render`'s rule).
+fn resolve_tf(tf: Option<&Bound<'_, PyAny>>, volume: &Volume, blend: BlendMode) -> PyResult<CoreTf> {
+    let range = volume.inner.value_range();
+    match tf {
+        Some(t) if !t.is_none() => {
+            if let Ok(t) = t.cast::<TransferFunction>() {
+                return Ok(t.get().inner.clone());
+            }
+            if let Ok(name) = t.extract::<String>() {
+                return preset_for(&name, Some(range));
+            }
+            Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                "tf must be a TransferFunction, a preset name or None, got {}",
+                t.get_type().name()?
+            )))
+        }
+        _ => {
+            let ct = volume.source.modality.as_deref() == Some("CT") || range.0 < -500.0;
+            let projection = blend != BlendMode::Composite;
+            let name = match (ct, projection) {
+                (true, false) => "ct-bone",
+                (true, true) => "ct-gray",
+                (false, false) => "mr-default",
+                (false, true) => "gray",
+            };
+            preset_for(name, Some(range))
+        }
+    }
+}
+
+fn six(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[[f64; 3]; 2]> {
+    let v: Vec<f64> = obj
+        .extract()
+        .map_err(|_| PyValueError::new_err(format!("{name} must be 6 numbers")))?;
+    if v.len() != 6 {
+        return Err(PyValueError::new_err(format!("{name} must be 6 numbers, got {}", v.len())));
+    }
+    Ok([[v[0], v[1], v[2]], [v[3], v[4], v[5]]])
+}
+
+/// What the output array holds.
+#[derive(Clone, Copy, PartialEq)]
+enum Output {
+    /// RGBA8 over an opaque background (alpha 255): the CLI's PNG plus alpha.
+    Opaque([f32; 3]),
+    /// RGBA8 with the accumulated opacity as alpha, colour un-premultiplied.
+    Transparent,
+    /// The renderer's premultiplied RGBA, float32.
+    Float,
+}
+
+impl Renderer {
+    /// The core renderer for `volume`, bricking it if it is not the cached one.
+    /// Called with the GIL released.
+    fn core_for(&self, volume: &Arc<brickcast_core::Volume>, id: u64) -> PyResult<Arc<brickcast_core::Renderer>> {
+        let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(c) = cache.as_ref().filter(|c| c.volume_id == id) {
+            return Ok(c.renderer.clone());
+        }
+        // Free the old bricks (unless a frame in flight still holds them) before making new ones.
+        *cache = None;
+        let t = Instant::now();
+        let r = brickcast_core::Renderer::with_parallelism(volume, self.layout, self.par, self.traversal).map_err(value_error)?;
+        let r = Arc::new(r);
+        *cache = Some(Cached {
+            volume_id: id,
+            renderer: r.clone(),
+        });
+        let mut c = self.counters.lock().unwrap_or_else(|e| e.into_inner());
+        c.brickings += 1;
+        c.last_brick_ms = t.elapsed().as_secs_f64() * 1e3;
+        Ok(r)
+    }
+}
+
+#[pymethods]
+impl Renderer {
+    #[new]
+    #[pyo3(signature = (threads=None, smt=None, brick=None, *, layout="bricked", traversal="block"))]
+    fn py_new(
+        threads: Option<usize>,
+        smt: Option<usize>,
+        brick: Option<&Bound<'_, PyAny>>,
+        layout: &str,
+        traversal: &str,
+    ) -> PyResult<Self> {
+        let detected = Parallelism::detect();
+        let par = Parallelism::new(threads.unwrap_or(detected.cores), smt.unwrap_or(detected.smt)).map_err(value_error)?;
+        let layout = match layout {
+            "bricked" => LayoutChoice::Bricked(BrickShape::new(brick_shape(brick)?).map_err(value_error)?),
+            "linear" => LayoutChoice::Linear,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "layout must be 'bricked' or 'linear', got '{layout}'"
+                )))
+            }
+        };
+        let traversal = match traversal {
+            "block" => Traversal::Auto,
+            "ray" => Traversal::RayByRay,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "traversal must be 'block' or 'ray', got '{traversal}'"
+                )))
+            }
+        };
+        Ok(Renderer {
+            par,
+            layout,
+            traversal,
+            cache: Mutex::new(None),
+            counters: Mutex::new(Counters::default()),
+        })
+    }
+
+    /// Renders `volume`; returns a numpy array (height, width, 4).
+    #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode="composite", shading=true, background=None,
+        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel="all"))]
+    fn render<'py>(
+        &self,
+        py: Python<'py>,
+        volume: PyRef<'py, Volume>,
+        tf: Option<&Bound<'py, PyAny>>,
+        camera: Option<PyRef<'py, Camera>>,
+        size: (usize, usize),
+        mode: &str,
+        shading: bool,
+        background: Option<&Bound<'py, PyAny>>,
+        transparent: bool,
+        dtype: &str,
+        sample_distance: Option<f64>,
+        gradient: &str,
+        ert: f32,
+        jitter: bool,
+        crop: Option<&Bound<'py, PyAny>>,
+        clip: Option<&Bound<'py, PyAny>>,
+        accel: &str,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let accel = match accel {
+            "all" => AccelSettings::ALL,
+            "none" => AccelSettings::NONE,
+            _ => return Err(PyValueError::new_err(format!("accel must be 'all' or 'none', got '{accel}'"))),
+        };
+        let blend: BlendMode = mode.parse().map_err(PyValueError::new_err)?;
+        let tf = resolve_tf(tf, &volume, blend)?;
+        let gradient = match gradient {
+            "central" => GradientEstimator::CentralDifference,
+            "sobel" => GradientEstimator::Sobel26,
+            _ => {
+                return Err(PyValueError::new_err(format!(
+                    "gradient must be 'central' or 'sobel', got '{gradient}'"
+                )))
+            }
+        };
+        let bg = match background {
+            Some(b) if !b.is_none() => {
+                let c = vec3(b, "background")?;
+                if c.iter().any(|x| !(0.0..=1.0).contains(x)) {
+                    return Err(PyValueError::new_err(format!("background components must be in [0, 1], got {c:?}")));
+                }
+                c.map(|x| x as f32)
+            }
+            _ => [0.0; 3],
+        };
+        let output = match (dtype, transparent) {
+            ("uint8", false) => Output::Opaque(bg),
+            ("uint8", true) => Output::Transparent,
+            ("float32", false) => Output::Float,
+            ("float32", true) => {
+                return Err(PyValueError::new_err(
+                    "dtype='float32' is the premultiplied RGBA image: its alpha is already the opacity (drop transparent=True)",
+                ))
+            }
+            _ => return Err(PyValueError::new_err(format!("dtype must be 'uint8' or 'float32', got '{dtype}'"))),
+        };
+        let crop = crop.filter(|c| !c.is_none()).map(|c| six(c, "crop")).transpose()?;
+        let plane = clip.filter(|c| !c.is_none()).map(|c| six(c, "clip")).transpose()?;
+        // The CLI's `settings()`, field for field.
+        let settings = RenderSettings {
+            width: size.0,
+            height: size.1,
+            blend,
+            sample_distance,
+            shading,
+            gradient,
+            ert_threshold: ert,
+            jitter,
+            clipping: Clipping { crop, plane },
+            accel,
+            view: camera.map(|c| c.view).unwrap_or_default(),
+            ..Default::default()
+        };
+        settings
+            .validate(&brickcast_core::render::VolumeInfo::of(&volume.inner))
+            .map_err(value_error)?;
+        let (vol, id) = (volume.inner.clone(), volume.id);
+        drop(volume);
+        enum Pixels {
+            U8(Vec<u8>),
+            F32(Vec<f32>),
+        }
+        let (pixels, w, h) = py.detach(|| -> PyResult<_> {
+            let core = self.core_for(&vol, id)?;
+            let t = Instant::now();
+            let (image, stats) = core.render_with_stats(&tf, &settings).map_err(value_error)?;
+            let render_ms = t.elapsed().as_secs_f64() * 1e3;
+            let t = Instant::now();
+            let (w, h) = (image.width, image.height);
+            let pixels = match output {
+                Output::Opaque(bg) => Pixels::U8(image.to_rgba8(bg)),
+                Output::Transparent => Pixels::U8(image.to_rgba8_transparent()),
+                Output::Float => Pixels::F32(image.pixels.into_flattened()),
+            };
+            let mut c = self.counters.lock().unwrap_or_else(|e| e.into_inner());
+            c.frames += 1;
+            c.last_render_ms = render_ms;
+            c.last_convert_ms = t.elapsed().as_secs_f64() * 1e3;
+            c.last_samples = stats.samples();
+            Ok((pixels, w, h))
+        })?;
+        // The Vec becomes the array's buffer: no copy.
+        Ok(match pixels {
+            Pixels::U8(v) => PyArray1::from_vec(py, v).reshape([h, w, 4])?.into_any(),
+            Pixels::F32(v) => PyArray1::from_vec(py, v).reshape([h, w, 4])?.into_any(),
+        })
+    }
+
+    /// Drops the bricked copy (it is rebuilt by the next render).
+    fn clear(&self) {
+        *self.cache.lock().unwrap_or_else(|e| e.into_inner()) = None;
+    }
+
+    #[getter]
+    fn threads(&self) -> usize {
+        self.par.cores
+    }
+
+    #[getter]
+    fn smt(&self) -> usize {
+        self.par.smt
+    }
+
+    /// Cache and timing counters: brickings, frames, bytes held, last frame's times.
+    fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = *self.counters.lock().unwrap_or_else(|e| e.into_inner());
+        let (held, bytes) = match self.cache.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
+            Some(k) => (Some(k.volume_id), k.renderer.layout_bytes()),
+            None => (None, 0),
+        };
+        let d = PyDict::new(py);
+        d.set_item("brickings", c.brickings)?;
+        d.set_item("frames", c.frames)?;
+        d.set_item("cached_volume", held)?;
+        d.set_item("layout_bytes", bytes)?;
+        d.set_item("threads", self.par.cores)?;
+        d.set_item("smt", self.par.smt)?;
+        d.set_item("last_brick_ms", c.last_brick_ms)?;
+        d.set_item("last_render_ms", c.last_render_ms)?;
+        d.set_item("last_convert_ms", c.last_convert_ms)?;
+        d.set_item("last_samples", c.last_samples)?;
+        Ok(d)
+    }
+
+    fn __repr__(&self) -> String {
+        let layout = match self.layout {
+            LayoutChoice::Linear => "linear".to_string(),
+            LayoutChoice::Bricked(b) => format!("bricked {:?}", b.dims()),
+        };
+        format!("Renderer(threads={}, smt={}, layout={layout})", self.par.cores, self.par.smt)
+    }
+}

@@ -1,0 +1,132 @@
+//! `brickcast.TransferFunction`: the core's piecewise-linear colour and
+//! opacity over data values (HU for CT), immutable. Its revision is the
+//! core's, so anything cached on a transfer function can key on it.
+
+use brickcast_core::transfer::presets;
+use brickcast_core::TransferFunction as CoreTf;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::value_error;
+use crate::volume::Volume;
+
+/// A 1D transfer function: colour and opacity (per `unit_distance` mm) over data values.
+#[pyclass(frozen, module = "brickcast", name = "TransferFunction")]
+pub struct TransferFunction {
+    pub inner: CoreTf,
+}
+
+/// Points from any iterable of rows (list of tuples, an (N, k) numpy array).
+fn rows(obj: &Bound<'_, PyAny>, k: usize, what: &str) -> PyResult<Vec<Vec<f64>>> {
+    let bad = |i: usize| PyValueError::new_err(format!("{what} point {i} must be {k} numbers"));
+    let mut out = Vec::new();
+    for (i, row) in obj
+        .try_iter()
+        .map_err(|_| PyValueError::new_err(format!("{what} must be a sequence of points")))?
+        .enumerate()
+    {
+        let row = row?;
+        let v: Vec<f64> = row.extract().map_err(|_| bad(i))?;
+        if v.len() != k {
+            return Err(bad(i));
+        }
+        out.push(v);
+    }
+    Ok(out)
+}
+
+/// The preset `name` over `value_range` (used by the range-relative `gray` and `mr-default`).
+pub fn preset_for(name: &str, value_range: Option<(f64, f64)>) -> PyResult<CoreTf> {
+    let relative = matches!(name, "gray" | "mr-default");
+    let range = match value_range {
+        Some(r) => r,
+        None if relative => {
+            return Err(PyValueError::new_err(format!(
+                "preset '{name}' is relative to the volume's value range: pass volume= or value_range="
+            )))
+        }
+        None => (0.0, 1.0),
+    };
+    presets::preset(name, range).map_err(value_error)
+}
+
+#[pymethods]
+impl TransferFunction {
+    #[new]
+    #[pyo3(signature = (colors, opacities, unit_distance=1.0))]
+    fn py_new(colors: &Bound<'_, PyAny>, opacities: &Bound<'_, PyAny>, unit_distance: f64) -> PyResult<Self> {
+        let c = rows(colors, 4, "colors")?
+            .into_iter()
+            .map(|r| (r[0], [r[1] as f32, r[2] as f32, r[3] as f32]))
+            .collect();
+        let o = rows(opacities, 2, "opacities")?.into_iter().map(|r| (r[0], r[1] as f32)).collect();
+        Ok(TransferFunction {
+            inner: CoreTf::new(c, o, unit_distance).map_err(value_error)?,
+        })
+    }
+
+    /// A named preset (see `brickcast.presets()`).
+    #[staticmethod]
+    #[pyo3(signature = (name, *, volume=None, value_range=None))]
+    fn preset(name: &str, volume: Option<PyRef<'_, Volume>>, value_range: Option<(f64, f64)>) -> PyResult<Self> {
+        let range = value_range.or(volume.map(|v| v.inner.value_range()));
+        Ok(TransferFunction {
+            inner: preset_for(name, range)?,
+        })
+    }
+
+    /// Parses the CLI's `--tf` JSON.
+    #[staticmethod]
+    fn from_json(text: &str) -> PyResult<Self> {
+        Ok(TransferFunction {
+            inner: CoreTf::from_json(text).map_err(value_error)?,
+        })
+    }
+
+    fn to_json(&self) -> String {
+        self.inner.to_json()
+    }
+
+    /// [(value, r, g, b), ...]
+    #[getter]
+    fn colors(&self) -> Vec<(f64, f32, f32, f32)> {
+        self.inner.colors().iter().map(|(v, c)| (*v, c[0], c[1], c[2])).collect()
+    }
+
+    /// [(value, alpha), ...]; alpha holds over `unit_distance` mm.
+    #[getter]
+    fn opacities(&self) -> Vec<(f64, f32)> {
+        self.inner.opacities().to_vec()
+    }
+
+    #[getter]
+    fn unit_distance(&self) -> f64 {
+        self.inner.unit_distance()
+    }
+
+    /// Changes with every new transfer function; caches key on it.
+    #[getter]
+    fn revision(&self) -> u64 {
+        self.inner.revision()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "TransferFunction({} colors, {} opacities, unit_distance={})",
+            self.inner.colors().len(),
+            self.inner.opacities().len(),
+            self.inner.unit_distance()
+        )
+    }
+}
+
+/// {name: description} of every preset, in the CLI's order.
+#[pyfunction]
+pub fn presets_dict(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    for p in presets::PRESETS {
+        d.set_item(p.name, p.description)?;
+    }
+    Ok(d)
+}
