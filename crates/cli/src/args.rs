@@ -22,6 +22,8 @@ pub enum Command {
     Phantom(PhantomArgs),
     /// Render an orbit of frames and report timings (accepts every `render` option).
     Bench(BenchArgs),
+    /// Interactive viewer in the browser: serves the volume on http://127.0.0.1:8432/.
+    View(ViewerArgs),
 }
 
 /// Where the volume comes from.
@@ -219,6 +221,24 @@ pub struct InfoArgs {
 }
 
 #[derive(Args, Debug)]
+pub struct ViewerArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Port to listen on (0: any free port).
+    #[arg(long, default_value_t = 8432)]
+    pub port: u16,
+    /// Address to listen on. Anything but loopback lets others on the network see the volume (a warning is printed).
+    #[arg(long, value_name = "ADDR", default_value = "127.0.0.1", value_parser = parse_host)]
+    pub host: std::net::IpAddr,
+    /// Print the URL but do not open a browser.
+    #[arg(long)]
+    pub no_browser: bool,
+    /// JPEG quality of the streamed frames (stills are PNG).
+    #[arg(long, value_name = "1-100", default_value_t = 85, value_parser = clap::value_parser!(u8).range(1..=100))]
+    pub jpeg_quality: u8,
+}
+
+#[derive(Args, Debug)]
 pub struct PhantomArgs {
     /// Output NRRD file.
     #[arg(short, long, value_name = "FILE.nrrd")]
@@ -285,6 +305,14 @@ pub fn parse_size(s: &str) -> Result<(usize, usize), String> {
         return Err(format!("'{s}': each side must be 1..={max}"));
     }
     Ok((v[0], v[1]))
+}
+
+pub fn parse_host(s: &str) -> Result<std::net::IpAddr, String> {
+    if s.eq_ignore_ascii_case("localhost") {
+        return Ok(std::net::IpAddr::from([127, 0, 0, 1]));
+    }
+    s.parse()
+        .map_err(|_| format!("'{s}' is not an IP address (e.g. 127.0.0.1, ::1, 0.0.0.0)"))
 }
 
 pub fn parse_pixel(s: &str) -> Result<(usize, usize), String> {

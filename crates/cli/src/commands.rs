@@ -21,6 +21,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(a) => info(a),
         Command::Phantom(a) => write_phantom(a),
         Command::Bench(a) => crate::bench::bench(a),
+        Command::View(a) => view(a),
     }
 }
 
@@ -266,4 +267,28 @@ fn write_phantom(a: PhantomArgs) -> Result<()> {
     brickcast_io::nrrd::write(&a.output, &v)?;
     eprintln!("wrote {} ({:?}, {:.1} s)", a.output.display(), a.size, t.elapsed().as_secs_f64());
     Ok(())
+}
+
+/// `brickcast view`: load, then hand over to brickcast-server.
+fn view(a: ViewerArgs) -> Result<()> {
+    let (volume, info) = load_input(&a.input)?;
+    let name = match &a.input.input {
+        Some(p) => p.file_name().unwrap_or(p.as_os_str()).to_string_lossy().into_owned(),
+        None => "phantom".into(),
+    };
+    let source = brickcast_server::Source {
+        name,
+        modality: info.modality,
+        description: info.description,
+    };
+    let opts = brickcast_server::ServeOptions {
+        host: a.host,
+        port: a.port,
+        open_browser: !a.no_browser,
+        config: brickcast_server::ViewerConfig {
+            jpeg_quality: a.jpeg_quality,
+            ..Default::default()
+        },
+    };
+    Ok(brickcast_server::serve(volume, source, &opts)?)
 }

@@ -46,7 +46,8 @@ pub struct ViewSettings {
     /// Must be a rotation to within 1e-3 (it is re-orthonormalized).
     pub orientation: Option<[[f64; 3]; 3]>,
     /// Shift of camera and focal point in the image plane, along right and
-    /// up, in units of half the visible image height at the focal point.
+    /// up, in units of half the visible image height at the focal point at
+    /// zoom 1 (so zooming does not move the focal point).
     pub pan: [f64; 2],
 }
 
@@ -152,11 +153,11 @@ impl Camera {
             Projection::Perspective => radius / half_angle.sin() / view.dolly,
         };
         let zoom = view.zoom;
-        // Pan: half the visible height at the focal point is the parallel
-        // scale (ortho) or distance · tan(half the zoomed angle) (perspective).
+        // Pan: half the visible height at the focal point at zoom 1 is the
+        // framing radius (ortho) or distance · tan(half angle) (perspective).
         let half_height = match view.projection {
-            Projection::Orthographic => radius / zoom,
-            Projection::Perspective => distance * half_angle.tan() / zoom,
+            Projection::Orthographic => radius,
+            Projection::Perspective => distance * half_angle.tan(),
         };
         let right = dop.cross(up).normalized();
         let focal_point = center + (right * view.pan[0] + up * view.pan[1]) * half_height;
@@ -279,7 +280,7 @@ mod tests {
             assert!((a.position - b.position).length() < 1e-9, "{az} {el} {roll}");
             assert!((a.view_up - b.view_up).length() < 1e-12);
         }
-        // Pan [1, 0]: the focal point moves right by half the visible height.
+        // Pan [1, 0]: the focal point moves right by half the visible height at zoom 1.
         for projection in [Projection::Orthographic, Projection::Perspective] {
             let v = ViewSettings {
                 projection,
@@ -293,10 +294,11 @@ mod tests {
                 (c1.position - c0.position - shift).length() < 1e-9,
                 "camera and focal point move together"
             );
-            let half_height = match projection {
-                Projection::Orthographic => c0.parallel_scale,
-                Projection::Perspective => (c0.focal_point - c0.position).length() * (c0.view_angle / 2.0).to_radians().tan(),
-            };
+            let half_height = v.zoom
+                * match projection {
+                    Projection::Orthographic => c0.parallel_scale,
+                    Projection::Perspective => (c0.focal_point - c0.position).length() * (c0.view_angle / 2.0).to_radians().tan(),
+                };
             assert!((shift.dot(c0.right()) - half_height).abs() < 1e-9);
             assert!((shift.dot(c0.view_up) + 0.5 * half_height).abs() < 1e-9);
         }

@@ -1,0 +1,160 @@
+//! Progressive refinement: how much to cut a frame while the user drags.
+//!
+//! While input is `interactive` the viewer renders a cheaper frame, chosen to
+//! hold a frame-time target (default 50 ms, 20 fps); when input stops it
+//! renders the full-quality frame. The work of a frame is modelled as
+//! `cost_full · scale² / step`: `scale` shrinks both image edges (the browser
+//! stretches the frame back to the canvas), `step` multiplies the sample
+//! distance (the classification table corrects opacity for it, so the image
+//! only gets coarser, not more transparent). Resolution is given up first;
+//! the sample distance grows only once a frame must cost less than
+//! [`COARSEN_BELOW`] of a full one, because a larger step also blurs edges
+//! along the ray.
+//!
+//! `cost_full` is estimated from every frame (interactive or not) and
+//! smoothed, so one slow frame (another tab rendering, the machine busy)
+//! does not halve the resolution of the next.
+
+/// Smallest image scale (per edge) an interactive frame is cut to.
+pub const MIN_SCALE: f64 = 0.25;
+/// Largest sample-distance multiplier of an interactive frame.
+pub const MAX_STEP: f64 = 2.5;
+/// Work fraction below which the sample distance starts to grow.
+pub const COARSEN_BELOW: f64 = 0.35;
+
+/// How one frame is cut.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plan {
+    /// Multiplies both image edges, in [`MIN_SCALE`], 1].
+    pub scale: f64,
+    /// Multiplies the sample distance, in [1, [`MAX_STEP`]].
+    pub step: f64,
+}
+
+impl Plan {
+    pub const FULL: Plan = Plan { scale: 1.0, step: 1.0 };
+
+    /// The plan that does about `work` (∈ (0, 1]) of a full frame's work.
+    pub fn for_work(work: f64) -> Plan {
+        let work = work.clamp(1e-4, 1.0);
+        let step = (COARSEN_BELOW / work).clamp(1.0, MAX_STEP);
+        let scale = (work * step).sqrt().clamp(MIN_SCALE, 1.0);
+        Plan { scale, step }
+    }
+
+    /// Fraction of a full frame's work this plan does for a `w`×`h` image
+    /// (using the rounded edges actually rendered).
+    pub fn work(&self, w: usize, h: usize) -> f64 {
+        let (sw, sh) = self.size(w, h);
+        (sw * sh) as f64 / (w * h) as f64 / self.step
+    }
+
+    /// The image size this plan renders for a `w`×`h` request.
+    pub fn size(&self, w: usize, h: usize) -> (usize, usize) {
+        let s = |n: usize| ((n as f64 * self.scale).round() as usize).clamp(1, n);
+        (s(w), s(h))
+    }
+}
+
+/// Per-tab frame-time controller.
+#[derive(Clone, Debug)]
+pub struct Pacer {
+    target_ms: f64,
+    /// Smoothed estimate of a full-quality frame's time, ms.
+    cost_full_ms: Option<f64>,
+}
+
+impl Pacer {
+    pub fn new(target_fps: f64) -> Self {
+        Pacer {
+            target_ms: 1000.0 / target_fps.clamp(1.0, 240.0),
+            cost_full_ms: None,
+        }
+    }
+
+    /// The plan for the next interactive frame. Before any measurement it
+    /// guesses a half-resolution frame, which is cheap enough to learn from.
+    pub fn plan(&self) -> Plan {
+        match self.cost_full_ms {
+            None => Plan { scale: 0.5, step: 1.0 },
+            Some(c) => Plan::for_work(self.target_ms / c),
+        }
+    }
+
+    /// Records that a frame doing `work` of a full one took `ms`.
+    pub fn observe(&mut self, work: f64, ms: f64) {
+        if !(ms.is_finite() && ms >= 0.0 && work > 0.0) {
+            return;
+        }
+        let estimate = ms / work;
+        self.cost_full_ms = Some(match self.cost_full_ms {
+            None => estimate,
+            // Exponential smoothing: half the weight on the newest frame.
+            Some(c) => 0.5 * c + 0.5 * estimate,
+        });
+    }
+
+    pub fn cost_full_ms(&self) -> Option<f64> {
+        self.cost_full_ms
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn full_quality_when_cheap_and_cut_when_expensive() {
+        assert_eq!(Plan::for_work(1.0), Plan::FULL);
+        assert_eq!(Plan::for_work(5.0), Plan::FULL);
+        // A quarter of the work: resolution first, the step barely grows.
+        let p = Plan::for_work(0.25);
+        assert!(p.scale < 0.7 && p.step < 1.5, "{p:?}");
+        // Far too expensive: both at their limits.
+        let p = Plan::for_work(1e-3);
+        assert_eq!(
+            p,
+            Plan {
+                scale: MIN_SCALE,
+                step: MAX_STEP
+            }
+        );
+    }
+
+    #[test]
+    fn plan_work_matches_the_request_until_the_limits() {
+        for w in [0.9, 0.5, 0.3, 0.2, 0.1] {
+            let p = Plan::for_work(w);
+            let got = p.work(1000, 1000);
+            assert!((got - w).abs() < 0.01 * w + 2e-3, "{w} → {p:?} does {got}");
+        }
+    }
+
+    #[test]
+    fn pacer_converges_to_the_target() {
+        // A frame costs 200 ms at full quality, proportional to the work.
+        let mut pacer = Pacer::new(20.0);
+        let mut ms = 0.0;
+        for _ in 0..8 {
+            let p = pacer.plan();
+            let work = p.work(512, 512);
+            ms = 200.0 * work;
+            pacer.observe(work, ms);
+        }
+        assert!((ms - 50.0).abs() < 5.0, "{ms}");
+        // Bad measurements are ignored.
+        pacer.observe(0.5, f64::NAN);
+        pacer.observe(0.0, 10.0);
+        assert!((pacer.cost_full_ms().unwrap() - 200.0).abs() < 1.0);
+    }
+
+    #[test]
+    fn sizes_are_at_least_one_pixel() {
+        let p = Plan {
+            scale: MIN_SCALE,
+            step: 1.0,
+        };
+        assert_eq!(p.size(2, 1), (1, 1));
+        assert_eq!(p.size(800, 600), (200, 150));
+    }
+}

@@ -1,0 +1,380 @@
+//! The WebSocket protocol: what a tab may say, and how it is checked.
+//!
+//! Client → server: text messages of at most [`MAX_MESSAGE_BYTES`], one JSON
+//! object each, tagged by `type`:
+//!
+//! * `update`: changes this tab's state. Every section is optional and
+//!   replaces the section whole; `interactive: true` asks for a cheap frame
+//!   (the user is dragging), `false` (the default) for a full-quality one.
+//!   ```json
+//!   {"type": "update", "seq": 7, "interactive": true, "size": [800, 600],
+//!    "view": {"projection": "orthographic", "zoom": 1.2, "orientation": [[1,0,0],[0,1,0],[0,0,1]], "pan": [0, 0]},
+//!    "tf": {"colors": [[-1000, 0, 0, 0], [300, 0.9, 0.8, 0.6]], "opacities": [[150, 0], [700, 0.8]], "unit_distance": 1},
+//!    "render": {"blend": "composite", "shading": true, "sample_distance": null, "background": [0, 0, 0]},
+//!    "clipping": {"crop": [[-50, -50, -50], [50, 50, 50]], "plane": null},
+//!    "jpeg_quality": 85}
+//!   ```
+//!   `view` is core's `ViewSettings`, `clipping` core's `Clipping` (world
+//!   LPS mm), with the same field names and checks.
+//! * `still`: `{"type": "still", "seq": 8, "size": [2048, 2048]}` renders
+//!   the current state at full quality (`size` defaults to the tab's) as PNG.
+//!
+//! Server → client: binary frames `[u32 LE n][n bytes of JSON header][image]`
+//! (header: [`FrameHeader`]), and text errors
+//! `{"type": "error", "seq": 7, "message": "…"}`. A rejected message changes
+//! nothing; the tab keeps its previous state and its connection.
+
+use brickcast_core::ray::Clipping;
+use brickcast_core::render::VolumeInfo;
+use brickcast_core::shading::GradientEstimator;
+use brickcast_core::{BlendMode, RenderSettings, TransferFunction, ViewSettings};
+use serde::{Deserialize, Serialize};
+
+/// Largest client message accepted, bytes.
+pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;
+/// Largest image edge a tab may ask for (frames and stills).
+pub const MAX_EDGE: usize = 4096;
+/// Most control points in each of a transfer function's two lists.
+pub const MAX_TF_POINTS: usize = 256;
+/// Sample distances are accepted within these multiples of the smallest voxel spacing.
+pub const SAMPLE_DISTANCE_RANGE: (f64, f64) = (1.0 / 16.0, 16.0);
+
+/// One client message.
+#[derive(Debug, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+pub enum ClientMessage {
+    Update(Box<Update>),
+    Still(Still),
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Update {
+    /// Echoed in the header of the frame that shows this update.
+    #[serde(default)]
+    pub seq: u64,
+    #[serde(default)]
+    pub interactive: bool,
+    pub size: Option<[usize; 2]>,
+    pub view: Option<ViewSettings>,
+    pub tf: Option<TransferJson>,
+    pub render: Option<RenderOptions>,
+    pub clipping: Option<Clipping>,
+    pub jpeg_quality: Option<u8>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Still {
+    #[serde(default)]
+    pub seq: u64,
+    pub size: Option<[usize; 2]>,
+}
+
+/// A transfer function as core's JSON: values in data units (HU for CT).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TransferJson {
+    pub colors: Vec<[f64; 4]>,
+    pub opacities: Vec<[f64; 2]>,
+    #[serde(default = "one")]
+    pub unit_distance: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl TransferJson {
+    pub fn of(tf: &TransferFunction) -> Self {
+        TransferJson {
+            colors: tf
+                .colors()
+                .iter()
+                .map(|(v, c)| [*v, c[0] as f64, c[1] as f64, c[2] as f64])
+                .collect(),
+            opacities: tf.opacities().iter().map(|(v, a)| [*v, *a as f64]).collect(),
+            unit_distance: tf.unit_distance(),
+        }
+    }
+
+    /// Builds the transfer function; core checks order and ranges.
+    pub fn build(&self) -> Result<TransferFunction, String> {
+        if self.colors.len() > MAX_TF_POINTS || self.opacities.len() > MAX_TF_POINTS {
+            return Err(format!(
+                "transfer function: at most {MAX_TF_POINTS} colour and {MAX_TF_POINTS} opacity points"
+            ));
+        }
+        TransferFunction::new(
+            self.colors
+                .iter()
+                .map(|c| (c[0], [c[1] as f32, c[2] as f32, c[3] as f32]))
+                .collect(),
+            self.opacities.iter().map(|o| (o[0], o[1] as f32)).collect(),
+            self.unit_distance,
+        )
+        .map_err(|e| format!("transfer function: {e}"))
+    }
+}
+
+/// How samples are taken and combined, and the background they go over.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RenderOptions {
+    pub blend: BlendMode,
+    pub shading: bool,
+    pub gradient: GradientEstimator,
+    /// Millimetres; `None`: half the smallest voxel spacing.
+    pub sample_distance: Option<f64>,
+    pub jitter: bool,
+    /// Colour behind the volume, components in [0, 1].
+    pub background: [f32; 3],
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        let s = RenderSettings::default();
+        RenderOptions {
+            blend: s.blend,
+            shading: s.shading,
+            gradient: s.gradient,
+            sample_distance: s.sample_distance,
+            jitter: s.jitter,
+            background: [0.0; 3],
+        }
+    }
+}
+
+/// Everything a tab has set: the latest accepted state.
+#[derive(Clone, Debug)]
+pub struct TabState {
+    pub size: [usize; 2],
+    pub view: ViewSettings,
+    pub tf: std::sync::Arc<TransferFunction>,
+    pub render: RenderOptions,
+    pub clipping: Clipping,
+    pub jpeg_quality: u8,
+    /// The `seq` of the latest accepted update.
+    pub seq: u64,
+    pub interactive: bool,
+}
+
+impl TabState {
+    pub fn new(tf: std::sync::Arc<TransferFunction>, jpeg_quality: u8) -> Self {
+        TabState {
+            size: [512, 512],
+            view: ViewSettings::default(),
+            tf,
+            render: RenderOptions::default(),
+            clipping: Clipping::default(),
+            jpeg_quality,
+            seq: 0,
+            interactive: false,
+        }
+    }
+
+    /// The full-quality settings of this state at `size`.
+    pub fn settings(&self, size: [usize; 2]) -> RenderSettings {
+        RenderSettings {
+            width: size[0],
+            height: size[1],
+            blend: self.render.blend,
+            sample_distance: self.render.sample_distance,
+            shading: self.render.shading,
+            gradient: self.render.gradient,
+            jitter: self.render.jitter,
+            clipping: self.clipping,
+            view: self.view,
+            ..Default::default()
+        }
+    }
+
+    /// This state with `u` applied, if the result is valid; otherwise an
+    /// error for the client and no change.
+    pub fn apply(&self, u: Update, info: &VolumeInfo) -> Result<TabState, String> {
+        let mut next = self.clone();
+        if let Some(size) = u.size {
+            check_size(size)?;
+            next.size = size;
+        }
+        if let Some(view) = u.view {
+            next.view = view;
+        }
+        if let Some(render) = u.render {
+            if !render.background.iter().all(|c| c.is_finite() && (0.0..=1.0).contains(c)) {
+                return Err("render.background: components must be in [0, 1]".into());
+            }
+            next.render = render;
+        }
+        if let Some(clipping) = u.clipping {
+            next.clipping = clipping;
+        }
+        if let Some(q) = u.jpeg_quality {
+            if !(1..=100).contains(&q) {
+                return Err(format!("jpeg_quality must be in 1..=100, got {q}"));
+            }
+            next.jpeg_quality = q;
+        }
+        if let Some(d) = next.render.sample_distance {
+            let s = info.min_spacing();
+            let (lo, hi) = (SAMPLE_DISTANCE_RANGE.0 * s, SAMPLE_DISTANCE_RANGE.1 * s);
+            if !(d.is_finite() && (lo..=hi).contains(&d)) {
+                return Err(format!(
+                    "render.sample_distance {d} mm is outside [{lo}, {hi}] mm (1/16 to 16 times the smallest spacing)"
+                ));
+            }
+        }
+        next.settings(next.size).validate(info).map_err(|e| e.to_string())?;
+        // Built last, so that a rejected update never bumps the revision.
+        if let Some(tf) = u.tf {
+            next.tf = std::sync::Arc::new(tf.build()?);
+        }
+        next.seq = u.seq;
+        next.interactive = u.interactive;
+        Ok(next)
+    }
+}
+
+pub fn check_size(size: [usize; 2]) -> Result<(), String> {
+    if size.iter().any(|&n| n == 0 || n > MAX_EDGE) {
+        return Err(format!("size {}x{} is invalid: each side must be 1..={MAX_EDGE}", size[0], size[1]));
+    }
+    Ok(())
+}
+
+/// Parses one text message.
+pub fn parse(text: &str) -> Result<ClientMessage, String> {
+    if text.len() > MAX_MESSAGE_BYTES {
+        return Err(format!("message of {} bytes is over the limit of {MAX_MESSAGE_BYTES}", text.len()));
+    }
+    serde_json::from_str(text).map_err(|e| format!("bad message: {e}"))
+}
+
+/// What a frame (or still) is; sent before the image in each binary message.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameHeader {
+    /// "frame" or "still".
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    /// `seq` of the update (or still request) this image shows.
+    pub seq: u64,
+    /// Frames sent to this tab so far, this one included.
+    pub frame: u64,
+    /// Size of the image sent.
+    pub width: usize,
+    pub height: usize,
+    /// Size the tab asked for (the image is smaller while interactive).
+    pub full_width: usize,
+    pub full_height: usize,
+    pub interactive: bool,
+    /// Image edge scale and sample-distance multiplier of this frame.
+    pub scale: f64,
+    pub step: f64,
+    pub sample_distance: f64,
+    pub render_ms: f64,
+    pub encode_ms: f64,
+    /// Frames per second delivered to this tab over the last 1.5 s; 0 when
+    /// this is the only frame in that time.
+    pub fps: f64,
+    pub mime: &'static str,
+}
+
+impl FrameHeader {
+    /// `[u32 LE header length][header JSON][image]`.
+    pub fn pack(&self, image: &[u8]) -> Vec<u8> {
+        let header = serde_json::to_vec(self).expect("plain fields serialize");
+        let mut out = Vec::with_capacity(4 + header.len() + image.len());
+        out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+        out.extend_from_slice(&header);
+        out.extend_from_slice(image);
+        out
+    }
+}
+
+/// A text error for one client.
+pub fn error_message(seq: Option<u64>, message: &str) -> String {
+    serde_json::json!({"type": "error", "seq": seq, "message": message}).to_string()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use brickcast_core::phantom::phantom;
+
+    fn state_and_info() -> (TabState, VolumeInfo) {
+        let v = phantom([16, 16, 16]).unwrap();
+        let tf = brickcast_core::transfer::presets::preset("ct-bone", v.value_range()).unwrap();
+        (TabState::new(std::sync::Arc::new(tf), 85), VolumeInfo::of(&v))
+    }
+
+    fn update(json: &str) -> Result<TabState, String> {
+        let (s, info) = state_and_info();
+        match parse(json)? {
+            ClientMessage::Update(u) => s.apply(*u, &info),
+            ClientMessage::Still(_) => Err("still".into()),
+        }
+    }
+
+    #[test]
+    fn good_updates_apply() {
+        let s = update(r#"{"type":"update","seq":3,"size":[300,200],"view":{"zoom":2},"render":{"blend":"mip"}}"#).unwrap();
+        assert_eq!((s.size, s.view.zoom, s.render.blend, s.seq), ([300, 200], 2.0, BlendMode::Mip, 3));
+        let s = update(r#"{"type":"update","tf":{"colors":[[0,1,1,1]],"opacities":[[0,0],[100,1]]}}"#).unwrap();
+        assert_eq!(s.tf.opacities().len(), 2);
+    }
+
+    #[test]
+    fn bad_updates_are_rejected_with_a_reason() {
+        for (json, want) in [
+            (r#"{"type":"update","bogus":1}"#, "unknown field"),
+            (r#"{"type":"update","view":{"zoom":2,"bogus":1}}"#, "unknown field"),
+            (r#"{"type":"render"}"#, "unknown variant"),
+            (r#"{"type":"update","size":[5000,10]}"#, "size"),
+            (r#"{"type":"update","size":[0,10]}"#, "size"),
+            (r#"{"type":"update","view":{"zoom":NaN}}"#, "bad message"),
+            (r#"{"type":"update","view":{"zoom":1e400}}"#, ""),
+            (r#"{"type":"update","view":{"zoom":-1}}"#, "zoom"),
+            (r#"{"type":"update","render":{"sample_distance":1e-9}}"#, "sample_distance"),
+            (r#"{"type":"update","render":{"sample_distance":1e9}}"#, "sample_distance"),
+            (r#"{"type":"update","render":{"background":[2,0,0]}}"#, "background"),
+            (r#"{"type":"update","jpeg_quality":0}"#, "jpeg_quality"),
+            (r#"{"type":"update","clipping":{"crop":[[1,1,1],[0,0,0]]}}"#, "crop"),
+            (
+                r#"{"type":"update","tf":{"colors":[[0,1,1,1]],"opacities":[[5,1],[1,1]]}}"#,
+                "sorted",
+            ),
+            (r#"not json"#, "bad message"),
+        ] {
+            let e = update(json).unwrap_err();
+            assert!(e.contains(want), "{json}: {e}");
+        }
+        let big = format!(r#"{{"type":"update","seq":1{}}}"#, " ".repeat(MAX_MESSAGE_BYTES));
+        assert!(update(&big).unwrap_err().contains("over the limit"));
+    }
+
+    #[test]
+    fn header_packs_length_first() {
+        let h = FrameHeader {
+            kind: "frame",
+            seq: 1,
+            frame: 1,
+            width: 2,
+            height: 2,
+            full_width: 2,
+            full_height: 2,
+            interactive: false,
+            scale: 1.0,
+            step: 1.0,
+            sample_distance: 0.5,
+            render_ms: 1.0,
+            encode_ms: 1.0,
+            fps: 0.0,
+            mime: "image/jpeg",
+        };
+        let p = h.pack(&[9, 9]);
+        let n = u32::from_le_bytes(p[..4].try_into().unwrap()) as usize;
+        let v: serde_json::Value = serde_json::from_slice(&p[4..4 + n]).unwrap();
+        assert_eq!(v["type"], "frame");
+        assert_eq!(&p[4 + n..], &[9, 9]);
+    }
+}

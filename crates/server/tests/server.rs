@@ -1,0 +1,377 @@
+//! The viewer over real sockets: HTTP routes, and WebSocket sessions driven
+//! by a tokio-tungstenite client (frames, errors, coalescing, refinement,
+//! stills, several clients at once).
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use brickcast_core::phantom::phantom;
+use brickcast_server::{Source, Viewer, ViewerConfig};
+use futures_util::{SinkExt, StreamExt};
+use serde_json::{json, Value};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio::net::TcpStream;
+use tokio_tungstenite::tungstenite::client::IntoClientRequest;
+use tokio_tungstenite::tungstenite::Message;
+use tokio_tungstenite::{MaybeTlsStream, WebSocketStream};
+
+type Ws = WebSocketStream<MaybeTlsStream<TcpStream>>;
+
+const WAIT: Duration = Duration::from_secs(20);
+
+/// A viewer of a small phantom on an ephemeral loopback port.
+async fn start(target_fps: f64) -> SocketAddr {
+    let volume = phantom([48, 48, 48]).unwrap();
+    let source = Source {
+        name: "phantom".into(),
+        modality: Some("CT".into()),
+        description: None,
+    };
+    let config = ViewerConfig {
+        target_fps,
+        ..Default::default()
+    };
+    let viewer = Viewer::new(&volume, source, config).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(viewer.run(listener, std::future::pending()));
+    addr
+}
+
+async fn connect(addr: SocketAddr) -> Ws {
+    tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.unwrap().0
+}
+
+async fn send(ws: &mut Ws, v: Value) {
+    ws.send(Message::text(v.to_string())).await.unwrap();
+}
+
+/// What the server said.
+#[derive(Debug)]
+enum Reply {
+    Image(Value, Vec<u8>),
+    Error(Value),
+    Closed(Option<u16>),
+}
+
+async fn next(ws: &mut Ws) -> Reply {
+    loop {
+        let msg = tokio::time::timeout(WAIT, ws.next()).await.expect("reply in time");
+        match msg {
+            Some(Ok(Message::Binary(b))) => {
+                let n = u32::from_le_bytes(b[..4].try_into().unwrap()) as usize;
+                let header: Value = serde_json::from_slice(&b[4..4 + n]).unwrap();
+                return Reply::Image(header, b[4 + n..].to_vec());
+            }
+            Some(Ok(Message::Text(t))) => return Reply::Error(serde_json::from_str(&t).unwrap()),
+            Some(Ok(Message::Close(c))) => return Reply::Closed(c.map(|c| c.code.into())),
+            Some(Ok(_)) => continue,
+            Some(Err(_)) | None => return Reply::Closed(None),
+        }
+    }
+}
+
+async fn image(ws: &mut Ws) -> (Value, Vec<u8>) {
+    match next(ws).await {
+        Reply::Image(h, b) => (h, b),
+        other => panic!("expected an image, got {other:?}"),
+    }
+}
+
+async fn error(ws: &mut Ws) -> String {
+    match next(ws).await {
+        Reply::Error(v) => {
+            assert_eq!(v["type"], "error");
+            v["message"].as_str().unwrap().to_string()
+        }
+        other => panic!("expected an error, got {other:?}"),
+    }
+}
+
+/// Nothing arrives within `ms`.
+async fn quiet(ws: &mut Ws, ms: u64) -> bool {
+    tokio::time::timeout(Duration::from_millis(ms), ws.next()).await.is_err()
+}
+
+/// A raw HTTP/1.1 GET: status and body.
+async fn get(addr: SocketAddr, path: &str, host: &str) -> (u16, String) {
+    let mut s = TcpStream::connect(addr).await.unwrap();
+    let req = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n");
+    s.write_all(req.as_bytes()).await.unwrap();
+    let mut out = Vec::new();
+    s.read_to_end(&mut out).await.unwrap();
+    let text = String::from_utf8_lossy(&out).to_string();
+    let status = text.split(' ').nth(1).unwrap().parse().unwrap();
+    let body = text.split_once("\r\n\r\n").map(|(_, b)| b.to_string()).unwrap_or_default();
+    (status, body)
+}
+
+fn is_jpeg(b: &[u8]) -> bool {
+    b.len() > 100 && b[..3] == [0xFF, 0xD8, 0xFF] && b[b.len() - 2..] == [0xFF, 0xD9]
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn http_serves_the_page_info_and_presets_and_nothing_else() {
+    let addr = start(20.0).await;
+    let host = addr.to_string();
+    let (status, page) = get(addr, "/", &host).await;
+    assert_eq!(status, 200);
+    assert!(page.contains("/app.js"));
+    assert_eq!(get(addr, "/app.js", &host).await.0, 200);
+    let (status, info) = get(addr, "/api/info", &host).await;
+    assert_eq!(status, 200);
+    let info: Value = serde_json::from_str(&info).unwrap();
+    assert_eq!(info["dims"], json!([48, 48, 48]));
+    assert_eq!(info["modality"], "CT");
+    assert_eq!(info["default_preset"], "ct-bone");
+    let counts = info["histogram"]["counts"].as_array().unwrap();
+    assert_eq!(counts.len(), 256);
+    assert_eq!(counts.iter().map(|c| c.as_u64().unwrap()).sum::<u64>(), 48 * 48 * 48);
+    let (status, presets) = get(addr, "/api/presets", &host).await;
+    assert_eq!(status, 200);
+    let presets: Value = serde_json::from_str(&presets).unwrap();
+    assert!(presets
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|p| p["name"] == "ct-bone" && p["tf"]["opacities"].is_array()));
+    // No file system behind the routes.
+    for path in [
+        "/etc/passwd",
+        "/../Cargo.toml",
+        "/web/index.html",
+        "/%2e%2e/Cargo.toml",
+        "/api/../../Cargo.toml",
+    ] {
+        assert_eq!(get(addr, path, &host).await.0, 404, "{path}");
+    }
+    // A name that is not loopback (DNS rebinding) is refused.
+    assert_eq!(get(addr, "/api/info", &format!("evil.example:{}", addr.port())).await.0, 403);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_update_gets_a_jpeg_frame_of_the_asked_size() {
+    let addr = start(20.0).await;
+    let mut ws = connect(addr).await;
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 5, "size": [96, 64], "view": {"azimuth": 30}}),
+    )
+    .await;
+    let (h, jpeg) = image(&mut ws).await;
+    assert_eq!(h["type"], "frame");
+    assert_eq!(h["mime"], "image/jpeg");
+    assert_eq!(
+        (h["seq"].as_u64(), h["width"].as_u64(), h["height"].as_u64()),
+        (Some(5), Some(96), Some(64))
+    );
+    assert_eq!(h["interactive"], false);
+    assert!(h["render_ms"].as_f64().unwrap() > 0.0);
+    assert!(is_jpeg(&jpeg), "{} bytes", jpeg.len());
+    // The trackball's explicit orientation and pan are accepted too.
+    let r = [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]];
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 6, "view": {"orientation": r, "pan": [0.1, 0.0], "zoom": 1.5}}),
+    )
+    .await;
+    let (h, jpeg2) = image(&mut ws).await;
+    assert_eq!(h["seq"], 6);
+    assert_ne!(jpeg, jpeg2);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_messages_get_an_error_and_the_connection_and_other_clients_stay_up() {
+    let addr = start(20.0).await;
+    let mut a = connect(addr).await;
+    let mut b = connect(addr).await;
+    send(&mut b, json!({"type": "update", "seq": 1, "size": [64, 64]})).await;
+    image(&mut b).await;
+
+    for (bad, want) in [
+        (json!({"type": "update", "seq": 2, "bogus": true}).to_string(), "unknown field"),
+        (json!({"type": "update", "seq": 3, "size": [5000, 64]}).to_string(), "size"),
+        (json!({"type": "update", "seq": 4, "size": [64, 1e9]}).to_string(), "bad message"),
+        (r#"{"type": "update", "seq": 5, "view": {"zoom": NaN}}"#.to_string(), "bad message"),
+        (r#"{"type": "update", "seq": 6, "view": {"azimuth": 1e999}}"#.to_string(), ""),
+        (
+            json!({"type": "update", "seq": 7, "render": {"sample_distance": 1e-6}}).to_string(),
+            "sample_distance",
+        ),
+        (
+            json!({"type": "update", "seq": 8, "render": {"sample_distance": 1e6}}).to_string(),
+            "sample_distance",
+        ),
+        (
+            json!({"type": "update", "seq": 9, "tf": {"colors": [], "opacities": [[0, 1]]}}).to_string(),
+            "transfer function",
+        ),
+        (json!({"type": "still", "size": [0, 0]}).to_string(), "size"),
+        (json!({"type": "explode"}).to_string(), "unknown variant"),
+        ("{".to_string(), "bad message"),
+        (
+            format!(r#"{{"type": "update", "pad": "{}"}}"#, "x".repeat(100_000)),
+            "over the limit",
+        ),
+    ] {
+        a.send(Message::text(bad.clone())).await.unwrap();
+        let e = error(&mut a).await;
+        assert!(e.contains(want), "{bad:.80}: {e}");
+    }
+    a.send(Message::binary(vec![1, 2, 3])).await.unwrap();
+    assert!(error(&mut a).await.contains("binary"));
+    // The rejected updates changed nothing: a good one renders the old size.
+    send(&mut a, json!({"type": "update", "seq": 10, "view": {"zoom": 2}})).await;
+    let (h, _) = image(&mut a).await;
+    assert_eq!((h["seq"].as_u64(), h["width"].as_u64()), (Some(10), Some(512)));
+
+    // Far over the limit: that connection is closed (1009), the other one goes on.
+    a.send(Message::text("x".repeat(4 << 20))).await.ok();
+    match next(&mut a).await {
+        Reply::Closed(code) => assert!(code.is_none() || code == Some(1009), "{code:?}"),
+        other => panic!("expected the connection to close, got {other:?}"),
+    }
+    send(&mut b, json!({"type": "update", "seq": 2, "view": {"azimuth": 90}})).await;
+    let (h, jpeg) = image(&mut b).await;
+    assert_eq!(h["seq"], 2);
+    assert!(is_jpeg(&jpeg));
+    // And new clients are still served.
+    let mut c = connect(addr).await;
+    send(&mut c, json!({"type": "update", "size": [32, 32]})).await;
+    assert_eq!(image(&mut c).await.0["width"], 32);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_burst_of_100_updates_gives_far_fewer_frames_and_the_last_shows_the_last_update() {
+    let addr = start(20.0).await;
+    let mut ws = connect(addr).await;
+    let last = |i: u64| json!({"type": "update", "seq": i, "size": [256, 256], "view": {"azimuth": i as f64 * 3.6, "elevation": 10}});
+    for i in 1..=100 {
+        send(&mut ws, last(i)).await;
+    }
+    let mut frames = 0;
+    let final_jpeg = loop {
+        let (h, jpeg) = image(&mut ws).await;
+        frames += 1;
+        if h["seq"] == 100 {
+            break jpeg;
+        }
+    };
+    assert!(frames <= 20, "{frames} frames for 100 updates");
+    assert!(quiet(&mut ws, 400).await, "no stale frame after the last one");
+    // The last frame is exactly the last update's image (rendering and
+    // encoding are deterministic): compare with a fresh tab that sent only it.
+    let mut fresh = connect(addr).await;
+    send(&mut fresh, last(100)).await;
+    let (_, want) = image(&mut fresh).await;
+    assert!(final_jpeg == want, "the last frame shows the last update");
+    eprintln!("burst: 100 updates → {frames} frames");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn interactive_frames_are_cut_then_refined_when_input_stops() {
+    // A target of 500 fps: every interactive frame is cut.
+    let addr = start(500.0).await;
+    let mut ws = connect(addr).await;
+    send(&mut ws, json!({"type": "update", "seq": 1, "size": [256, 256]})).await;
+    let (full, _) = image(&mut ws).await;
+    assert_eq!(full["width"], 256);
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 2, "interactive": true, "view": {"azimuth": 10}}),
+    )
+    .await;
+    let (h, jpeg) = image(&mut ws).await;
+    assert!(is_jpeg(&jpeg));
+    assert_eq!(h["interactive"], true);
+    assert!(h["width"].as_u64().unwrap() < 256, "{h}");
+    assert_eq!(h["full_width"], 256);
+    // No more input: the full-quality frame follows by itself.
+    let (h, _) = image(&mut ws).await;
+    assert_eq!(
+        (h["interactive"].as_bool(), h["width"].as_u64(), h["seq"].as_u64()),
+        (Some(false), Some(256), Some(2))
+    );
+    // `interactive: false` asks for full quality at once.
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 3, "interactive": true, "view": {"azimuth": 20}}),
+    )
+    .await;
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 4, "interactive": false, "view": {"azimuth": 20}}),
+    )
+    .await;
+    loop {
+        let (h, _) = image(&mut ws).await;
+        if h["seq"] == 4 {
+            assert_eq!((h["interactive"].as_bool(), h["width"].as_u64()), (Some(false), Some(256)));
+            break;
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_still_is_a_full_size_png() {
+    let addr = start(20.0).await;
+    let mut ws = connect(addr).await;
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 1, "size": [64, 64], "render": {"blend": "mip"}}),
+    )
+    .await;
+    image(&mut ws).await;
+    send(&mut ws, json!({"type": "still", "seq": 2, "size": [300, 200]})).await;
+    let (h, png) = image(&mut ws).await;
+    assert_eq!(h["type"], "still");
+    assert_eq!(h["mime"], "image/png");
+    assert_eq!(
+        (h["width"].as_u64(), h["height"].as_u64(), h["seq"].as_u64()),
+        (Some(300), Some(200), Some(2))
+    );
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    // PNG IHDR: width and height, big-endian, at bytes 16..24.
+    assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 300);
+    assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 200);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_clients_at_once_keep_their_own_state() {
+    let addr = start(20.0).await;
+    let mut a = connect(addr).await;
+    let mut b = connect(addr).await;
+    for round in 0..3u64 {
+        send(
+            &mut a,
+            json!({"type": "update", "seq": round, "size": [64, 40], "view": {"azimuth": round * 40}}),
+        )
+        .await;
+        send(
+            &mut b,
+            json!({"type": "update", "seq": 100 + round, "size": [80, 96], "render": {"blend": "mip"}}),
+        )
+        .await;
+        let ((ha, ja), (hb, jb)) = tokio::join!(image(&mut a), image(&mut b));
+        assert_eq!(
+            (ha["seq"].as_u64(), ha["width"].as_u64(), ha["height"].as_u64()),
+            (Some(round), Some(64), Some(40))
+        );
+        assert_eq!(
+            (hb["seq"].as_u64(), hb["width"].as_u64(), hb["height"].as_u64()),
+            (Some(100 + round), Some(80), Some(96))
+        );
+        assert!(is_jpeg(&ja) && is_jpeg(&jb));
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn another_sites_page_cannot_open_the_websocket() {
+    let addr = start(20.0).await;
+    let mut req = format!("ws://{addr}/ws").into_client_request().unwrap();
+    req.headers_mut().insert("origin", "http://evil.example".parse().unwrap());
+    assert!(tokio_tungstenite::connect_async(req).await.is_err());
+    let mut req = format!("ws://{addr}/ws").into_client_request().unwrap();
+    req.headers_mut().insert("origin", format!("http://{addr}").parse().unwrap());
+    assert!(tokio_tungstenite::connect_async(req).await.is_ok());
+}

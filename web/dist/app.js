@@ -1,0 +1,1180 @@
+// src/api/protocol.ts
+function unpack(buf) {
+  const n = new DataView(buf).getUint32(0, true);
+  const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
+  const image = new Blob([new Uint8Array(buf, 4 + n)], { type: header.mime });
+  return { header, image };
+}
+async function fetchJson(path) {
+  const r = await fetch(path);
+  if (!r.ok) throw new Error(`${path}: HTTP ${r.status}`);
+  return await r.json();
+}
+
+// src/api/connection.ts
+var Connection = class {
+  constructor(url, full, on) {
+    this.url = url;
+    this.full = full;
+    this.on = on;
+    this.open();
+  }
+  url;
+  full;
+  on;
+  ws = null;
+  pending = {};
+  interactive = false;
+  scheduled = false;
+  seq = 0;
+  retry = 250;
+  stills = /* @__PURE__ */ new Map();
+  /** Queues `sections`; `interactive` while the user drags. */
+  update(sections, interactive) {
+    Object.assign(this.pending, sections);
+    this.interactive = interactive;
+    if (!interactive) {
+      this.flush();
+      return;
+    }
+    if (!this.scheduled) {
+      this.scheduled = true;
+      if (document.hidden) setTimeout(() => this.flush(), 16);
+      else requestAnimationFrame(() => this.flush());
+    }
+  }
+  /** A full-quality PNG of the current state at `size`. */
+  still(size) {
+    this.flush();
+    const seq = ++this.seq;
+    this.send({ type: "still", seq, size });
+    return new Promise((resolve) => this.stills.set(seq, resolve));
+  }
+  flush() {
+    this.scheduled = false;
+    if (Object.keys(this.pending).length === 0) return;
+    if (!this.send({ type: "update", seq: ++this.seq, interactive: this.interactive, ...this.pending })) return;
+    this.pending = {};
+  }
+  send(msg) {
+    if (!this.ws || this.ws.readyState !== WebSocket.OPEN) return false;
+    this.ws.send(JSON.stringify(msg));
+    return true;
+  }
+  open() {
+    const ws = new WebSocket(this.url);
+    ws.binaryType = "arraybuffer";
+    this.ws = ws;
+    this.on.status("connecting");
+    ws.onopen = () => {
+      this.retry = 250;
+      this.on.status("open");
+      this.pending = this.full();
+      this.interactive = false;
+      this.flush();
+    };
+    ws.onmessage = (ev) => {
+      if (typeof ev.data === "string") {
+        const m = JSON.parse(ev.data);
+        if (m.type === "error") this.on.error(m.message);
+        return;
+      }
+      const r = unpack(ev.data);
+      const waiting = this.stills.get(r.header.seq);
+      if (r.header.type === "still" && waiting) {
+        this.stills.delete(r.header.seq);
+        waiting(r);
+      } else if (r.header.type === "frame") {
+        this.on.frame(r.header, r.image);
+      }
+    };
+    ws.onclose = () => {
+      this.ws = null;
+      this.on.status("closed");
+      setTimeout(() => this.open(), this.retry);
+      this.retry = Math.min(this.retry * 2, 5e3);
+    };
+  }
+};
+
+// src/camera/trackball.ts
+function fromDopUp(dop, up) {
+  const right = cross(dop, up);
+  return [
+    [right[0], dop[0], up[0]],
+    [right[1], dop[1], up[1]],
+    [right[2], dop[2], up[2]]
+  ];
+}
+var STANDARD_VIEWS = {
+  A: { label: "anterior", orientation: fromDopUp([0, 1, 0], [0, 0, 1]) },
+  P: { label: "posterior", orientation: fromDopUp([0, -1, 0], [0, 0, 1]) },
+  L: { label: "left", orientation: fromDopUp([-1, 0, 0], [0, 0, 1]) },
+  R: { label: "right", orientation: fromDopUp([1, 0, 0], [0, 0, 1]) },
+  // From above and below: anterior at the top of the image.
+  S: { label: "superior", orientation: fromDopUp([0, 0, -1], [0, -1, 0]) },
+  I: { label: "inferior", orientation: fromDopUp([0, 0, 1], [0, -1, 0]) }
+};
+function cross(a, b) {
+  return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+}
+function column(m, c) {
+  return [m[0][c], m[1][c], m[2][c]];
+}
+function normalize(v) {
+  const l = Math.hypot(v[0], v[1], v[2]);
+  return l > 0 ? [v[0] / l, v[1] / l, v[2] / l] : v;
+}
+function rotation(axis, angle) {
+  const [x, y, z] = normalize(axis);
+  const c = Math.cos(angle);
+  const s = Math.sin(angle);
+  const t = 1 - c;
+  return [
+    [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
+    [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
+    [t * x * z - s * y, t * y * z + s * x, t * z * z + c]
+  ];
+}
+function multiply(a, b) {
+  const m = (r, c) => a[r][0] * b[0][c] + a[r][1] * b[1][c] + a[r][2] * b[2][c];
+  return [
+    [m(0, 0), m(0, 1), m(0, 2)],
+    [m(1, 0), m(1, 1), m(1, 2)],
+    [m(2, 0), m(2, 1), m(2, 2)]
+  ];
+}
+function orthonormalize(m) {
+  const dop = normalize(column(m, 1));
+  const u = column(m, 2);
+  const d = u[0] * dop[0] + u[1] * dop[1] + u[2] * dop[2];
+  const up = normalize([u[0] - d * dop[0], u[1] - d * dop[1], u[2] - d * dop[2]]);
+  return fromDopUp(dop, up);
+}
+var Trackball = class {
+  orientation = STANDARD_VIEWS.A.orientation;
+  pan = [0, 0];
+  zoom = 1;
+  projection = "orthographic";
+  reset() {
+    this.orientation = STANDARD_VIEWS.A.orientation;
+    this.pan = [0, 0];
+    this.zoom = 1;
+  }
+  standard(v) {
+    this.orientation = STANDARD_VIEWS[v].orientation;
+    this.pan = [0, 0];
+  }
+  /** Turns by a drag of (dx, dy) pixels on a canvas `height` pixels tall (half a turn per height). */
+  rotate(dx, dy, height) {
+    const angle = Math.PI * Math.hypot(dx, dy) / Math.max(height, 1);
+    if (angle === 0) return;
+    const up = column(this.orientation, 2);
+    const right = column(this.orientation, 0);
+    const axis = [dx * up[0] + dy * right[0], dx * up[1] + dy * right[1], dx * up[2] + dy * right[2]];
+    this.orientation = orthonormalize(multiply(rotation(axis, -angle), this.orientation));
+  }
+  /** Turns the camera about the viewing direction (positive: the image turns counter-clockwise). */
+  roll(angle) {
+    this.orientation = orthonormalize(multiply(rotation(column(this.orientation, 1), angle), this.orientation));
+  }
+  /** Moves the image with the cursor by (dx, dy) pixels. */
+  panBy(dx, dy, height) {
+    const k = 2 / Math.max(height, 1) / this.zoom;
+    this.pan = [this.pan[0] - dx * k, this.pan[1] + dy * k];
+  }
+  /** Zooms by `factor`, keeping the point under (cx, cy) (canvas pixels) in place. */
+  zoomAt(factor, cx, cy, width, height) {
+    const z0 = this.zoom;
+    const z1 = Math.min(100, Math.max(0.05, z0 * factor));
+    const h2 = Math.max(height, 1) / 2;
+    const c = [(cx - width / 2) / h2, -(cy - height / 2) / h2];
+    this.pan = [this.pan[0] + c[0] * (1 / z0 - 1 / z1), this.pan[1] + c[1] * (1 / z0 - 1 / z1)];
+    this.zoom = z1;
+  }
+  /** Direction of projection (world). */
+  direction() {
+    return column(this.orientation, 1);
+  }
+  json() {
+    return { projection: this.projection, zoom: this.zoom, orientation: this.orientation, pan: this.pan, view_angle: 30 };
+  }
+};
+
+// src/transfer-editor/editor.ts
+var CURVE_H = 132;
+var GAP = 6;
+var BAR_H = 18;
+var PAD = 6;
+var HIT = 8;
+var TransferEditor = class {
+  constructor(parent, hist, tf, onChange) {
+    this.hist = hist;
+    this.onChange = onChange;
+    this.tf = clone(tf);
+    const max = Math.max(1, ...hist.counts);
+    this.logCounts = hist.counts.map((c) => Math.log1p(c) / Math.log1p(max));
+    this.canvas = document.createElement("canvas");
+    this.canvas.className = "tf-canvas";
+    this.canvas.setAttribute("aria-label", "transfer function editor");
+    this.readout = document.createElement("div");
+    this.readout.className = "tf-readout";
+    this.picker = document.createElement("input");
+    this.picker.type = "color";
+    this.picker.className = "tf-picker";
+    parent.append(this.canvas, this.readout, this.picker);
+    this.ctx = this.canvas.getContext("2d");
+    this.bind();
+    new ResizeObserver(() => this.draw()).observe(this.canvas);
+    this.draw();
+  }
+  hist;
+  onChange;
+  canvas;
+  ctx;
+  tf;
+  logCounts;
+  drag = null;
+  wl = null;
+  hover = null;
+  picker;
+  readout;
+  get value() {
+    return clone(this.tf);
+  }
+  set value(tf) {
+    this.tf = clone(tf);
+    this.draw();
+  }
+  // Geometry: CSS pixels within the canvas.
+  width() {
+    return this.canvas.clientWidth || 300;
+  }
+  x(v) {
+    const { lo, hi } = this.hist;
+    const t = (Math.min(hi, Math.max(lo, v)) - lo) / (hi - lo || 1);
+    return PAD + t * (this.width() - 2 * PAD);
+  }
+  valueAt(x) {
+    const { lo, hi } = this.hist;
+    const t = (x - PAD) / Math.max(1, this.width() - 2 * PAD);
+    return lo + Math.min(1, Math.max(0, t)) * (hi - lo);
+  }
+  y(alpha) {
+    return PAD + (1 - Math.sqrt(Math.min(1, Math.max(0, alpha)))) * (CURVE_H - 2 * PAD);
+  }
+  alphaAt(y) {
+    const t = 1 - (y - PAD) / (CURVE_H - 2 * PAD);
+    const s = Math.min(1, Math.max(0, t));
+    return s * s;
+  }
+  barTop() {
+    return CURVE_H + GAP;
+  }
+  hit(x, y) {
+    if (y >= this.barTop() - 2) {
+      let best2 = -1;
+      let bestD2 = HIT;
+      this.tf.colors.forEach((c, i) => {
+        const d = Math.abs(this.x(c[0]) - x);
+        if (d <= bestD2) [best2, bestD2] = [i, d];
+      });
+      return best2 >= 0 ? { kind: "color", index: best2 } : null;
+    }
+    let best = -1;
+    let bestD = HIT;
+    this.tf.opacities.forEach((o, i) => {
+      const d = Math.hypot(this.x(o[0]) - x, this.y(o[1]) - y);
+      if (d <= bestD) [best, bestD] = [i, d];
+    });
+    return best >= 0 ? { kind: "opacity", index: best } : null;
+  }
+  bind() {
+    const c = this.canvas;
+    const pos = (e) => {
+      const r = c.getBoundingClientRect();
+      return [e.clientX - r.left, e.clientY - r.top];
+    };
+    c.addEventListener("contextmenu", (e) => {
+      e.preventDefault();
+      const [x, y] = pos(e);
+      this.remove(this.hit(x, y));
+    });
+    c.addEventListener("dblclick", (e) => {
+      const [x, y] = pos(e);
+      const h = this.hit(x, y);
+      if (h) this.remove(h);
+    });
+    c.addEventListener("pointerdown", (e) => {
+      if (e.button === 2) return;
+      const [x, y] = pos(e);
+      c.setPointerCapture(e.pointerId);
+      e.preventDefault();
+      if (e.altKey || e.button === 1) {
+        this.wl = { x0: x, y0: y, start: clone(this.tf) };
+        return;
+      }
+      let hit = this.hit(x, y);
+      if (!hit) hit = this.add(x, y);
+      this.drag = { hit, moved: false, x0: x, y0: y, start: clone(this.tf) };
+    });
+    c.addEventListener("pointermove", (e) => {
+      const [x, y] = pos(e);
+      if (this.wl) {
+        this.windowLevel(x - this.wl.x0, y - this.wl.y0);
+        return;
+      }
+      if (!this.drag) {
+        const h = this.hit(x, y);
+        if (JSON.stringify(h) !== JSON.stringify(this.hover)) {
+          this.hover = h;
+          this.draw();
+        }
+        this.showReadout(h, x, y);
+        return;
+      }
+      if (Math.hypot(x - this.drag.x0, y - this.drag.y0) > 2) this.drag.moved = true;
+      if (this.drag.moved) this.move(this.drag.hit, x, y);
+    });
+    const end = (e) => {
+      if (this.wl) {
+        this.wl = null;
+        this.onChange(this.value, false);
+        return;
+      }
+      const d = this.drag;
+      if (!d) return;
+      this.drag = null;
+      if (!d.moved && d.hit?.kind === "color" && JSON.stringify(d.start) === JSON.stringify(this.tf)) {
+        this.pick(d.hit.index);
+        return;
+      }
+      this.onChange(this.value, false);
+      const [x, y] = pos(e);
+      this.showReadout(this.hit(x, y), x, y);
+    };
+    c.addEventListener("pointerup", end);
+    c.addEventListener("pointercancel", end);
+    c.addEventListener("pointerleave", () => {
+      if (!this.drag) this.readout.textContent = "";
+    });
+  }
+  /** Adds a point or stop at (x, y); returns it. */
+  add(x, y) {
+    const v = this.valueAt(x);
+    if (y >= this.barTop() - 2) {
+      const rgb = colorAt(this.tf, v);
+      const i2 = insertionIndex(this.tf.colors, v);
+      this.tf.colors.splice(i2, 0, [v, ...rgb]);
+      this.changed(true);
+      return { kind: "color", index: i2 };
+    }
+    const i = insertionIndex(this.tf.opacities, v);
+    this.tf.opacities.splice(i, 0, [v, this.alphaAt(y)]);
+    this.changed(true);
+    return { kind: "opacity", index: i };
+  }
+  remove(h) {
+    if (!h) return;
+    const list = h.kind === "opacity" ? this.tf.opacities : this.tf.colors;
+    if (list.length <= 1) return;
+    list.splice(h.index, 1);
+    this.hover = null;
+    this.changed(false);
+  }
+  move(h, x, y) {
+    if (!h) return;
+    const list = h.kind === "opacity" ? this.tf.opacities : this.tf.colors;
+    const lo = h.index > 0 ? list[h.index - 1][0] : -Infinity;
+    const hi = h.index < list.length - 1 ? list[h.index + 1][0] : Infinity;
+    list[h.index][0] = Math.min(hi, Math.max(lo, this.valueAt(x)));
+    if (h.kind === "opacity") list[h.index][1] = this.alphaAt(y);
+    this.changed(true);
+    this.showReadout(h, x, y);
+  }
+  windowLevel(dx, dy) {
+    const start = this.wl.start;
+    const { lo, hi } = this.hist;
+    const shift = dx / Math.max(1, this.width() - 2 * PAD) * (hi - lo);
+    const spread = Math.exp(dy / 100);
+    const visible = start.opacities.filter((o) => o[1] > 0);
+    const pts = visible.length ? visible : start.opacities;
+    const centre = (pts[0][0] + pts[pts.length - 1][0]) / 2;
+    const map = (v) => centre + shift + (v - centre) * spread;
+    this.tf = {
+      colors: start.colors.map((c) => [map(c[0]), c[1], c[2], c[3]]),
+      opacities: start.opacities.map((o) => [map(o[0]), o[1]]),
+      unit_distance: start.unit_distance
+    };
+    this.readout.textContent = `level ${fmt(centre + shift)} · window ×${spread.toFixed(2)}`;
+    this.changed(true);
+  }
+  pick(index) {
+    const c = this.tf.colors[index];
+    this.picker.value = toHex([c[1], c[2], c[3]]);
+    this.picker.oninput = () => {
+      const rgb = fromHex(this.picker.value);
+      this.tf.colors[index] = [this.tf.colors[index][0], ...rgb];
+      this.changed(true);
+    };
+    this.picker.onchange = () => this.onChange(this.value, false);
+    this.picker.click();
+  }
+  changed(interactive) {
+    this.draw();
+    this.onChange(this.value, interactive);
+  }
+  showReadout(h, x, y) {
+    if (h?.kind === "opacity") {
+      const o = this.tf.opacities[h.index];
+      this.readout.textContent = `${fmt(o[0])} · α ${o[1].toFixed(3)}`;
+    } else if (h?.kind === "color") {
+      this.readout.textContent = `${fmt(this.tf.colors[h.index][0])} · click for colour`;
+    } else if (y < CURVE_H) {
+      const bin = Math.floor((this.valueAt(x) - this.hist.lo) / (this.hist.hi - this.hist.lo || 1) * this.hist.counts.length);
+      const n = this.hist.counts[Math.min(this.hist.counts.length - 1, Math.max(0, bin))];
+      this.readout.textContent = `${fmt(this.valueAt(x))} · ${n.toLocaleString()} voxels`;
+    } else {
+      this.readout.textContent = `${fmt(this.valueAt(x))}`;
+    }
+  }
+  draw() {
+    const c = this.canvas;
+    const dpr = window.devicePixelRatio || 1;
+    const w = this.width();
+    const h = this.barTop() + BAR_H + PAD;
+    if (c.width !== Math.round(w * dpr) || c.height !== Math.round(h * dpr)) {
+      c.width = Math.round(w * dpr);
+      c.height = Math.round(h * dpr);
+      c.style.height = `${h}px`;
+    }
+    const g = this.ctx;
+    g.setTransform(dpr, 0, 0, dpr, 0, 0);
+    g.clearRect(0, 0, w, h);
+    g.fillStyle = "#1b1e24";
+    g.fillRect(0, 0, w, CURVE_H);
+    g.fillStyle = "#3a4150";
+    const n = this.logCounts.length;
+    const bw = (w - 2 * PAD) / n;
+    this.logCounts.forEach((t, i) => {
+      const bh = t * (CURVE_H - 2 * PAD);
+      g.fillRect(PAD + i * bw, CURVE_H - PAD - bh, Math.max(1, bw - 0.5), bh);
+    });
+    const grad = g.createLinearGradient(PAD, 0, w - PAD, 0);
+    const { lo, hi } = this.hist;
+    for (let i = 0; i <= 32; i++) {
+      const v = lo + (hi - lo) * i / 32;
+      const rgb = colorAt(this.tf, v);
+      grad.addColorStop(i / 32, `rgba(${rgb.map((x) => Math.round(x * 255)).join(",")},0.55)`);
+    }
+    const pts = this.tf.opacities;
+    g.beginPath();
+    g.moveTo(PAD, CURVE_H - PAD);
+    g.lineTo(PAD, this.y(pts[0][1]));
+    for (const [v, a] of pts) g.lineTo(this.x(v), this.y(a));
+    g.lineTo(w - PAD, this.y(pts[pts.length - 1][1]));
+    g.lineTo(w - PAD, CURVE_H - PAD);
+    g.closePath();
+    g.fillStyle = grad;
+    g.fill();
+    g.beginPath();
+    g.moveTo(PAD, this.y(pts[0][1]));
+    for (const [v, a] of pts) g.lineTo(this.x(v), this.y(a));
+    g.lineTo(w - PAD, this.y(pts[pts.length - 1][1]));
+    g.strokeStyle = "#e8e8e8";
+    g.lineWidth = 1.5;
+    g.stroke();
+    pts.forEach(([v, a], i) => {
+      const hov = this.hover?.kind === "opacity" && this.hover.index === i;
+      g.beginPath();
+      g.arc(this.x(v), this.y(a), hov ? 6 : 4.5, 0, 2 * Math.PI);
+      g.fillStyle = hov ? "#ffd166" : "#f4f4f4";
+      g.fill();
+      g.strokeStyle = "#111";
+      g.lineWidth = 1;
+      g.stroke();
+    });
+    const top = this.barTop();
+    const bar = g.createLinearGradient(PAD, 0, w - PAD, 0);
+    for (let i = 0; i <= 64; i++) {
+      const rgb = colorAt(this.tf, lo + (hi - lo) * i / 64);
+      bar.addColorStop(i / 64, `rgb(${rgb.map((x) => Math.round(x * 255)).join(",")})`);
+    }
+    g.fillStyle = bar;
+    g.fillRect(PAD, top, w - 2 * PAD, BAR_H);
+    this.tf.colors.forEach(([v, r, gg, b], i) => {
+      const x = this.x(v);
+      const hov = this.hover?.kind === "color" && this.hover.index === i;
+      g.beginPath();
+      g.moveTo(x, top + BAR_H - 7);
+      g.lineTo(x - 5, top + BAR_H + 3);
+      g.lineTo(x + 5, top + BAR_H + 3);
+      g.closePath();
+      g.fillStyle = toHex([r, gg, b]);
+      g.fill();
+      g.strokeStyle = hov ? "#ffd166" : "#f4f4f4";
+      g.lineWidth = hov ? 2 : 1;
+      g.stroke();
+    });
+  }
+};
+function clone(tf) {
+  return {
+    colors: tf.colors.map((c) => [c[0], c[1], c[2], c[3]]),
+    opacities: tf.opacities.map((o) => [o[0], o[1]]),
+    unit_distance: tf.unit_distance
+  };
+}
+function insertionIndex(list, v) {
+  const i = list.findIndex((p) => p[0] > v);
+  return i < 0 ? list.length : i;
+}
+function colorAt(tf, v) {
+  const c = tf.colors;
+  if (v <= c[0][0]) return [c[0][1], c[0][2], c[0][3]];
+  const last = c[c.length - 1];
+  if (v >= last[0]) return [last[1], last[2], last[3]];
+  const i = c.findIndex((p) => p[0] > v);
+  const [v0, r0, g0, b0] = c[i - 1];
+  const [v1, r1, g1, b1] = c[i];
+  const t = v1 > v0 ? (v - v0) / (v1 - v0) : 1;
+  return [r0 + (r1 - r0) * t, g0 + (g1 - g0) * t, b0 + (b1 - b0) * t];
+}
+function toHex(rgb) {
+  return "#" + rgb.map((x) => Math.round(Math.min(1, Math.max(0, x)) * 255).toString(16).padStart(2, "0")).join("");
+}
+function fromHex(s) {
+  const n = parseInt(s.slice(1), 16);
+  return [(n >> 16 & 255) / 255, (n >> 8 & 255) / 255, (n & 255) / 255];
+}
+function fmt(v) {
+  return Math.abs(v) >= 100 ? v.toFixed(0) : v.toFixed(1);
+}
+function windowRamp(window2, level) {
+  const a = level - Math.max(1e-6, window2) / 2;
+  const b = level + Math.max(1e-6, window2) / 2;
+  return {
+    colors: [
+      [a, 0, 0, 0],
+      [b, 1, 1, 1]
+    ],
+    opacities: [
+      [a, 0],
+      [b, 1]
+    ],
+    unit_distance: 1
+  };
+}
+
+// src/viewer/canvas.ts
+var WHEEL_END_MS = 160;
+var ImageCanvas = class {
+  constructor(parent, camera, onCamera, onResize) {
+    this.camera = camera;
+    this.onCamera = onCamera;
+    this.onResize = onResize;
+    this.canvas = document.createElement("canvas");
+    this.canvas.className = "view-canvas";
+    this.canvas.tabIndex = 0;
+    this.canvas.setAttribute("aria-label", "volume rendering: drag to rotate, shift-drag to pan, wheel to zoom");
+    parent.append(this.canvas);
+    this.ctx = this.canvas.getContext("2d");
+    this.bind();
+    new ResizeObserver(() => this.resize()).observe(parent);
+  }
+  camera;
+  onCamera;
+  onResize;
+  canvas;
+  ctx;
+  lastFrame = 0;
+  bitmap = null;
+  pointers = /* @__PURE__ */ new Map();
+  mode = null;
+  wheelTimer = 0;
+  size() {
+    return [this.canvas.width, this.canvas.height];
+  }
+  resize() {
+    const p = this.canvas.parentElement;
+    const w = Math.max(16, Math.min(4096, Math.floor(p.clientWidth)));
+    const h = Math.max(16, Math.min(4096, Math.floor(p.clientHeight)));
+    if (w === this.canvas.width && h === this.canvas.height) return;
+    this.canvas.width = w;
+    this.canvas.height = h;
+    this.paint();
+    this.onResize(w, h);
+  }
+  /** Paints a frame unless a newer one was painted already (decoding is asynchronous). */
+  async show(header, image) {
+    const bitmap = await createImageBitmap(image);
+    if (header.frame < this.lastFrame) {
+      bitmap.close();
+      return false;
+    }
+    this.lastFrame = header.frame;
+    this.bitmap?.close();
+    this.bitmap = bitmap;
+    this.paint();
+    return true;
+  }
+  paint() {
+    const g = this.ctx;
+    g.fillStyle = "#000";
+    g.fillRect(0, 0, this.canvas.width, this.canvas.height);
+    if (!this.bitmap) return;
+    g.imageSmoothingEnabled = true;
+    g.imageSmoothingQuality = "high";
+    g.drawImage(this.bitmap, 0, 0, this.canvas.width, this.canvas.height);
+  }
+  bind() {
+    const c = this.canvas;
+    c.addEventListener("contextmenu", (e) => e.preventDefault());
+    c.addEventListener("pointerdown", (e) => {
+      c.setPointerCapture(e.pointerId);
+      c.focus();
+      this.pointers.set(e.pointerId, { x: e.clientX, y: e.clientY });
+      this.mode = e.button === 2 || e.shiftKey || e.ctrlKey || this.pointers.size > 1 ? "pan" : "rotate";
+      e.preventDefault();
+    });
+    c.addEventListener("pointermove", (e) => {
+      const p = this.pointers.get(e.pointerId);
+      if (!p || !this.mode) return;
+      const [w, h] = this.size();
+      if (this.pointers.size === 2) {
+        const [a, b] = [...this.pointers.values()];
+        const before = Math.hypot(a.x - b.x, a.y - b.y);
+        const mid0 = [(a.x + b.x) / 2, (a.y + b.y) / 2];
+        p.x = e.clientX;
+        p.y = e.clientY;
+        const after = Math.hypot(a.x - b.x, a.y - b.y);
+        const mid1 = [(a.x + b.x) / 2, (a.y + b.y) / 2];
+        if (before > 0) {
+          const r = c.getBoundingClientRect();
+          this.camera.zoomAt(after / before, mid1[0] - r.left, mid1[1] - r.top, w, h);
+        }
+        this.camera.panBy(mid1[0] - mid0[0], mid1[1] - mid0[1], h);
+        this.onCamera(true);
+        return;
+      }
+      const dx = e.clientX - p.x;
+      const dy = e.clientY - p.y;
+      p.x = e.clientX;
+      p.y = e.clientY;
+      if (dx === 0 && dy === 0) return;
+      if (this.mode === "pan") this.camera.panBy(dx, dy, h);
+      else this.camera.rotate(dx, dy, h);
+      this.onCamera(true);
+    });
+    const end = (e) => {
+      if (!this.pointers.delete(e.pointerId)) return;
+      if (this.pointers.size === 0) {
+        this.mode = null;
+        this.onCamera(false);
+      }
+    };
+    c.addEventListener("pointerup", end);
+    c.addEventListener("pointercancel", end);
+    c.addEventListener(
+      "wheel",
+      (e) => {
+        e.preventDefault();
+        const r = c.getBoundingClientRect();
+        const [w, h] = this.size();
+        const unit = e.deltaMode === 1 ? 33 : e.deltaMode === 2 ? 400 : 1;
+        this.camera.zoomAt(Math.exp(-e.deltaY * unit / 1e3), e.clientX - r.left, e.clientY - r.top, w, h);
+        this.onCamera(true);
+        clearTimeout(this.wheelTimer);
+        this.wheelTimer = window.setTimeout(() => this.onCamera(false), WHEEL_END_MS);
+      },
+      { passive: false }
+    );
+  }
+};
+
+// src/viewer/dom.ts
+function el(tag, attrs = {}, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (v === void 0 || v === false) continue;
+    if (k === "class") e.className = String(v);
+    else if (k === "text") e.textContent = String(v);
+    else e.setAttribute(k, v === true ? "" : String(v));
+  }
+  for (const c of children) if (c !== null) e.append(c);
+  return e;
+}
+function section(title, ...children) {
+  return el("section", { class: "panel-section" }, el("h2", { text: title }), ...children);
+}
+function row(label, ...children) {
+  return el("label", { class: "row" }, el("span", { class: "row-label", text: label }), ...children);
+}
+function select(id, options, value, onChange) {
+  const s = el("select", { id });
+  for (const [v, label] of options) s.append(el("option", { value: v, text: label }));
+  s.value = value;
+  s.addEventListener("change", () => onChange(s.value));
+  return s;
+}
+function checkbox(id, checked, onChange) {
+  const c = el("input", { id, type: "checkbox" });
+  c.checked = checked;
+  c.addEventListener("change", () => onChange(c.checked));
+  return c;
+}
+function button(text, title, onClick, attrs = {}) {
+  const b = el("button", { type: "button", title, text, ...attrs });
+  b.addEventListener("click", onClick);
+  return b;
+}
+
+// src/viewer/clipping.ts
+var AXES = [
+  { name: "x", lo: "R", hi: "L" },
+  { name: "y", lo: "A", hi: "P" },
+  { name: "z", lo: "I", hi: "S" }
+];
+var STEPS = 1e3;
+var ClippingControls = class {
+  constructor(bounds, viewDirection, onChange) {
+    this.bounds = bounds;
+    this.viewDirection = viewDirection;
+    this.onChange = onChange;
+    const rows = [];
+    AXES.forEach((a, axis) => {
+      const pair = [0, 1].map((side) => {
+        const s = el("input", {
+          type: "range",
+          min: 0,
+          max: STEPS,
+          value: side * STEPS,
+          id: `crop-${a.name}${side ? "1" : "0"}`,
+          title: `crop ${a.name} ${side ? "high (" + a.hi + ")" : "low (" + a.lo + ")"}`
+        });
+        s.addEventListener("input", () => this.slide(axis, side, true));
+        s.addEventListener("change", () => this.slide(axis, side, false));
+        return s;
+      });
+      this.sliders.push(pair);
+      rows.push(
+        el("div", { class: "crop-row" }, el("span", { class: "row-label", text: `${a.lo}–${a.hi}` }), el("div", { class: "crop-pair" }, ...pair))
+      );
+    });
+    this.planeBox = checkbox("clip-plane", false, (v) => {
+      this.planeOn = v;
+      if (v) this.normal = this.viewDirection();
+      this.emit(false);
+    });
+    this.offsetSlider = el("input", { type: "range", min: -STEPS, max: STEPS, value: 0, id: "clip-offset", title: "clip plane offset" });
+    this.offsetSlider.addEventListener("input", () => {
+      this.offset = Number(this.offsetSlider.value) / STEPS;
+      if (this.planeOn) this.emit(true);
+    });
+    this.offsetSlider.addEventListener("change", () => this.planeOn && this.emit(false));
+    this.element = el(
+      "div",
+      {},
+      ...rows,
+      el("div", { class: "row" }, el("label", { class: "row-label", for: "clip-plane", text: "Clip plane" }), this.planeBox, this.offsetSlider),
+      el(
+        "div",
+        { class: "buttons" },
+        button("Align to view", "clip plane normal along the viewing direction", () => {
+          this.normal = this.viewDirection();
+          this.setPlane(true);
+        }),
+        button("Flip", "keep the other side", () => {
+          this.normal = [-this.normal[0], -this.normal[1], -this.normal[2]];
+          this.offset = -this.offset;
+          this.offsetSlider.value = String(Math.round(this.offset * STEPS));
+          this.setPlane(true);
+        }),
+        button("Reset", "no crop, no clip plane", () => this.reset(), { id: "clip-reset" })
+      )
+    );
+  }
+  bounds;
+  viewDirection;
+  onChange;
+  element;
+  /** Crop fractions: [axis][0 = low, 1 = high]. */
+  crop = [
+    [0, 1],
+    [0, 1],
+    [0, 1]
+  ];
+  sliders = [];
+  planeOn = false;
+  normal = [0, 1, 0];
+  offset = 0;
+  offsetSlider;
+  planeBox;
+  slide(axis, side, interactive) {
+    const [lo, hi] = this.sliders[axis];
+    let a = Number(lo.value);
+    let b = Number(hi.value);
+    if (b - a < STEPS / 100) {
+      if (side === 0) a = b - STEPS / 100;
+      else b = a + STEPS / 100;
+      lo.value = String(a);
+      hi.value = String(b);
+    }
+    this.crop[axis] = [Number(lo.value) / STEPS, Number(hi.value) / STEPS];
+    this.emit(interactive);
+  }
+  setPlane(on) {
+    this.planeOn = on;
+    this.planeBox.checked = on;
+    this.emit(false);
+  }
+  togglePlane() {
+    if (!this.planeOn) this.normal = this.viewDirection();
+    this.setPlane(!this.planeOn);
+  }
+  reset() {
+    this.crop = [
+      [0, 1],
+      [0, 1],
+      [0, 1]
+    ];
+    this.sliders.forEach(([lo, hi]) => {
+      lo.value = "0";
+      hi.value = String(STEPS);
+    });
+    this.offset = 0;
+    this.offsetSlider.value = "0";
+    this.setPlane(false);
+  }
+  value() {
+    const [lo, hi] = this.bounds;
+    const full = this.crop.every(([a, b]) => a <= 0 && b >= 1);
+    const at = (axis, f) => lo[axis] + f * (hi[axis] - lo[axis]);
+    const crop = full ? null : [
+      [0, 1, 2].map((a) => at(a, this.crop[a][0]) - (this.crop[a][0] <= 0 ? 0.5 : 0)),
+      [0, 1, 2].map((a) => at(a, this.crop[a][1]) + (this.crop[a][1] >= 1 ? 0.5 : 0))
+    ];
+    let plane = null;
+    if (this.planeOn) {
+      const radius = Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2;
+      const d = this.offset * radius;
+      const p = [0, 1, 2].map((a) => (lo[a] + hi[a]) / 2 + d * this.normal[a]);
+      plane = [p, this.normal];
+    }
+    return { crop, plane };
+  }
+  emit(interactive) {
+    this.onChange(this.value(), interactive);
+  }
+};
+
+// src/main.ts
+var BACKGROUND = [0.043, 0.047, 0.059];
+var QUALITY = { fast: 2, normal: 1, fine: 0.5 };
+async function main() {
+  const debug = { frames: [], drawn: 0, firstFrameMs: null, errors: [], status: "connecting" };
+  window.brickcast = debug;
+  const [info, presets] = await Promise.all([fetchJson("/api/info"), fetchJson("/api/presets")]);
+  const camera = new Trackball();
+  let quality = "normal";
+  const render = { blend: "composite", shading: true, sample_distance: null, background: BACKGROUND };
+  let presetName = info.default_preset;
+  let tf = presets.find((p) => p.name === presetName)?.tf ?? presets[0].tf;
+  const viewport = el("div", { class: "viewport", id: "viewport" });
+  const toast = el("div", { class: "toast", role: "status" });
+  const statusDot = el("span", { class: "status connecting", title: "connection" });
+  const frameInfo = el("dl", { class: "frame-info" });
+  const help = el("div", { class: "help hidden", id: "help" });
+  const panel = el("aside", { class: "panel" });
+  document.body.append(el("main", { class: "app" }, el("div", { class: "stage" }, viewport, toast, help), panel));
+  let canvas;
+  let conn;
+  const sections = () => ({
+    size: canvas.size(),
+    view: camera.json(),
+    tf,
+    render,
+    clipping: clipping.value(),
+    jpeg_quality: info.jpeg_quality
+  });
+  const sendView = (interactive) => conn.update({ view: camera.json() }, interactive);
+  const sendRender = () => conn.update({ render: { ...render } }, false);
+  canvas = new ImageCanvas(viewport, camera, sendView, (w, h) => conn?.update({ size: [w, h] }, false));
+  const editorHost = el("div", { class: "tf-host" });
+  const presetSelect = select(
+    "preset",
+    [...presets.map((p) => [p.name, p.name]), ["custom", "custom"]],
+    presetName,
+    (name) => {
+      const p = presets.find((q) => q.name === name);
+      if (!p) return;
+      presetName = name;
+      tf = p.tf;
+      editor.value = tf;
+      conn.update({ tf }, false);
+    }
+  );
+  presetSelect.title = "transfer-function preset";
+  const editor = new TransferEditor(editorHost, info.histogram, tf, (next, interactive) => {
+    tf = next;
+    if (presetName !== "custom") {
+      presetName = "custom";
+      presetSelect.value = "custom";
+    }
+    conn.update({ tf }, interactive);
+  });
+  const [vlo, vhi] = info.value_range;
+  const wInput = el("input", { type: "number", id: "window", value: Math.round(vhi - vlo), step: 10, title: "window width" });
+  const lInput = el("input", { type: "number", id: "level", value: Math.round((vlo + vhi) / 2), step: 10, title: "window level" });
+  const applyWindow = () => {
+    tf = windowRamp(Number(wInput.value), Number(lInput.value));
+    editor.value = tf;
+    presetName = "custom";
+    presetSelect.value = "custom";
+    conn.update({ tf }, false);
+  };
+  wInput.addEventListener("change", applyWindow);
+  lInput.addEventListener("change", applyWindow);
+  const blendSelect = select(
+    "blend",
+    [
+      ["composite", "composite"],
+      ["mip", "MIP"],
+      ["minip", "MinIP"],
+      ["average", "average"]
+    ],
+    render.blend,
+    (b) => {
+      render.blend = b;
+      sendRender();
+    }
+  );
+  const shadingBox = checkbox("shading", render.shading, (v) => {
+    render.shading = v;
+    sendRender();
+  });
+  const projectionSelect = select(
+    "projection",
+    [
+      ["orthographic", "orthographic"],
+      ["perspective", "perspective"]
+    ],
+    camera.projection,
+    (p) => {
+      camera.projection = p;
+      sendView(false);
+    }
+  );
+  const setQuality = (q) => {
+    quality = q;
+    qualitySelect.value = q;
+    render.sample_distance = q === "normal" ? null : info.default_sample_distance * QUALITY[q];
+    sendRender();
+  };
+  const qualitySelect = select(
+    "quality",
+    [
+      ["fast", "fast (1 sample / voxel)"],
+      ["normal", "normal (2 / voxel)"],
+      ["fine", "fine (4 / voxel)"]
+    ],
+    quality,
+    setQuality
+  );
+  const clipping = new ClippingControls(
+    info.world_bounds,
+    () => camera.direction(),
+    (c, interactive) => conn.update({ clipping: c }, interactive)
+  );
+  const stillScale = select(
+    "still-scale",
+    [
+      ["1", "1×"],
+      ["2", "2×"]
+    ],
+    "1",
+    () => {
+    }
+  );
+  const saveButton = button("Save PNG", "render a full-quality still and download it (Ctrl+S)", () => savePng());
+  saveButton.id = "save-png";
+  const savePng = async () => {
+    const k = Number(stillScale.value);
+    const [w, h] = canvas.size();
+    const size = [Math.min(info.max_edge, w * k), Math.min(info.max_edge, h * k)];
+    saveButton.disabled = true;
+    saveButton.textContent = "Rendering…";
+    try {
+      const { image } = await conn.still(size);
+      const a = el("a", { href: URL.createObjectURL(image), download: `brickcast-${info.name.replace(/[^\w.-]+/g, "_")}.png` });
+      document.body.append(a);
+      a.click();
+      a.remove();
+      setTimeout(() => URL.revokeObjectURL(a.href), 1e4);
+    } finally {
+      saveButton.disabled = false;
+      saveButton.textContent = "Save PNG";
+    }
+  };
+  const setView = (v) => {
+    camera.standard(v);
+    sendView(false);
+  };
+  const reset = () => {
+    camera.reset();
+    sendView(false);
+  };
+  const fmt2 = (v, d = 2) => v.map((x) => +x.toFixed(d)).join(" × ");
+  const volumeInfo = el(
+    "dl",
+    { class: "volume-info" },
+    el("dt", { text: "source" }),
+    el("dd", { text: `${info.name}${info.modality ? " · " + info.modality : ""}` }),
+    el("dt", { text: "dims" }),
+    el("dd", { id: "info-dims", text: info.dims.join(" × ") }),
+    el("dt", { text: "spacing" }),
+    el("dd", { text: `${fmt2(info.spacing, 3)} mm` }),
+    el("dt", { text: "values" }),
+    el("dd", { text: `${vlo.toFixed(0)} … ${vhi.toFixed(0)}${info.modality === "CT" ? " HU" : ""}` })
+  );
+  panel.append(
+    el("header", { class: "panel-header" }, el("h1", { text: "brickcast" }), statusDot, button("?", "keyboard shortcuts (?)", () => toggleHelp())),
+    section(
+      "View",
+      el(
+        "div",
+        { class: "buttons views" },
+        ...Object.keys(STANDARD_VIEWS).map(
+          (v) => button(v, `${STANDARD_VIEWS[v].label} view (${v.toLowerCase()})`, () => setView(v), { id: `view-${v}` })
+        ),
+        button("Reset", "reset the camera (0)", reset, { id: "reset" })
+      ),
+      row("Projection", projectionSelect)
+    ),
+    section(
+      "Transfer function",
+      row("Preset", presetSelect),
+      editorHost,
+      el("div", { class: "wl" }, el("span", { class: "row-label", text: "W / L" }), wInput, lInput, button("Ramp", "grey ramp over the window", applyWindow)),
+      el("p", { class: "hint", text: "drag points · click to add · right-click to remove · alt-drag: window/level" })
+    ),
+    section("Rendering", row("Mode", blendSelect), row("Shading", shadingBox), row("Quality", qualitySelect), el("div", { class: "buttons" }, saveButton, stillScale)),
+    section("Crop & clip", clipping.element),
+    section("Info", volumeInfo, frameInfo)
+  );
+  help.append(
+    el("h2", { text: "Keyboard" }),
+    el(
+      "dl",
+      {},
+      ...[
+        ["drag", "rotate"],
+        ["shift/right-drag", "pan"],
+        ["wheel", "zoom"],
+        ["a p l r s i", "standard views"],
+        ["0", "reset view"],
+        ["← → ↑ ↓", "rotate 10°"],
+        [", .", "roll 10°"],
+        ["+ −", "zoom"],
+        ["m", "next blend mode"],
+        ["h", "shading on/off"],
+        ["o", "orthographic/perspective"],
+        ["q", "next quality"],
+        ["c", "clip plane on/off"],
+        ["Ctrl+S", "save PNG"],
+        ["?", "this help"]
+      ].flatMap(([k, v]) => [el("dt", { text: k }), el("dd", { text: v })])
+    )
+  );
+  const toggleHelp = () => help.classList.toggle("hidden");
+  let toastTimer = 0;
+  const showError = (m) => {
+    debug.errors.push(m);
+    toast.textContent = m;
+    toast.classList.add("visible");
+    clearTimeout(toastTimer);
+    toastTimer = window.setTimeout(() => toast.classList.remove("visible"), 5e3);
+  };
+  const showFrame = (h) => {
+    const cut = h.interactive ? ` · cut ×${h.scale.toFixed(2)}${h.step > 1 ? `, step ×${h.step.toFixed(1)}` : ""}` : "";
+    frameInfo.replaceChildren(
+      el("dt", { text: "frame" }),
+      el("dd", { id: "info-frame", text: `${h.width} × ${h.height}${cut}` }),
+      el("dt", { text: "ms/frame" }),
+      el("dd", { id: "info-ms", text: `${h.render_ms.toFixed(1)} render + ${h.encode_ms.toFixed(1)} encode` }),
+      el("dt", { text: "fps" }),
+      el("dd", { id: "info-fps", text: h.fps > 0 ? h.fps.toFixed(1) : "–" }),
+      el("dt", { text: "sampling" }),
+      el("dd", { text: `${h.sample_distance.toFixed(3)} mm` })
+    );
+  };
+  conn = new Connection(`ws://${location.host}/ws`, sections, {
+    frame: (h, image) => {
+      debug.frames.push({ ...h, t: performance.now() });
+      if (debug.frames.length > 1e3) debug.frames.shift();
+      void canvas.show(h, image).then((drawn) => {
+        if (!drawn) return;
+        debug.drawn++;
+        if (debug.firstFrameMs === null) debug.firstFrameMs = performance.now();
+        showFrame(h);
+      });
+    },
+    error: showError,
+    status: (s) => {
+      debug.status = s;
+      statusDot.className = `status ${s}`;
+      statusDot.title = `connection: ${s}`;
+    }
+  });
+  document.addEventListener("keydown", (e) => {
+    const t = e.target;
+    if (t.closest("input, select, textarea")) return;
+    const [, h] = canvas.size();
+    const deg = (d) => h * d / 180;
+    if ((e.ctrlKey || e.metaKey) && e.key.toLowerCase() === "s") {
+      e.preventDefault();
+      void savePng();
+      return;
+    }
+    if (e.ctrlKey || e.metaKey || e.altKey) return;
+    const k = e.key;
+    const views = { a: "A", p: "P", l: "L", r: "R", s: "S", i: "I" };
+    const blends = ["composite", "mip", "minip", "average"];
+    const qualities = ["fast", "normal", "fine"];
+    if (views[k]) setView(views[k]);
+    else if (k === "0" || k === "Home") reset();
+    else if (k === "ArrowLeft") camera.rotate(-deg(10), 0, h), sendView(false);
+    else if (k === "ArrowRight") camera.rotate(deg(10), 0, h), sendView(false);
+    else if (k === "ArrowUp") camera.rotate(0, -deg(10), h), sendView(false);
+    else if (k === "ArrowDown") camera.rotate(0, deg(10), h), sendView(false);
+    else if (k === ",") camera.roll(-10 * Math.PI / 180), sendView(false);
+    else if (k === ".") camera.roll(10 * Math.PI / 180), sendView(false);
+    else if (k === "+" || k === "=") camera.zoomAt(1.2, ...center()), sendView(false);
+    else if (k === "-" || k === "_") camera.zoomAt(1 / 1.2, ...center()), sendView(false);
+    else if (k === "m") {
+      render.blend = blends[(blends.indexOf(render.blend) + 1) % blends.length];
+      blendSelect.value = render.blend;
+      sendRender();
+    } else if (k === "h") {
+      render.shading = !render.shading;
+      shadingBox.checked = render.shading;
+      sendRender();
+    } else if (k === "o") {
+      camera.projection = camera.projection === "orthographic" ? "perspective" : "orthographic";
+      projectionSelect.value = camera.projection;
+      sendView(false);
+    } else if (k === "q") setQuality(qualities[(qualities.indexOf(quality) + 1) % qualities.length]);
+    else if (k === "c") clipping.togglePlane();
+    else if (k === "?") toggleHelp();
+    else return;
+    e.preventDefault();
+  });
+  const center = () => {
+    const [w, h] = canvas.size();
+    return [w / 2, h / 2, w, h];
+  };
+}
+main().catch((e) => {
+  document.body.append(el("pre", { class: "fatal", text: `brickcast view failed to start: ${String(e)}` }));
+  throw e;
+});

@@ -1,0 +1,264 @@
+// End-to-end test of `brickcast view` in headless Chromium (Debian's
+// /usr/bin/chromium, driven by playwright-core): the page loads, the first
+// frame arrives and is not blank, dragging rotates, presets and an opacity
+// point change the image, crop and keyboard work, "Save PNG" downloads a PNG,
+// and the console stays clean. Screenshots and the measured figures go to
+// e2e/screenshots/ (git-ignored).
+//
+//   npm run e2e                     # needs a built brickcast (cargo build --release -p brickcast-cli)
+//   BRICKCAST_BIN=path/to/brickcast BRICKCAST_E2E_PHANTOM=512 npm run e2e
+//
+// The browser window is sized so that the image canvas is 512×512.
+
+import { test } from "node:test";
+import assert from "node:assert/strict";
+import { spawn } from "node:child_process";
+import { existsSync, mkdirSync, writeFileSync, readFileSync } from "node:fs";
+import { dirname, join, resolve } from "node:path";
+import { fileURLToPath } from "node:url";
+import { chromium } from "playwright-core";
+
+const here = dirname(fileURLToPath(import.meta.url));
+const repo = resolve(here, "../..");
+const shots = join(here, "screenshots");
+mkdirSync(shots, { recursive: true });
+
+const CANVAS = 512;
+const PANEL = 320; // web/style.css .panel width
+const PHANTOM = Number(process.env.BRICKCAST_E2E_PHANTOM ?? 256);
+
+function findBinary() {
+  const candidates = [
+    process.env.BRICKCAST_BIN,
+    process.env.CARGO_TARGET_DIR && join(process.env.CARGO_TARGET_DIR, "release/brickcast"),
+    join(repo, "target/release/brickcast"),
+  ].filter(Boolean);
+  const found = candidates.find((p) => existsSync(p));
+  assert.ok(found, `no brickcast binary (tried ${candidates.join(", ")}); run cargo build --release -p brickcast-cli`);
+  return found;
+}
+
+/** Starts `brickcast view` on a free port; resolves with its URL and process. */
+function startServer() {
+  const bin = findBinary();
+  const args = ["view", "--no-browser", "--port", "0", "--phantom-size", `${PHANTOM},${PHANTOM},${PHANTOM}`];
+  const proc = spawn(bin, args, { stdio: ["ignore", "pipe", "pipe"] });
+  let err = "";
+  proc.stderr.on("data", (d) => (err += d));
+  return new Promise((resolve, reject) => {
+    let out = "";
+    const timer = setTimeout(() => reject(new Error(`no URL from brickcast view within 120 s; stderr: ${err}`)), 120_000);
+    proc.stdout.on("data", (d) => {
+      out += d;
+      const m = out.match(/http:\/\/[^\s]+\//);
+      if (m) {
+        clearTimeout(timer);
+        resolve({ url: m[0], proc });
+      }
+    });
+    proc.on("exit", (code) => reject(new Error(`brickcast view exited with ${code}: ${err}`)));
+  });
+}
+
+/** A 64×64 grey thumbnail of the image canvas, and the fraction of pixels that are not background. */
+async function snapshot(page) {
+  return page.evaluate(() => {
+    const c = document.querySelector(".view-canvas");
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    const n = 64;
+    const thumb = new Array(n * n).fill(0);
+    let lit = 0;
+    for (let y = 0; y < c.height; y++) {
+      for (let x = 0; x < c.width; x++) {
+        const i = 4 * (y * c.width + x);
+        const g = (d[i] + d[i + 1] + d[i + 2]) / 3;
+        if (g > 30) lit++;
+        thumb[Math.floor((y * n) / c.height) * n + Math.floor((x * n) / c.width)] += g;
+      }
+    }
+    const per = (c.width * c.height) / (n * n);
+    return { thumb: thumb.map((v) => v / per), lit: lit / (c.width * c.height) };
+  });
+}
+
+function difference(a, b) {
+  let s = 0;
+  for (let i = 0; i < a.thumb.length; i++) s += Math.abs(a.thumb[i] - b.thumb[i]);
+  return s / a.thumb.length;
+}
+
+/** Waits for a full-quality frame that arrived after page time `since`; returns its header. */
+async function fullFrameAfter(page, since) {
+  await page.waitForFunction(
+    (t) => window.brickcast.frames.some((f) => f.t > t && !f.interactive && f.type === "frame"),
+    since,
+    { timeout: 60_000, polling: 20 },
+  );
+  // Let the bitmap decode and paint.
+  await page.waitForTimeout(100);
+  return page.evaluate((t) => window.brickcast.frames.find((f) => f.t > t && !f.interactive), since);
+}
+
+const now = (page) => page.evaluate(() => performance.now());
+
+test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
+  const { url, proc } = await startServer();
+  const browser = await chromium.launch({
+    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
+    args: [
+      "--headless",
+      "--no-sandbox",
+      "--disable-gpu",
+      "--disable-quic",
+      "--no-first-run",
+      "--disable-background-networking",
+      "--disable-component-update",
+      "--disable-sync",
+    ],
+  });
+  const metrics = { phantom: PHANTOM, canvas: CANVAS };
+  const consoleErrors = [];
+  try {
+    const context = await browser.newContext({ viewport: { width: CANVAS + PANEL, height: CANVAS }, acceptDownloads: true });
+    const page = await context.newPage();
+    page.on("console", (m) => m.type() === "error" && consoleErrors.push(m.text()));
+    page.on("pageerror", (e) => consoleErrors.push(String(e)));
+
+    await t.test("the page loads and the first frame is not blank", async () => {
+      await page.goto(url);
+      await page.waitForFunction(() => window.brickcast && window.brickcast.drawn > 0, null, { timeout: 60_000 });
+      metrics.first_frame_ms = Math.round(await page.evaluate(() => window.brickcast.firstFrameMs));
+      const size = await page.evaluate(() => [document.querySelector(".view-canvas").width, document.querySelector(".view-canvas").height]);
+      assert.deepEqual(size, [CANVAS, CANVAS]);
+      const s = await snapshot(page);
+      assert.ok(s.lit > 0.05, `only ${(100 * s.lit).toFixed(1)} % of the first frame is lit`);
+      assert.match(await page.textContent("#info-dims"), new RegExp(`${PHANTOM} × ${PHANTOM} × ${PHANTOM}`));
+      await page.screenshot({ path: join(shots, "1-first-frame.png") });
+    });
+
+    await t.test("dragging rotates the volume; cut frames while dragging, full quality after", async () => {
+      const before = await snapshot(page);
+      const box = await page.locator(".view-canvas").boundingBox();
+      const [cx, cy] = [box.x + box.width / 2, box.y + box.height / 2];
+      await page.mouse.move(cx, cy);
+      await page.mouse.down();
+      const t0 = await now(page);
+      // A two-second drag: 120 moves of 3 px, one every ~16 ms.
+      for (let i = 1; i <= 120; i++) {
+        await page.mouse.move(cx + 3 * i - 180, cy + i * 0.5, { steps: 1 });
+        await page.waitForTimeout(16);
+      }
+      const t1 = await now(page);
+      await page.mouse.up();
+      const full = await fullFrameAfter(page, t1);
+      const during = await page.evaluate(([a, b]) => window.brickcast.frames.filter((f) => f.t > a && f.t <= b), [t0, t1]);
+      const interactive = during.filter((f) => f.interactive);
+      assert.ok(interactive.length >= 5, `${interactive.length} frames while dragging`);
+      metrics.drag_fps = +((1000 * during.length) / (t1 - t0)).toFixed(1);
+      const ms = interactive.map((f) => f.render_ms + f.encode_ms).sort((a, b) => a - b);
+      metrics.drag_ms_per_frame_median = +ms[Math.floor(ms.length / 2)].toFixed(1);
+      metrics.drag_scale_median = +interactive.map((f) => f.scale).sort((a, b) => a - b)[Math.floor(interactive.length / 2)].toFixed(2);
+      metrics.full_frame_ms = +(full.render_ms + full.encode_ms).toFixed(1);
+      assert.equal(full.width, CANVAS);
+      const after = await snapshot(page);
+      assert.ok(difference(before, after) > 2, `the image changed by only ${difference(before, after).toFixed(2)}`);
+      await page.screenshot({ path: join(shots, "2-after-drag.png") });
+    });
+
+    await t.test("choosing presets changes the image", async () => {
+      let prev = await snapshot(page);
+      for (const name of ["ct-skin", "ct-bone"]) {
+        const t0 = await now(page);
+        await page.selectOption("#preset", name);
+        await fullFrameAfter(page, t0);
+        const s = await snapshot(page);
+        assert.ok(difference(prev, s) > 1, `${name}: changed by only ${difference(prev, s).toFixed(2)}`);
+        await page.screenshot({ path: join(shots, `3-preset-${name}.png`) });
+        prev = s;
+      }
+    });
+
+    await t.test("moving an opacity point changes the image, and the full-quality frame follows fast", async () => {
+      const info = await page.evaluate(() => fetch("/api/info").then((r) => r.json()));
+      const presets = await page.evaluate(() => fetch("/api/presets").then((r) => r.json()));
+      const bone = presets.find((p) => p.name === "ct-bone").tf;
+      // The point of ct-bone at 300 HU (α 0.35): where the editor draws it (editor.ts geometry).
+      const [v, a] = bone.opacities.find((o) => o[0] === 300);
+      const box = await page.locator(".tf-canvas").boundingBox();
+      const { lo, hi } = info.histogram;
+      const x = box.x + 6 + ((v - lo) / (hi - lo)) * (box.width - 12);
+      const y = box.y + 6 + (1 - Math.sqrt(a)) * (132 - 12);
+      const before = await snapshot(page);
+      await page.mouse.move(x, y);
+      await page.mouse.down();
+      for (let i = 1; i <= 10; i++) {
+        await page.mouse.move(x - 6 * i, y - 3 * i);
+        await page.waitForTimeout(16);
+      }
+      const t0 = await now(page);
+      await page.mouse.up();
+      const full = await fullFrameAfter(page, t0);
+      metrics.tf_edit_to_full_frame_ms = Math.round(full.t - t0);
+      const after = await snapshot(page);
+      assert.ok(difference(before, after) > 1, `changed by only ${difference(before, after).toFixed(2)}`);
+      assert.equal(await page.inputValue("#preset"), "custom");
+      await page.screenshot({ path: join(shots, "4-opacity-point-moved.png") });
+    });
+
+    await t.test("keyboard: standard views and reset", async () => {
+      const before = await snapshot(page);
+      let t0 = await now(page);
+      await page.locator(".view-canvas").focus();
+      await page.keyboard.press("l");
+      await fullFrameAfter(page, t0);
+      const left = await snapshot(page);
+      assert.ok(difference(before, left) > 1);
+      await page.screenshot({ path: join(shots, "5-left-view.png") });
+      t0 = await now(page);
+      await page.keyboard.press("0");
+      await fullFrameAfter(page, t0);
+    });
+
+    await t.test("crop slider and clip plane cut the volume", async () => {
+      const before = await snapshot(page);
+      let t0 = await now(page);
+      await page.$eval("#crop-x1", (e) => {
+        e.value = "500";
+        e.dispatchEvent(new Event("input"));
+        e.dispatchEvent(new Event("change"));
+      });
+      await fullFrameAfter(page, t0);
+      const cropped = await snapshot(page);
+      assert.ok(difference(before, cropped) > 1, `crop changed by only ${difference(before, cropped).toFixed(2)}`);
+      await page.screenshot({ path: join(shots, "6-cropped.png") });
+      t0 = await now(page);
+      await page.check("#clip-plane");
+      await fullFrameAfter(page, t0);
+      const clipped = await snapshot(page);
+      assert.ok(difference(cropped, clipped) > 1, `clip plane changed by only ${difference(cropped, clipped).toFixed(2)}`);
+      await page.screenshot({ path: join(shots, "7-clipped.png") });
+      await page.click("#clip-reset");
+    });
+
+    await t.test("Save PNG downloads a full-size still", async () => {
+      const t0 = Date.now();
+      const [download] = await Promise.all([page.waitForEvent("download", { timeout: 120_000 }), page.click("#save-png")]);
+      metrics.still_ms = Date.now() - t0;
+      assert.match(download.suggestedFilename(), /\.png$/);
+      const path = join(shots, "8-still.png");
+      await download.saveAs(path);
+      const png = readFileSync(path);
+      assert.deepEqual([...png.subarray(1, 4)], [0x50, 0x4e, 0x47]);
+      assert.equal(png.readUInt32BE(16), CANVAS);
+    });
+
+    await t.test("the console shows no errors", () => {
+      assert.deepEqual(consoleErrors, []);
+    });
+  } finally {
+    writeFileSync(join(shots, "metrics.json"), JSON.stringify(metrics, null, 2) + "\n");
+    console.log("metrics:", JSON.stringify(metrics));
+    await browser.close();
+    proc.kill("SIGINT");
+  }
+});

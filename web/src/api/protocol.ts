@@ -1,0 +1,113 @@
+// The viewer's wire format: the types of /api/info, /api/presets and the
+// WebSocket messages (crates/server/src/protocol.rs is the reference).
+
+export type Vec3 = [number, number, number];
+/** Row-major 3×3 rotation; columns are the camera's right, direction of projection and up (world LPS). */
+export type Mat3 = [Vec3, Vec3, Vec3];
+
+export interface Histogram {
+  lo: number;
+  hi: number;
+  counts: number[];
+}
+
+export interface Info {
+  name: string;
+  modality: string | null;
+  description: string | null;
+  dims: Vec3;
+  spacing: Vec3;
+  origin: Vec3;
+  world_bounds: [Vec3, Vec3];
+  value_range: [number, number];
+  default_sample_distance: number;
+  sample_distance_range: [number, number];
+  default_preset: string;
+  histogram: Histogram;
+  max_edge: number;
+  max_message_bytes: number;
+  jpeg_quality: number;
+  target_fps: number;
+  threads: number;
+  version: string;
+}
+
+/** A transfer function in data values (HU for CT): `[value, r, g, b]` and `[value, alpha]`. */
+export interface TransferJson {
+  colors: [number, number, number, number][];
+  opacities: [number, number][];
+  unit_distance: number;
+}
+
+export interface Preset {
+  name: string;
+  description: string;
+  tf: TransferJson;
+}
+
+export type Blend = "composite" | "mip" | "minip" | "average";
+export type Projection = "orthographic" | "perspective";
+
+/** core's ViewSettings (the fields the viewer sets). */
+export interface ViewJson {
+  projection: Projection;
+  zoom: number;
+  orientation: Mat3;
+  pan: [number, number];
+  view_angle: number;
+}
+
+export interface RenderJson {
+  blend: Blend;
+  shading: boolean;
+  sample_distance: number | null;
+  background: Vec3;
+}
+
+/** core's Clipping: crop box `[lo, hi]` and plane `[point, normal]`, world mm. */
+export interface ClippingJson {
+  crop: [Vec3, Vec3] | null;
+  plane: [Vec3, Vec3] | null;
+}
+
+/** The sections of an update; each replaces the server's copy whole. */
+export interface Sections {
+  size: [number, number];
+  view: ViewJson;
+  tf: TransferJson;
+  render: RenderJson;
+  clipping: ClippingJson;
+  jpeg_quality: number;
+}
+
+export interface FrameHeader {
+  type: "frame" | "still";
+  seq: number;
+  frame: number;
+  width: number;
+  height: number;
+  full_width: number;
+  full_height: number;
+  interactive: boolean;
+  scale: number;
+  step: number;
+  sample_distance: number;
+  render_ms: number;
+  encode_ms: number;
+  fps: number;
+  mime: string;
+}
+
+/** Splits a binary message `[u32 LE n][n bytes JSON header][image]`. */
+export function unpack(buf: ArrayBuffer): { header: FrameHeader; image: Blob } {
+  const n = new DataView(buf).getUint32(0, true);
+  const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n))) as FrameHeader;
+  const image = new Blob([new Uint8Array(buf, 4 + n)], { type: header.mime });
+  return { header, image };
+}
+
+export async function fetchJson<T>(path: string): Promise<T> {
+  const r = await fetch(path);
+  if (!r.ok) throw new Error(`${path}: HTTP ${r.status}`);
+  return (await r.json()) as T;
+}
