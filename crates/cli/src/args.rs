@@ -97,6 +97,19 @@ pub enum RendererArg {
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AccelArg {
+    None,
+    All,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GradientCacheArg {
+    None,
+    Cell,
+    Block,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TraversalArg {
     Block,
     Ray,
@@ -178,6 +191,24 @@ pub struct ViewArgs {
     /// Ray scheduling of the fast renderer: block-wise (§3.3, bricked layout) or ray by ray.
     #[arg(long, value_enum, default_value_t = TraversalArg::Block)]
     pub traversal: TraversalArg,
+    /// Acceleration structures of §5, all or none (the individual switches below refine it).
+    #[arg(long, value_enum, default_value_t = AccelArg::All)]
+    pub accel: AccelArg,
+    /// Jump over fully transparent blocks (default: as --accel).
+    #[arg(long, value_enum)]
+    pub skip_blocks: Option<OnOff>,
+    /// Jump over transparent min-max octree nodes (default: as --accel).
+    #[arg(long, value_enum)]
+    pub skip_octree: Option<OnOff>,
+    /// Cell invisibility cache (default: as --accel).
+    #[arg(long, value_enum)]
+    pub invisibility_cache: Option<OnOff>,
+    /// Entry-point buffer for orthographic views (default: as --accel).
+    #[arg(long, value_enum)]
+    pub entry_points: Option<OnOff>,
+    /// Gradient cache (default: block with --accel all, none with --accel none).
+    #[arg(long, value_enum)]
+    pub gradient_cache: Option<GradientCacheArg>,
     /// Background colour, components in [0, 1].
     #[arg(long, value_name = "R,G,B", default_value = "0,0,0", value_parser = parse_color)]
     pub background: [f64; 3],
@@ -203,6 +234,9 @@ pub struct BenchArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub view: ViewArgs,
+    /// Give every other frame a new transfer function (same points, new revision) and report both medians.
+    #[arg(long)]
+    pub tf_change: bool,
     /// Frames in the orbit (azimuth steps of 360°/N), after one warm-up frame.
     #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u32).range(1..=100000))]
     pub frames: u32,

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{reference, RenderSettings};
+use brickcast_core::{reference, RenderSettings, TransferFunction};
 
 use crate::args::{BenchArgs, RendererArg};
 use crate::commands::{fast_renderer, load_input, settings, transfer_function};
@@ -38,25 +38,35 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     let prep_s = t_prep.elapsed().as_secs_f64();
     let keep_volume = fast.is_none();
     let volume = if keep_volume { Some(volume) } else { None };
-    let frame_at = |n: u32| -> Result<(f64, u64)> {
+    let frame_at = |n: u32, tf: &TransferFunction| -> Result<(f64, u64)> {
         let mut s: RenderSettings = base.clone();
         s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / a.frames as f64;
         let t = Instant::now();
         let samples = match (&fast, &volume) {
-            (Some(r), _) => r.render_with_stats(&tf, &s)?.1.samples(),
+            (Some(r), _) => r.render_with_stats(tf, &s)?.1.samples(),
             (None, Some(v)) => {
-                reference::render(v, &tf, &s)?;
+                reference::render(v, tf, &s)?;
                 0
             }
             (None, None) => unreachable!("one renderer exists"),
         };
         Ok((t.elapsed().as_secs_f64() * 1e3, samples))
     };
-    frame_at(0)?; // warm-up
+    frame_at(0, &tf)?; // warm-up
     let mut ms = Vec::with_capacity(a.frames as usize);
+    // With --tf-change, odd frames get a new transfer function (same points,
+    // new revision: everything that depends on the classification is redone).
+    let mut changed_ms = Vec::new();
     let mut samples = 0u64;
     for n in 0..a.frames {
-        let (t, s) = frame_at(n)?;
+        let (t, s) = if a.tf_change && n % 2 == 1 {
+            let fresh = TransferFunction::new(tf.colors().to_vec(), tf.opacities().to_vec(), tf.unit_distance())?;
+            let r = frame_at(n, &fresh)?;
+            changed_ms.push(r.0);
+            r
+        } else {
+            frame_at(n, &tf)?
+        };
         ms.push(t);
         samples += s;
     }
@@ -92,8 +102,28 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         "smt": par.map(|p| p.smt),
         "frames": a.frames,
         "zoom": base.view.zoom,
+        "accel": base.accel,
     });
     let peak = peak_rss_mib();
+    let memory = fast.as_ref().map(|r| r.memory_report());
+    let med = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(|x, y| x.total_cmp(y));
+        if v.is_empty() {
+            None
+        } else {
+            Some(v[v.len() / 2])
+        }
+    };
+    let unchanged: Vec<f64> = ms
+        .iter()
+        .enumerate()
+        .filter(|(n, _)| !(a.tf_change && n % 2 == 1))
+        .map(|(_, t)| *t)
+        .collect();
+    let tf_change_json = a
+        .tf_change
+        .then(|| serde_json::json!({"changed_median_ms": med(&changed_ms), "unchanged_median_ms": med(&unchanged)}));
     if a.json {
         let j = serde_json::json!({
             "median_ms": median,
@@ -107,6 +137,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             "load_s": load_s,
             "prepare_s": prep_s,
             "settings": settings_json,
+            "memory_bytes": memory,
+            "tf_change": tf_change_json,
         });
         println!("{}", serde_json::to_string(&j)?);
     } else {
@@ -118,6 +150,12 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             println!("peak RSS    {p:.1} MiB (volume {volume_mib:.1} MiB)");
         }
         println!("load {load_s:.2} s, prepare {prep_s:.2} s");
+        if let Some(m) = memory {
+            println!("memory      {m:?}");
+        }
+        if let Some(t) = &tf_change_json {
+            println!("tf change   {t}");
+        }
         println!("settings    {settings_json}");
     }
     Ok(())

@@ -6,6 +6,7 @@ use anyhow::{bail, Context, Result};
 use brickcast_core::phantom::phantom;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::shading::GradientEstimator;
+use brickcast_core::skip::{AccelSettings, GradientCache};
 use brickcast_core::transfer::presets;
 use brickcast_core::{
     reference, BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, TransferFunction, Traversal,
@@ -61,7 +62,12 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
         series: a.series.clone(),
         frame: a.frame,
     };
-    let loaded = brickcast_io::load(path, &opts)?;
+    // A spinner on a terminal (indicatif draws nothing when stderr is not one).
+    let spinner = indicatif::ProgressBar::new_spinner().with_message(format!("loading {}", path.display()));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(120));
+    let loaded = brickcast_io::load(path, &opts);
+    spinner.finish_and_clear();
+    let loaded = loaded?;
     Ok((loaded.volume, loaded.info))
 }
 
@@ -110,6 +116,7 @@ pub fn settings(v: &ViewArgs) -> RenderSettings {
             crop: v.crop,
             plane: v.clip,
         },
+        accel: accel_settings(v),
         view: ViewSettings {
             projection: match v.projection {
                 ProjectionArg::Ortho => Projection::Orthographic,
@@ -123,6 +130,27 @@ pub fn settings(v: &ViewArgs) -> RenderSettings {
             ..Default::default()
         },
         ..Default::default()
+    }
+}
+
+/// `--accel` refined by the individual switches.
+pub fn accel_settings(v: &ViewArgs) -> AccelSettings {
+    let base = match v.accel {
+        AccelArg::All => AccelSettings::ALL,
+        AccelArg::None => AccelSettings::NONE,
+    };
+    let on = |o: Option<OnOff>, d: bool| o.map_or(d, |o| o == OnOff::On);
+    AccelSettings {
+        skip_blocks: on(v.skip_blocks, base.skip_blocks),
+        skip_octree: on(v.skip_octree, base.skip_octree),
+        invisibility_cache: on(v.invisibility_cache, base.invisibility_cache),
+        entry_points: on(v.entry_points, base.entry_points),
+        gradient_cache: match v.gradient_cache {
+            None => base.gradient_cache,
+            Some(GradientCacheArg::None) => GradientCache::None,
+            Some(GradientCacheArg::Cell) => GradientCache::Cell,
+            Some(GradientCacheArg::Block) => GradientCache::Block,
+        },
     }
 }
 
@@ -213,6 +241,24 @@ fn debug_pixel(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings
 
 fn info(a: InfoArgs) -> Result<()> {
     let (v, src) = load_input(&a.input)?;
+    // A DICOM folder may hold several series: list them all.
+    let series = match &a.input.input {
+        Some(p) if p.is_dir() => brickcast_io::dicom::list_series(p).unwrap_or_default(),
+        _ => Vec::new(),
+    };
+    let series_json: Vec<serde_json::Value> = series
+        .iter()
+        .map(|s| {
+            serde_json::json!({
+                "series_instance_uid": s.series_instance_uid,
+                "series_number": s.series_number,
+                "modality": s.modality,
+                "description": s.description,
+                "slices": s.slices,
+                "files": s.files,
+            })
+        })
+        .collect();
     let g = v.geometry();
     let (lo, hi) = v.value_range();
     let dir: Vec<f64> = (0..3).flat_map(|r| g.direction.m[r]).collect();
@@ -230,6 +276,7 @@ fn info(a: InfoArgs) -> Result<()> {
             "modality": src.modality,
             "description": src.description,
             "notes": src.notes,
+            "series": series_json,
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
@@ -256,6 +303,19 @@ fn info(a: InfoArgs) -> Result<()> {
         }
         for n in &src.notes {
             println!("note        {n}");
+        }
+        if series.len() > 1 {
+            println!("series      {} in this folder (pick one with --series UID):", series.len());
+            for s in &series {
+                println!(
+                    "            {}  #{}  {}  {}  {} slices",
+                    s.series_instance_uid,
+                    s.series_number.map(|n| n.to_string()).unwrap_or_default(),
+                    s.modality.as_deref().unwrap_or("?"),
+                    s.description.as_deref().unwrap_or(""),
+                    s.slices
+                );
+            }
         }
     }
     Ok(())
