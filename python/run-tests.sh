@@ -46,5 +46,6 @@ done
 echo "    setup took $(($(date +%s) - t0)) s"
 
 echo "--- pytest"
-cd "$repo/python"
-exec "$venv/bin/python" -m pytest tests -q -rs "$@"
+# From the repository root with the venv's pytest script: neither puts
+# python/ (the package sources, without the native module) on sys.path.
+exec "$venv/bin/pytest" python/tests -q -rs "$@"
