@@ -5,7 +5,7 @@
 //! so they are interchangeable bit for bit; they differ only in how often a
 //! gradient is recomputed.
 
-use crate::shading::gradient::{gradient, neighbourhood};
+use crate::shading::gradient::gradient_at;
 use crate::shading::GradientEstimator;
 use crate::volume::VoxelLayout;
 
@@ -24,7 +24,7 @@ pub struct NoGradientCache;
 impl Gradients for NoGradientCache {
     #[inline(always)]
     fn corners<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
-        std::array::from_fn(|n| gradient(&neighbourhood(layout, i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1)), est))
+        std::array::from_fn(|n| gradient_at(layout, i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1), est))
     }
 }
 
@@ -93,7 +93,7 @@ impl Gradients for BlockGradientCache {
             let (di, dj, dk) = (n & 1, n >> 1 & 1, n >> 2 & 1);
             let idx = (li + di) + e[0] * ((lj + dj) + e[1] * (lk + dk));
             if self.present[idx / 64] >> (idx % 64) & 1 == 0 {
-                self.grads[idx] = gradient(&neighbourhood(layout, i + di, j + dj, k + dk), est);
+                self.grads[idx] = gradient_at(layout, i + di, j + dj, k + dk, est);
                 self.present[idx / 64] |= 1 << (idx % 64);
             }
             self.grads[idx]

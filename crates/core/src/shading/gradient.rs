@@ -68,6 +68,23 @@ pub fn clamped_neighbourhood<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: u
     })
 }
 
+/// The gradient at any grid point, reading only what the estimator needs
+/// (six face neighbours for central differences, all 26 for Sobel); equal
+/// bit for bit to `gradient(&neighbourhood(..), est)`.
+#[inline(always)]
+pub fn gradient_at<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [f32; 3] {
+    let d = layout.dims();
+    let interior = i >= 1 && j >= 1 && k >= 1 && i + 1 < d[0] && j + 1 < d[1] && k + 1 < d[2];
+    match (est, interior) {
+        (GradientEstimator::CentralDifference, true) => {
+            let n = layout.neighbours6(i, j, k).map(|v| v as f32);
+            [(n[1] - n[0]) * 0.5, (n[3] - n[2]) * 0.5, (n[5] - n[4]) * 0.5]
+        }
+        (_, true) => gradient(&layout.neighbourhood(i, j, k), est),
+        (_, false) => gradient(&clamped_neighbourhood(layout, i, j, k), est),
+    }
+}
+
 /// The neighbourhood of any grid point: the LUT path inside, clamped on the
 /// outer faces.
 #[inline(always)]

@@ -159,6 +159,19 @@ mod tests {
         }
     }
 
+    /// `BrickedLayout::cell` relies on this: one bounds check covers all eight loads.
+    #[test]
+    fn lut8_offsets_are_positive_and_the_last_is_largest() {
+        for shape in [[2, 2, 2], [16, 32, 8], [4, 2, 64], [32, 32, 32], [4096, 2, 2]] {
+            for bricks in [[1, 1, 1], [3, 5, 2], [40, 1, 7]] {
+                let lut = build_lut8(BrickShape::new(shape).unwrap(), bricks);
+                for case in lut {
+                    assert!(case.iter().all(|&o| o > 0 && o <= case[6]), "{shape:?} {bricks:?} {case:?}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn printed_equation_one_collapses_cases() {
         // The printed form (sum, then shift) gives the same index for the x and

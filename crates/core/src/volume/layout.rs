@@ -32,6 +32,14 @@ pub trait VoxelLayout: Sync + Send {
     /// point itself, index `9(di+1) + 3(dj+1) + (dk+1)`. Requires
     /// `1 <= i <= dims-2` on every axis.
     fn neighbourhood(&self, i: usize, j: usize, k: usize) -> [u16; 27];
+    /// The six face neighbours of interior grid point (i, j, k): −x, +x, −y,
+    /// +y, −z, +z (what central differences read). Same requirement as
+    /// [`Self::neighbourhood`].
+    #[inline(always)]
+    fn neighbours6(&self, i: usize, j: usize, k: usize) -> [u16; 6] {
+        let n = self.neighbourhood(i, j, k);
+        [n[4], n[22], n[10], n[16], n[12], n[14]]
+    }
     /// Bytes of sample storage, padding included.
     fn size_bytes(&self) -> usize {
         self.samples().len() * 2
@@ -197,26 +205,27 @@ impl VoxelLayout for BrickedLayout {
     }
     #[inline(always)]
     fn cell(&self, i: usize, j: usize, k: usize) -> [u16; 8] {
-        let base = self.address(i, j, k) as isize;
+        let base = self.address(i, j, k);
         let o = &self.lut8[case8(i, j, k, self.shape.log2())];
-        let d = &self.data;
-        let at = |off: isize| d[(base + off) as usize];
-        [
-            d[base as usize],
-            at(o[0]),
-            at(o[1]),
-            at(o[2]),
-            at(o[3]),
-            at(o[4]),
-            at(o[5]),
-            at(o[6]),
-        ]
+        // Every LUT8 offset is positive and the (+1, +1, +1) neighbour's is the
+        // largest: one bounds check covers all eight loads.
+        let last = (base as isize + o[6]) as usize;
+        assert!(last < self.data.len(), "cell ({i}, {j}, {k}) outside the volume");
+        // SAFETY: base + o[n] <= last < len for every n (offsets positive, o[6] the largest).
+        let at = |off: isize| unsafe { *self.data.get_unchecked((base as isize + off) as usize) };
+        [at(0), at(o[0]), at(o[1]), at(o[2]), at(o[3]), at(o[4]), at(o[5]), at(o[6])]
     }
     #[inline(always)]
     fn neighbourhood(&self, i: usize, j: usize, k: usize) -> [u16; 27] {
         let base = self.address(i, j, k) as isize;
         let o = &self.lut27[case27(i, j, k, self.shape.log2())];
         std::array::from_fn(|n| self.data[(base + o[n]) as usize])
+    }
+    #[inline(always)]
+    fn neighbours6(&self, i: usize, j: usize, k: usize) -> [u16; 6] {
+        let base = self.address(i, j, k) as isize;
+        let o = &self.lut27[case27(i, j, k, self.shape.log2())];
+        [4, 22, 10, 16, 12, 14].map(|n| self.data[(base + o[n]) as usize])
     }
 }
 
