@@ -89,15 +89,20 @@ impl Gradients for BlockGradientCache {
     fn corners<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
         let e = self.extent;
         let (li, lj, lk) = (i - self.origin[0], j - self.origin[1], k - self.origin[2]);
-        std::array::from_fn(|n| {
+        let mut out = [[0f32; 3]; 8];
+        // A plain loop (not `array::from_fn` with a stateful closure, which
+        // does not inline here).
+        for (n, g) in out.iter_mut().enumerate() {
             let (di, dj, dk) = (n & 1, n >> 1 & 1, n >> 2 & 1);
             let idx = (li + di) + e[0] * ((lj + dj) + e[1] * (lk + dk));
-            if self.present[idx / 64] >> (idx % 64) & 1 == 0 {
+            let (word, bit) = (idx / 64, 1u64 << (idx % 64));
+            if self.present[word] & bit == 0 {
                 self.grads[idx] = gradient_at(layout, i + di, j + dj, k + dk, est);
-                self.present[idx / 64] |= 1 << (idx % 64);
+                self.present[word] |= bit;
             }
-            self.grads[idx]
-        })
+            *g = self.grads[idx];
+        }
+        out
     }
     fn enter_block(&mut self, origin: [usize; 3]) {
         self.origin = origin;

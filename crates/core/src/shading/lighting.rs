@@ -23,6 +23,18 @@ impl Default for Lighting {
     }
 }
 
+/// `cos^power`: repeated multiplication for whole powers up to 128 (the
+/// usual case, several times cheaper than `powf`), `powf` otherwise. Every
+/// renderer calls this, so the choice never changes an image between them.
+#[inline(always)]
+pub fn specular_term(cos: f32, power: f32) -> f32 {
+    if power.fract() == 0.0 && (0.0..=128.0).contains(&power) {
+        cos.powi(power as i32)
+    } else {
+        cos.powf(power)
+    }
+}
+
 /// Shades `color` at a sample with voxel-space gradient `g`.
 /// `normal_from_gradient` maps voxel-space gradients to world space;
 /// `to_eye` is the unit world direction to the viewer. A zero gradient
@@ -40,7 +52,7 @@ pub fn shade(color: [f32; 3], g: [f32; 3], normal_from_gradient: &[[f32; 3]; 3],
         let cos = ((n[0] * to_eye[0] + n[1] * to_eye[1] + n[2] * to_eye[2]) / len2.sqrt())
             .abs()
             .min(1.0);
-        (cos, cos.powf(l.specular_power))
+        (cos, specular_term(cos, l.specular_power))
     } else {
         (1.0, 0.0)
     };

@@ -225,7 +225,8 @@ impl VoxelLayout for BrickedLayout {
     fn neighbours6(&self, i: usize, j: usize, k: usize) -> [u16; 6] {
         let base = self.address(i, j, k) as isize;
         let o = &self.lut27[case27(i, j, k, self.shape.log2())];
-        [4, 22, 10, 16, 12, 14].map(|n| self.data[(base + o[n]) as usize])
+        let at = |n: usize| self.data[(base + o[n]) as usize];
+        [at(4), at(22), at(10), at(16), at(12), at(14)]
     }
 }
 
