@@ -36,7 +36,13 @@ pip_q --force-reinstall --no-deps ./python  # numpy, its one dependency, is in a
 echo "--- optional interop packages (tests skip those that did not install)"
 optional=(SimpleITK nibabel imageio pillow ipython)
 if [ "${BRICKCAST_TEST_NAPARI:-0}" = 1 ]; then
+  # napari draws with OpenGL: Xvfb and Qt's xcb libraries from Debian (as root), ~1.5 min of PyPI downloads.
   optional+=("napari[pyqt5]")
+  if [ "$(id -u)" = 0 ] && ! command -v xvfb-run >/dev/null; then
+    apt-get update -q >/dev/null && apt-get install -y -q xvfb xauth libxkbcommon-x11-0 libxcb-icccm4 libxcb-image0 \
+      libxcb-keysyms1 libxcb-randr0 libxcb-render-util0 libxcb-xinerama0 libxcb-xfixes0 libxcb-shape0 libxcb-cursor0 \
+      libdbus-1-3 libfontconfig1 >/dev/null || echo "    xvfb: not installed (the napari viewer test will skip)"
+  fi
 fi
 for p in "${optional[@]}"; do
   if ! pip_q "$p" >/dev/null 2>&1; then

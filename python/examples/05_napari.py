@@ -42,13 +42,13 @@ class OrbitFeeder:
 def attach(viewer, feeder, name="brickcast"):
     """Adds the layer, its drag-to-orbit callback and a preset menu to a napari viewer."""
     layer = viewer.add_image(feeder.frame(), rgb=True, name=name)
-    if hasattr(viewer.camera, "mouse_pan"):
-        viewer.camera.mouse_pan = False  # drags orbit the volume instead of panning the canvas
+    camera = viewer.scene.camera if hasattr(viewer, "scene") else viewer.camera  # napari >= 0.9 / older
+    if hasattr(camera, "mouse_pan"):
+        camera.mouse_pan = False  # drags orbit the volume instead of panning the canvas
 
     def refresh():
         layer.data = feeder.frame()
 
-    @layer.mouse_drag_callbacks.append
     def orbit(layer, event):
         last = event.position
         yield
@@ -58,6 +58,7 @@ def attach(viewer, feeder, name="brickcast"):
             refresh()
             yield
 
+    layer.mouse_drag_callbacks.append(orbit)
     try:
         from magicgui import magicgui
 
@@ -69,7 +70,7 @@ def attach(viewer, feeder, name="brickcast"):
         viewer.window.add_dock_widget(transfer_function, area="right")
     except ImportError:
         pass
-    return layer, refresh
+    return layer, refresh, orbit
 
 
 def main(argv=None):
@@ -77,7 +78,8 @@ def main(argv=None):
     ap.add_argument("volume", nargs="?", type=Path)
     ap.add_argument("--preset", default="ct-bone")
     ap.add_argument("--size", type=int, default=512)
-    ap.add_argument("--small", action="store_true", help="tiny phantom, headless viewer, one simulated drag, then exit")
+    ap.add_argument("--small", action="store_true", help="tiny phantom, hidden viewer, one simulated drag, then exit")
+    ap.add_argument("--screenshot", type=Path, help="with --small: save a screenshot of the viewer window")
     a = ap.parse_args(argv)
     vol = brickcast.load(a.volume) if a.volume else brickcast.phantom((32,) * 3 if a.small else (192,) * 3)
     feeder = OrbitFeeder(vol, a.preset, (48, 48) if a.small else (a.size, a.size))
@@ -85,12 +87,24 @@ def main(argv=None):
     import napari
 
     viewer = napari.Viewer(show=not a.small, ndisplay=2)
-    layer, refresh = attach(viewer, feeder)
+    layer, refresh, orbit = attach(viewer, feeder)
     if a.small:
+        # A press, one move and a release, as napari delivers them to the drag callback.
+        from types import SimpleNamespace
+
         before = layer.data.copy()
-        feeder.drag(10, 30)
-        refresh()
+        event = SimpleNamespace(type="mouse_press", position=(10.0, 10.0))
+        drag = orbit(layer, event)
+        next(drag)
+        event.type, event.position = "mouse_move", (20.0, 40.0)
+        next(drag)
+        event.type = "mouse_release"
+        next(drag, None)
+        assert feeder.camera.azimuth == -15.0 and feeder.camera.elevation == 20.0, feeder.camera
         assert (layer.data != before).any(), "the orbit changed the rendering"
+        if a.screenshot:
+            viewer.window.show()
+            viewer.screenshot(str(a.screenshot), canvas_only=False)
         viewer.close()
         print("napari layer fed by brickcast:", layer.data.shape)
         return layer.data.shape

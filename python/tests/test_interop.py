@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -117,9 +118,9 @@ def test_nibabel_4d_needs_a_frame(tmp_path):
 # --- examples -------------------------------------------------------------------------------------
 
 
-def run_example(name, cwd, *args, env=None):
+def run_example(name, cwd, *args, env=None, prefix=()):
     r = subprocess.run(
-        [sys.executable, str(EXAMPLES / name), "--small", *map(str, args)],
+        [*prefix, sys.executable, str(EXAMPLES / name), "--small", *map(str, args)],
         cwd=cwd,
         capture_output=True,
         text=True,
@@ -176,5 +177,14 @@ def test_example_napari_feeder_without_napari():
 
 
 def test_example_napari_headless(tmp_path):
+    """A real (hidden) napari viewer: needs OpenGL, so an X display or Xvfb (Qt's offscreen platform has no GL)."""
     pytest.importorskip("napari")
-    run_example("05_napari.py", tmp_path, env={"QT_QPA_PLATFORM": "offscreen"})
+    if os.environ.get("DISPLAY"):
+        prefix = ()
+    elif shutil.which("xvfb-run"):
+        prefix = ("xvfb-run", "-a")
+    else:
+        pytest.skip("napari needs a display: install xvfb (run-tests.sh does with BRICKCAST_TEST_NAPARI=1)")
+    out = run_example("05_napari.py", tmp_path, "--screenshot", tmp_path / "napari.png", prefix=prefix)
+    assert "napari layer fed by brickcast: (48, 48, 4)" in out
+    assert read_png(tmp_path / "napari.png").shape[2] in (3, 4)
