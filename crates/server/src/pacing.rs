@@ -11,9 +11,11 @@
 //! [`COARSEN_BELOW`] of a full one, because a larger step also blurs edges
 //! along the ray.
 //!
-//! `cost_full` is estimated from every frame (interactive or not) and
-//! smoothed, so one slow frame (another tab rendering, the machine busy)
-//! does not halve the resolution of the next.
+//! The cost is estimated from every frame (interactive or not), per blend
+//! mode and shading, and smoothed, so one slow frame (another tab
+//! rendering, the machine busy) does not halve the resolution of the next.
+
+use brickcast_core::BlendMode;
 
 /// Smallest image scale (per edge) an interactive frame is cut to.
 pub const MIN_SCALE: f64 = 0.25;
@@ -56,46 +58,81 @@ impl Plan {
     }
 }
 
+/// What frames of similar cost share: blend mode and shading (a MIP frame
+/// costs several times a composite one, which stops rays early).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CostClass {
+    pub blend: BlendMode,
+    pub shading: bool,
+}
+
+impl CostClass {
+    fn slot(self) -> usize {
+        let b = match self.blend {
+            BlendMode::Composite => 0,
+            BlendMode::Mip => 1,
+            BlendMode::MinIp => 2,
+            BlendMode::Average => 3,
+        };
+        2 * b + self.shading as usize
+    }
+}
+
 /// Per-tab frame-time controller.
+///
+/// Frame cost is modelled as `unit · megapixels / sample distance (mm)`, one
+/// `unit` per [`CostClass`], so that a new canvas size or quality setting
+/// does not need new measurements.
 #[derive(Clone, Debug)]
 pub struct Pacer {
     target_ms: f64,
-    /// Smoothed estimate of a full-quality frame's time, ms.
-    cost_full_ms: Option<f64>,
+    /// Smoothed ms · mm / Mpx, per cost class.
+    unit: [Option<f64>; 8],
 }
 
 impl Pacer {
     pub fn new(target_fps: f64) -> Self {
         Pacer {
             target_ms: 1000.0 / target_fps.clamp(1.0, 240.0),
-            cost_full_ms: None,
+            unit: [None; 8],
         }
     }
 
-    /// The plan for the next interactive frame. Before any measurement it
-    /// guesses a half-resolution frame, which is cheap enough to learn from.
-    pub fn plan(&self) -> Plan {
-        match self.cost_full_ms {
-            None => Plan { scale: 0.5, step: 1.0 },
+    pub fn target_ms(&self) -> f64 {
+        self.target_ms
+    }
+
+    /// Predicted time of a full-quality `w`×`h` frame at `sample_distance` mm.
+    pub fn full_ms(&self, class: CostClass, w: usize, h: usize, sample_distance: f64) -> Option<f64> {
+        self.unit[class.slot()].map(|u| u * (w * h) as f64 * 1e-6 / sample_distance)
+    }
+
+    /// The plan for a cut frame. Before any measurement of this class it
+    /// guesses a quarter-resolution frame (1/16 of the work), cheap enough to
+    /// learn from.
+    pub fn plan(&self, class: CostClass, w: usize, h: usize, sample_distance: f64) -> Plan {
+        match self.full_ms(class, w, h, sample_distance) {
+            None => Plan {
+                scale: MIN_SCALE,
+                step: 1.0,
+            },
             Some(c) => Plan::for_work(self.target_ms / c),
         }
     }
 
-    /// Records that a frame doing `work` of a full one took `ms`.
-    pub fn observe(&mut self, work: f64, ms: f64) {
-        if !(ms.is_finite() && ms >= 0.0 && work > 0.0) {
+    /// Records that a `w`×`h` frame sampled every `sample_distance` mm took `ms`.
+    pub fn observe(&mut self, class: CostClass, w: usize, h: usize, sample_distance: f64, ms: f64) {
+        let mpx = (w * h) as f64 * 1e-6;
+        if !(ms.is_finite() && ms >= 0.0 && mpx > 0.0 && sample_distance > 0.0) {
             return;
         }
-        let estimate = ms / work;
-        self.cost_full_ms = Some(match self.cost_full_ms {
+        let estimate = ms * sample_distance / mpx;
+        let slot = &mut self.unit[class.slot()];
+        *slot = Some(match *slot {
             None => estimate,
             // Exponential smoothing: half the weight on the newest frame.
-            Some(c) => 0.5 * c + 0.5 * estimate,
+            Some(u) => 0.5 * u + 0.5 * estimate,
         });
-    }
-
-    pub fn cost_full_ms(&self) -> Option<f64> {
-        self.cost_full_ms
     }
 }
 
@@ -131,21 +168,42 @@ mod tests {
     }
 
     #[test]
-    fn pacer_converges_to_the_target() {
-        // A frame costs 200 ms at full quality, proportional to the work.
+    fn pacer_converges_to_the_target_per_cost_class() {
+        let composite = CostClass {
+            blend: BlendMode::Composite,
+            shading: true,
+        };
+        let mip = CostClass {
+            blend: BlendMode::Mip,
+            shading: true,
+        };
+        // A full 512² frame at 0.5 mm costs 200 ms, proportional to pixels / step.
+        let cost = |p: Plan| 200.0 * p.work(512, 512);
         let mut pacer = Pacer::new(20.0);
+        assert_eq!(
+            pacer.plan(composite, 512, 512, 0.5),
+            Plan {
+                scale: MIN_SCALE,
+                step: 1.0
+            }
+        );
         let mut ms = 0.0;
         for _ in 0..8 {
-            let p = pacer.plan();
-            let work = p.work(512, 512);
-            ms = 200.0 * work;
-            pacer.observe(work, ms);
+            let p = pacer.plan(composite, 512, 512, 0.5);
+            let (w, h) = p.size(512, 512);
+            ms = cost(p);
+            pacer.observe(composite, w, h, 0.5 * p.step, ms);
         }
         assert!((ms - 50.0).abs() < 5.0, "{ms}");
+        // The model carries over to another size and sample distance.
+        let predicted = pacer.full_ms(composite, 1024, 512, 1.0).unwrap();
+        assert!((predicted - 200.0).abs() < 10.0, "{predicted}");
+        // Another class starts from scratch.
+        assert_eq!(pacer.full_ms(mip, 512, 512, 0.5), None);
         // Bad measurements are ignored.
-        pacer.observe(0.5, f64::NAN);
-        pacer.observe(0.0, 10.0);
-        assert!((pacer.cost_full_ms().unwrap() - 200.0).abs() < 1.0);
+        pacer.observe(composite, 512, 512, 0.5, f64::NAN);
+        pacer.observe(composite, 0, 512, 0.5, 10.0);
+        assert!((pacer.full_ms(composite, 512, 512, 0.5).unwrap() - 200.0).abs() < 10.0);
     }
 
     #[test]

@@ -6,10 +6,16 @@
 //! queues stale frames. What to render next, in order:
 //! 1. a requested still (PNG, full quality, the size asked for);
 //! 2. the state, if it changed: cut by the [`Pacer`] while `interactive`,
-//!    full quality otherwise;
-//! 3. the full-quality frame, [`REFINE_AFTER`] after the last cut frame when
-//!    no input came (for clients that never send `interactive: false`).
+//!    full quality otherwise, except that a full frame predicted to take
+//!    more than [`PREVIEW_ABOVE`] frame times (or of a blend mode not yet
+//!    measured) is preceded by a cut preview, so that a mode switch or a
+//!    huge canvas still answers at once;
+//! 3. the full-quality frame: right after a preview, or [`REFINE_AFTER`]
+//!    after the last cut frame of a drag when no input came (for clients
+//!    that never send `interactive: false`).
 //!
+//! A frame in flight is not interrupted (the renderer has no cancellation);
+//! the preview rule keeps the frames that follow input short.
 //! Rendering runs on tokio's blocking pool; the renderer itself serializes
 //! frames of all tabs, so a tab waits there, never on an I/O thread.
 
@@ -18,16 +24,20 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket};
+use brickcast_core::render::VolumeInfo;
 use brickcast_core::{RenderSettings, TransferFunction};
 use tokio::sync::mpsc;
 
 use crate::encode;
-use crate::pacing::{Pacer, Plan};
+use crate::pacing::{CostClass, Pacer, Plan};
 use crate::protocol::{self, ClientMessage, FrameHeader, TabState};
 use crate::Shared;
 
 /// Quiet time after a cut frame before the full-quality one.
 pub const REFINE_AFTER: Duration = Duration::from_millis(200);
+/// A full frame predicted to take more than this many target frame times
+/// gets a cut preview first.
+pub const PREVIEW_ABOVE: f64 = 6.0;
 /// Frames sent within this window give the `fps` of a frame's header.
 const FPS_WINDOW: Duration = Duration::from_millis(1500);
 
@@ -38,11 +48,13 @@ enum Kind {
     Still,
 }
 
-/// A finished job.
+/// What a finished job was, and what came of it.
 struct Done {
     kind: Kind,
+    class: CostClass,
+    /// A preview of a non-interactive state: the full frame follows at once.
+    preview: bool,
     seq: u64,
-    interactive: bool,
     full: [usize; 2],
     result: Result<Encoded, String>,
 }
@@ -52,7 +64,6 @@ struct Encoded {
     width: usize,
     height: usize,
     sample_distance: f64,
-    work: f64,
     render_ms: f64,
     encode_ms: f64,
 }
@@ -63,6 +74,7 @@ pub(crate) async fn run(mut socket: WebSocket, shared: Arc<Shared>) {
         state: TabState::new(shared.default_tf.clone(), shared.config.jpeg_quality),
         pacer: Pacer::new(shared.config.target_fps),
         dirty: false,
+        full_next: false,
         still: None,
         busy: false,
         refine_at: None,
@@ -72,12 +84,14 @@ pub(crate) async fn run(mut socket: WebSocket, shared: Arc<Shared>) {
     let (done_tx, mut done_rx) = mpsc::channel::<Done>(1);
     loop {
         if !tab.busy {
-            if let Some(job) = tab.next_job() {
+            if let Some(job) = tab.next_job(shared.renderer.info()) {
                 tab.busy = true;
                 let shared = shared.clone();
                 let tx = done_tx.clone();
                 tokio::task::spawn_blocking(move || {
-                    let done = job.run(&shared);
+                    let failed = job.done(Err("internal error: rendering this frame failed".into()));
+                    // A panic must not leave the tab waiting for this frame forever.
+                    let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.run(&shared))).unwrap_or(failed);
                     // The tab may be gone; then nobody wants the frame.
                     let _ = tx.blocking_send(done);
                 });
@@ -122,8 +136,7 @@ pub(crate) async fn run(mut socket: WebSocket, shared: Arc<Shared>) {
             }
             _ = sleep_until(refine), if refine.is_some() => {
                 tab.refine_at = None;
-                tab.dirty = true;
-                tab.state.interactive = false;
+                tab.full_next = true;
             }
         }
     }
@@ -149,6 +162,8 @@ struct Tab {
     pacer: Pacer,
     /// The state changed since the last frame started.
     dirty: bool,
+    /// Render the state at full quality next (after a preview or a drag).
+    full_next: bool,
     /// A still was asked for: its seq and size.
     still: Option<(u64, [usize; 2])>,
     busy: bool,
@@ -161,12 +176,13 @@ struct Tab {
 
 struct Job {
     kind: Kind,
+    class: CostClass,
+    preview: bool,
     tf: Arc<TransferFunction>,
     settings: RenderSettings,
     background: [f32; 3],
     jpeg_quality: u8,
     seq: u64,
-    interactive: bool,
     full: [usize; 2],
 }
 
@@ -178,6 +194,7 @@ impl Tab {
                 let seq = u.seq;
                 self.state = self.state.apply(*u, shared.renderer.info()).map_err(|e| (Some(seq), e))?;
                 self.dirty = true;
+                self.full_next = false;
                 self.refine_at = None;
             }
             ClientMessage::Still(s) => {
@@ -189,35 +206,63 @@ impl Tab {
         Ok(())
     }
 
-    fn next_job(&mut self) -> Option<Job> {
+    fn next_job(&mut self, info: &VolumeInfo) -> Option<Job> {
         let s = &self.state;
-        let job = |kind: Kind, size: [usize; 2], seq: u64| {
+        let class = CostClass {
+            blend: s.render.blend,
+            shading: s.render.shading,
+        };
+        let job = |kind: Kind, size: [usize; 2], seq: u64, preview: bool| {
             let mut settings = s.settings(size);
             if let Kind::Frame(plan) = kind {
-                // The sample distance is stretched in `Job::run`, where the
-                // volume's default is known.
                 (settings.width, settings.height) = plan.size(size[0], size[1]);
+                if plan.step > 1.0 {
+                    let d = settings.sample_distance_mm(info) * plan.step;
+                    settings.sample_distance = Some(d);
+                    // A coarser step must stay valid (at most the volume's
+                    // diagonal); if not, keep the tab's own.
+                    if settings.validate(info).is_err() {
+                        settings.sample_distance = s.render.sample_distance;
+                    }
+                }
             }
             Job {
                 kind,
+                class,
+                preview,
                 tf: s.tf.clone(),
                 settings,
                 background: s.render.background,
                 jpeg_quality: s.jpeg_quality,
                 seq,
-                interactive: matches!(kind, Kind::Frame(p) if p != Plan::FULL),
                 full: size,
             }
         };
         if let Some((seq, size)) = self.still.take() {
-            return Some(job(Kind::Still, size, seq));
+            return Some(job(Kind::Still, size, seq, false));
         }
-        if self.dirty {
-            self.dirty = false;
-            let plan = if s.interactive { self.pacer.plan() } else { Plan::FULL };
-            return Some(job(Kind::Frame(plan), s.size, s.seq));
+        if !(self.dirty || self.full_next) {
+            return None;
         }
-        None
+        let [w, h] = s.size;
+        let distance = s.settings(s.size).sample_distance_mm(info);
+        let cut = self.pacer.plan(class, w, h, distance);
+        let (plan, preview) = if self.full_next {
+            (Plan::FULL, false)
+        } else if s.interactive {
+            (cut, false)
+        } else {
+            let limit = PREVIEW_ABOVE * self.pacer.target_ms();
+            let slow = self.pacer.full_ms(class, w, h, distance).is_none_or(|ms| ms > limit);
+            if slow && cut != Plan::FULL {
+                (cut, true)
+            } else {
+                (Plan::FULL, false)
+            }
+        };
+        self.dirty = false;
+        self.full_next = false;
+        Some(job(Kind::Frame(plan), s.size, s.seq, preview))
     }
 
     /// The message for a finished job; schedules refinement after a cut frame.
@@ -231,9 +276,14 @@ impl Tab {
             Kind::Still => ("still", "image/png", Plan::FULL),
         };
         if let Kind::Frame(_) = done.kind {
-            self.pacer.observe(enc.work, enc.render_ms + enc.encode_ms);
+            let ms = enc.render_ms + enc.encode_ms;
+            self.pacer.observe(done.class, enc.width, enc.height, enc.sample_distance, ms);
             if plan != Plan::FULL && !self.dirty {
-                self.refine_at = Some(now + REFINE_AFTER);
+                if done.preview {
+                    self.full_next = true;
+                } else {
+                    self.refine_at = Some(now + REFINE_AFTER);
+                }
             }
         }
         self.frames += 1;
@@ -257,7 +307,7 @@ impl Tab {
             height: enc.height,
             full_width: done.full[0],
             full_height: done.full[1],
-            interactive: done.interactive,
+            interactive: plan != Plan::FULL,
             scale: plan.scale,
             step: plan.step,
             sample_distance: enc.sample_distance,
@@ -271,22 +321,19 @@ impl Tab {
 }
 
 impl Job {
-    fn run(mut self, shared: &Shared) -> Done {
-        let info = shared.renderer.info();
-        let full_distance = self.settings.sample_distance_mm(info);
-        let mut work = 1.0;
-        if let Kind::Frame(plan) = self.kind {
-            if plan.step > 1.0 {
-                self.settings.sample_distance = Some(full_distance * plan.step);
-                // A coarser step must still be valid (it is at most the
-                // volume's diagonal); if not, keep the tab's own.
-                if self.settings.validate(info).is_err() {
-                    self.settings.sample_distance = Some(full_distance);
-                }
-            }
-            let step = self.settings.sample_distance_mm(info) / full_distance;
-            work = (self.settings.width * self.settings.height) as f64 / (self.full[0] * self.full[1]) as f64 / step;
+    fn done(&self, result: Result<Encoded, String>) -> Done {
+        Done {
+            kind: self.kind,
+            class: self.class,
+            preview: self.preview,
+            seq: self.seq,
+            full: self.full,
+            result,
         }
+    }
+
+    fn run(&self, shared: &Shared) -> Done {
+        let info = shared.renderer.info();
         let t0 = Instant::now();
         let result = shared.renderer.render(&self.tf, &self.settings).map_err(|e| e.to_string());
         let render_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -301,17 +348,10 @@ impl Job {
                 width: image.width,
                 height: image.height,
                 sample_distance: self.settings.sample_distance_mm(info),
-                work,
                 render_ms,
                 encode_ms: t1.elapsed().as_secs_f64() * 1e3,
             })
         });
-        Done {
-            kind: self.kind,
-            seq: self.seq,
-            interactive: self.interactive,
-            full: self.full,
-            result,
-        }
+        self.done(result)
     }
 }

@@ -78,6 +78,16 @@ async fn image(ws: &mut Ws) -> (Value, Vec<u8>) {
     }
 }
 
+/// The next full-quality image, skipping cut frames (previews, drags).
+async fn full_image(ws: &mut Ws) -> (Value, Vec<u8>) {
+    loop {
+        let (h, b) = image(ws).await;
+        if h["interactive"] == false {
+            return (h, b);
+        }
+    }
+}
+
 async fn error(ws: &mut Ws) -> String {
     match next(ws).await {
         Reply::Error(v) => {
@@ -158,7 +168,7 @@ async fn an_update_gets_a_jpeg_frame_of_the_asked_size() {
         json!({"type": "update", "seq": 5, "size": [96, 64], "view": {"azimuth": 30}}),
     )
     .await;
-    let (h, jpeg) = image(&mut ws).await;
+    let (h, jpeg) = full_image(&mut ws).await;
     assert_eq!(h["type"], "frame");
     assert_eq!(h["mime"], "image/jpeg");
     assert_eq!(
@@ -175,7 +185,7 @@ async fn an_update_gets_a_jpeg_frame_of_the_asked_size() {
         json!({"type": "update", "seq": 6, "view": {"orientation": r, "pan": [0.1, 0.0], "zoom": 1.5}}),
     )
     .await;
-    let (h, jpeg2) = image(&mut ws).await;
+    let (h, jpeg2) = full_image(&mut ws).await;
     assert_eq!(h["seq"], 6);
     assert_ne!(jpeg, jpeg2);
 }
@@ -186,7 +196,7 @@ async fn bad_messages_get_an_error_and_the_connection_and_other_clients_stay_up(
     let mut a = connect(addr).await;
     let mut b = connect(addr).await;
     send(&mut b, json!({"type": "update", "seq": 1, "size": [64, 64]})).await;
-    image(&mut b).await;
+    full_image(&mut b).await;
 
     for (bad, want) in [
         (json!({"type": "update", "seq": 2, "bogus": true}).to_string(), "unknown field"),
@@ -222,7 +232,7 @@ async fn bad_messages_get_an_error_and_the_connection_and_other_clients_stay_up(
     assert!(error(&mut a).await.contains("binary"));
     // The rejected updates changed nothing: a good one renders the old size.
     send(&mut a, json!({"type": "update", "seq": 10, "view": {"zoom": 2}})).await;
-    let (h, _) = image(&mut a).await;
+    let (h, _) = full_image(&mut a).await;
     assert_eq!((h["seq"].as_u64(), h["width"].as_u64()), (Some(10), Some(512)));
 
     // Far over the limit: that connection is closed (1009), the other one goes on.
@@ -232,13 +242,13 @@ async fn bad_messages_get_an_error_and_the_connection_and_other_clients_stay_up(
         other => panic!("expected the connection to close, got {other:?}"),
     }
     send(&mut b, json!({"type": "update", "seq": 2, "view": {"azimuth": 90}})).await;
-    let (h, jpeg) = image(&mut b).await;
+    let (h, jpeg) = full_image(&mut b).await;
     assert_eq!(h["seq"], 2);
     assert!(is_jpeg(&jpeg));
     // And new clients are still served.
     let mut c = connect(addr).await;
     send(&mut c, json!({"type": "update", "size": [32, 32]})).await;
-    assert_eq!(image(&mut c).await.0["width"], 32);
+    assert_eq!(full_image(&mut c).await.0["width"], 32);
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -253,7 +263,7 @@ async fn a_burst_of_100_updates_gives_far_fewer_frames_and_the_last_shows_the_la
     let final_jpeg = loop {
         let (h, jpeg) = image(&mut ws).await;
         frames += 1;
-        if h["seq"] == 100 {
+        if h["seq"] == 100 && h["interactive"] == false {
             break jpeg;
         }
     };
@@ -263,7 +273,7 @@ async fn a_burst_of_100_updates_gives_far_fewer_frames_and_the_last_shows_the_la
     // encoding are deterministic): compare with a fresh tab that sent only it.
     let mut fresh = connect(addr).await;
     send(&mut fresh, last(100)).await;
-    let (_, want) = image(&mut fresh).await;
+    let (_, want) = full_image(&mut fresh).await;
     assert!(final_jpeg == want, "the last frame shows the last update");
     eprintln!("burst: 100 updates → {frames} frames");
 }
@@ -274,7 +284,7 @@ async fn interactive_frames_are_cut_then_refined_when_input_stops() {
     let addr = start(500.0).await;
     let mut ws = connect(addr).await;
     send(&mut ws, json!({"type": "update", "seq": 1, "size": [256, 256]})).await;
-    let (full, _) = image(&mut ws).await;
+    let (full, _) = full_image(&mut ws).await;
     assert_eq!(full["width"], 256);
     send(
         &mut ws,
@@ -303,13 +313,33 @@ async fn interactive_frames_are_cut_then_refined_when_input_stops() {
         json!({"type": "update", "seq": 4, "interactive": false, "view": {"azimuth": 20}}),
     )
     .await;
-    loop {
-        let (h, _) = image(&mut ws).await;
-        if h["seq"] == 4 {
-            assert_eq!((h["interactive"].as_bool(), h["width"].as_u64()), (Some(false), Some(256)));
-            break;
-        }
-    }
+    let (h, _) = full_image(&mut ws).await;
+    assert_eq!((h["seq"].as_u64(), h["width"].as_u64()), (Some(4), Some(256)));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_slow_full_frame_is_preceded_by_a_preview() {
+    let addr = start(20.0).await;
+    let mut ws = connect(addr).await;
+    // Nothing measured yet for this blend mode: a cheap cut frame answers first.
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 1, "size": [200, 120], "render": {"blend": "average"}}),
+    )
+    .await;
+    let (h, jpeg) = image(&mut ws).await;
+    assert_eq!((h["interactive"].as_bool(), h["seq"].as_u64()), (Some(true), Some(1)), "{h}");
+    assert!(h["width"].as_u64().unwrap() < 200 && is_jpeg(&jpeg));
+    // And the full frame follows at once, without more input.
+    let (h, _) = image(&mut ws).await;
+    assert_eq!(
+        (h["interactive"].as_bool(), h["width"].as_u64(), h["seq"].as_u64()),
+        (Some(false), Some(200), Some(1))
+    );
+    // Now the cost is known and small: the next change renders in full directly.
+    send(&mut ws, json!({"type": "update", "seq": 2, "view": {"azimuth": 45}})).await;
+    let (h, _) = image(&mut ws).await;
+    assert_eq!((h["interactive"].as_bool(), h["seq"].as_u64()), (Some(false), Some(2)));
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -323,7 +353,12 @@ async fn a_still_is_a_full_size_png() {
     .await;
     image(&mut ws).await;
     send(&mut ws, json!({"type": "still", "seq": 2, "size": [300, 200]})).await;
-    let (h, png) = image(&mut ws).await;
+    let (h, png) = loop {
+        let (h, b) = image(&mut ws).await;
+        if h["type"] == "still" {
+            break (h, b);
+        }
+    };
     assert_eq!(h["type"], "still");
     assert_eq!(h["mime"], "image/png");
     assert_eq!(
@@ -352,7 +387,7 @@ async fn two_clients_at_once_keep_their_own_state() {
             json!({"type": "update", "seq": 100 + round, "size": [80, 96], "render": {"blend": "mip"}}),
         )
         .await;
-        let ((ha, ja), (hb, jb)) = tokio::join!(image(&mut a), image(&mut b));
+        let ((ha, ja), (hb, jb)) = tokio::join!(full_image(&mut a), full_image(&mut b));
         assert_eq!(
             (ha["seq"].as_u64(), ha["width"].as_u64(), ha["height"].as_u64()),
             (Some(round), Some(64), Some(40))
