@@ -31,13 +31,11 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     let volume_mib = volume.size_bytes() as f64 / (1 << 20) as f64;
     let load_s = t_load.elapsed().as_secs_f64();
     let t_prep = Instant::now();
-    let fast = match a.view.renderer {
-        RendererArg::Fast => Some(fast_renderer(&a.view, &volume)?),
-        RendererArg::Reference => None,
+    let (fast, volume) = match a.view.renderer {
+        RendererArg::Fast => (Some(fast_renderer(&a.view, volume)?), None),
+        RendererArg::Reference => (None, Some(volume)),
     };
     let prep_s = t_prep.elapsed().as_secs_f64();
-    let keep_volume = fast.is_none();
-    let volume = if keep_volume { Some(volume) } else { None };
     let frame_at = |n: u32, tf: &TransferFunction| -> Result<(f64, u64)> {
         let mut s: RenderSettings = base.clone();
         s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / a.frames as f64;

@@ -155,14 +155,15 @@ pub fn accel_settings(v: &ViewArgs) -> AccelSettings {
 }
 
 /// The fast renderer the flags ask for.
-pub fn fast_renderer(v: &ViewArgs, volume: &Volume) -> Result<Renderer> {
+/// Takes the volume: its samples move into the renderer's layout.
+pub fn fast_renderer(v: &ViewArgs, volume: Volume) -> Result<Renderer> {
     let detected = Parallelism::detect();
     let par = Parallelism::new(v.threads.unwrap_or(detected.cores), v.smt.unwrap_or(detected.smt))?;
     let traversal = match v.traversal {
         TraversalArg::Block => Traversal::Auto,
         TraversalArg::Ray => Traversal::RayByRay,
     };
-    Ok(Renderer::with_parallelism(volume, layout_choice(v)?, par, traversal)?)
+    Ok(Renderer::from_volume(volume, layout_choice(v)?, par, traversal)?)
 }
 
 pub fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {
@@ -187,8 +188,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let image = match a.view.renderer {
         RendererArg::Reference => reference::render(&volume, &tf, &settings)?,
         RendererArg::Fast => {
-            let renderer = fast_renderer(&a.view, &volume)?;
-            drop(volume);
+            let renderer = fast_renderer(&a.view, volume)?;
             renderer.render(&tf, &settings)?
         }
     };

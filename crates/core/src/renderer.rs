@@ -46,6 +46,12 @@ pub enum Traversal {
     BlockWise,
 }
 
+/// Where the samples come from.
+enum Source<'a> {
+    Borrowed(&'a Volume),
+    Owned(Volume),
+}
+
 /// Rays handed to one SMT lane at a time within a block.
 const SMT_CHUNK: usize = 16;
 
@@ -107,10 +113,32 @@ impl Renderer {
 
     /// Copies `volume` into `layout` with an explicit thread layout and traversal.
     pub fn with_parallelism(volume: &Volume, layout: LayoutChoice, par: Parallelism, traversal: Traversal) -> Result<Self, ParallelError> {
+        Self::build(VolumeInfo::of(volume), Source::Borrowed(volume), layout, par, traversal)
+    }
+
+    /// Like [`Self::with_parallelism`], but moves the volume's samples into
+    /// the layout (peak memory one volume plus one slab of bricks).
+    pub fn from_volume(volume: Volume, layout: LayoutChoice, par: Parallelism, traversal: Traversal) -> Result<Self, ParallelError> {
+        Self::build(VolumeInfo::of(&volume), Source::Owned(volume), layout, par, traversal)
+    }
+
+    fn build(
+        info: VolumeInfo,
+        volume: Source,
+        layout: LayoutChoice,
+        par: Parallelism,
+        traversal: Traversal,
+    ) -> Result<Self, ParallelError> {
         let storage = match layout {
-            LayoutChoice::Linear => Storage::Linear(LinearLayout::new(volume)),
+            LayoutChoice::Linear => Storage::Linear(match volume {
+                Source::Borrowed(v) => LinearLayout::new(v),
+                Source::Owned(v) => LinearLayout::from_volume(v),
+            }),
             LayoutChoice::Bricked(shape) => {
-                let b = BrickedLayout::new(volume, shape);
+                let b = match volume {
+                    Source::Borrowed(v) => BrickedLayout::new(v, shape),
+                    Source::Owned(v) => BrickedLayout::from_volume(v, shape),
+                };
                 let lists = BlockLists::new(b.bricks());
                 let accel = Accel {
                     octree: MinMaxOctree::build(&b),
@@ -121,7 +149,7 @@ impl Renderer {
             }
         };
         Ok(Renderer {
-            info: VolumeInfo::of(volume),
+            info,
             storage,
             pool: Pool::new(par)?,
             traversal,

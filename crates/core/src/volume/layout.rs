@@ -57,6 +57,11 @@ pub struct LinearLayout {
 
 impl LinearLayout {
     pub fn new(volume: &Volume) -> Self {
+        Self::from_volume(volume.clone())
+    }
+
+    /// Takes the volume's samples as they are (no copy).
+    pub fn from_volume(volume: Volume) -> Self {
         let dims = volume.dims();
         let sx = 1isize;
         let sy = dims[0] as isize;
@@ -71,7 +76,7 @@ impl LinearLayout {
         }
         LinearLayout {
             dims,
-            data: volume.data().to_vec(),
+            data: volume.into_data(),
             off8,
             off27,
         }
@@ -126,38 +131,71 @@ pub struct BrickedLayout {
 impl BrickedLayout {
     /// Copies `volume` into bricks of `shape`, padding to whole bricks.
     pub fn new(volume: &Volume, shape: BrickShape) -> Self {
+        let mut layout = Self::empty(volume.dims(), shape);
+        for bz in 0..layout.bricks[2] {
+            layout.copy_slab(volume.data(), bz);
+        }
+        layout
+    }
+
+    /// Moves `volume` into bricks of `shape`, freeing the source slab by
+    /// slab (last slabs first, shrinking the source allocation after each),
+    /// so the peak memory is one volume plus one slab of bricks rather than
+    /// two volumes.
+    pub fn from_volume(volume: Volume, shape: BrickShape) -> Self {
         let dims = volume.dims();
+        let mut layout = Self::empty(dims, shape);
+        let mut src = volume.into_data();
+        let slice = dims[0] * dims[1];
+        let bz_edge = shape.dims()[2];
+        for bz in (0..layout.bricks[2]).rev() {
+            layout.copy_slab(&src, bz);
+            // Slabs still to copy read slices below bz·Bz only.
+            src.truncate(slice * (bz * bz_edge).min(dims[2]));
+            src.shrink_to_fit();
+        }
+        layout
+    }
+
+    /// A layout with zeroed (not yet touched) storage.
+    fn empty(dims: [usize; 3], shape: BrickShape) -> Self {
         let b = shape.dims();
         let bricks = [0, 1, 2].map(|a| dims[a].div_ceil(b[a]));
         let total = bricks[0] * bricks[1] * bricks[2] * shape.voxels();
-        let mut data = vec![0u16; total];
-        let mut layout = BrickedLayout {
+        BrickedLayout {
             dims,
             shape,
             bricks,
-            data: Vec::new(),
+            // Zeroed allocation: pages are only committed as slabs are written.
+            data: vec![0u16; total],
             lut8: build_lut8(shape, bricks),
             lut27: build_lut27(shape, bricks),
-        };
-        let src = volume.data();
-        let pd = [bricks[0] * b[0], bricks[1] * b[1], bricks[2] * b[2]];
-        // Copy row by row along x: one address computation per row segment
-        // inside a brick.
-        for k in 0..pd[2] {
+        }
+    }
+
+    /// Copies brick slab `bz` (all bricks with that z index) from linear
+    /// samples `src` (at least the slices the slab reads), replicating the
+    /// last voxel into the padding.
+    fn copy_slab(&mut self, src: &[u16], bz: usize) {
+        let dims = self.dims;
+        let b = self.shape.dims();
+        let pd = [self.bricks[0] * b[0], self.bricks[1] * b[1]];
+        let mut data = std::mem::take(&mut self.data);
+        // Row by row along x: one address computation per row segment in a brick.
+        for k in bz * b[2]..(bz + 1) * b[2] {
             let sk = k.min(dims[2] - 1);
             for j in 0..pd[1] {
                 let sj = j.min(dims[1] - 1);
                 let row = &src[dims[0] * (sj + dims[1] * sk)..][..dims[0]];
                 for i0 in (0..pd[0]).step_by(b[0]) {
-                    let dst = layout.address(i0, j, k);
+                    let dst = self.address(i0, j, k);
                     for di in 0..b[0] {
                         data[dst + di] = row[(i0 + di).min(dims[0] - 1)];
                     }
                 }
             }
         }
-        layout.data = data;
-        layout
+        self.data = data;
     }
 
     pub fn shape(&self) -> BrickShape {
@@ -277,6 +315,19 @@ mod tests {
                         }
                     }
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn moving_bricking_equals_copying() {
+        for dims in [[9, 7, 11], [40, 3, 17], [16, 16, 64]] {
+            let v = numbered(dims);
+            for s in [[4, 4, 4], [8, 2, 16], [64, 64, 64]] {
+                let s = BrickShape::new(s).unwrap();
+                let a = BrickedLayout::new(&v, s);
+                let b = BrickedLayout::from_volume(v.clone(), s);
+                assert_eq!(a.samples(), b.samples(), "{dims:?} {s}");
             }
         }
     }

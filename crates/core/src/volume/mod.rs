@@ -227,6 +227,10 @@ impl Volume {
     pub fn data(&self) -> &[u16] {
         &self.data
     }
+    /// The stored samples, giving up the volume (no copy).
+    pub fn into_data(self) -> Vec<u16> {
+        self.data
+    }
     pub fn mapping(&self) -> ValueMapping {
         self.mapping
     }
