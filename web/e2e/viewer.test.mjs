@@ -252,6 +252,12 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
       assert.equal(png.readUInt32BE(16), CANVAS);
     });
 
+    // Every full-quality frame of the session (the views above), for the figures.
+    const fulls = await page.evaluate(() => window.brickcast.frames.filter((f) => !f.interactive).map((f) => f.render_ms + f.encode_ms));
+    fulls.sort((a, b) => a - b);
+    metrics.full_frames = fulls.length;
+    metrics.full_frame_ms_median = +fulls[Math.floor(fulls.length / 2)].toFixed(1);
+
     await t.test("the console shows no errors", () => {
       assert.deepEqual(consoleErrors, []);
     });
