@@ -193,7 +193,7 @@ class Renderer:
         jitter: bool = True,
         crop: Optional[Sequence[float]] = None,
         clip: Optional[Sequence[float]] = None,
-        accel: str = "all",
+        accel: Union[str, Dict[str, Any], None] = None,
     ) -> np.ndarray:
         """Renders one frame, with the GIL released; returns (height, width, 4).
 
@@ -208,7 +208,11 @@ class Renderer:
         * ``sample_distance`` (mm; default half the smallest spacing), ``gradient``
           ("central" or "sobel"), ``ert`` (early ray termination, 1 = off), ``jitter``,
           ``crop`` (x0, y0, z0, x1, y1, z1 world mm), ``clip`` (px, py, pz, nx, ny, nz: the side
-          the normal points to is kept), ``accel`` ("all" or "none"): as the CLI's flags.
+          the normal points to is kept): as the CLI's flags.
+        * ``accel``: the §5 acceleration structures, "all" (default, as the CLI) or "none", or a dict
+          of switches, the others as in "all": ``{"skip_blocks", "skip_octree", "invisibility_cache",
+          "entry_points": bool, "gradient_cache": "none" | "cell" | "block"}``. Images are the same
+          either way (the structures only skip work); only the time changes.
 
         Bad values raise ``ValueError``; a wrong argument type ``TypeError``.
         """

@@ -99,6 +99,29 @@ fn resolve_tf(tf: Option<&Bound<'_, PyAny>>, volume: &Volume, blend: BlendMode) 
     }
 }
 
+/// `accel`: None or "all" (the CLI's default), "none", or a dict of the
+/// core's `AccelSettings` fields (the missing ones as in "all"), read
+/// through serde so new switches need no code here.
+fn accel_settings(py: Python<'_>, accel: Option<&Bound<'_, PyAny>>) -> PyResult<AccelSettings> {
+    let Some(a) = accel.filter(|a| !a.is_none()) else {
+        return Ok(AccelSettings::ALL);
+    };
+    if let Ok(name) = a.extract::<String>() {
+        return match name.as_str() {
+            "all" => Ok(AccelSettings::ALL),
+            "none" => Ok(AccelSettings::NONE),
+            _ => Err(PyValueError::new_err(format!(
+                "accel must be 'all', 'none' or a dict, got '{name}'"
+            ))),
+        };
+    }
+    if !a.is_instance_of::<PyDict>() {
+        return Err(pyo3::exceptions::PyTypeError::new_err("accel must be 'all', 'none' or a dict"));
+    }
+    let json: String = py.import("json")?.call_method1("dumps", (a,))?.extract()?;
+    serde_json::from_str(&json).map_err(|e| PyValueError::new_err(format!("accel: {e}")))
+}
+
 fn six(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[[f64; 3]; 2]> {
     let v: Vec<f64> = obj
         .extract()
@@ -186,7 +209,7 @@ impl Renderer {
 
     /// Renders `volume`; returns a numpy array (height, width, 4).
     #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode="composite", shading=true, background=None,
-        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel="all"))]
+        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel=None))]
     fn render<'py>(
         &self,
         py: Python<'py>,
@@ -205,13 +228,9 @@ impl Renderer {
         jitter: bool,
         crop: Option<&Bound<'py, PyAny>>,
         clip: Option<&Bound<'py, PyAny>>,
-        accel: &str,
+        accel: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let accel = match accel {
-            "all" => AccelSettings::ALL,
-            "none" => AccelSettings::NONE,
-            _ => return Err(PyValueError::new_err(format!("accel must be 'all' or 'none', got '{accel}'"))),
-        };
+        let accel = accel_settings(py, accel)?;
         let blend: BlendMode = mode.parse().map_err(PyValueError::new_err)?;
         let tf = resolve_tf(tf, &volume, blend)?;
         let gradient = match gradient {

@@ -359,8 +359,18 @@ def test_same_volume_is_bricked_once():
 @pytest.mark.parametrize("kw", [dict(threads=1, smt=1), dict(threads=2, smt=2), dict(layout="linear"), dict(brick=(8, 16, 4))])
 def test_every_engine_gives_the_same_image(kw):
     v = ct_volume()
-    want = brickcast.Renderer(threads=1, smt=1, traversal="ray", layout="linear").render(v, size=(32, 28))
+    want = brickcast.Renderer(threads=1, smt=1, traversal="ray", layout="linear").render(v, size=(32, 28), accel="none")
     np.testing.assert_array_equal(brickcast.Renderer(**kw).render(v, size=(32, 28)), want)
+
+
+@pytest.mark.parametrize(
+    "accel", ["all", "none", {"skip_octree": False}, {"entry_points": False, "gradient_cache": "cell"}, {"invisibility_cache": False}]
+)
+def test_acceleration_switches_do_not_change_the_image(renderer, accel):
+    v = ct_volume()
+    cam = brickcast.Camera(azimuth=35, elevation=20)
+    want = renderer.render(v, "ct-bone", cam, size=(32, 28), accel="none")
+    np.testing.assert_array_equal(renderer.render(v, "ct-bone", cam, size=(32, 28), accel=accel), want)
 
 
 # --- errors -------------------------------------------------------------------------------------------
@@ -423,6 +433,9 @@ def test_too_small_axis_is_a_value_error():
         (dict(crop=(1, 2, 3)), ValueError, "crop"),
         (dict(crop=(0, 0, 0, -1, 1, 1)), ValueError, "crop"),
         (dict(accel="some"), ValueError, "accel"),
+        (dict(accel={"skip_blocks": True, "warp": True}), ValueError, "unknown field"),
+        (dict(accel={"gradient_cache": "everywhere"}), ValueError, "accel"),
+        (dict(accel=3), TypeError, "accel"),
     ],
 )
 def test_bad_render_arguments(renderer, kw, exc, match):
