@@ -254,22 +254,16 @@ async fn websocket(ws: WebSocketUpgrade, State(shared): State<Arc<Shared>>) -> R
 
 /// Which `Host` and `Origin` headers are accepted.
 struct Guard {
-    /// `None`: any host (bound to a non-loopback address, with a warning).
-    hosts: Option<Vec<String>>,
+    /// Bound to loopback: only loopback host names (any port, so that an
+    /// SSH tunnel may forward from another local port).
+    loopback_only: bool,
 }
 
 impl Guard {
     fn for_address(local: SocketAddr) -> Guard {
-        let p = local.port();
-        let hosts = local.ip().is_loopback().then(|| {
-            vec![
-                format!("127.0.0.1:{p}"),
-                format!("localhost:{p}"),
-                format!("[::1]:{p}"),
-                local.to_string(),
-            ]
-        });
-        Guard { hosts }
+        Guard {
+            loopback_only: local.ip().is_loopback(),
+        }
     }
 
     fn check(&self, headers: &HeaderMap) -> Result<(), &'static str> {
@@ -277,10 +271,8 @@ impl Guard {
             .get(header::HOST)
             .and_then(|h| h.to_str().ok())
             .ok_or("missing Host header")?;
-        if let Some(hosts) = &self.hosts {
-            if !hosts.iter().any(|h| h.eq_ignore_ascii_case(host)) {
-                return Err("this viewer only answers to loopback host names");
-            }
+        if self.loopback_only && !is_loopback_name(host) {
+            return Err("this viewer only answers to loopback host names");
         }
         // Browsers send Origin on WebSocket and cross-origin requests: it
         // must be this server itself.
@@ -296,6 +288,17 @@ impl Guard {
         }
         Ok(())
     }
+}
+
+/// `localhost`, `127.x.y.z` or `[::1]`, with or without a port.
+fn is_loopback_name(host: &str) -> bool {
+    let name = match host.rsplit_once(':') {
+        // "[::1]:8432", "127.0.0.1:8432", "localhost:8432"; a bare "::1" has no brackets.
+        Some((name, port)) if port.bytes().all(|b| b.is_ascii_digit()) && !name.ends_with(':') => name,
+        _ => host,
+    };
+    let name = name.trim_start_matches('[').trim_end_matches(']');
+    name.eq_ignore_ascii_case("localhost") || name.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
 async fn check_request(State(guard): State<Arc<Guard>>, req: Request, next: Next) -> Response {
@@ -351,8 +354,14 @@ mod tests {
         assert!(g
             .check(&headers(&[("host", "localhost:8432"), ("origin", "http://localhost:8432")]))
             .is_ok());
+        // A tunnel from another local port.
+        assert!(g.check(&headers(&[("host", "localhost:9000")])).is_ok());
+        assert!(g.check(&headers(&[("host", "[::1]:8432")])).is_ok());
+        assert!(g.check(&headers(&[("host", "127.0.0.1")])).is_ok());
         // DNS rebinding: a foreign name that resolves to us.
         assert!(g.check(&headers(&[("host", "evil.example:8432")])).is_err());
+        assert!(g.check(&headers(&[("host", "localhost.evil.example:8432")])).is_err());
+        assert!(g.check(&headers(&[("host", "10.0.0.1:8432")])).is_err());
         // Another site's page opening our WebSocket.
         assert!(g
             .check(&headers(&[("host", "127.0.0.1:8432"), ("origin", "http://evil.example")]))
