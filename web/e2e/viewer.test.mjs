@@ -219,6 +219,24 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
       await fullFrameAfter(page, t0);
     });
 
+    await t.test("MIP switches a preset to the grey ramp, composite switches back", async () => {
+      let t0 = await now(page);
+      await page.selectOption("#preset", "ct-bone");
+      await fullFrameAfter(page, t0);
+      const bone = await snapshot(page);
+      t0 = await now(page);
+      await page.selectOption("#blend", "mip");
+      await fullFrameAfter(page, t0);
+      assert.equal(await page.inputValue("#preset"), "ct-gray");
+      const mip = await snapshot(page);
+      assert.ok(mip.lit > 0.05 && difference(bone, mip) > 1);
+      await page.screenshot({ path: join(shots, "6-mip.png") });
+      t0 = await now(page);
+      await page.selectOption("#blend", "composite");
+      await fullFrameAfter(page, t0);
+      assert.equal(await page.inputValue("#preset"), "ct-bone");
+    });
+
     await t.test("crop slider and clip plane cut the volume", async () => {
       const before = await snapshot(page);
       let t0 = await now(page);
@@ -230,13 +248,13 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
       await fullFrameAfter(page, t0);
       const cropped = await snapshot(page);
       assert.ok(difference(before, cropped) > 1, `crop changed by only ${difference(before, cropped).toFixed(2)}`);
-      await page.screenshot({ path: join(shots, "6-cropped.png") });
+      await page.screenshot({ path: join(shots, "7-cropped.png") });
       t0 = await now(page);
       await page.check("#clip-plane");
       await fullFrameAfter(page, t0);
       const clipped = await snapshot(page);
       assert.ok(difference(cropped, clipped) > 1, `clip plane changed by only ${difference(cropped, clipped).toFixed(2)}`);
-      await page.screenshot({ path: join(shots, "7-clipped.png") });
+      await page.screenshot({ path: join(shots, "8-clipped.png") });
       await page.click("#clip-reset");
     });
 
@@ -245,7 +263,7 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
       const [download] = await Promise.all([page.waitForEvent("download", { timeout: 120_000 }), page.click("#save-png")]);
       metrics.still_ms = Date.now() - t0;
       assert.match(download.suggestedFilename(), /\.png$/);
-      const path = join(shots, "8-still.png");
+      const path = join(shots, "9-still.png");
       await download.saveAs(path);
       const png = readFileSync(path);
       assert.deepEqual([...png.subarray(1, 4)], [0x50, 0x4e, 0x47]);

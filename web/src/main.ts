@@ -115,11 +115,29 @@ async function main(): Promise<void> {
       ["average", "average"],
     ],
     render.blend,
-    (b) => {
-      render.blend = b;
-      sendRender();
-    },
+    (b) => setBlend(b),
   );
+  // As `brickcast render`: projections default to a grey ramp, composite to the volume's preset
+  // (a function the user edited stays).
+  const setBlend = (b: Blend) => {
+    const wasComposite = render.blend === "composite";
+    render.blend = b;
+    blendSelect.value = b;
+    if (presetName !== "custom" && wasComposite !== (b === "composite")) {
+      const ct = info.modality === "CT" || info.value_range[0] < -500;
+      const name = b === "composite" ? info.default_preset : ct ? "ct-gray" : "gray";
+      const p = presets.find((q) => q.name === name);
+      if (p) {
+        presetName = name;
+        presetSelect.value = name;
+        tf = p.tf;
+        editor.value = tf;
+        conn.update({ tf, render: { ...render } }, false);
+        return;
+      }
+    }
+    sendRender();
+  };
   const shadingBox = checkbox("shading", render.shading, (v) => {
     render.shading = v;
     sendRender();
@@ -331,11 +349,8 @@ async function main(): Promise<void> {
     else if (k === ".") camera.roll((10 * Math.PI) / 180), sendView(false);
     else if (k === "+" || k === "=") camera.zoomAt(1.2, ...center()), sendView(false);
     else if (k === "-" || k === "_") camera.zoomAt(1 / 1.2, ...center()), sendView(false);
-    else if (k === "m") {
-      render.blend = blends[(blends.indexOf(render.blend) + 1) % blends.length];
-      blendSelect.value = render.blend;
-      sendRender();
-    } else if (k === "h") {
+    else if (k === "m") setBlend(blends[(blends.indexOf(render.blend) + 1) % blends.length]);
+    else if (k === "h") {
       render.shading = !render.shading;
       shadingBox.checked = render.shading;
       sendRender();
