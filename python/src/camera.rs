@@ -8,7 +8,14 @@ use pyo3::prelude::*;
 use crate::errors::value_error;
 use crate::volume::matrix3;
 
-/// View parameters: the default faces the patient's anterior, head up, framed on the volume.
+/// View parameters with VTK's meanings (degrees), validated when set.
+///
+/// The default camera faces the patient's anterior, head up (patient right on
+/// the image's left), framed on the volume. azimuth turns about view-up,
+/// elevation about the right axis (positive looks from above), roll about the
+/// view direction; zoom > 1 magnifies; projection "ortho" or "perspective"
+/// (view_angle, dolly: perspective). pan shifts in the image plane (half image
+/// heights); orientation, a 3x3 rotation, replaces azimuth/elevation/roll.
 #[pyclass(module = "brickcast", name = "Camera", from_py_object)]
 #[derive(Clone)]
 pub struct Camera {

@@ -45,7 +45,15 @@ struct Counters {
     last_samples: u64,
 }
 
-/// Renders volumes to numpy images; holds the bricked copy of the last volume.
+/// Renders volumes to numpy images on a persistent thread pool.
+///
+/// Holds the bricked copy of the last Volume rendered (keyed on the object,
+/// which is immutable): rendering it again, with any transfer function or
+/// camera, does not re-brick. `threads` (physical cores) and `smt` (threads
+/// per core) default to the detected ones (or BRICKCAST_THREADS /
+/// BRICKCAST_SMT); `brick` is a power of two or three (x, y, z); `layout`
+/// "bricked" or "linear"; `traversal` "block" or "ray". Every choice renders
+/// the same image. One Renderer may be shared by threads (frames queue).
 #[pyclass(frozen, module = "brickcast", name = "Renderer")]
 pub struct Renderer {
     par: Parallelism,
@@ -207,9 +215,26 @@ impl Renderer {
         })
     }
 
-    /// Renders `volume`; returns a numpy array (height, width, 4).
+    /// Renders one frame of `volume` with the GIL released; returns (height, width, 4).
+    ///
+    /// tf: a TransferFunction, a preset name (over this volume's value range), or
+    ///     None for the CLI's default (ct-bone / ct-gray for CT-like data, mr-default / gray otherwise).
+    /// camera: a Camera (default: anterior view, head up).
+    /// size: (width, height), each 1..16384. mode: composite, mip, minip or average.
+    /// background: RGB in [0, 1] under an opaque uint8 image (default black): then
+    ///     image[..., :3] is exactly what `brickcast render` writes to PNG.
+    /// transparent=True: uint8 RGBA with the opacity as alpha (straight colour).
+    /// dtype="float32": the renderer's premultiplied RGBA.
+    /// sample_distance (mm; default half the smallest spacing), gradient ("central" or
+    ///     "sobel"), ert (early ray termination, 1 = off), jitter, crop (x0, y0, z0, x1, y1, z1
+    ///     world mm), clip (px, py, pz, nx, ny, nz; the side the normal points to is kept): as the
+    ///     CLI's flags. accel: "all" (default), "none", or a dict of the core's switches
+    ///     (skip_blocks, skip_octree, invisibility_cache, entry_points, gradient_cache); the
+    ///     image is the same either way.
+    /// Bad values raise ValueError, wrong argument types TypeError.
     #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode="composite", shading=true, background=None,
-        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel=None))]
+        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel=None),
+        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=True, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', ert=0.99, jitter=True, crop=None, clip=None, accel=None)")]
     fn render<'py>(
         &self,
         py: Python<'py>,

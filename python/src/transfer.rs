@@ -11,7 +11,12 @@ use pyo3::types::PyDict;
 use crate::errors::value_error;
 use crate::volume::Volume;
 
-/// A 1D transfer function: colour and opacity (per `unit_distance` mm) over data values.
+/// Piecewise-linear colour and opacity over data values (HU for CT). Immutable.
+///
+/// colors: rows (value, r, g, b), components in [0, 1]; opacities: rows
+/// (value, alpha); values non-decreasing. alpha holds over unit_distance mm and
+/// is corrected for the sample distance (VTK's scalar opacity unit distance).
+/// Bad points raise ValueError naming the point.
 #[pyclass(frozen, module = "brickcast", name = "TransferFunction")]
 pub struct TransferFunction {
     pub inner: CoreTf,

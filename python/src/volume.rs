@@ -24,7 +24,21 @@ use crate::intake::{self, Samples};
 
 static NEXT_ID: AtomicU64 = AtomicU64::new(1);
 
-/// A 3D scalar volume (CT, MR, ...) with its placement in patient space.
+/// A 3D scalar volume (CT, MR, ...) placed in patient space (LPS, mm). Immutable.
+///
+/// `array` is indexed [z, y, x] (numpy shape (nz, ny, nx)) whatever its memory
+/// order, as SimpleITK's GetArrayFromImage gives it; for nibabel's [x, y, z]
+/// pass `array.T` or use `brickcast.from_nibabel`. The samples are copied
+/// once, into 16-bit stored samples (2 bytes a voxel); the array is not kept.
+///
+/// dtypes: uint8, int8, uint16, int16 (HU exact), uint32, int32, float32,
+/// float64 (integral data spanning <= 65536 values exact, others quantized to
+/// 65536 levels; NaN stored as the minimum). Others raise TypeError.
+///
+/// `spacing` and `origin` are (x, y, z) mm; `direction` is a 3x3 matrix (or 9
+/// numbers, row-major, as SimpleITK's GetDirection()) whose column c is the
+/// world direction of axis c. Bad shapes or geometry raise ValueError.
+/// `modality` ("CT", "MR") only steers the default transfer function.
 #[pyclass(frozen, module = "brickcast", name = "Volume")]
 pub struct Volume {
     pub inner: Arc<brickcast_core::Volume>,
@@ -221,8 +235,11 @@ fn raw_options(
     }
 }
 
-/// Loads any file the CLI opens (NRRD, DICOM file or directory, NIfTI,
-/// MetaImage, raw with `raw_*`), with the GIL released.
+/// Loads any input the CLI opens: NRRD, NIfTI, MetaImage, a DICOM file or
+/// series directory (`series`: SeriesInstanceUID), raw with `raw_dims`,
+/// `raw_type`, `raw_endian`, `raw_spacing`, `raw_offset`; `frame` picks one
+/// volume of 4D data. The GIL is released while loading. Missing files raise
+/// FileNotFoundError, bad or unsupported contents ValueError.
 #[pyfunction]
 #[pyo3(signature = (path, *, series=None, frame=None, raw_dims=None, raw_type=None, raw_endian="little", raw_spacing=None, raw_offset=0))]
 pub fn load(
@@ -266,7 +283,8 @@ pub fn phantom(py: Python<'_>, size: (usize, usize, usize)) -> PyResult<Volume> 
 #[pymethods]
 impl Volume {
     #[new]
-    #[pyo3(signature = (array, spacing=None, origin=None, direction=None, *, modality=None))]
+    #[pyo3(signature = (array, spacing=None, origin=None, direction=None, *, modality=None),
+        text_signature = "(array, spacing=(1.0, 1.0, 1.0), origin=(0.0, 0.0, 0.0), direction=None, *, modality=None)")]
     fn py_new(
         py: Python<'_>,
         array: &Bound<'_, PyAny>,
