@@ -568,3 +568,25 @@ def test_stubs_name_what_the_module_has():
     assert (Path(brickcast.__file__).with_name("py.typed")).exists()
     for name in brickcast.__all__:
         assert hasattr(brickcast, name), name
+
+
+# --- real data (fetched by scripts/fetch-sample-data.sh, as .ci/run does) -------------------------
+
+DATA = Path(__file__).resolve().parents[2] / "data"
+
+
+@pytest.mark.parametrize("name", ["lidc-idri-0001", "CTChest4.nrrd"])
+def test_cli_identity_real_ct(tmp_path, renderer, name):
+    """A DICOM series folder and a 3D Slicer NRRD: brickcast.load + render equals `brickcast render`."""
+    path = DATA / name
+    if not path.exists():
+        pytest.skip(f"{path} not fetched (scripts/fetch-sample-data.sh)")
+    v = brickcast.load(path)
+    info = v.info()
+    assert len(info["dims"]) == 3 and min(info["dims"]) >= 2 and v.value_range[0] < -500
+    args = ["--size", "64x48", "--azimuth", "20", "--elevation", "10"]
+    cli = _cli_png(tmp_path, path, *args)
+    _assert_same(renderer.render(v, None, brickcast.Camera(azimuth=20, elevation=10), size=(64, 48)), cli)
+    # The same voxels handed over as numpy keep the image.
+    w = brickcast.Volume(v.array, spacing=v.spacing, origin=v.origin, direction=v.direction, modality=v.modality)
+    _assert_same(renderer.render(w, None, brickcast.Camera(azimuth=20, elevation=10), size=(64, 48)), cli)
