@@ -88,7 +88,9 @@ def plt():
 def fig4():
     """Block-wise speedup over ray-by-ray on the linear layout, per brick size."""
     inp = phantom([512, 512, 512])
-    common = ["--preset", "ct-soft-tissue", "--accel", "none", "--ert", "1", "--shading", "off"]
+    # Elevation 30°: the orbit's rays cross all three axes (a level orbit
+    # marches along x/y rows, which the linear layout caches well anyway).
+    common = ["--preset", "ct-soft-tissue", "--accel", "none", "--ert", "1", "--shading", "off", "--elevation", "30"]
     f = int(os.environ.get("FRAMES", 3))
     base = bench(inp, *common, "--layout", "linear", "--traversal", "ray", frames=f)
     rows, table = [base], [["linear, ray by ray", "-", f"{base['median_ms']:.0f}", "1.00"]]
@@ -98,7 +100,7 @@ def fig4():
         kib = b**3 * 2 // 1024
         table.append([f"{b}³ block-wise", f"{kib} KiB", f"{r['median_ms']:.0f}", f"{base['median_ms'] / r['median_ms']:.2f}"])
     save("fig4", rows, ["layout / traversal", "brick", "ms/frame", "speedup"], table,
-         "512³ phantom, 512×512, ct-soft-tissue, no skipping, no ERT, shading off, 2 threads.")
+         "512³ phantom, 512×512, ct-soft-tissue, no skipping, no ERT, shading off, orbit at elevation 30°, 2 threads.")
     p = plt()
     xs = [t[0].split()[0] for t in table[1:]]
     p.figure(figsize=(6, 3.5))
@@ -115,7 +117,7 @@ def fig4():
 def fig5():
     """SMP and SMT: 1 and 2 cores, SMT forced to 2 lanes per core."""
     inp = phantom([512, 512, 512])
-    common = ["--preset", "ct-soft-tissue", "--accel", "none", "--ert", "1", "--shading", "off"]
+    common = ["--preset", "ct-soft-tissue", "--accel", "none", "--ert", "1", "--shading", "off", "--elevation", "30"]
     f = int(os.environ.get("FRAMES", 3))
     rows, table = [], []
     configs = [(1, 1), (1, 2), (2, 1), (2, 2)]
@@ -128,7 +130,7 @@ def fig5():
             label += " (SMT forced; this CPU has no SMT)"
         table.append([label, t * s, f"{r['median_ms']:.0f}", f"{one / r['median_ms']:.2f}"])
     save("fig5", rows, ["configuration", "threads", "ms/frame", "speedup"], table,
-         "512³ phantom, 512×512, ct-soft-tissue, no skipping, no ERT, shading off, 32³ bricks.")
+         "512³ phantom, 512×512, ct-soft-tissue, no skipping, no ERT, shading off, orbit at elevation 30°, 32³ bricks.")
     p = plt()
     p.figure(figsize=(6, 3.5))
     p.bar([t[0].split(" (")[0] for t in table], [float(t[3]) for t in table], color="#5a8ac8")
@@ -232,6 +234,7 @@ def tfchange():
 
 
 if __name__ == "__main__":
+    plt()  # re-executes in bench/.venv first if matplotlib is missing
     todo = sys.argv[1:] or ["accel", "tfchange", "fig4", "fig5", "fig7", "fig6"]
     for name in todo:
         globals()[name]()
