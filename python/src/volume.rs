@@ -175,6 +175,18 @@ fn from_array(py: Python<'_>, array: &Bound<'_, PyAny>, geometry: Geometry) -> P
     }
     let dt = untyped.dtype();
     let name: String = dt.getattr("name")?.extract()?;
+    // A view whose samples are misaligned or whose strides are not whole
+    // samples (a field of a structured array, a byte-offset frombuffer) can't
+    // be read as a typed view: numpy makes an aligned copy first (the one
+    // case with two copies).
+    let itemsize = dt.itemsize() as isize;
+    let aligned: bool = array.getattr("flags")?.getattr("aligned")?.extract()?;
+    if !aligned || untyped.strides().iter().any(|s| s % itemsize.max(1) != 0) {
+        // `copy` always makes a new (aligned, C-ordered) buffer, so this recurses once;
+        // `ascontiguousarray` would hand a contiguous misaligned view back as it is.
+        let copy = array.call_method1("copy", ("C",))?;
+        return from_array(py, &copy, geometry);
+    }
     macro_rules! pick {
         ($($t:ty => $variant:ident),*) => {
             $(if dt.is_equiv_to(&numpy::dtype::<$t>(py)) {

@@ -115,6 +115,17 @@ def test_nibabel_style_xyz_fortran_array_via_transpose():
     np.testing.assert_array_equal(v.array, c)
 
 
+def test_misaligned_and_odd_stride_views_are_read_correctly():
+    rec = np.zeros((4, 5, 6), dtype=[("tag", "u1"), ("hu", "<i2")])  # packed: "hu" is 1 byte off, stride 3
+    rec["hu"] = ct_array((4, 5, 6))
+    assert not rec["hu"].flags.aligned
+    np.testing.assert_array_equal(brickcast.Volume(rec["hu"]).array, ct_array((4, 5, 6)))
+    raw = np.zeros(4 * 5 * 6 * 2 + 1, dtype=np.uint8)
+    raw[1:] = np.frombuffer(ct_array((4, 5, 6)).tobytes(), dtype=np.uint8)
+    odd = np.frombuffer(raw.data, dtype="<i2", offset=1).reshape(4, 5, 6)
+    np.testing.assert_array_equal(brickcast.Volume(odd).array, ct_array((4, 5, 6)))
+
+
 def test_array_likes_are_accepted():
     nested = ct_array((2, 3, 4)).tolist()
     v = brickcast.Volume(np.array(nested, dtype=np.int16))
