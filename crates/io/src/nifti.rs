@@ -1,6 +1,10 @@
-//! NIfTI-1 in: `.nii`, `.nii.gz`, and `.hdr` + `.img` (or `.img.gz`) pairs.
+//! NIfTI-1 and NIfTI-2 in: `.nii`, `.nii.gz`, and `.hdr` + `.img` (or
+//! `.img.gz`) pairs.
 //!
-//! The header is parsed by the `nifti` crate; the voxels are read here, so
+//! `sizeof_hdr` tells the two apart (348 or 540, either byte order). A
+//! NIfTI-1 header is parsed by the `nifti` crate, a NIfTI-2 one by
+//! [`crate::nifti2`]; both become one [`Header`] of plain numbers, and
+//! everything after that is shared. The voxels are read here, so
 //! that every size is checked before anything is allocated: the data span
 //! against the file size (uncompressed), or against the largest output
 //! deflate can make of the compressed file (gzip: 1032 : 1), and at most one
@@ -26,6 +30,8 @@ use brickcast_core::volume::check_dims;
 use brickcast_core::Geometry;
 use nifti::{Endianness, NiftiHeader};
 
+use crate::nifti2;
+
 use crate::error::{Error, ErrorKind};
 use crate::raw::{DType, Endian};
 use crate::{LoadOptions, Loaded, SourceInfo};
@@ -34,20 +40,96 @@ use crate::{LoadOptions, Loaded, SourceInfo};
 /// rounded up), used to refuse headers that promise more than a `.gz` holds.
 pub(crate) const DEFLATE_MAX_RATIO: u64 = 1032;
 
-/// Loads a NIfTI-1 file (`.nii`, `.nii.gz`, `.hdr`, `.img`, `.hdr.gz`, `.img.gz`).
+/// A NIfTI-1 or NIfTI-2 header in plain numbers: the fields [`load`] uses.
+#[derive(Clone, Debug)]
+pub(crate) struct Header {
+    /// 1 or 2.
+    pub version: u8,
+    /// Single file (`n+1`/`n+2`) rather than a `.hdr`/`.img` pair.
+    pub single: bool,
+    pub dim: [i64; 8],
+    pub datatype: i16,
+    pub bitpix: i16,
+    pub endian: Endian,
+    /// Where the voxels start in the image file, or why `vox_offset` is unusable.
+    pub offset: Result<u64, String>,
+    pub pixdim: [f64; 8],
+    pub scl_slope: f64,
+    pub scl_inter: f64,
+    pub descrip: Vec<u8>,
+    pub qform_code: i32,
+    pub sform_code: i32,
+    /// quatern_b, c, d.
+    pub quatern: [f64; 3],
+    /// qoffset_x, y, z.
+    pub qoffset: [f64; 3],
+    /// srow_x, srow_y, srow_z.
+    pub srow: [[f64; 4]; 3],
+}
+
+impl Header {
+    fn from_nifti1(h: &NiftiHeader) -> Header {
+        let single = &h.magic == b"n+1\0";
+        let o = h.vox_offset;
+        let offset = if single {
+            if !o.is_finite() || o < 348.0 || o.fract() != 0.0 {
+                Err(format!("vox_offset {o} (must be an integer ≥ 348)"))
+            } else {
+                Ok(o as u64)
+            }
+        } else if o.is_finite() && o >= 0.0 && o.fract() == 0.0 {
+            // In a pair the .img holds only voxels; vox_offset may skip a prefix.
+            Ok(o as u64)
+        } else {
+            Ok(0)
+        };
+        Header {
+            version: 1,
+            single,
+            dim: h.dim.map(i64::from),
+            datatype: h.datatype,
+            bitpix: h.bitpix,
+            endian: match h.endianness {
+                Endianness::Little => Endian::Little,
+                Endianness::Big => Endian::Big,
+            },
+            offset,
+            pixdim: h.pixdim.map(f64::from),
+            scl_slope: h.scl_slope as f64,
+            scl_inter: h.scl_inter as f64,
+            descrip: h.descrip.clone(),
+            qform_code: h.qform_code.into(),
+            sform_code: h.sform_code.into(),
+            quatern: [h.quatern_b, h.quatern_c, h.quatern_d].map(f64::from),
+            qoffset: [h.quatern_x, h.quatern_y, h.quatern_z].map(f64::from),
+            srow: [h.srow_x, h.srow_y, h.srow_z].map(|r| r.map(f64::from)),
+        }
+    }
+}
+
+/// Loads a NIfTI-1 or NIfTI-2 file (`.nii`, `.nii.gz`, `.hdr`, `.img`, `.hdr.gz`, `.img.gz`).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     let (hdr_path, img_path) = pair_paths(path)?;
     let header = read_header(&hdr_path)?;
-    let single = &header.magic == b"n+1\0";
+    let single = header.single;
     let img_path = if single { hdr_path.clone() } else { img_path };
     let mut notes = Vec::new();
+    if header.version == 2 {
+        notes.push("NIfTI-2 (540-byte header)".to_string());
+    }
 
     // Dimensions: 3D, or 4D with one frame picked; nothing above.
-    let ndim = header.dim[0] as usize;
+    let ndim = header.dim[0];
     if !(1..=7).contains(&ndim) {
-        return Err(Error::invalid(&hdr_path, format!("dim[0] = {} (must be 1..7)", header.dim[0])));
+        return Err(Error::invalid(&hdr_path, format!("dim[0] = {ndim} (must be 1..7)")));
     }
-    let d = |i: usize| if i <= ndim { header.dim[i] as usize } else { 1 };
+    let ndim = ndim as usize;
+    let mut dd = [1usize; 8];
+    for i in 1..=ndim {
+        dd[i] =
+            usize::try_from(header.dim[i]).map_err(|_| Error::invalid(&hdr_path, format!("dim[{i}] = {} (must be ≥ 0)", header.dim[i])))?;
+    }
+    let d = |i: usize| dd[i];
     if let Some(i) = (5..=ndim).find(|&i| d(i) > 1) {
         return Err(Error::unsupported(
             &hdr_path,
@@ -81,33 +163,18 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
             ),
         ));
     }
-    let endian = match header.endianness {
-        Endianness::Little => Endian::Little,
-        Endianness::Big => Endian::Big,
-    };
+    let endian = header.endian;
 
     // Where the voxels start, and how many bytes one frame takes.
-    let offset = if single {
-        let o = header.vox_offset;
-        if !o.is_finite() || o < 348.0 || o.fract() != 0.0 {
-            return Err(Error::invalid(&hdr_path, format!("vox_offset {o} (must be an integer ≥ 348)")));
-        }
-        o as u64
-    } else {
-        // In a pair the .img holds only voxels; vox_offset may skip a prefix.
-        let o = header.vox_offset;
-        if o.is_finite() && o >= 0.0 && o.fract() == 0.0 {
-            o as u64
-        } else {
-            0
-        }
-    };
+    let offset = header.offset.clone().map_err(|m| Error::invalid(&hdr_path, m))?;
     let frame_bytes = voxels as u64 * dtype.size() as u64;
-    let start = offset + frame as u64 * frame_bytes;
+    // Saturating: a vox_offset of 2⁶⁴ or more (an f32 can say so) is past the
+    // end of any file, and read_voxels reports it (an overflow found by fuzzing).
+    let start = offset.saturating_add((frame as u64).saturating_mul(frame_bytes));
     let bytes = read_voxels(&img_path, start, frame_bytes, dims, frames, name)?;
 
     // Scaling, then geometry.
-    let (slope, inter) = (header.scl_slope as f64, header.scl_inter as f64);
+    let (slope, inter) = (header.scl_slope, header.scl_inter);
     let (slope, inter) = if slope.is_finite() && slope != 0.0 && inter.is_finite() {
         (slope, inter)
     } else {
@@ -180,9 +247,10 @@ fn open_maybe_gz(path: &Path) -> Result<Box<dyn Read>, Error> {
     })
 }
 
-fn read_header(path: &Path) -> Result<NiftiHeader, Error> {
+/// Reads the header: NIfTI-2 when `sizeof_hdr` says 540, else NIfTI-1.
+fn read_header(path: &Path) -> Result<Header, Error> {
     let mut r = open_maybe_gz(path)?;
-    let mut raw = [0u8; 348];
+    let mut raw = [0u8; nifti2::HEADER_LEN];
     let mut n = 0;
     while n < raw.len() {
         match r.read(&mut raw[n..]) {
@@ -191,8 +259,8 @@ fn read_header(path: &Path) -> Result<NiftiHeader, Error> {
             Err(e) => return Err(Error::invalid(path, format!("cannot read the header: {e}"))),
         }
     }
-    if n >= 4 && matches!(i32::from_le_bytes([raw[0], raw[1], raw[2], raw[3]]), 540 | 469_893_120) {
-        return Err(Error::unsupported(path, "NIfTI-2 (540-byte header); only NIfTI-1 is read"));
+    if let Some(endian) = nifti2::sniff(&raw[..n]) {
+        return nifti2::parse(path, &raw[..n], endian);
     }
     if n < 348 {
         return Err(Error::truncated(path, format!("a NIfTI-1 header has 348 bytes, the file has {n}")));
@@ -203,7 +271,9 @@ fn read_header(path: &Path) -> Result<NiftiHeader, Error> {
             "no NIfTI-1 magic ('n+1' or 'ni1' at byte 344): plain ANALYZE 7.5 is not read",
         ));
     }
-    NiftiHeader::from_reader(&raw[..]).map_err(|e| Error::invalid(path, format!("NIfTI header: {e}")))
+    NiftiHeader::from_reader(&raw[..348])
+        .map(|h| Header::from_nifti1(&h))
+        .map_err(|e| Error::invalid(path, format!("NIfTI header: {e}")))
 }
 
 /// Reads the `len` bytes at `start` of the (possibly gzipped) image file.
@@ -215,7 +285,7 @@ fn read_voxels(path: &Path, start: u64, len: u64, dims: [usize; 3], frames: usiz
         return crate::raw::read_span(path, start, len);
     }
     // gzip: refuse a promise the compressed size cannot keep, then stream.
-    let need = start + len;
+    let need = start.saturating_add(len);
     if need > file_len.saturating_mul(DEFLATE_MAX_RATIO) + 4096 {
         return Err(Error::truncated(
             path,
@@ -278,9 +348,9 @@ fn dtype_of(code: i16) -> Result<(DType, &'static str), String> {
 }
 
 /// World (LPS) geometry and the method it came from ("sform", "qform", "pixdim").
-fn geometry_of(h: &NiftiHeader) -> Result<(Geometry, &'static str), String> {
+fn geometry_of(h: &Header) -> Result<(Geometry, &'static str), String> {
     let (linear, origin, method) = if h.sform_code > 0 {
-        let r = [h.srow_x, h.srow_y, h.srow_z].map(|row| row.map(|v| v as f64));
+        let r = h.srow;
         let m = Mat3 {
             m: [
                 [r[0][0], r[0][1], r[0][2]],
@@ -291,7 +361,7 @@ fn geometry_of(h: &NiftiHeader) -> Result<(Geometry, &'static str), String> {
         (m, [r[0][3], r[1][3], r[2][3]], "sform")
     } else if h.qform_code > 0 {
         let spacing = pixdim(h)?;
-        let (b, c, d) = (h.quatern_b as f64, h.quatern_c as f64, h.quatern_d as f64);
+        let [b, c, d] = h.quatern;
         // a is implied by unit length; rounding can push b²+c²+d² a hair past 1.
         let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
         let rot = [
@@ -304,7 +374,7 @@ fn geometry_of(h: &NiftiHeader) -> Result<(Geometry, &'static str), String> {
         let m = Mat3 {
             m: rot.map(|row| [row[0] * s[0], row[1] * s[1], row[2] * s[2]]),
         };
-        (m, [h.quatern_x as f64, h.quatern_y as f64, h.quatern_z as f64], "qform")
+        (m, h.qoffset, "qform")
     } else {
         (Mat3::diag(pixdim(h)?), [0.0; 3], "pixdim")
     };
@@ -328,8 +398,8 @@ fn geometry_of(h: &NiftiHeader) -> Result<(Geometry, &'static str), String> {
     Ok((geometry, method))
 }
 
-fn pixdim(h: &NiftiHeader) -> Result<[f64; 3], String> {
-    let p = [h.pixdim[1] as f64, h.pixdim[2] as f64, h.pixdim[3] as f64];
+fn pixdim(h: &Header) -> Result<[f64; 3], String> {
+    let p = [h.pixdim[1], h.pixdim[2], h.pixdim[3]];
     if let Some(i) = (0..3).find(|&i| !p[i].is_finite() || p[i] <= 0.0) {
         return Err(format!("pixdim[{}] = {} (spacing must be finite and > 0)", i + 1, p[i]));
     }
@@ -349,7 +419,7 @@ mod tests {
 
     #[test]
     fn qform_identity_quaternion_is_ras_to_lps_flip() {
-        let mut h = NiftiHeader {
+        let mut h = Header::from_nifti1(&NiftiHeader {
             qform_code: 1,
             sform_code: 0,
             pixdim: [1.0, 0.5, 0.625, 2.0, 1.0, 1.0, 1.0, 1.0],
@@ -357,17 +427,17 @@ mod tests {
             quatern_y: 20.0,
             quatern_z: 30.0,
             ..Default::default()
-        };
+        });
         let (g, m) = geometry_of(&h).unwrap();
         assert_eq!(m, "qform");
         assert_eq!(g.spacing, [0.5, 0.625, 2.0]);
         assert_eq!(g.origin, [-10.0, -20.0, 30.0]);
         assert_eq!(g.direction.m, [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]]);
         // d = 1: 180° about z, the usual RAS header of an LPS (DICOM) volume.
-        h.quatern_d = 1.0;
+        h.quatern[2] = 1.0;
         let (g, _) = geometry_of(&h).unwrap();
         assert_eq!(g.direction.m, Mat3::IDENTITY.m);
-        h.pixdim[2] = f32::NAN;
+        h.pixdim[2] = f64::NAN;
         assert!(geometry_of(&h).unwrap_err().contains("pixdim[2]"));
         h.pixdim[2] = -1.0;
         assert!(geometry_of(&h).is_err());
