@@ -148,10 +148,10 @@ pub struct ViewArgs {
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub roll: f64,
     /// Magnification (> 1 zooms in).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub zoom: f64,
     /// Distance between samples along a ray, mm (default: half the smallest voxel spacing).
-    #[arg(long, value_name = "MM")]
+    #[arg(long, value_name = "MM", allow_hyphen_values = true)]
     pub sample_distance: Option<f64>,
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     pub shading: OnOff,
@@ -162,7 +162,7 @@ pub struct ViewArgs {
     #[arg(long, value_enum, default_value_t = GradientArg::Central)]
     pub gradient: GradientArg,
     /// Early ray termination threshold in (0, 1]; 1 switches it off.
-    #[arg(long, value_name = "THRESHOLD", default_value_t = 0.99)]
+    #[arg(long, value_name = "THRESHOLD", default_value_t = 0.99, allow_hyphen_values = true)]
     pub ert: f32,
     /// Sample layout of the fast renderer.
     #[arg(long, value_enum, default_value_t = LayoutArg::Bricked)]
@@ -180,7 +180,7 @@ pub struct ViewArgs {
     #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", value_parser = parse_six, allow_hyphen_values = true)]
     pub clip: Option<[[f64; 3]; 2]>,
     /// Moves the camera towards the focal point (VTK Dolly); > ~1.5 flies a perspective camera into the volume.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub dolly: f64,
     /// Physical cores to render on (default: detected).
     #[arg(long, value_name = "N")]
