@@ -42,13 +42,15 @@ pub(crate) fn parse(path: &Path, raw: &[u8], endian: Endian) -> Result<Header, E
     let single = match &raw[4..12] {
         b"n+2\0\r\n\x1a\n" => true,
         b"ni2\0\r\n\x1a\n" => false,
-        m => return Err(Error::invalid(
-            path,
-            format!(
+        m => {
+            return Err(Error::invalid(
+                path,
+                format!(
                 "sizeof_hdr is 540 (NIfTI-2), but the magic at byte 4 is {:?}, not \"n+2\\0\\r\\n\\x1a\\n\" or \"ni2\\0\\r\\n\\x1a\\n\"",
                 String::from_utf8_lossy(m)
             ),
-        )),
+            ))
+        }
     };
     let le = endian == Endian::Little;
     let bytes = |at: usize, n: usize| &raw[at..at + n];
