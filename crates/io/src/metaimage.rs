@@ -154,7 +154,11 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         )
     };
     let frame_bytes = voxels as u64 * dtype.size() as u64;
-    let total = frame_bytes * frames.max(1) as u64;
+    // Checked: the 4th DimSize is not bounded by check_dims (an overflow
+    // found while writing the fuzz targets: DimSize 4 3 2 18446744073709551615).
+    let total = frame_bytes
+        .checked_mul(frames.max(1) as u64)
+        .ok_or_else(|| inv(format!("DimSize {dim_size:?}: more volumes than any file can hold")))?;
     let file_len = std::fs::metadata(&data_path).map_err(|e| Error::io(&data_path, e))?.len();
     let compressed = h.flag("CompressedData")?.unwrap_or(false);
     let header_size: Option<i64> = h.parse("HeaderSize")?;

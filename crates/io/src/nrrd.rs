@@ -260,8 +260,12 @@ fn read_header(path: &Path) -> Result<RawHeader, Error> {
         }
         let text = String::from_utf8_lossy(&line);
         let text = text.trim_end_matches(['\n', '\r']);
-        if text.is_empty() && complete {
-            header.data_offset = Some(pos);
+        if text.is_empty() {
+            // A blank line ends the header; an empty last fragment ("\r" at
+            // the end of the file) is just the end of a detached header.
+            if complete {
+                header.data_offset = Some(pos);
+            }
             break;
         }
         parse_line(path, text, line_no, &mut header)?;
@@ -300,7 +304,9 @@ fn parse_line(path: &Path, text: &str, line_no: usize, h: &mut RawHeader) -> Res
     if text.starts_with('#') {
         return Ok(());
     }
-    let field_sep = text.find(": ").or_else(|| text.ends_with(':').then_some(text.len() - 1));
+    // `then`, not `then_some`: `text.len() - 1` must not be evaluated for an
+    // empty line (an overflow panic found by fuzzing, see fuzz/).
+    let field_sep = text.find(": ").or_else(|| text.ends_with(':').then(|| text.len() - 1));
     let kv_sep = text.find(":=");
     match (field_sep, kv_sep) {
         (_, Some(k)) if field_sep.is_none_or(|f| k < f) => {

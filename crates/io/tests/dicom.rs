@@ -811,3 +811,224 @@ fn rt_dose_32_bit_multiframe_matches_pydicom() {
         assert!((sum - 1519.91).abs() <= 1500.0 * step, "{file}: {sum}");
     }
 }
+
+/// Regression (fuzz/corpus/dicom_series/oom-meta-unknown-vr-length): in the
+/// file meta group, an element with an unknown VR (dicom-rs reads it as UN,
+/// with a 4-byte length) claimed 775 MB. The length guard stopped at an
+/// earlier element outside group 0002 and read unknown VRs with a 2-byte
+/// length, so it let the file through, and dicom-object reserved and
+/// zero-filled 775 MB for a UID. Now the guard walks the meta group as
+/// dicom-object does and refuses the length.
+#[test]
+fn meta_element_with_unknown_vr_cannot_claim_more_than_the_file() {
+    let dir = scratch("meta-unknown-vr");
+    for (name, off_group) in [("IM0", false), ("IM1", true)] {
+        let mut f = vec![0u8; 128];
+        f.extend(b"DICM");
+        f.extend([2, 0, 0, 0, b'U', b'L', 4, 0]);
+        f.extend(60u32.to_le_bytes()); // (0002,0000) group length
+        if off_group {
+            // An element of another group inside the group length: dicom-object reads on.
+            f.extend([0x02, 0x5d, 1, 0, b'O', b'B', 0, 0, 2, 0, 0, 0, 0, 1]);
+        }
+        f.extend([2, 0, 2, 0, b'U', 0xC9, 0, 0]);
+        f.extend(775_040_560u32.to_le_bytes()); // (0002,0002), VR "U\xC9" = UN
+        f.extend(b"1.2.840.10008.5.1.4.1.1.2\0");
+        let p = dir.join(name);
+        fs::write(&p, &f).unwrap();
+        let msg = load(&p).unwrap_err().to_string();
+        assert!(msg.contains(name) && msg.contains("claims 775040560 bytes"), "{msg}");
+    }
+}
+
+/// Regression (fuzz/corpus/dicom_series/oom-fl-length-not-multiple-of-4): an
+/// FL element of 10 bytes. dicom-parser reads 10 / 4 = 2 floats (8 bytes)
+/// and parses on from inside the value, where the guard's walk (which skips
+/// all 10 bytes) saw something else: the misread "element" after it made
+/// dicom-object reserve 775 MB. The guard now refuses such lengths.
+#[test]
+fn binary_value_whose_length_is_not_a_multiple_of_its_size_is_malformed() {
+    let dir = scratch("fl-misaligned");
+    let explicit = |g: u16, e: u16, vr: &[u8; 2], v: &[u8]| -> Vec<u8> {
+        let mut b = [g.to_le_bytes(), e.to_le_bytes()].concat();
+        b.extend(vr);
+        b.extend((v.len() as u16).to_le_bytes());
+        b.extend(v);
+        b
+    };
+    let ts = explicit(2, 0x10, b"UI", b"1.2.840.10008.1.2.1\0");
+    let mut f = vec![0u8; 128];
+    f.extend(b"DICM");
+    f.extend(explicit(2, 0, b"UL", &(ts.len() as u32).to_le_bytes()));
+    f.extend(ts);
+    f.extend(explicit(8, 0x103E, b"FL", b"fuzz seed "));
+    // What dicom-parser reads next, two bytes into the value: "d " + this header.
+    f.extend(explicit(0x20, 0x0D, b"UI", b"1.2.826.0.1.3680043.10.1083.2\0"));
+    let p = dir.join("IM0");
+    fs::write(&p, &f).unwrap();
+    let msg = load(&p).unwrap_err().to_string();
+    assert!(
+        msg.contains("IM0") && msg.contains("(0008,103E) (FL) has 10 bytes, not a multiple of 4"),
+        "{msg}"
+    );
+}
+
+/// Regression (fuzz/corpus/dicom_series/timeout-number-of-frames*, made by
+/// hand while writing the fuzz targets, which had not reached it): a
+/// 700-byte enhanced file claiming NumberOfFrames 2000000000, with its one
+/// position in the shared functional groups, made the header pass build a
+/// slice header per frame (minutes, then gigabytes). Frames are now bounded
+/// by what the file can hold, and the file is truncated.
+#[test]
+fn number_of_frames_beyond_what_the_file_holds_is_a_fast_truncation_error() {
+    use dicom_core::value::{DataSetSequence, PixelFragmentSequence};
+    use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
+    let dir = scratch("frames-claim");
+    fn put(obj: &mut InMemDicomObject, tag: dicom_core::Tag, vr: VR, v: impl Into<PrimitiveValue>) {
+        obj.put(DataElement::new(tag, vr, v.into()));
+    }
+    let item = |elements: Vec<DataElement<InMemDicomObject>>| InMemDicomObject::from_element_iter(elements);
+    let seq = |tag, items: Vec<InMemDicomObject>| DataElement::new(tag, VR::SQ, DataSetSequence::from(items));
+    let one = |seq_tag, tag, v: &str| seq(seq_tag, vec![item(vec![DataElement::new(tag, VR::DS, PrimitiveValue::from(v))])]);
+    let shared = item(vec![
+        one(tags::PLANE_POSITION_SEQUENCE, tags::IMAGE_POSITION_PATIENT, "0\\0\\0"),
+        one(
+            tags::PLANE_ORIENTATION_SEQUENCE,
+            tags::IMAGE_ORIENTATION_PATIENT,
+            "1\\0\\0\\0\\1\\0",
+        ),
+        one(tags::PIXEL_MEASURES_SEQUENCE, tags::PIXEL_SPACING, "0.5\\0.5"),
+    ]);
+    let native = PrimitiveValue::U16((0..12u16).collect());
+    let encapsulated = PixelFragmentSequence::new_fragments(vec![vec![0u8; 16]]);
+    for (name, ts, pixels) in [
+        (
+            "native.dcm",
+            "1.2.840.10008.1.2.1",
+            DataElement::new(tags::PIXEL_DATA, VR::OW, native),
+        ),
+        (
+            "rle.dcm",
+            "1.2.840.10008.1.2.5",
+            DataElement::new(tags::PIXEL_DATA, VR::OB, encapsulated),
+        ),
+    ] {
+        let mut obj = InMemDicomObject::new_empty();
+        put(&mut obj, tags::SOP_CLASS_UID, VR::UI, "1.2.840.10008.5.1.4.1.1.2.1");
+        put(&mut obj, tags::SOP_INSTANCE_UID, VR::UI, "1.2.3.4.1");
+        put(&mut obj, tags::SERIES_INSTANCE_UID, VR::UI, "1.2.3.4");
+        put(&mut obj, tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16));
+        put(&mut obj, tags::PHOTOMETRIC_INTERPRETATION, VR::CS, "MONOCHROME2");
+        put(&mut obj, tags::NUMBER_OF_FRAMES, VR::IS, "2000000000");
+        put(&mut obj, tags::ROWS, VR::US, PrimitiveValue::from(3u16));
+        put(&mut obj, tags::COLUMNS, VR::US, PrimitiveValue::from(4u16));
+        put(&mut obj, tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16));
+        put(&mut obj, tags::BITS_STORED, VR::US, PrimitiveValue::from(16u16));
+        put(&mut obj, tags::HIGH_BIT, VR::US, PrimitiveValue::from(15u16));
+        put(&mut obj, tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(0u16));
+        obj.put(seq(tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE, vec![shared.clone()]));
+        obj.put(pixels);
+        let meta = FileMetaTableBuilder::new()
+            .transfer_syntax(ts)
+            .media_storage_sop_class_uid("1.2.840.10008.5.1.4.1.1.2.1")
+            .media_storage_sop_instance_uid("1.2.3.4.1");
+        let p = dir.join(name);
+        obj.with_meta(meta).unwrap().write_to_file(&p).unwrap();
+        let t = std::time::Instant::now();
+        let e = load(&p).unwrap_err();
+        assert!(matches!(e.kind, ErrorKind::Truncated(_)), "{name}: {e}");
+        assert!(e.to_string().contains(name), "{e}");
+        assert!(t.elapsed().as_secs_f64() < 5.0, "{name}: {:?}", t.elapsed());
+    }
+}
+
+/// Two-slice series of `rows`×`cols` 16-bit slices in transfer syntax `ts`,
+/// each with the PixelData `pixels` (for the RLE regressions below).
+fn write_tiny_series(dir: &Path, ts: &str, rows: u16, cols: u16, pixels: impl Fn() -> DataElement<dicom_object::InMemDicomObject>) {
+    use dicom_object::{FileMetaTableBuilder, InMemDicomObject};
+    fn put(obj: &mut InMemDicomObject, tag: dicom_core::Tag, vr: VR, v: impl Into<PrimitiveValue>) {
+        obj.put(DataElement::new(tag, vr, v.into()));
+    }
+    for k in 0..2u16 {
+        let uid = format!("1.2.3.5.{k}");
+        let mut obj = InMemDicomObject::new_empty();
+        put(&mut obj, tags::SOP_CLASS_UID, VR::UI, "1.2.840.10008.5.1.4.1.1.4");
+        put(&mut obj, tags::SOP_INSTANCE_UID, VR::UI, uid.as_str());
+        put(&mut obj, tags::SERIES_INSTANCE_UID, VR::UI, "1.2.3.5");
+        put(&mut obj, tags::IMAGE_POSITION_PATIENT, VR::DS, format!("0\\0\\{k}").as_str());
+        put(&mut obj, tags::IMAGE_ORIENTATION_PATIENT, VR::DS, "1\\0\\0\\0\\1\\0");
+        put(&mut obj, tags::SAMPLES_PER_PIXEL, VR::US, PrimitiveValue::from(1u16));
+        put(&mut obj, tags::PHOTOMETRIC_INTERPRETATION, VR::CS, "MONOCHROME2");
+        put(&mut obj, tags::ROWS, VR::US, PrimitiveValue::from(rows));
+        put(&mut obj, tags::COLUMNS, VR::US, PrimitiveValue::from(cols));
+        put(&mut obj, tags::BITS_ALLOCATED, VR::US, PrimitiveValue::from(16u16));
+        put(&mut obj, tags::BITS_STORED, VR::US, PrimitiveValue::from(16u16));
+        put(&mut obj, tags::HIGH_BIT, VR::US, PrimitiveValue::from(15u16));
+        put(&mut obj, tags::PIXEL_REPRESENTATION, VR::US, PrimitiveValue::from(0u16));
+        obj.put(pixels());
+        let meta = FileMetaTableBuilder::new()
+            .transfer_syntax(ts)
+            .media_storage_sop_class_uid("1.2.840.10008.5.1.4.1.1.4")
+            .media_storage_sop_instance_uid(uid.as_str());
+        obj.with_meta(meta).unwrap().write_to_file(dir.join(format!("IM{k}"))).unwrap();
+    }
+}
+
+/// An RLE fragment: the 64-byte header (`segments`, offsets 64, 64 + half),
+/// then `body` bytes of literal runs.
+fn rle_fragment(segments: u32, body: usize) -> Vec<u8> {
+    let mut f = vec![0u8; 64 + body];
+    f[0..4].copy_from_slice(&segments.to_le_bytes());
+    f[4..8].copy_from_slice(&64u32.to_le_bytes());
+    f[8..12].copy_from_slice(&(64 + body as u32 / 2).to_le_bytes());
+    f
+}
+
+/// Regression (fuzz/corpus/dicom_series/oom-rle-header-segment-count and
+/// crash-rle-header-segments): dicom-rs's RLE decoder allocates by the
+/// segment count in a frame's RLE header before checking it (2 GB for a
+/// 92-byte fragment), then indexes past the fragment. Checked first now.
+#[test]
+fn rle_header_with_an_absurd_segment_count_is_an_error() {
+    use dicom_core::value::PixelFragmentSequence;
+    let dir = scratch("rle-segments");
+    let fragment = || {
+        let mut f = rle_fragment(536_870_914, 28);
+        f.truncate(92);
+        DataElement::new(tags::PIXEL_DATA, VR::OB, PixelFragmentSequence::new_fragments(vec![f]))
+    };
+    write_tiny_series(&dir, "1.2.840.10008.1.2.5", 3, 4, fragment);
+    let msg = load(&dir).unwrap_err().to_string();
+    assert!(
+        msg.contains("IM0") && msg.contains("RLE header declares 536870914 segments"),
+        "{msg}"
+    );
+}
+
+/// Regression (found while writing the fuzz targets): an RLE series claiming
+/// 65535×65535 slices in 100-byte files had its 17 GB volume buffer
+/// allocated before decoding failed. RLE cannot expand more than 64×, so the
+/// claim is checked against the file size first.
+#[test]
+fn compressed_frames_larger_than_their_coding_allows_are_truncated() {
+    use dicom_core::value::PixelFragmentSequence;
+    let dir = scratch("rle-claim");
+    let fragment = || {
+        DataElement::new(
+            tags::PIXEL_DATA,
+            VR::OB,
+            PixelFragmentSequence::new_fragments(vec![rle_fragment(2, 36)]),
+        )
+    };
+    write_tiny_series(&dir, "1.2.840.10008.1.2.5", 65535, 65535, fragment);
+    let t = std::time::Instant::now();
+    let e = load(&dir).unwrap_err();
+    assert!(matches!(e.kind, ErrorKind::Truncated(_)), "{e}");
+    assert!(e.to_string().contains("65535×65535 need at least"), "{e}");
+    assert!(t.elapsed().as_secs_f64() < 5.0, "{:?}", t.elapsed());
+    // The same files at a size their bytes can hold reach the decoder.
+    let dir = scratch("rle-fits");
+    write_tiny_series(&dir, "1.2.840.10008.1.2.5", 3, 4, fragment);
+    let e = load(&dir).unwrap_err().to_string();
+    assert!(!e.contains("need at least"), "{e}");
+}

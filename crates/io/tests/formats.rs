@@ -896,3 +896,94 @@ fn sample_ct_chest() {
     assert_eq!(r.value_range(), v.value_range());
     assert_eq!(r.value(64, 64, 17), v.value(64, 64, 17));
 }
+
+// ---------------------------------------------------------------------------
+// Regressions found by fuzzing (fuzz/run.sh; the inputs are in fuzz/corpus/)
+
+/// fuzz/corpus/nrrd/crash-empty-last-line-overflow: a header whose last
+/// fragment is a lone "\r" without "\n" reached `text.len() - 1` on an empty
+/// line (an overflow panic).
+#[test]
+fn nrrd_header_ending_in_a_lone_cr_is_not_a_panic() {
+    let dir = scratch("nrrd_lone_cr");
+    write_file(&dir, "v.raw", &[7; 8]);
+    let p = write_file(
+        &dir,
+        "v.nhdr",
+        b"NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\ndata file: v.raw\n\r",
+    );
+    let v = nrrd::load(&p).unwrap().volume;
+    assert_eq!((v.dims(), v.value(1, 1, 1)), ([2, 2, 2], 7.0));
+    // The same on an attached file: not a panic, an error naming the file.
+    let p = write_file(&dir, "cr.nrrd", b"NRRD0004\ntype: uchar\n\r");
+    assert_err(nrrd::load(&p), &p, &[]);
+}
+
+/// fuzz/corpus/raw/crash-tiny-spacing-not-invertible: spacings that are
+/// finite and > 0 but whose product is below what `Mat3::inverse` inverts
+/// passed validation, and `Geometry::voxel_from_world` (the renderer's ray
+/// setup) then panicked.
+#[test]
+fn spacing_too_small_to_invert_is_an_error() {
+    let dir = scratch("tiny_spacing");
+    let p = write_file(&dir, "v.raw", &[0; 8]);
+    for spacing in [[1e-5; 3], [0.5, 6.938893903907228e-18, 0.5], [1e200, 1e200, 1.0]] {
+        let o = RawOptions {
+            spacing,
+            ..RawOptions::new([2, 2, 2], DType::U8)
+        };
+        assert_err(raw::load(&p, &o), &p, &["spacing", "inverted"]);
+    }
+    let p = write_file(
+        &dir,
+        "v.nrrd",
+        &nrrd_bytes(
+            "type: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1e-5 1e-5 1e-5\nencoding: raw",
+            &[0; 8],
+        ),
+    );
+    assert_err(nrrd::load(&p), &p, &["spacing", "inverted"]);
+    // Small but real spacings (micro-CT, 1 µm) still load.
+    let p = write_file(
+        &dir,
+        "micro.nrrd",
+        &nrrd_bytes(
+            "type: uchar\ndimension: 3\nsizes: 2 2 2\nspacings: 1e-3 1e-3 1e-3\nencoding: raw",
+            &[0; 8],
+        ),
+    );
+    nrrd::load(&p).unwrap().volume.geometry().voxel_from_world();
+}
+
+/// fuzz/corpus/raw/crash-f64-extremes-infinite-range: float64 samples from
+/// -f64::MAX to ~0 gave a quantization scale whose product with 65535
+/// overflowed, so the volume's value range ended at +inf.
+#[test]
+fn float64_extremes_are_an_error_not_an_infinite_value_range() {
+    let dir = scratch("f64_extremes");
+    let values = [
+        -f64::MAX,
+        2.33419537006e-313,
+        2.08e-322,
+        8.854e-321,
+        1.39064994160909e-309,
+        f64::NAN,
+        f64::NAN,
+        0.0,
+    ];
+    let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+    let p = write_file(&dir, "v.raw", &bytes);
+    let o = RawOptions {
+        endian: Endian::Big,
+        ..RawOptions::new([2, 2, 2], DType::F64)
+    };
+    assert_err(raw::load(&p, &o), &p, &["value mapping"]);
+    // A wide but representable range still loads, quantized.
+    let bytes: Vec<u8> = [-1e300, 1e300, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+        .iter()
+        .flat_map(|v: &f64| v.to_be_bytes())
+        .collect();
+    let p = write_file(&dir, "w.raw", &bytes);
+    let (lo, hi) = raw::load(&p, &o).unwrap().volume.value_range();
+    assert!(lo.is_finite() && hi.is_finite() && lo < hi, "{lo}..{hi}");
+}

@@ -502,3 +502,56 @@ fn mutated_nifti_and_metaimage_files_never_panic() {
     );
     fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Regression (fuzz/corpus/nifti/crash-negative-slope-value-range): a
+/// negative `scl_slope` gives a mapping with a negative scale, and
+/// `Volume::value_range` returned (largest, smallest).
+#[test]
+fn negative_scl_slope_gives_an_ordered_value_range() {
+    let dir = scratch("nifti-negative-slope");
+    let mut file = nifti_header(&[4, 3, 2], 4, 16, [1.0, 1.0, 1.0]);
+    file[112..116].copy_from_slice(&(-0.5f32).to_le_bytes());
+    file.extend(i16_bytes(24));
+    fs::write(dir.join("n.nii"), &file).unwrap();
+    let v = load(&dir.join("n.nii")).unwrap().volume;
+    assert_eq!(v.value(1, 0, 0), (-1000.0 + 1.0) * -0.5);
+    // Raw values -1000..-977: values 500 down to 488.5.
+    assert_eq!(v.value_range(), (-977.0 * -0.5, -1000.0 * -0.5));
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Regression (fuzz/corpus/nifti/crash-huge-vox-offset-overflow): a
+/// `vox_offset` of 2⁶⁴ or more (7e22 here) saturates to `u64::MAX`, and
+/// adding the data length to it overflowed (a panic with overflow checks).
+#[test]
+fn huge_vox_offset_is_a_truncation_error() {
+    let dir = scratch("nifti-huge-vox-offset");
+    let mut file = nifti_header(&[4, 3, 2], 4, 16, [1.0, 1.0, 1.0]);
+    file[108..112].copy_from_slice(&7.0e22f32.to_le_bytes());
+    file.extend(i16_bytes(24));
+    for (name, bytes) in [("o.nii", file.clone()), ("o.nii.gz", gzip(&file))] {
+        let p = dir.join(name);
+        fs::write(&p, bytes).unwrap();
+        let e = load(&p).unwrap_err();
+        assert!(matches!(e.kind, ErrorKind::Truncated(_)), "{name}: {e}");
+        assert!(e.to_string().contains(name), "{e}");
+    }
+    fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Regression (fuzz/corpus/metaimage/crash-4d-dimsize-overflow, made by hand
+/// while writing the fuzz targets): the 4th
+/// DimSize is not bounded by the 3-D dims check, and bytes per frame × frames
+/// overflowed (a panic with overflow checks).
+#[test]
+fn huge_fourth_dimsize_is_an_error_not_an_overflow() {
+    let dir = scratch("mhd-4d-overflow");
+    let header = mhd("", "LOCAL")
+        .replace("NDims = 3", "NDims = 4")
+        .replace("DimSize = 4 3 2", "DimSize = 4 3 2 18446744073709551615");
+    let p = dir.join("f.mha");
+    fs::write(&p, [header.as_bytes(), &i16_bytes(24)].concat()).unwrap();
+    let e = load(&p).unwrap_err().to_string();
+    assert!(e.contains("f.mha") && e.contains("DimSize"), "{e}");
+    fs::remove_dir_all(&dir).unwrap();
+}

@@ -39,7 +39,7 @@ pub enum VolumeError {
     TooLarge([usize; 3]),
     #[error("sample count {got} does not match dims {dims:?} ({expected} voxels)")]
     LengthMismatch { dims: [usize; 3], expected: usize, got: usize },
-    #[error("spacing {0:?} is invalid: each value must be finite and > 0")]
+    #[error("spacing {0:?} is invalid: each value must be finite and > 0, and not so small or large that the voxel-to-world transform cannot be inverted")]
     BadSpacing([f64; 3]),
     #[error("origin {0:?} is not finite")]
     BadOrigin([f64; 3]),
@@ -47,7 +47,7 @@ pub enum VolumeError {
     BadDirection,
     #[error("brick dimensions {0:?} are invalid: each must be a power of two between 2 and 1024")]
     BadBrick([usize; 3]),
-    #[error("value mapping is invalid: scale must be finite and non-zero")]
+    #[error("value mapping is invalid: scale must be finite and non-zero, and map every stored value to a finite value")]
     BadMapping,
 }
 
@@ -106,6 +106,13 @@ impl Geometry {
         let d = self.direction.determinant();
         if !d.is_finite() || d.abs() < 1e-6 || self.direction.m.iter().flatten().any(|v| !v.is_finite()) {
             return Err(VolumeError::BadDirection);
+        }
+        // voxel_from_world must exist: spacings whose product is below
+        // Mat3::inverse's threshold (1e-5 mm on every axis) or overflows
+        // are refused here, not left to panic in the renderer (found by fuzzing).
+        let finite = |a: &Affine| a.linear.m.iter().flatten().chain(&a.translation.to_array()).all(|v| v.is_finite());
+        if !self.world_from_voxel().inverse().is_some_and(|a| finite(&a)) {
+            return Err(VolumeError::BadSpacing(self.spacing));
         }
         Ok(())
     }
@@ -168,6 +175,11 @@ impl Volume {
         }
         geometry.validate()?;
         let range = value_range(&data);
+        // Every stored value must map to a finite data value: f64 samples
+        // near ±f64::MAX gave a scale whose product overflowed (found by fuzzing).
+        if !(mapping.to_value(range.0 as f64).is_finite() && mapping.to_value(range.1 as f64).is_finite()) {
+            return Err(VolumeError::BadMapping);
+        }
         Ok(Volume {
             dims,
             data,
@@ -246,12 +258,12 @@ impl Volume {
     pub fn stored_range(&self) -> (u16, u16) {
         self.range
     }
-    /// Smallest and largest data value (e.g. HU).
+    /// Smallest and largest data value (e.g. HU), in that order also for a
+    /// mapping with a negative scale (a NIfTI `scl_slope` < 0; found by fuzzing).
     pub fn value_range(&self) -> (f64, f64) {
-        (
-            self.mapping.to_value(self.range.0 as f64),
-            self.mapping.to_value(self.range.1 as f64),
-        )
+        let a = self.mapping.to_value(self.range.0 as f64);
+        let b = self.mapping.to_value(self.range.1 as f64);
+        (a.min(b), a.max(b))
     }
     /// Linear index of voxel (i, j, k).
     #[inline]

@@ -119,6 +119,7 @@ fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, f
             LazyDataToken::ItemStart { len } => too_long("item", len.0, None, in_pixel_sequence)?,
             LazyDataToken::LazyValue { header, decoder } => {
                 let pixels = header.tag == tags::PIXEL_DATA;
+                misaligned(&header)?;
                 too_long(&format!("value of {}", header.tag), header.len.0, Some(decoder.position()), pixels)?;
                 decoder.skip_bytes(header.len.0).map_err(|e| Overrun {
                     in_pixel_data: pixels,
@@ -138,50 +139,86 @@ fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, f
     Ok(())
 }
 
-/// Walks the file meta group (always explicit VR little endian) from
-/// `start`; returns the transfer syntax UID and where the data set begins.
+/// A binary value whose length is not a multiple of its VR's value size
+/// (PS3.5 §6.2 requires it). dicom-parser reads `len / size` values, fewer
+/// bytes than the length, and goes on parsing from inside the value, so the
+/// lengths it then sees are not the ones walked here. Found by fuzzing: an FL
+/// element of 10 bytes made dicom-object reserve 775 MB for the "element"
+/// after it.
+fn misaligned(header: &dicom_core::DataElementHeader) -> Result<(), Overrun> {
+    use dicom_core::VR;
+    let size = match header.vr {
+        VR::US | VR::SS | VR::OW => 2,
+        VR::AT | VR::UL | VR::SL | VR::FL | VR::OL | VR::OF => 4,
+        VR::FD | VR::OD | VR::SV | VR::UV | VR::OV => 8,
+        _ => 1,
+    };
+    let len = header.len.0;
+    if len != u32::MAX && len % size != 0 {
+        return Err(format!(
+            "element {} ({}) has {len} bytes, not a multiple of {size}: malformed data set",
+            header.tag, header.vr
+        )
+        .into());
+    }
+    Ok(())
+}
+
+/// Walks the file meta group from `start` exactly as dicom-object reads it
+/// (`FileMetaTable::read_from`): the (0002,0000) group length first, then
+/// element headers, decoded by dicom-encoding's own explicit VR little endian
+/// decoder, until that many bytes are read, whatever their group. Returns the
+/// transfer syntax UID and where the data set begins.
+///
+/// Found by fuzzing: an earlier hand-written walk stopped at the first
+/// element outside group 0002 and read an unknown VR's length as 2 bytes,
+/// where dicom-object reads on to the group length and takes an unknown VR
+/// as UN (4-byte length): a 1 KB file then made dicom-object reserve 775 MB
+/// for a UID. A header that dicom-object cannot decode ends the walk: it
+/// fails there too, before reading any value.
 fn walk_meta(f: &mut File, start: u64, file_len: u64) -> Result<(String, u64), String> {
+    use dicom_core::Tag;
+    use dicom_encoding::decode::{file_header_decoder, Decode};
     f.seek(SeekFrom::Start(start)).map_err(|e| e.to_string())?;
     let mut r = BufReader::new(f);
+    let decoder = file_header_decoder();
     let mut pos = start;
     let mut ts = String::new();
-    loop {
-        let mut h = [0u8; 8];
-        if read_up_to(&mut r, &mut h).map_err(|e| e.to_string())? < 8 {
+    let mut group_length: Option<u64> = None;
+    let mut read = 0u64;
+    while group_length.is_none_or(|g| read < g) {
+        let Ok((header, header_len)) = decoder.decode_header(&mut r) else {
             break;
-        }
-        let group = u16::from_le_bytes([h[0], h[1]]);
-        if group != 0x0002 {
-            break;
-        }
-        let element = u16::from_le_bytes([h[2], h[3]]);
-        let vr = [h[4], h[5]];
-        let long = matches!(
-            &vr,
-            b"OB" | b"OD" | b"OF" | b"OL" | b"OV" | b"OW" | b"SQ" | b"UC" | b"UN" | b"UR" | b"UT" | b"SV" | b"UV"
-        );
-        let (len, header) = if long {
-            let mut l = [0u8; 4];
-            r.read_exact(&mut l).map_err(|e| e.to_string())?;
-            (u32::from_le_bytes(l) as u64, 12)
-        } else {
-            (u16::from_le_bytes([h[6], h[7]]) as u64, 8)
         };
-        pos += header;
+        let Some(len) = header.len.get().map(u64::from) else { break };
+        pos += header_len as u64;
         if pos + len > file_len {
             return Err(format!(
-                "meta element (0002,{element:04X}) claims {len} bytes, but the file has only {} bytes left",
+                "meta element {} claims {len} bytes, but the file has only {} bytes left",
+                header.tag,
                 file_len.saturating_sub(pos)
             ));
         }
-        if element == 0x0010 && len <= 64 {
-            let mut v = vec![0u8; len as usize];
-            r.read_exact(&mut v).map_err(|e| e.to_string())?;
-            ts = String::from_utf8_lossy(&v)
-                .trim_matches(|c: char| c == '\0' || c == ' ')
-                .to_string();
-        } else {
-            r.seek_relative(len as i64).map_err(|e| e.to_string())?;
+        match group_length {
+            None if header.tag == Tag(0x0002, 0x0000) && len == 4 => {
+                let mut v = [0u8; 4];
+                r.read_exact(&mut v).map_err(|e| e.to_string())?;
+                group_length = Some(u32::from_le_bytes(v) as u64);
+            }
+            None => break,
+            Some(_) => {
+                if header.tag == Tag(0x0002, 0x0010) {
+                    // At most the rest of the file (checked above), as dicom-object reads it.
+                    let mut v = vec![0u8; len as usize];
+                    r.read_exact(&mut v).map_err(|e| e.to_string())?;
+                    ts = String::from_utf8_lossy(&v)
+                        .trim_matches(|c: char| c == '\0' || c == ' ')
+                        .to_string();
+                } else {
+                    r.seek_relative(len as i64).map_err(|e| e.to_string())?;
+                }
+                read += header_len as u64 + len;
+            }
         }
         pos += len;
     }

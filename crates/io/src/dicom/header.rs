@@ -171,6 +171,23 @@ fn slices_of(
         }
         _ => None,
     });
+    // One header per frame is made below, and later one volume buffer sized
+    // by rows × cols × frames: bound both by what the file can hold first.
+    // Found while writing the fuzz targets: NumberOfFrames 2000000000 in a
+    // 700-byte file with a shared position looped for minutes, and an RLE
+    // file claiming far larger frames than its bytes can decode to. A file
+    // claiming more is truncated, and fails as such if its series is loaded.
+    let min_frame = min_frame_bytes(&pixel.transfer_syntax, rows as u64 * cols as u64, bits_allocated as u64);
+    let fits = file_len / min_frame;
+    let planes = frames.min(fits.clamp(1, u32::MAX as u64) as u32);
+    let truncated = truncated.or_else(|| {
+        (fits < frames as u64).then(|| {
+            format!(
+                "{frames} frame(s) of {cols}×{rows} need at least {min_frame} bytes each in this transfer syntax, \
+                 but the file has only {file_len} bytes"
+            )
+        })
+    });
 
     let shared = first_item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE);
     let per_frame = obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).and_then(|e| e.items());
@@ -206,8 +223,8 @@ fn slices_of(
     // Old-style multi-frame (RT dose, some NM): one position, frames offset along the normal.
     let grid_offsets = floats(obj, tags::GRID_FRAME_OFFSET_VECTOR);
 
-    let mut out = Vec::with_capacity(frames.min(4096) as usize);
-    for f in 0..frames {
+    let mut out = Vec::with_capacity(planes.min(4096) as usize);
+    for f in 0..planes {
         let item = per_frame.and_then(|items| items.get(f as usize));
         let orientation =
             lookup(item, tags::PLANE_ORIENTATION_SEQUENCE, tags::IMAGE_ORIENTATION_PATIENT).or_else(|| top_orientation.clone());
@@ -284,6 +301,31 @@ fn slices_of(
         });
     }
     Ok(out)
+}
+
+/// The fewest bytes one frame of `pixels` samples of `bits` bits can take
+/// in the transfer syntax `ts`: what its coding cannot go below.
+///
+/// - native: every sample; deflated: deflate expands at most 1032×;
+/// - RLE Lossless: the 64-byte header, and a PackBits replicate run turns
+///   2 bytes into at most 128 (PS3.5 G.3.1);
+/// - JPEG lossless (processes 14, 14 SV1): at least 1 bit per sample;
+/// - JPEG baseline and extended: at least 2 bits (a DC code and an EOB) per
+///   8×8 block;
+/// - JPEG-LS, JPEG 2000 and anything else: their run modes and empty code
+///   blocks have no such floor; 4096:1 is assumed (a blank 512×512 16-bit
+///   frame is a few hundred bytes in either, about 2000:1).
+pub(crate) fn min_frame_bytes(ts: &str, pixels: u64, bits: u64) -> u64 {
+    let raw = pixels * (bits / 8).max(1);
+    let floor = match ts {
+        _ if TransferSyntaxRegistry.get(ts).is_some_and(|t| t.is_codec_free()) => raw,
+        "1.2.840.10008.1.2.1.99" | "1.2.840.10008.1.2.8.1" => raw / 1032,
+        "1.2.840.10008.1.2.5" => 64 + raw / 64,
+        "1.2.840.10008.1.2.4.57" | "1.2.840.10008.1.2.4.70" => pixels / 8,
+        "1.2.840.10008.1.2.4.50" | "1.2.840.10008.1.2.4.51" => pixels / 64 / 4,
+        _ => raw / 4096,
+    };
+    floor.max(8)
 }
 
 fn rescale_of(obj: &InMemDicomObject) -> Option<Rescale> {

@@ -225,6 +225,7 @@ fn decode_encapsulated(
     frame: u32,
     out: &mut [u16],
 ) -> Result<RawRange, Error> {
+    check_rle_header(obj, path, pixel, frame)?;
     let what = format!("the {ts_name} decoder");
     let decoded = super::shielded(path, &what, || {
         obj.decode_pixel_data_frame(frame).map_err(|e| {
@@ -254,6 +255,39 @@ fn decode_encapsulated(
         )),
         b => Err(Error::unsupported(path, format!("{ts_name} decoded to {b}-bit samples"))),
     }
+}
+
+/// RLE Lossless: dicom-rs allocates by the segment count in a frame's RLE
+/// header before checking it against the fragment (found by fuzzing: 2 GB
+/// for a 92-byte fragment). PS3.5 G.3.1: the header is 64 bytes and holds
+/// at most 15 segments, each starting inside the fragment.
+fn check_rle_header(obj: &DefaultDicomObject, path: &Path, pixel: &PixelFormat, frame: u32) -> Result<(), Error> {
+    use dicom_core::value::Value;
+    if pixel.transfer_syntax != "1.2.840.10008.1.2.5" {
+        return Ok(());
+    }
+    let Some(Value::PixelSequence(seq)) = obj.get(tags::PIXEL_DATA).map(|e| e.value()) else {
+        return Ok(()); // dicom-pixeldata reports a missing fragment sequence itself
+    };
+    let Some(fragment) = seq.fragments().get(frame as usize) else {
+        return Ok(()); // and a missing frame
+    };
+    let word = |i: usize| u32::from_le_bytes([fragment[4 * i], fragment[4 * i + 1], fragment[4 * i + 2], fragment[4 * i + 3]]);
+    let bad = |why: String| Err(Error::invalid(path, format!("RLE Lossless frame {}: {why}", frame + 1)));
+    if fragment.len() < 64 {
+        return bad(format!("{} bytes, shorter than the 64-byte RLE header", fragment.len()));
+    }
+    let segments = word(0);
+    if !(1..=15).contains(&segments) {
+        return bad(format!("the RLE header declares {segments} segments (1 to 15)"));
+    }
+    if let Some(o) = (1..=segments as usize).map(word).find(|&o| o as usize >= fragment.len()) {
+        return bad(format!(
+            "a segment starts at byte {o}, past the end of the {}-byte fragment",
+            fragment.len()
+        ));
+    }
+    Ok(())
 }
 
 /// Stored words → `raw + bias` (the scalar reference; the loop is the spec).
