@@ -5,8 +5,8 @@
 
 use super::VolumeError;
 
-/// Largest brick edge accepted (a brick this large is the linear layout for
-/// any volume this program accepts along that axis... up to 4096).
+/// Largest brick edge accepted: a single brick of 4096 per axis holds any
+/// volume up to 4096 voxels along that axis (the linear layout as a brick).
 pub const MAX_BRICK_EDGE: usize = 4096;
 
 /// Dimensions of one brick, `B = 2^N` per axis.

@@ -45,7 +45,7 @@ pub enum VolumeError {
     BadOrigin([f64; 3]),
     #[error("direction matrix is singular or not finite")]
     BadDirection,
-    #[error("brick dimensions {0:?} are invalid: each must be a power of two between 2 and 1024")]
+    #[error("brick dimensions {0:?} are invalid: each must be a power of two between 2 and 4096")]
     BadBrick([usize; 3]),
     #[error("value mapping is invalid: scale must be finite and non-zero, and map every stored value to a finite value")]
     BadMapping,
