@@ -47,6 +47,23 @@ pub struct VoxelBox {
     pub hi: [f64; 3],
 }
 
+/// Narrows `[t0, t1]` to where `o + t·s` lies in the box `[lo, hi]` (slab
+/// test); a ray parallel to a slab and outside it gets `t1 = −∞`.
+pub fn clip_to_box(o: [f64; 3], s: [f64; 3], lo: [f64; 3], hi: [f64; 3], t0: &mut f64, t1: &mut f64) {
+    for a in 0..3 {
+        if s[a].abs() < 1e-300 {
+            if o[a] < lo[a] || o[a] > hi[a] {
+                *t1 = f64::NEG_INFINITY;
+            }
+        } else {
+            let ta = (lo[a] - o[a]) / s[a];
+            let tb = (hi[a] - o[a]) / s[a];
+            *t0 = t0.max(ta.min(tb));
+            *t1 = t1.min(ta.max(tb));
+        }
+    }
+}
+
 /// Regions of world space that rays are restricted to, besides the volume.
 #[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -78,18 +95,7 @@ impl Clipping {
     fn clip(&self, o: Point3, step: Vec3, t0: &mut f64, t1: &mut f64) {
         let (o, s) = (o.to_array(), step.to_array());
         if let Some([lo, hi]) = self.crop {
-            for a in 0..3 {
-                if s[a].abs() < 1e-300 {
-                    if o[a] < lo[a] || o[a] > hi[a] {
-                        *t1 = f64::NEG_INFINITY;
-                    }
-                } else {
-                    let ta = (lo[a] - o[a]) / s[a];
-                    let tb = (hi[a] - o[a]) / s[a];
-                    *t0 = t0.max(ta.min(tb));
-                    *t1 = t1.min(ta.max(tb));
-                }
-            }
+            clip_to_box(o, s, lo, hi, t0, t1);
         }
         if let Some([p, n]) = self.plane {
             // (o + t s − p)·n ≥ 0  ⇔  t (s·n) ≥ (p − o)·n
@@ -198,19 +204,7 @@ impl RayGenerator {
         // Slab test in units of samples.
         let mut t0 = f64::NEG_INFINITY;
         let mut t1 = f64::INFINITY;
-        for a in 0..3 {
-            let (lo, hi) = (self.bounds.lo[a], self.bounds.hi[a]);
-            if s[a].abs() < 1e-300 {
-                if o[a] < lo || o[a] > hi {
-                    t1 = f64::NEG_INFINITY;
-                }
-            } else {
-                let ta = (lo - o[a]) / s[a];
-                let tb = (hi - o[a]) / s[a];
-                t0 = t0.max(ta.min(tb));
-                t1 = t1.min(ta.max(tb));
-            }
-        }
+        clip_to_box(o, s, self.bounds.lo, self.bounds.hi, &mut t0, &mut t1);
         // Crop box and clip plane: the same parameter t in world space.
         self.clipping.clip(ow, dw * self.sample_distance, &mut t0, &mut t1);
         // Samples at n + j, in front of the origin only (the eye may be inside the box).

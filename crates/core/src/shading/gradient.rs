@@ -70,7 +70,7 @@ pub fn clamped_neighbourhood<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: u
 
 /// The gradient at any grid point, reading only what the estimator needs
 /// (six face neighbours for central differences, all 26 for Sobel); equal
-/// bit for bit to `gradient(&neighbourhood(..), est)`.
+/// bit for bit to `gradient` of the full (LUT or clamped) neighbourhood.
 #[inline(always)]
 pub fn gradient_at<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [f32; 3] {
     let d = layout.dims();
@@ -82,19 +82,6 @@ pub fn gradient_at<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: u
         }
         (_, true) => gradient(&layout.neighbourhood(i, j, k), est),
         (_, false) => gradient(&clamped_neighbourhood(layout, i, j, k), est),
-    }
-}
-
-/// The neighbourhood of any grid point: the LUT path inside, clamped on the
-/// outer faces.
-#[inline(always)]
-pub fn neighbourhood<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: usize) -> [u16; 27] {
-    let d = layout.dims();
-    let interior = i >= 1 && j >= 1 && k >= 1 && i + 1 < d[0] && j + 1 < d[1] && k + 1 < d[2];
-    if interior {
-        layout.neighbourhood(i, j, k)
-    } else {
-        clamped_neighbourhood(layout, i, j, k)
     }
 }
 

@@ -23,7 +23,7 @@
 use rayon::prelude::*;
 
 use super::NodeVisibility;
-use crate::ray::OrthoBasis;
+use crate::ray::{clip_to_box, OrthoBasis};
 use crate::volume::minmax::{level_offset, node_index};
 
 /// Safety margin around node boxes (voxels), as in the kernel.
@@ -101,18 +101,7 @@ fn template(b: &OrthoBasis, size: [f64; 3]) -> Option<Template> {
             let (pa, pb) = ((a0 + x as i64) as f64, (b0 + y as i64) as f64);
             let o: [f64; 3] = std::array::from_fn(|a| pa * b.du[a] + pb * b.dv[a]);
             let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
-            for a in 0..3 {
-                let s = b.step[a];
-                if s.abs() < 1e-300 {
-                    if o[a] < lo[a] || o[a] > hi[a] {
-                        t1 = f64::NEG_INFINITY;
-                    }
-                } else {
-                    let (ta, tb) = ((lo[a] - o[a]) / s, (hi[a] - o[a]) / s);
-                    t0 = t0.max(ta.min(tb));
-                    t1 = t1.min(ta.max(tb));
-                }
-            }
+            clip_to_box(o, b.step, lo, hi, &mut t0, &mut t1);
             if t0 <= t1 {
                 // Round down: stays conservative in f32.
                 t[y * w + x] = (t0 - 1e-3).floor() as f32;

@@ -69,13 +69,4 @@ impl RayQueues {
             unsafe { *self.lists[block * self.workers + w].get() = Vec::new() }
         }
     }
-
-    /// Rays currently queued for `block` (all workers).
-    ///
-    /// # Safety
-    /// As for [`Self::list`].
-    pub unsafe fn len(&self, block: usize) -> usize {
-        // SAFETY: forwarded contract.
-        (0..self.workers).map(|w| unsafe { self.list(block, w) }.len()).sum()
-    }
 }
