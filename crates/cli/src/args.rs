@@ -188,6 +188,9 @@ pub struct ViewArgs {
     /// Threads per core that share a block (SMT; default: detected).
     #[arg(long, value_name = "K")]
     pub smt: Option<usize>,
+    /// Kernel level for block-wise marching: scalar, portable, avx2, avx512 (default: the best this CPU has, or BRICKCAST_ISA). Every level gives the same image.
+    #[arg(long, value_name = "LEVEL")]
+    pub isa: Option<brickcast_core::simd::Isa>,
     /// Ray scheduling of the fast renderer: block-wise (§3.3, bricked layout) or ray by ray.
     #[arg(long, value_enum, default_value_t = TraversalArg::Block)]
     pub traversal: TraversalArg,
@@ -240,6 +243,10 @@ pub struct BenchArgs {
     /// Frames in the orbit (azimuth steps of 360°/N), after one warm-up frame.
     #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u32).range(1..=100000))]
     pub frames: u32,
+    /// Time every kernel level this CPU supports (scalar, portable, avx2, avx512), frames interleaved
+    /// level by level so that load changes hit all alike; checks that they render identical images.
+    #[arg(long, conflicts_with = "tf_change")]
+    pub compare_isa: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,

@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use anyhow::Result;
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{reference, RenderSettings, TransferFunction};
+use brickcast_core::simd::Isa;
+use brickcast_core::{reference, RenderSettings, Renderer, TransferFunction};
 
 use crate::args::{BenchArgs, RendererArg};
 use crate::commands::{fast_renderer, load_input, settings, transfer_function};
@@ -36,6 +37,12 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         RendererArg::Reference => (None, Some(volume)),
     };
     let prep_s = t_prep.elapsed().as_secs_f64();
+    if a.compare_isa {
+        let Some(mut r) = fast else {
+            anyhow::bail!("--compare-isa needs the fast renderer (not --renderer reference)");
+        };
+        return compare_isa(&mut r, &tf, &base, &a, volume_mib);
+    }
     let frame_at = |n: u32, tf: &TransferFunction| -> Result<(f64, u64)> {
         let mut s: RenderSettings = base.clone();
         s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / a.frames as f64;
@@ -98,6 +105,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         "traversal": format!("{:?}", a.view.traversal).to_lowercase(),
         "threads": par.map(|p| p.cores),
         "smt": par.map(|p| p.smt),
+        "isa": fast.as_ref().map(|r| r.isa().name()),
         "frames": a.frames,
         "zoom": base.view.zoom,
         "accel": base.accel,
@@ -155,6 +163,101 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             println!("tf change   {t}");
         }
         println!("settings    {settings_json}");
+    }
+    Ok(())
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_by(|x, y| x.total_cmp(y));
+    if v.len() % 2 == 1 {
+        v[v.len() / 2]
+    } else {
+        (v[v.len() / 2 - 1] + v[v.len() / 2]) / 2.0
+    }
+}
+
+/// `--compare-isa`: every supported kernel level on the same orbit, frame
+/// n of each level back to back, so that a change of machine load hits all
+/// levels alike. Frame 0 of every level must equal the scalar kernel's.
+fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a: &BenchArgs, volume_mib: f64) -> Result<()> {
+    let levels = Isa::available();
+    let view = |n: u32| {
+        let mut s = base.clone();
+        s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / a.frames as f64;
+        s
+    };
+    // Warm-up, and the identity check.
+    let mut first = Vec::new();
+    for &isa in &levels {
+        r.set_isa(isa)?;
+        first.push(r.render(tf, &view(0))?);
+    }
+    let identical = first.iter().all(|img| *img == first[0]);
+    let mut ms = vec![Vec::with_capacity(a.frames as usize); levels.len()];
+    let mut samples = vec![0u64; levels.len()];
+    for n in 0..a.frames {
+        let s = view(n);
+        for (l, &isa) in levels.iter().enumerate() {
+            r.set_isa(isa)?;
+            let t = Instant::now();
+            samples[l] += r.render_with_stats(tf, &s)?.1.samples();
+            ms[l].push(t.elapsed().as_secs_f64() * 1e3);
+        }
+    }
+    let scalar = median(&ms[0]);
+    let rows: Vec<serde_json::Value> = levels
+        .iter()
+        .enumerate()
+        .map(|(l, isa)| {
+            let med = median(&ms[l]);
+            let total_s = ms[l].iter().sum::<f64>() / 1e3;
+            serde_json::json!({
+                "isa": isa.name(),
+                "lanes": isa.lanes(),
+                "median_ms": med,
+                "fps": 1e3 / med,
+                "samples_per_s": samples[l] as f64 / total_s,
+                "samples_per_s_per_core": samples[l] as f64 / total_s / r.parallelism().cores as f64,
+                "speedup_vs_scalar": scalar / med,
+            })
+        })
+        .collect();
+    if !identical {
+        anyhow::bail!("kernel levels rendered different images: this is a bug, please report it");
+    }
+    if a.json {
+        let j = serde_json::json!({
+            "isa_compare": rows,
+            "images_identical": identical,
+            "frames": a.frames,
+            "threads": r.parallelism().cores,
+            "volume_mib": volume_mib,
+            "peak_rss_mib": peak_rss_mib(),
+            "preset": a.view.preset,
+            "size": [base.width, base.height],
+        });
+        println!("{}", serde_json::to_string(&j)?);
+    } else {
+        println!(
+            "frames {} per level (interleaved, after 1 warm-up); images identical: {identical}",
+            a.frames
+        );
+        println!(
+            "{:<9} {:>5} {:>10} {:>8} {:>14} {:>8}",
+            "level", "lanes", "ms/frame", "fps", "Msamples/s", "speedup"
+        );
+        for row in &rows {
+            println!(
+                "{:<9} {:>5} {:>10.2} {:>8.2} {:>14.1} {:>7.2}x",
+                row["isa"].as_str().unwrap_or(""),
+                row["lanes"],
+                row["median_ms"].as_f64().unwrap_or(0.0),
+                row["fps"].as_f64().unwrap_or(0.0),
+                row["samples_per_s"].as_f64().unwrap_or(0.0) / 1e6,
+                row["speedup_vs_scalar"].as_f64().unwrap_or(0.0)
+            );
+        }
     }
     Ok(())
 }

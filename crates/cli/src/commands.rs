@@ -163,7 +163,11 @@ pub fn fast_renderer(v: &ViewArgs, volume: Volume) -> Result<Renderer> {
         TraversalArg::Block => Traversal::Auto,
         TraversalArg::Ray => Traversal::RayByRay,
     };
-    Ok(Renderer::from_volume(volume, layout_choice(v)?, par, traversal)?)
+    let mut r = Renderer::from_volume(volume, layout_choice(v)?, par, traversal)?;
+    if let Some(isa) = v.isa {
+        r.set_isa(isa)?;
+    }
+    Ok(r)
 }
 
 pub fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {

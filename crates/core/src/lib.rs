@@ -26,6 +26,7 @@ pub mod render;
 pub mod renderer;
 pub mod scheduler;
 pub mod shading;
+pub mod simd;
 pub mod skip;
 pub mod transfer;
 pub mod traversal;

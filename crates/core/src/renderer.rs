@@ -15,11 +15,13 @@
 
 use crate::camera::Projection;
 use crate::composite;
+use crate::kernel::packet::{self, Packet};
 use crate::kernel::{march, BlockGradientCache, CellGradientCache, Exit, Gradients, InBlock, NoGradientCache, RayState, Skip, Unbounded};
 use crate::math::Point3;
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::scheduler::{ParallelError, Parallelism, PassSync, Pool};
+use crate::simd::Isa;
 use crate::skip::entry::{self, EntryPoints};
 use crate::skip::{GradientCache, InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
@@ -99,6 +101,8 @@ pub struct Renderer {
     storage: Storage,
     pool: Pool,
     traversal: Traversal,
+    /// Kernel level for block-wise marching (ray-by-ray is always scalar).
+    isa: Isa,
     /// Frames are rendered one at a time: every frame uses all workers with
     /// barriers sized to the pool, so two concurrent frames would deadlock.
     /// Callers on several threads (the server) simply queue here.
@@ -153,6 +157,7 @@ impl Renderer {
             storage,
             pool: Pool::new(par)?,
             traversal,
+            isa: Isa::selected(),
             frame_lock: std::sync::Mutex::new(()),
         })
     }
@@ -163,6 +168,20 @@ impl Renderer {
 
     pub fn parallelism(&self) -> Parallelism {
         self.pool.parallelism()
+    }
+
+    /// The kernel level block-wise frames use (default [`Isa::selected`]).
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+
+    /// Chooses the kernel level; every level gives the same image.
+    pub fn set_isa(&mut self, isa: Isa) -> Result<(), UnsupportedIsa> {
+        if !isa.supported() {
+            return Err(UnsupportedIsa(isa));
+        }
+        self.isa = isa;
+        Ok(())
     }
 
     /// Bytes of sample storage (padding included).
@@ -350,9 +369,47 @@ impl Renderer {
             let bc = [b % blocks[0], (b / blocks[0]) % blocks[1], b / (blocks[0] * blocks[1])];
             [0, 1, 2].map(|a| bc[a] << log2[a])
         };
+        let packet = match self.isa {
+            Isa::Scalar => None,
+            _ => Packet::new(layout, frame, skip),
+        };
+        // The scalar kernel on one ray from block `current` until it is done
+        // or queued for a later pass.
+        // The gradient cache is left on `start` (the block being processed).
+        let march_scalar = |mut s: RayState, start: usize, pass: usize, wk_index: usize, grads: &mut G, samples: &mut u64| {
+            grads.start_ray();
+            let mut current = start;
+            loop {
+                let bound = InBlock { log2, blocks, current };
+                match march(layout, frame, &mut s, &bound, skip, grads, samples) {
+                    Exit::Done => {
+                        // SAFETY: each pixel has one ray, finished once.
+                        unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) };
+                        break;
+                    }
+                    Exit::Left(next) if order.order[next] as usize > pass => {
+                        // SAFETY: `next` is in a later pass; own list.
+                        unsafe { queues.push(next, wk_index, s) };
+                        break;
+                    }
+                    // Rounding stepped against the order: keep marching here.
+                    Exit::Left(next) => {
+                        current = next;
+                        grads.enter_block(origin_of(next));
+                    }
+                }
+            }
+            if current != start {
+                // Later rays of `start` must not read another block's gradients.
+                grads.enter_block(origin_of(start));
+            }
+        };
         self.pool.run(|wk| {
             let mut samples = 0u64;
             let mut grads = make();
+            // Rays that stepped into an earlier pass's block (rounding): the
+            // scalar kernel finishes them after the block.
+            let mut strays: Vec<(RayState, usize)> = Vec::new();
             // Ray setup: interleaved rows; each ray joins the list of the
             // block holding its first sample.
             for py in (wk.index..h).step_by(workers) {
@@ -377,38 +434,38 @@ impl Renderer {
                     }
                     let block = list[idx] as usize;
                     grads.enter_block(origin_of(block));
+                    // This lane's share of the block's rays: chunks of SMT_CHUNK round robin.
                     let mut r = 0usize;
-                    for src in 0..workers {
+                    let mut mine = (0..workers)
                         // SAFETY: `block` is in the current pass and was drawn
                         // by this core only; pushes go to later passes.
-                        let rays = unsafe { queues.list(block, src) };
-                        for s in rays {
-                            if (r / SMT_CHUNK) % par.smt == wk.lane {
-                                let mut s = *s;
-                                let mut current = block;
-                                grads.start_ray();
-                                loop {
-                                    let bound = InBlock { log2, blocks, current };
-                                    match march(layout, frame, &mut s, &bound, skip, &mut grads, &mut samples) {
-                                        Exit::Done => {
-                                            // SAFETY: each pixel has one ray, finished once.
-                                            unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) };
-                                            break;
-                                        }
-                                        Exit::Left(next) if order.order[next] as usize > pass => {
-                                            // SAFETY: `next` is in a later pass; own list.
-                                            unsafe { queues.push(next, wk.index, s) };
-                                            break;
-                                        }
-                                        // Rounding stepped against the order: keep marching here.
-                                        Exit::Left(next) => {
-                                            current = next;
-                                            grads.enter_block(origin_of(next));
-                                        }
-                                    }
-                                }
-                            }
+                        .flat_map(|src| unsafe { queues.list(block, src) }.iter())
+                        .filter(|_| {
+                            let take = (r / SMT_CHUNK) % par.smt == wk.lane;
                             r += 1;
+                            take
+                        })
+                        .copied();
+                    match &packet {
+                        Some(pk) => {
+                            let mut out = |s: RayState, exit: Exit| match exit {
+                                // SAFETY: each pixel has one ray, finished once.
+                                Exit::Done => unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) },
+                                // SAFETY: `next` is in a later pass; own list.
+                                Exit::Left(next) if order.order[next] as usize > pass => unsafe { queues.push(next, wk.index, s) },
+                                Exit::Left(next) => strays.push((s, next)),
+                            };
+                            // SAFETY: `self.isa` is supported (checked by `set_isa` / `Isa::selected`).
+                            unsafe { packet::march_block_at(self.isa, pk, block, &mut mine, &mut grads, &mut samples, &mut out) };
+                            for (s, next) in strays.drain(..) {
+                                grads.enter_block(origin_of(next));
+                                march_scalar(s, next, pass, wk.index, &mut grads, &mut samples);
+                            }
+                        }
+                        None => {
+                            for s in mine {
+                                march_scalar(s, block, pass, wk.index, &mut grads, &mut samples);
+                            }
                         }
                     }
                     sync.core_barriers[wk.core].wait();
@@ -423,6 +480,15 @@ impl Renderer {
         });
         image
     }
+}
+
+/// A kernel level this CPU cannot run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("this CPU does not support the {0} kernel (supported: {list})", list = supported_list())]
+pub struct UnsupportedIsa(pub Isa);
+
+fn supported_list() -> String {
+    Isa::available().iter().map(|i| i.name()).collect::<Vec<_>>().join(", ")
 }
 
 /// Work counted during one frame (outside the per-sample loop: each worker

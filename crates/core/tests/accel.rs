@@ -116,25 +116,36 @@ fn every_switch_combination_equals_the_reference_on_thin_features() {
         window(301.0, 400.0),
         window(-1000.0, -1000.0),
     ];
-    for (shape, par) in [
+    let levels = brickcast_core::simd::Isa::available();
+    for (n, (shape, par)) in [
         ([8, 8, 8], Parallelism::new(2, 1).unwrap()),
         ([32, 16, 8], Parallelism::new(1, 2).unwrap()),
         ([4, 4, 4], Parallelism::new(2, 2).unwrap()),
-    ] {
-        let r = Renderer::with_parallelism(
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        // Every kernel level this CPU has, one per brick shape in turn.
+        let isa = levels[n % levels.len()];
+        let mut r = Renderer::with_parallelism(
             &v,
             LayoutChoice::Bricked(BrickShape::new(shape).unwrap()),
             par,
             Traversal::BlockWise,
         )
         .unwrap();
+        r.set_isa(isa).unwrap();
         let rr = Renderer::with_parallelism(&v, LayoutChoice::Bricked(BrickShape::new(shape).unwrap()), par, Traversal::RayByRay).unwrap();
         for tf in &tfs {
             for &(az, el, proj) in &views {
                 let want = reference::render(&v, tf, &settings(az, el, proj, AccelSettings::NONE)).unwrap();
                 for accel in all_switches() {
                     let s = settings(az, el, proj, accel);
-                    assert_eq!(r.render(tf, &s).unwrap(), want, "block-wise {shape:?} {accel:?} az {az} el {el}");
+                    assert_eq!(
+                        r.render(tf, &s).unwrap(),
+                        want,
+                        "block-wise {isa} {shape:?} {accel:?} az {az} el {el}"
+                    );
                     // Render twice: the second frame uses the filled invisibility cache.
                     assert_eq!(r.render(tf, &s).unwrap(), want, "second frame {shape:?} {accel:?}");
                     assert_eq!(rr.render(tf, &s).unwrap(), want, "ray-by-ray {shape:?} {accel:?}");
@@ -157,6 +168,7 @@ proptest! {
         az in -180.0f64..180.0, el in -85.0f64..85.0,
         persp in any::<bool>(),
         sobel in any::<bool>(),
+        isa in prop::sample::select(brickcast_core::simd::Isa::available()),
     ) {
         let n = dims[0] * dims[1] * dims[2];
         let mut s = seed | 1;
@@ -173,7 +185,8 @@ proptest! {
         if sobel { base.gradient = brickcast_core::shading::GradientEstimator::Sobel26; }
         let want = reference::render(&v, &tf, &base).unwrap();
         let shape = BrickShape::new(brick.map(|l| 1usize << l)).unwrap();
-        let r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(shape), Parallelism::new(2, 1).unwrap(), Traversal::BlockWise).unwrap();
+        let mut r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(shape), Parallelism::new(2, 1).unwrap(), Traversal::BlockWise).unwrap();
+        r.set_isa(isa).unwrap();
         let s = RenderSettings { accel: AccelSettings::ALL, ..base };
         prop_assert_eq!(r.render(&tf, &s).unwrap(), want.clone());
         prop_assert_eq!(r.render(&tf, &s).unwrap(), want);

@@ -76,6 +76,8 @@ proptest! {
         sobel in any::<bool>(),
         ert in prop::sample::select(vec![0.9f32, 0.99, 1.0]),
         spacing in prop::array::uniform3(0.5f64..2.5),
+        power in prop::sample::select(vec![24.0f32, 10.0, 0.0, 1.0, 7.5, 128.0, 200.0]),
+        isa in prop::sample::select(brickcast_core::simd::Isa::available()),
     ) {
         let volume = random_volume(dims, seed, spacing);
         let tf = random_tf(seed ^ 0xabcdef);
@@ -85,13 +87,17 @@ proptest! {
             shading,
             gradient: if sobel { GradientEstimator::Sobel26 } else { GradientEstimator::CentralDifference },
             ert_threshold: ert,
+            // Whole powers take the lanes' powi, others powf per lane.
+            lighting: brickcast_core::shading::lighting::Lighting { specular_power: power, ..Default::default() },
             view: ViewSettings { azimuth: az, elevation: el, roll, zoom, projection: if persp { Projection::Perspective } else { Projection::Orthographic }, ..Default::default() },
             ..Default::default()
         };
         let want = reference::render(&volume, &tf, &settings).unwrap();
         let shape = BrickShape::new(brick.map(|l| 1usize << l)).unwrap();
-        let bricked = Renderer::new(&volume, LayoutChoice::Bricked(shape)).render(&tf, &settings).unwrap();
-        prop_assert_eq!(&bricked, &want, "bricked {}", shape);
+        let mut r = Renderer::new(&volume, LayoutChoice::Bricked(shape));
+        r.set_isa(isa).unwrap();
+        let bricked = r.render(&tf, &settings).unwrap();
+        prop_assert_eq!(&bricked, &want, "bricked {} {}", shape, isa);
         let linear = Renderer::new(&volume, LayoutChoice::Linear).render(&tf, &settings).unwrap();
         prop_assert_eq!(&linear, &want);
     }

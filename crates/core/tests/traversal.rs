@@ -59,6 +59,7 @@ proptest! {
         persp in any::<bool>(),
         cores in 1usize..4, smt in 1usize..3,
         rot in -40.0f64..40.0,
+        isa in prop::sample::select(brickcast_core::simd::Isa::available()),
     ) {
         let dir = Mat3::rotation(brickcast_core::math::Vec3::new(0.3, 1.0, 0.2), rot);
         let v = volume(dims, seed, [0.9, 1.1, 1.7], dir);
@@ -69,7 +70,8 @@ proptest! {
         };
         let want = reference::render(&v, &tf(), &settings).unwrap();
         let shape = BrickShape::new(brick.map(|l| 1usize << l)).unwrap();
-        let r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(shape), Parallelism::new(cores, smt).unwrap(), Traversal::BlockWise).unwrap();
+        let mut r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(shape), Parallelism::new(cores, smt).unwrap(), Traversal::BlockWise).unwrap();
+        r.set_isa(isa).unwrap();
         prop_assert_eq!(r.render(&tf(), &settings).unwrap(), want);
     }
 }

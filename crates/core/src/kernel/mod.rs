@@ -22,6 +22,7 @@
 //! nothing, so the image equals the reference's bit for bit.
 
 pub mod gradients;
+pub mod packet;
 
 use crate::composite::{self, BlendMode};
 use crate::interpolate::{trilinear, trilinear3, widen};

@@ -117,6 +117,14 @@ impl NodeVisibility {
     pub fn size_bytes(&self) -> usize {
         self.bits.len() * 8
     }
+    /// Bits per block (node `n` of block `b` is bit `b · nodes_per_block + n`).
+    pub fn nodes_per_block(&self) -> usize {
+        self.nodes_per_block
+    }
+    /// The visibility bits, 64 per word, least significant first.
+    pub fn words(&self) -> &[u64] {
+        &self.bits
+    }
 }
 
 /// One bit per cell, addressed like the samples of the bricked layout (so a

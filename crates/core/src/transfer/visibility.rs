@@ -47,6 +47,14 @@ impl OpacitySat {
         self.prefix[b + 1] > self.prefix[a]
     }
 
+    /// Stored value of table entry 0.
+    pub fn lo(&self) -> i32 {
+        self.lo
+    }
+    /// `prefix[n]`: visible entries among the first `n`.
+    pub fn prefix(&self) -> &[u32] {
+        &self.prefix
+    }
     /// Revision of the transfer function it was built from.
     pub fn revision(&self) -> u64 {
         self.revision

@@ -69,7 +69,7 @@ pub fn case8_naive(i: usize, j: usize, k: usize, shape: BrickShape) -> usize {
 pub fn case27_naive(i: usize, j: usize, k: usize, shape: BrickShape) -> usize {
     let b = shape.dims();
     let d = |v: usize, b: usize| {
-        if v % b == 0 {
+        if v.is_multiple_of(b) {
             2
         } else if v % b == b - 1 {
             1

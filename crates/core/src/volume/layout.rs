@@ -167,7 +167,9 @@ impl BrickedLayout {
             shape,
             bricks,
             // Zeroed allocation: pages are only committed as slabs are written.
-            data: vec![0u16; total],
+            // One sample of padding: the packet kernel's 32-bit gathers of
+            // the last sample read it (see `padded_len`).
+            data: vec![0u16; total + 1],
             lut8: build_lut8(shape, bricks),
             lut27: build_lut27(shape, bricks),
         }
@@ -214,6 +216,11 @@ impl BrickedLayout {
         let l = self.shape.log2();
         (i >> l[0]) + self.bricks[0] * ((j >> l[1]) + self.bricks[1] * (k >> l[2]))
     }
+    /// Length of the sample storage including the padding sample after
+    /// [`VoxelLayout::samples`] (readable, never part of a cell).
+    pub fn padded_len(&self) -> usize {
+        self.data.len()
+    }
     pub fn lut8(&self) -> &Lut8 {
         &self.lut8
     }
@@ -239,7 +246,7 @@ impl VoxelLayout for BrickedLayout {
         (brick << (l[0] + l[1] + l[2])) | local
     }
     fn samples(&self) -> &[u16] {
-        &self.data
+        &self.data[..self.data.len() - 1]
     }
     #[inline(always)]
     fn cell(&self, i: usize, j: usize, k: usize) -> [u16; 8] {
@@ -248,7 +255,7 @@ impl VoxelLayout for BrickedLayout {
         // Every LUT8 offset is positive and the (+1, +1, +1) neighbour's is the
         // largest: one bounds check covers all eight loads.
         let last = (base as isize + o[6]) as usize;
-        assert!(last < self.data.len(), "cell ({i}, {j}, {k}) outside the volume");
+        assert!(last < self.data.len() - 1, "cell ({i}, {j}, {k}) outside the volume");
         // SAFETY: base + o[n] <= last < len for every n (offsets positive, o[6] the largest).
         let at = |off: isize| unsafe { *self.data.get_unchecked((base as isize + off) as usize) };
         [at(0), at(o[0]), at(o[1]), at(o[2]), at(o[3]), at(o[4]), at(o[5]), at(o[6])]

@@ -154,7 +154,7 @@ fn misaligned(header: &dicom_core::DataElementHeader) -> Result<(), Overrun> {
         _ => 1,
     };
     let len = header.len.0;
-    if len != u32::MAX && len % size != 0 {
+    if len != u32::MAX && !len.is_multiple_of(size) {
         return Err(format!(
             "element {} ({}) has {len} bytes, not a multiple of {size}: malformed data set",
             header.tag, header.vr

@@ -1,0 +1,533 @@
+//! The packet march: one block's ray list, `V::N` rays at a time (§3.3 and
+//! §4 on SIMD lanes; lane types from [`crate::simd`]).
+//!
+//! Lanes are rays. Every iteration advances each live lane by exactly the
+//! step the scalar kernel ([`super::march`], the specification) would take
+//! next, with the same IEEE operations in the same order, so every ray
+//! composites the same samples to the same bits. A lane whose ray finishes
+//! or leaves the block is handed back and refilled from the list at once,
+//! so lanes do not idle while rays remain.
+//!
+//! On lanes: sample position, cell location, node-visibility bit test
+//! (gather), block bound, bricked address, the eight voxel gathers, the
+//! opacity-SAT test of the cell (gathers), trilinear resampling,
+//! classification (gathers), shading, compositing and early termination.
+//! Per lane, in scalar code shared with the scalar kernel: the jump over an
+//! invisible octree node (`skip_past`, f64), the cell invisibility cache
+//! (atomic bits: read and set one lane at a time, no plain loads racing
+//! atomic stores), and the eight corner gradients of a shaded sample (the
+//! per-block gradient cache is shared by the lanes).
+//!
+//! Neighbour addressing: the 8-case table of §3.2 is separable (each row is
+//! the sum of one x, one y and one z step, each either inside the brick or
+//! across its face; checked when the packet is built), so on lanes the
+//! three steps are selected from the case bits instead of gathering seven
+//! table entries: same offsets, no branch, one gather less per corner.
+//!
+//! Requires the layout to have fewer than 2^31 samples (32-bit lane
+//! addresses) and one readable padding sample after the last
+//! ([`BrickedLayout`] keeps one); [`Packet::new`] returns `None` otherwise
+//! and the renderer uses the scalar kernel.
+
+use super::{skip_past, Exit, Gradients, RayState, Skip};
+use crate::composite::BlendMode;
+use crate::interpolate::trilinear3;
+use crate::render::Frame;
+use crate::shading::lighting::specular_term;
+use crate::simd::portable::Portable;
+use crate::simd::{f_clamp01, powi, Isa, Lanes, MAX_LANES};
+use crate::volume::minmax::level_offset;
+use crate::volume::{BrickedLayout, VoxelLayout};
+
+/// Per-frame constants of the packet kernel.
+pub struct Packet<'a> {
+    layout: &'a BrickedLayout,
+    frame: &'a Frame,
+    skip: &'a Skip<'a>,
+    dims_m2: [f32; 3],
+    log2: [i32; 3],
+    bricks: [i32; 2],
+    /// (inside, across) address step per axis.
+    steps: [[i32; 2]; 3],
+    /// Whole-number specular power (`powi`), else `None` (`powf` per lane).
+    spec_power: Option<u32>,
+}
+
+impl<'a> Packet<'a> {
+    /// `None` when the layout is too large for 32-bit lane addresses.
+    pub fn new(layout: &'a BrickedLayout, frame: &'a Frame, skip: &'a Skip<'a>) -> Option<Self> {
+        // +1: the padding sample read by the 32-bit gathers of the last sample.
+        if layout.samples().len() + 1 >= i32::MAX as usize || layout.padded_len() <= layout.samples().len() {
+            return None;
+        }
+        let dims = layout.dims();
+        let l = layout.shape().log2();
+        let lut = layout.lut8();
+        // Corner 1 = +x, 2 = +y, 4 = +z (table columns n - 1).
+        let steps = [[lut[0][0], lut[1][0]], [lut[0][1], lut[2][1]], [lut[0][3], lut[4][3]]];
+        for (case, row) in lut.iter().enumerate() {
+            for n in 1..8 {
+                let sum: isize = (0..3).filter(|a| n >> a & 1 == 1).map(|a| steps[a][case >> a & 1]).sum();
+                if row[n - 1] != sum {
+                    return None; // not separable: cannot happen for the bricked layout (tested)
+                }
+            }
+        }
+        let p = frame.lighting.specular_power;
+        Some(Packet {
+            layout,
+            frame,
+            skip,
+            dims_m2: dims.map(|d| (d - 2) as f32),
+            log2: l.map(|v| v as i32),
+            bricks: [layout.bricks()[0] as i32, layout.bricks()[1] as i32],
+            steps: steps.map(|s| s.map(|v| v as i32)),
+            spec_power: (p.fract() == 0.0 && (0.0..=128.0).contains(&p)).then_some(p as u32),
+        })
+    }
+}
+
+/// Lane state: the rays in structure-of-arrays form (the vectors are
+/// loaded from here each iteration; rare per-lane events edit it in place).
+struct LaneState {
+    rays: [RayState; MAX_LANES],
+    o: [[f32; MAX_LANES]; 3],
+    d: [[f32; MAX_LANES]; 3],
+    e: [[f32; MAX_LANES]; 3],
+    m: [i32; MAX_LANES],
+    count: [i32; MAX_LANES],
+    acc: [[f32; MAX_LANES]; 4],
+}
+
+impl LaneState {
+    fn set(&mut self, lane: usize, s: RayState) {
+        self.rays[lane] = s;
+        for a in 0..3 {
+            self.o[a][lane] = s.ray.o[a];
+            self.d[a][lane] = s.ray.d[a];
+            self.e[a][lane] = s.ray.to_eye[a];
+        }
+        // Counts above i32::MAX cannot occur: a ray has fewer samples than
+        // the box has voxels along its diagonal over the sample distance.
+        self.m[lane] = s.m.min(i32::MAX as u32) as i32;
+        self.count[lane] = s.ray.count.min(i32::MAX as u32) as i32;
+        for c in 0..4 {
+            self.acc[c][lane] = s.acc[c];
+        }
+    }
+    fn get(&self, lane: usize) -> RayState {
+        let mut s = self.rays[lane];
+        s.m = self.m[lane] as u32;
+        s.acc = std::array::from_fn(|c| self.acc[c][lane]);
+        s
+    }
+}
+
+/// Cell location of each lane's current sample.
+struct Cells<V: Lanes> {
+    ijk: [V::I; 3],
+    f: [V::F; 3],
+    block: V::I,
+}
+
+#[inline(always)]
+fn locate_lanes<V: Lanes>(p: &Packet, st: &LaneState) -> Cells<V> {
+    let mf = V::f_from_i(V::i_load(&st.m));
+    let mut ijk = [V::i_splat(0); 3];
+    let mut f = [V::f_splat(0.0); 3];
+    for a in 0..3 {
+        // Ray::position: o + m·d, then ray::locate.
+        let x = V::f_add(V::f_load(&st.o[a]), V::f_mul(mf, V::f_load(&st.d[a])));
+        let i = V::f_trunc(V::f_min(V::f_max(x, V::f_splat(0.0)), V::f_splat(p.dims_m2[a])));
+        ijk[a] = i;
+        f[a] = f_clamp01::<V>(V::f_sub(x, V::f_from_i(i)));
+    }
+    let l = p.log2.map(V::i_splat);
+    let bc = [0, 1, 2].map(|a| V::i_shr(ijk[a], l[a]));
+    let block = V::i_add(
+        bc[0],
+        V::i_mul(V::i_splat(p.bricks[0]), V::i_add(bc[1], V::i_mul(V::i_splat(p.bricks[1]), bc[2]))),
+    );
+    Cells { ijk, f, block }
+}
+
+/// Whether each lane's finest tested node is visible (all lanes when node
+/// skipping is off).
+#[inline(always)]
+fn node_visible<V: Lanes>(p: &Packet, c: &Cells<V>, live: V::M) -> V::M {
+    let Some((nodes, _, fine)) = p.skip.nodes else {
+        return live;
+    };
+    let mut index = V::i_splat(0);
+    let one = V::i_splat(1);
+    for bit in (0..fine).rev() {
+        let mut octant = V::i_splat(0);
+        for a in 0..3 {
+            // Node coordinate at level `fine` = local >> (log2 - fine); its bit `bit`.
+            let local = V::i_and(c.ijk[a], V::i_splat((1 << p.log2[a]) - 1));
+            let shift = V::i_splat(p.log2[a] - fine as i32 + bit as i32);
+            octant = V::i_or(octant, V::i_shl(V::i_and(V::i_shr(local, shift), one), V::i_splat(a as i32)));
+        }
+        index = V::i_or(V::i_shl(index, V::i_splat(3)), octant);
+    }
+    let npb = nodes.nodes_per_block() as i32;
+    let bitpos = V::i_add(V::i_mul(c.block, V::i_splat(npb)), V::i_splat(level_offset(fine) as i32));
+    let bitpos = V::i_add(bitpos, index);
+    let word = V::i_shr(bitpos, V::i_splat(5));
+    // SAFETY: block < brick count and the node index < nodes per block, so
+    // the word lies in the node bits (u64 words read as little-endian u32 pairs).
+    let w = unsafe { V::gather_i32(nodes.words().as_ptr().cast(), word, live) };
+    let bit = V::i_and(V::i_shr(w, V::i_and(bitpos, V::i_splat(31))), one);
+    V::m_and(live, V::i_eq(bit, one))
+}
+
+/// Bricked addresses of each lane's cell corners 0..8.
+#[inline(always)]
+fn corner_addresses<V: Lanes>(p: &Packet, c: &Cells<V>) -> [V::I; 8] {
+    let l = p.log2;
+    let mut local = V::i_splat(0);
+    let mut step = [V::i_splat(0); 3];
+    for a in 0..3 {
+        let mask = V::i_splat((1 << l[a]) - 1);
+        let la = V::i_and(c.ijk[a], mask);
+        let shift = [0, l[0], l[0] + l[1]][a];
+        local = V::i_or(local, V::i_shl(la, V::i_splat(shift)));
+        // The case bit of eq. (1) on this axis: the +1 neighbour crosses the face.
+        let across = V::i_eq(la, mask);
+        step[a] = V::i_select(across, V::i_splat(p.steps[a][1]), V::i_splat(p.steps[a][0]));
+    }
+    let base = V::i_or(V::i_shl(c.block, V::i_splat(l[0] + l[1] + l[2])), local);
+    let xy = V::i_add(step[0], step[1]);
+    [
+        base,
+        V::i_add(base, step[0]),
+        V::i_add(base, step[1]),
+        V::i_add(base, xy),
+        V::i_add(base, step[2]),
+        V::i_add(base, V::i_add(step[0], step[2])),
+        V::i_add(base, V::i_add(step[1], step[2])),
+        V::i_add(base, V::i_add(xy, step[2])),
+    ]
+}
+
+/// `interpolate::trilinear` on lanes (same operations, same order).
+#[inline(always)]
+fn trilinear_lanes<V: Lanes>(c: &[V::F; 8], f: &[V::F; 3]) -> V::F {
+    let lerp = |a: V::F, b: V::F, t: V::F| V::f_add(a, V::f_mul(V::f_sub(b, a), t));
+    let x00 = lerp(c[0], c[1], f[0]);
+    let x10 = lerp(c[2], c[3], f[0]);
+    let x01 = lerp(c[4], c[5], f[0]);
+    let x11 = lerp(c[6], c[7], f[0]);
+    let y0 = lerp(x00, x10, f[1]);
+    let y1 = lerp(x01, x11, f[1]);
+    lerp(y0, y1, f[2])
+}
+
+/// Iterates the set bits of `bits`.
+#[inline(always)]
+fn lanes_of(mut bits: u32) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let l = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            l
+        })
+    })
+}
+
+/// Marches every ray of `rays` (all in block `current`) until it finishes
+/// or leaves the block, `V::N` at a time; each ray is handed to `out` with
+/// its exit, in an order that depends on the lanes (the image does not).
+/// `processed` counts resampled samples, as in the scalar kernel.
+#[inline(always)]
+pub fn march_block<V: Lanes, G: Gradients>(
+    p: &Packet,
+    current: usize,
+    rays: &mut dyn Iterator<Item = RayState>,
+    grads: &mut G,
+    processed: &mut u64,
+    out: &mut dyn FnMut(RayState, Exit),
+) {
+    let n = V::N;
+    let blank = RayState {
+        ray: crate::ray::Ray {
+            o: [0.0; 3],
+            d: [0.0; 3],
+            count: 0,
+            to_eye: [0.0; 3],
+        },
+        m: 0,
+        pixel: 0,
+        acc: [0.0; 4],
+    };
+    let mut st = LaneState {
+        rays: [blank; MAX_LANES],
+        o: [[0.0; MAX_LANES]; 3],
+        d: [[0.0; MAX_LANES]; 3],
+        e: [[0.0; MAX_LANES]; 3],
+        m: [0; MAX_LANES],
+        count: [0; MAX_LANES],
+        acc: [[0.0; MAX_LANES]; 4],
+    };
+    let mut active = 0u32;
+    for lane in 0..n {
+        match rays.next() {
+            Some(s) => {
+                st.set(lane, s);
+                active |= 1 << lane;
+            }
+            None => break,
+        }
+    }
+    let composite = p.frame.blend == BlendMode::Composite;
+    let samples = p.layout.samples().as_ptr();
+    let entries = p.frame.table.entries().as_ptr().cast::<f32>();
+    let table_last = V::i_splat(p.frame.table.entries().len() as i32 - 1);
+    let table_lo = V::i_splat(p.frame.table.lo());
+    let (cells_cache, sat) = match (p.skip.cells, p.skip.sat) {
+        (Some(c), Some(s)) if composite => (Some(c), Some(s)),
+        _ => (None, None),
+    };
+    let zero_i = V::i_splat(0);
+    let one_i = V::i_splat(1);
+    let mut ijk = [[0i32; MAX_LANES]; 3];
+    let mut fr = [[0f32; MAX_LANES]; 3];
+    let mut blocks = [0i32; MAX_LANES];
+    let mut addr = [0i32; MAX_LANES];
+    let mut g = [[0f32; MAX_LANES]; 3];
+    while active != 0 {
+        let act = V::m_from_bits(active);
+        let m = V::i_load(&st.m);
+        let live = V::m_and(act, V::i_gt(V::i_load(&st.count), m));
+        let done = V::m_andnot(act, live);
+        let c = locate_lanes::<V>(p, &st);
+        // 1. Node skipping (composite only, as in the scalar kernel via Skip::OFF).
+        let visible_node = node_visible::<V>(p, &c, live);
+        let jump = V::m_andnot(live, visible_node);
+        // 2. Block bound.
+        let left = V::m_andnot(visible_node, V::i_eq(c.block, V::i_splat(current as i32)));
+        let mut sample = V::m_andnot(visible_node, left);
+        // 3. Gathers, SAT and invisibility cache.
+        let corner_addr = corner_addresses::<V>(p, &c);
+        let mut corners = [zero_i; 8];
+        for (k, a) in corner_addr.iter().enumerate() {
+            // SAFETY: cells of live lanes lie inside the volume (locate clamps
+            // to dims - 2), so every corner address is a sample of the
+            // layout; the padding sample covers the 32-bit load's upper half.
+            corners[k] = unsafe { V::gather_u16(samples, *a, sample) };
+        }
+        let advance = sample;
+        if let (Some(cache), Some(sat)) = (cells_cache, sat) {
+            let lo = corners.iter().fold(V::i_splat(i32::MAX), |a, &v| V::i_min(a, v));
+            let hi = corners.iter().fold(V::i_splat(0), |a, &v| V::i_max(a, v));
+            let prefix = sat.prefix();
+            let last = V::i_splat(prefix.len() as i32 - 2);
+            let clamp = |v: V::I| V::i_min(V::i_max(V::i_sub(v, V::i_splat(sat.lo())), zero_i), last);
+            // SAFETY: clamped to [0, len - 2], +1 at most len - 1.
+            let (pa, pb) = unsafe {
+                (
+                    V::gather_i32(prefix.as_ptr().cast(), clamp(lo), sample),
+                    V::gather_i32(prefix.as_ptr().cast(), V::i_add(clamp(hi), one_i), sample),
+                )
+            };
+            let sat_visible = V::i_gt(pb, pa);
+            V::i_store(corner_addr[0], &mut addr);
+            let mut cached = 0u32;
+            for lane in lanes_of(V::m_bits(sample)) {
+                let a = addr[lane] as usize;
+                if cache.is_invisible(a) {
+                    cached |= 1 << lane;
+                } else if V::m_bits(sat_visible) >> lane & 1 == 0 {
+                    cache.mark_invisible(a);
+                }
+            }
+            sample = V::m_andnot(V::m_and(sample, sat_visible), V::m_from_bits(cached));
+        }
+        *processed += V::m_bits(sample).count_ones() as u64;
+        let cf: [V::F; 8] = corners.map(V::f_from_i);
+        let value = trilinear_lanes::<V>(&cf, &c.f);
+        let mut acc: [V::F; 4] = std::array::from_fn(|k| V::f_load(&st.acc[k]));
+        let mut m_next = V::i_select(advance, V::i_add(m, one_i), m);
+        if composite {
+            let idx = V::i_min(
+                V::i_max(V::i_sub(V::f_trunc(V::f_add(value, V::f_splat(0.5))), table_lo), zero_i),
+                table_last,
+            );
+            let i4 = V::i_shl(idx, V::i_splat(2));
+            // SAFETY: idx is clamped to the table; 4 floats per entry.
+            let rgba: [V::F; 4] = std::array::from_fn(|k| unsafe { V::gather_f32(entries, V::i_add(i4, V::i_splat(k as i32)), sample) });
+            let vis = V::m_and(sample, V::f_gt(rgba[3], V::f_splat(0.0)));
+            let vis_bits = V::m_bits(vis);
+            if vis_bits != 0 {
+                let mut rgb = [rgba[0], rgba[1], rgba[2]];
+                if p.frame.shading {
+                    for a in 0..3 {
+                        V::i_store(c.ijk[a], &mut ijk[a]);
+                        V::f_store(c.f[a], &mut fr[a]);
+                    }
+                    for lane in lanes_of(vis_bits) {
+                        let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
+                        let corners = grads.corners(p.layout, i, j, k, p.frame.gradient);
+                        let gl = trilinear3(&corners, [fr[0][lane], fr[1][lane], fr[2][lane]]);
+                        for a in 0..3 {
+                            g[a][lane] = gl[a];
+                        }
+                    }
+                    rgb = shade_lanes::<V>(
+                        p,
+                        rgb,
+                        [0, 1, 2].map(|a| V::f_load(&g[a])),
+                        [0, 1, 2].map(|a| V::f_load(&st.e[a])),
+                        vis_bits,
+                    );
+                }
+                // composite::over
+                let w = V::f_mul(V::f_sub(V::f_splat(1.0), acc[3]), rgba[3]);
+                for k in 0..3 {
+                    acc[k] = V::f_select(vis, V::f_add(acc[k], V::f_mul(w, rgb[k])), acc[k]);
+                }
+                acc[3] = V::f_select(vis, V::f_add(acc[3], w), acc[3]);
+                let thr = p.frame.ert_threshold;
+                if thr < 1.0 {
+                    let term = V::m_and(vis, V::f_ge(acc[3], V::f_splat(thr)));
+                    m_next = V::i_select(term, V::i_load(&st.count), m_next);
+                }
+            }
+        } else {
+            // composite::project
+            let a0 = match p.frame.blend {
+                BlendMode::Mip => V::f_max(acc[0], value),
+                BlendMode::MinIp => V::f_min(acc[0], value),
+                _ => V::f_add(acc[0], value),
+            };
+            acc[0] = V::f_select(sample, a0, acc[0]);
+            acc[1] = V::f_select(sample, V::f_add(acc[1], V::f_splat(1.0)), acc[1]);
+        }
+        V::i_store(m_next, &mut st.m);
+        for (k, a) in acc.iter().enumerate() {
+            V::f_store(*a, &mut st.acc[k]);
+        }
+        // Rare per-lane events.
+        let jump_bits = V::m_bits(jump);
+        if jump_bits != 0 {
+            for a in 0..3 {
+                V::i_store(c.ijk[a], &mut ijk[a]);
+            }
+            for lane in lanes_of(jump_bits) {
+                let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
+                let next = match p.skip.invisible_node(i, j, k) {
+                    Some((lo, hi)) => skip_past(&st.rays[lane].ray, st.m[lane] as u32, lo, hi),
+                    None => st.m[lane] as u32 + 1, // unreachable: the finest node is invisible
+                };
+                st.m[lane] = next.min(i32::MAX as u32) as i32;
+            }
+        }
+        let exit_bits = V::m_bits(V::m_or(done, left));
+        if exit_bits != 0 {
+            V::i_store(c.block, &mut blocks);
+            let left_bits = V::m_bits(left);
+            for lane in lanes_of(exit_bits) {
+                let exit = if left_bits >> lane & 1 == 1 {
+                    Exit::Left(blocks[lane] as usize)
+                } else {
+                    Exit::Done
+                };
+                out(st.get(lane), exit);
+                match rays.next() {
+                    Some(s) => st.set(lane, s),
+                    None => active &= !(1 << lane),
+                }
+            }
+        }
+    }
+}
+
+/// `shading::lighting::shade` on lanes (same operations, same order).
+#[inline(always)]
+fn shade_lanes<V: Lanes>(p: &Packet, color: [V::F; 3], g: [V::F; 3], to_eye: [V::F; 3], lanes: u32) -> [V::F; 3] {
+    let m = &p.frame.rays.normal_from_gradient;
+    let l = &p.frame.lighting;
+    let s = V::f_splat;
+    let row = |r: usize| {
+        V::f_add(
+            V::f_add(V::f_mul(s(m[r][0]), g[0]), V::f_mul(s(m[r][1]), g[1])),
+            V::f_mul(s(m[r][2]), g[2]),
+        )
+    };
+    let n = [row(0), row(1), row(2)];
+    let len2 = V::f_add(V::f_add(V::f_mul(n[0], n[0]), V::f_mul(n[1], n[1])), V::f_mul(n[2], n[2]));
+    let dot = V::f_add(
+        V::f_add(V::f_mul(n[0], to_eye[0]), V::f_mul(n[1], to_eye[1])),
+        V::f_mul(n[2], to_eye[2]),
+    );
+    let cos = V::f_min(V::f_abs(V::f_div(dot, V::f_sqrt(len2))), s(1.0));
+    let spec = match p.spec_power {
+        Some(k) => powi::<V>(cos, k),
+        None => {
+            // Fractional powers: `powf` per lane (no lane pow here).
+            let mut c = [0f32; MAX_LANES];
+            V::f_store(cos, &mut c);
+            for lane in lanes_of(lanes) {
+                c[lane] = specular_term(c[lane], l.specular_power);
+            }
+            V::f_load(&c)
+        }
+    };
+    let lit = V::f_gt(len2, s(1e-12));
+    let diffuse = V::f_select(lit, cos, s(1.0));
+    let spec = V::f_select(lit, spec, s(0.0));
+    let k = V::f_add(s(l.ambient), V::f_mul(s(l.diffuse), diffuse));
+    let sp = V::f_mul(s(l.specular), spec);
+    color.map(|c| V::f_add(V::f_mul(c, k), sp))
+}
+
+/// Runs [`march_block`] at level `isa` (`Isa::Scalar` is not a packet level:
+/// it runs the portable lanes; the renderer calls the scalar kernel instead).
+///
+/// # Safety
+/// `isa` is supported by this CPU ([`Isa::supported`]).
+pub unsafe fn march_block_at<G: Gradients>(
+    isa: Isa,
+    p: &Packet,
+    current: usize,
+    rays: &mut dyn Iterator<Item = RayState>,
+    grads: &mut G,
+    processed: &mut u64,
+    out: &mut dyn FnMut(RayState, Exit),
+) {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: supported (the caller's contract).
+        Isa::Avx512 => unsafe { avx512_entry(p, current, rays, grads, processed, out) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: supported (the caller's contract).
+        Isa::Avx2 => unsafe { avx2_entry(p, current, rays, grads, processed, out) },
+        _ => march_block::<Portable, G>(p, current, rays, grads, processed, out),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn avx512_entry<G: Gradients>(
+    p: &Packet,
+    current: usize,
+    rays: &mut dyn Iterator<Item = RayState>,
+    grads: &mut G,
+    processed: &mut u64,
+    out: &mut dyn FnMut(RayState, Exit),
+) {
+    march_block::<crate::simd::avx512::Avx512, G>(p, current, rays, grads, processed, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn avx2_entry<G: Gradients>(
+    p: &Packet,
+    current: usize,
+    rays: &mut dyn Iterator<Item = RayState>,
+    grads: &mut G,
+    processed: &mut u64,
+    out: &mut dyn FnMut(RayState, Exit),
+) {
+    march_block::<crate::simd::avx2::Avx2, G>(p, current, rays, grads, processed, out)
+}
