@@ -205,6 +205,18 @@ fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a
             ms[l].push(t.elapsed().as_secs_f64() * 1e3);
         }
     }
+    // The bare fetch loop at each level (3 runs, best), over frame 0's rays.
+    let mut fetch = Vec::new();
+    for &isa in &levels {
+        let mut best = f64::INFINITY;
+        let mut n = 0;
+        for _ in 0..3 {
+            let (samples, secs, _) = r.fetch_loop(tf, &view(0), isa)?;
+            n = samples;
+            best = best.min(secs);
+        }
+        fetch.push(n as f64 / best / r.parallelism().cores as f64);
+    }
     let scalar = median(&ms[0]);
     let rows: Vec<serde_json::Value> = levels
         .iter()
@@ -220,6 +232,9 @@ fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a
                 "samples_per_s": samples[l] as f64 / total_s,
                 "samples_per_s_per_core": samples[l] as f64 / total_s / r.parallelism().cores as f64,
                 "speedup_vs_scalar": scalar / med,
+                "fetch_loop_samples_per_s_per_core": fetch[l],
+                // Cost of one processed sample of the full pipeline in bare fetch-loop samples.
+                "pipeline_cost_in_fetches": fetch[l] / (samples[l] as f64 / total_s / r.parallelism().cores as f64),
             })
         })
         .collect();
@@ -244,18 +259,21 @@ fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a
             a.frames
         );
         println!(
-            "{:<9} {:>5} {:>10} {:>8} {:>14} {:>8}",
-            "level", "lanes", "ms/frame", "fps", "Msamples/s", "speedup"
+            "{:<9} {:>5} {:>10} {:>8} {:>12} {:>8} {:>16} {:>10}",
+            "level", "lanes", "ms/frame", "fps", "Msamples/s", "speedup", "fetch Ms/s/core", "cost/fetch"
         );
         for row in &rows {
+            let f = |k: &str| row[k].as_f64().unwrap_or(0.0);
             println!(
-                "{:<9} {:>5} {:>10.2} {:>8.2} {:>14.1} {:>7.2}x",
+                "{:<9} {:>5} {:>10.2} {:>8.2} {:>12.1} {:>7.2}x {:>16.1} {:>10.1}",
                 row["isa"].as_str().unwrap_or(""),
                 row["lanes"],
-                row["median_ms"].as_f64().unwrap_or(0.0),
-                row["fps"].as_f64().unwrap_or(0.0),
-                row["samples_per_s"].as_f64().unwrap_or(0.0) / 1e6,
-                row["speedup_vs_scalar"].as_f64().unwrap_or(0.0)
+                f("median_ms"),
+                f("fps"),
+                f("samples_per_s") / 1e6,
+                f("speedup_vs_scalar"),
+                f("fetch_loop_samples_per_s_per_core") / 1e6,
+                f("pipeline_cost_in_fetches")
             );
         }
     }

@@ -34,6 +34,8 @@ pub enum RenderError {
     BadClipping(String),
     #[error(transparent)]
     Camera(#[from] CameraError),
+    #[error("{0}")]
+    Unsupported(String),
 }
 
 /// Everything a user can set about one rendering.

@@ -230,6 +230,42 @@ impl Renderer {
         }
     }
 
+    /// The bare trilinear-fetch loop at level `isa` over every sample of
+    /// this view's rays (no classification, skipping or compositing), on all
+    /// workers: `(samples, seconds, checksum)`. For benchmarks: the floor the
+    /// full pipeline's cost per sample is compared with.
+    pub fn fetch_loop(&self, tf: &TransferFunction, settings: &RenderSettings, isa: Isa) -> Result<(u64, f64, f64), RenderError> {
+        use rayon::prelude::*;
+        if !isa.supported() {
+            return Err(RenderError::Unsupported(UnsupportedIsa(isa).to_string()));
+        }
+        let frame = Frame::new(&self.info, tf, settings)?;
+        let Storage::Bricked(b, ..) = &self.storage else {
+            return Err(RenderError::Unsupported("the fetch loop needs the bricked layout".into()));
+        };
+        let skip = Skip::OFF;
+        let Some(pk) = Packet::new(b, &frame, &skip) else {
+            return Err(RenderError::Unsupported("volume too large for 32-bit lane addresses".into()));
+        };
+        let (w, h) = (frame.rays.width(), frame.rays.height());
+        let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
+        // Rays first (not timed), then the loop.
+        let rays: Vec<Vec<crate::ray::Ray>> = self.pool.install(|| {
+            (0..h)
+                .into_par_iter()
+                .map(|py| (0..w).map(|px| frame.rays.ray(px, py)).collect())
+                .collect()
+        });
+        let t = std::time::Instant::now();
+        let (n, sum) = self.pool.install(|| {
+            rays.par_iter()
+                // SAFETY: `isa` is supported (checked above).
+                .map(|row| unsafe { packet::fetch_loop_at(isa, &pk, &mut row.iter().copied()) })
+                .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+        });
+        Ok((n, t.elapsed().as_secs_f64(), sum))
+    }
+
     /// Renders one frame.
     pub fn render(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<Image, RenderError> {
         Ok(self.render_with_stats(tf, settings)?.0)
@@ -414,6 +450,9 @@ impl Renderer {
             // block holding its first sample.
             for py in (wk.index..h).step_by(workers) {
                 for px in 0..w {
+                    if setup.misses(py * w + px) {
+                        continue; // nothing visible on this pixel: no ray to set up
+                    }
                     let s = setup.state(frame, px, py, w);
                     if s.m >= s.ray.count {
                         continue;
@@ -537,6 +576,13 @@ struct Setup<'a> {
 }
 
 impl Setup<'_> {
+    /// Whether the entry-point buffer says pixel `i`'s ray meets no visible
+    /// node (its state would start at `m = count`), so it needn't be set up.
+    #[inline]
+    fn misses(&self, i: usize) -> bool {
+        self.entry.is_some_and(|e| !e.t[i].is_finite())
+    }
+
     /// The initial state of pixel (px, py)'s ray.
     #[inline]
     fn state(&self, frame: &Frame, px: usize, py: usize, w: usize) -> RayState {

@@ -296,3 +296,30 @@ fn bad_settings_are_errors() {
         assert!(reference::render(&v, &tf, &s).is_err(), "{s:?}");
     }
 }
+
+/// The bare fetch loop (benchmark floor) visits every sample of every ray at
+/// every kernel level and reads the same values (sums agree up to the order
+/// of f32 additions).
+#[test]
+fn fetch_loop_reads_the_same_samples_at_every_level() {
+    let volume = random_volume([37, 29, 41], 5, [1.0, 1.2, 0.8]);
+    let tf = random_tf(3);
+    let settings = RenderSettings {
+        width: 31,
+        height: 27,
+        view: ViewSettings {
+            azimuth: 33.0,
+            elevation: 21.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let r = Renderer::new(&volume, LayoutChoice::Bricked(BrickShape::new([8, 4, 16]).unwrap()));
+    let (n0, _, sum0) = r.fetch_loop(&tf, &settings, brickcast_core::simd::Isa::Scalar).unwrap();
+    assert!(n0 > 10_000, "{n0}");
+    for isa in brickcast_core::simd::Isa::available() {
+        let (n, _, sum) = r.fetch_loop(&tf, &settings, isa).unwrap();
+        assert_eq!(n, n0, "{isa}");
+        assert!((sum - sum0).abs() <= 1e-5 * sum0.abs(), "{isa}: {sum} vs {sum0}");
+    }
+}

@@ -365,6 +365,9 @@ pub fn march_block<V: Lanes, G: Gradients>(
                         V::i_store(c.ijk[a], &mut ijk[a]);
                         V::f_store(c.f[a], &mut fr[a]);
                     }
+                    // Per lane, from the worker's gradient cache: on lanes (gathering the
+                    // cache's presence bits and gradients) this measured 1.4x slower,
+                    // as few lanes of a packet are visible at once (BENCHMARKS.md).
                     for lane in lanes_of(vis_bits) {
                         let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
                         let corners = grads.corners(p.layout, i, j, k, p.frame.gradient);
@@ -373,13 +376,8 @@ pub fn march_block<V: Lanes, G: Gradients>(
                             g[a][lane] = gl[a];
                         }
                     }
-                    rgb = shade_lanes::<V>(
-                        p,
-                        rgb,
-                        [0, 1, 2].map(|a| V::f_load(&g[a])),
-                        [0, 1, 2].map(|a| V::f_load(&st.e[a])),
-                        vis_bits,
-                    );
+                    let gl = [0, 1, 2].map(|a| V::f_load(&g[a]));
+                    rgb = shade_lanes::<V>(p, rgb, gl, [0, 1, 2].map(|a| V::f_load(&st.e[a])), vis_bits);
                 }
                 // composite::over
                 let w = V::f_mul(V::f_sub(V::f_splat(1.0), acc[3]), rgba[3]);
@@ -530,4 +528,123 @@ unsafe fn avx2_entry<G: Gradients>(
     out: &mut dyn FnMut(RayState, Exit),
 ) {
     march_block::<crate::simd::avx2::Avx2, G>(p, current, rays, grads, processed, out)
+}
+
+/// The bare trilinear-fetch loop on lanes: every sample of every ray
+/// (position, cell, LUT-equivalent addressing, eight gathers, trilinear),
+/// nothing else — the cost floor the full pipeline is compared with in
+/// `brickcast bench --compare-isa`. Returns (samples, sum of the values).
+#[inline(always)]
+pub fn fetch_loop<V: Lanes>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
+    let blank = RayState {
+        ray: crate::ray::Ray {
+            o: [0.0; 3],
+            d: [0.0; 3],
+            count: 0,
+            to_eye: [0.0; 3],
+        },
+        m: 0,
+        pixel: 0,
+        acc: [0.0; 4],
+    };
+    let mut st = LaneState {
+        rays: [blank; MAX_LANES],
+        o: [[0.0; MAX_LANES]; 3],
+        d: [[0.0; MAX_LANES]; 3],
+        e: [[0.0; MAX_LANES]; 3],
+        m: [0; MAX_LANES],
+        count: [0; MAX_LANES],
+        acc: [[0.0; MAX_LANES]; 4],
+    };
+    let mut next = || loop {
+        match rays.next() {
+            Some(ray) if ray.count > 0 => return Some(RayState { ray, ..blank }),
+            Some(_) => continue,
+            None => return None,
+        }
+    };
+    let mut active = 0u32;
+    for lane in 0..V::N {
+        if let Some(s) = next() {
+            st.set(lane, s);
+            active |= 1 << lane;
+        }
+    }
+    let samples = p.layout.samples().as_ptr();
+    let mut sum = V::f_splat(0.0);
+    let mut total = 0f64;
+    let mut n = 0u64;
+    let one = V::i_splat(1);
+    while active != 0 {
+        let m = V::i_load(&st.m);
+        let live = V::m_and(V::m_from_bits(active), V::i_gt(V::i_load(&st.count), m));
+        let c = locate_lanes::<V>(p, &st);
+        let addr = corner_addresses::<V>(p, &c);
+        // SAFETY: as in `march_block`: live lanes' cells are inside the volume.
+        let corners: [V::F; 8] = addr.map(|a| V::f_from_i(unsafe { V::gather_u16(samples, a, live) }));
+        sum = V::f_select(live, V::f_add(sum, trilinear_lanes::<V>(&corners, &c.f)), sum);
+        n += V::m_bits(live).count_ones() as u64;
+        V::i_store(V::i_select(live, V::i_add(m, one), m), &mut st.m);
+        let done = V::m_bits(V::m_andnot(V::m_from_bits(active), live));
+        if done != 0 {
+            for lane in lanes_of(done) {
+                match next() {
+                    Some(s) => st.set(lane, s),
+                    None => active &= !(1 << lane),
+                }
+            }
+            // Keep the partial sums in range of f32 precision.
+            let mut a = [0f32; MAX_LANES];
+            V::f_store(sum, &mut a);
+            total += a[..V::N].iter().map(|&v| v as f64).sum::<f64>();
+            sum = V::f_splat(0.0);
+        }
+    }
+    (n, total)
+}
+
+/// [`fetch_loop`] at level `isa`; `Isa::Scalar` runs the scalar loop
+/// (`VoxelLayout::cell` + `trilinear`, one ray at a time).
+///
+/// # Safety
+/// `isa` is supported by this CPU.
+pub unsafe fn fetch_loop_at(isa: Isa, p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
+    match isa {
+        Isa::Scalar => {
+            let dims = p.layout.dims();
+            let (mut n, mut total) = (0u64, 0f64);
+            for ray in rays {
+                let mut sum = 0f32;
+                for m in 0..ray.count {
+                    let q = ray.position(m);
+                    let (i, fx) = crate::ray::locate(q[0], dims[0]);
+                    let (j, fy) = crate::ray::locate(q[1], dims[1]);
+                    let (k, fz) = crate::ray::locate(q[2], dims[2]);
+                    sum += crate::interpolate::trilinear(crate::interpolate::widen(p.layout.cell(i, j, k)), [fx, fy, fz]);
+                }
+                n += ray.count as u64;
+                total += sum as f64;
+            }
+            (n, total)
+        }
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: supported (the caller's contract).
+        Isa::Avx512 => unsafe { fetch_avx512(p, rays) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: supported (the caller's contract).
+        Isa::Avx2 => unsafe { fetch_avx2(p, rays) },
+        _ => fetch_loop::<Portable>(p, rays),
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn fetch_avx512(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
+    fetch_loop::<crate::simd::avx512::Avx512>(p, rays)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn fetch_avx2(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
+    fetch_loop::<crate::simd::avx2::Avx2>(p, rays)
 }
