@@ -64,6 +64,11 @@ pub struct BlockGradientCache {
     extent: [usize; 3],
     grads: Vec<[f32; 3]>,
     present: Vec<u64>,
+    /// The last cell asked for and its corners (consecutive samples of a ray
+    /// often share a cell). Gradients depend only on the grid point, so
+    /// this memo stays valid across rays and blocks.
+    memo_cell: [usize; 3],
+    memo: [[f32; 3]; 8],
 }
 
 impl BlockGradientCache {
@@ -76,6 +81,8 @@ impl BlockGradientCache {
             extent,
             grads: vec![[0.0; 3]; n],
             present: vec![0; n.div_ceil(64)],
+            memo_cell: [usize::MAX; 3],
+            memo: [[0.0; 3]; 8],
         }
     }
     /// Bytes used (gradients and presence bits).
@@ -87,6 +94,9 @@ impl BlockGradientCache {
 impl Gradients for BlockGradientCache {
     #[inline(always)]
     fn corners<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
+        if self.memo_cell == [i, j, k] {
+            return self.memo;
+        }
         let e = self.extent;
         let (li, lj, lk) = (i - self.origin[0], j - self.origin[1], k - self.origin[2]);
         let mut out = [[0f32; 3]; 8];
@@ -102,6 +112,8 @@ impl Gradients for BlockGradientCache {
             }
             *g = self.grads[idx];
         }
+        self.memo_cell = [i, j, k];
+        self.memo = out;
         out
     }
     fn enter_block(&mut self, origin: [usize; 3]) {

@@ -295,6 +295,12 @@ pub fn march_block<V: Lanes, G: Gradients>(
     let mut blocks = [0i32; MAX_LANES];
     let mut addr = [0i32; MAX_LANES];
     let mut g = [[0f32; MAX_LANES]; 3];
+    // Per lane, the last shaded cell (its base address) and its corner
+    // gradients: consecutive samples of a ray often share a cell (two per
+    // cell at half-voxel sampling). A gradient depends only on its grid
+    // point, so the memo needs no invalidation.
+    let mut memo_key = [-1i32; MAX_LANES];
+    let mut memo = [[[0f32; 3]; 8]; MAX_LANES];
     while active != 0 {
         let act = V::m_from_bits(active);
         let m = V::i_load(&st.m);
@@ -368,10 +374,14 @@ pub fn march_block<V: Lanes, G: Gradients>(
                     // Per lane, from the worker's gradient cache: on lanes (gathering the
                     // cache's presence bits and gradients) this measured 1.4x slower,
                     // as few lanes of a packet are visible at once (BENCHMARKS.md).
+                    V::i_store(corner_addr[0], &mut addr);
                     for lane in lanes_of(vis_bits) {
-                        let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
-                        let corners = grads.corners(p.layout, i, j, k, p.frame.gradient);
-                        let gl = trilinear3(&corners, [fr[0][lane], fr[1][lane], fr[2][lane]]);
+                        if memo_key[lane] != addr[lane] {
+                            let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
+                            memo[lane] = grads.corners(p.layout, i, j, k, p.frame.gradient);
+                            memo_key[lane] = addr[lane];
+                        }
+                        let gl = trilinear3(&memo[lane], [fr[0][lane], fr[1][lane], fr[2][lane]]);
                         for a in 0..3 {
                             g[a][lane] = gl[a];
                         }
