@@ -31,7 +31,6 @@
 
 use super::{skip_past, Exit, Gradients, RayState, Skip};
 use crate::composite::BlendMode;
-use crate::interpolate::trilinear3;
 use crate::render::Frame;
 use crate::shading::lighting::specular_term;
 use crate::simd::portable::Portable;
@@ -142,8 +141,10 @@ fn locate_lanes<V: Lanes>(p: &Packet, st: &LaneState) -> Cells<V> {
         ijk[a] = i;
         f[a] = f_clamp01::<V>(V::f_sub(x, V::f_from_i(i)));
     }
-    let l = p.log2.map(V::i_splat);
-    let bc = [0, 1, 2].map(|a| V::i_shr(ijk[a], l[a]));
+    let mut bc = ijk;
+    for a in 0..3 {
+        bc[a] = V::i_shr(ijk[a], V::i_splat(p.log2[a]));
+    }
     let block = V::i_add(
         bc[0],
         V::i_mul(V::i_splat(p.bricks[0]), V::i_add(bc[1], V::i_mul(V::i_splat(p.bricks[1]), bc[2]))),
@@ -210,10 +211,16 @@ fn corner_addresses<V: Lanes>(p: &Packet, c: &Cells<V>) -> [V::I; 8] {
     ]
 }
 
+/// `a + (b − a)·t` on lanes.
+#[inline(always)]
+fn lerp<V: Lanes>(a: V::F, b: V::F, t: V::F) -> V::F {
+    V::f_add(a, V::f_mul(V::f_sub(b, a), t))
+}
+
 /// `interpolate::trilinear` on lanes (same operations, same order).
 #[inline(always)]
 fn trilinear_lanes<V: Lanes>(c: &[V::F; 8], f: &[V::F; 3]) -> V::F {
-    let lerp = |a: V::F, b: V::F, t: V::F| V::f_add(a, V::f_mul(V::f_sub(b, a), t));
+    let lerp = lerp::<V>;
     let x00 = lerp(c[0], c[1], f[0]);
     let x10 = lerp(c[2], c[3], f[0]);
     let x01 = lerp(c[4], c[5], f[0]);
@@ -291,16 +298,16 @@ pub fn march_block<V: Lanes, G: Gradients>(
     let zero_i = V::i_splat(0);
     let one_i = V::i_splat(1);
     let mut ijk = [[0i32; MAX_LANES]; 3];
-    let mut fr = [[0f32; MAX_LANES]; 3];
     let mut blocks = [0i32; MAX_LANES];
     let mut addr = [0i32; MAX_LANES];
-    let mut g = [[0f32; MAX_LANES]; 3];
     // Per lane, the last shaded cell (its base address) and its corner
     // gradients: consecutive samples of a ray often share a cell (two per
     // cell at half-voxel sampling). A gradient depends only on its grid
     // point, so the memo needs no invalidation.
     let mut memo_key = [-1i32; MAX_LANES];
-    let mut memo = [[[0f32; 3]; 8]; MAX_LANES];
+    // Structure of arrays, `memo[axis][corner][lane]`, so that the trilinear
+    // interpolation of the gradients runs on lanes with plain loads.
+    let mut memo = [[[0f32; MAX_LANES]; 8]; 3];
     while active != 0 {
         let act = V::m_from_bits(active);
         let m = V::i_load(&st.m);
@@ -324,16 +331,23 @@ pub fn march_block<V: Lanes, G: Gradients>(
         }
         let advance = sample;
         if let (Some(cache), Some(sat)) = (cells_cache, sat) {
-            let lo = corners.iter().fold(V::i_splat(i32::MAX), |a, &v| V::i_min(a, v));
-            let hi = corners.iter().fold(V::i_splat(0), |a, &v| V::i_max(a, v));
+            let (mut lo, mut hi) = (corners[0], corners[0]);
+            for &v in &corners[1..] {
+                lo = V::i_min(lo, v);
+                hi = V::i_max(hi, v);
+            }
             let prefix = sat.prefix();
             let last = V::i_splat(prefix.len() as i32 - 2);
-            let clamp = |v: V::I| V::i_min(V::i_max(V::i_sub(v, V::i_splat(sat.lo())), zero_i), last);
+            let base = V::i_splat(sat.lo());
+            let (lo, hi) = (
+                V::i_min(V::i_max(V::i_sub(lo, base), zero_i), last),
+                V::i_min(V::i_max(V::i_sub(hi, base), zero_i), last),
+            );
             // SAFETY: clamped to [0, len - 2], +1 at most len - 1.
             let (pa, pb) = unsafe {
                 (
-                    V::gather_i32(prefix.as_ptr().cast(), clamp(lo), sample),
-                    V::gather_i32(prefix.as_ptr().cast(), V::i_add(clamp(hi), one_i), sample),
+                    V::gather_i32(prefix.as_ptr().cast(), lo, sample),
+                    V::gather_i32(prefix.as_ptr().cast(), V::i_add(hi, one_i), sample),
                 )
             };
             let sat_visible = V::i_gt(pb, pa);
@@ -350,9 +364,15 @@ pub fn march_block<V: Lanes, G: Gradients>(
             sample = V::m_andnot(V::m_and(sample, sat_visible), V::m_from_bits(cached));
         }
         *processed += V::m_bits(sample).count_ones() as u64;
-        let cf: [V::F; 8] = corners.map(V::f_from_i);
+        let mut cf = [V::f_splat(0.0); 8];
+        for n in 0..8 {
+            cf[n] = V::f_from_i(corners[n]);
+        }
         let value = trilinear_lanes::<V>(&cf, &c.f);
-        let mut acc: [V::F; 4] = std::array::from_fn(|k| V::f_load(&st.acc[k]));
+        let mut acc = [V::f_splat(0.0); 4];
+        for k in 0..4 {
+            acc[k] = V::f_load(&st.acc[k]);
+        }
         let mut m_next = V::i_select(advance, V::i_add(m, one_i), m);
         if composite {
             let idx = V::i_min(
@@ -360,8 +380,11 @@ pub fn march_block<V: Lanes, G: Gradients>(
                 table_last,
             );
             let i4 = V::i_shl(idx, V::i_splat(2));
-            // SAFETY: idx is clamped to the table; 4 floats per entry.
-            let rgba: [V::F; 4] = std::array::from_fn(|k| unsafe { V::gather_f32(entries, V::i_add(i4, V::i_splat(k as i32)), sample) });
+            let mut rgba = [V::f_splat(0.0); 4];
+            for (k, v) in rgba.iter_mut().enumerate() {
+                // SAFETY: idx is clamped to the table; 4 floats per entry.
+                *v = unsafe { V::gather_f32(entries, V::i_add(i4, V::i_splat(k as i32)), sample) };
+            }
             let vis = V::m_and(sample, V::f_gt(rgba[3], V::f_splat(0.0)));
             let vis_bits = V::m_bits(vis);
             if vis_bits != 0 {
@@ -369,25 +392,37 @@ pub fn march_block<V: Lanes, G: Gradients>(
                 if p.frame.shading {
                     for a in 0..3 {
                         V::i_store(c.ijk[a], &mut ijk[a]);
-                        V::f_store(c.f[a], &mut fr[a]);
                     }
-                    // Per lane, from the worker's gradient cache: on lanes (gathering the
-                    // cache's presence bits and gradients) this measured 1.4x slower,
-                    // as few lanes of a packet are visible at once (BENCHMARKS.md).
+                    // Corner gradients per lane from the worker's gradient cache (on
+                    // lanes, gathering the cache's presence bits and gradients measured
+                    // 1.4x slower: few lanes of a packet miss the memo at once).
                     V::i_store(corner_addr[0], &mut addr);
                     for lane in lanes_of(vis_bits) {
                         if memo_key[lane] != addr[lane] {
                             let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
-                            memo[lane] = grads.corners(p.layout, i, j, k, p.frame.gradient);
+                            let corners = grads.corners(p.layout, i, j, k, p.frame.gradient);
+                            for (n, gn) in corners.iter().enumerate() {
+                                for a in 0..3 {
+                                    memo[a][n][lane] = gn[a];
+                                }
+                            }
                             memo_key[lane] = addr[lane];
                         }
-                        let gl = trilinear3(&memo[lane], [fr[0][lane], fr[1][lane], fr[2][lane]]);
-                        for a in 0..3 {
-                            g[a][lane] = gl[a];
-                        }
                     }
-                    let gl = [0, 1, 2].map(|a| V::f_load(&g[a]));
-                    rgb = shade_lanes::<V>(p, rgb, gl, [0, 1, 2].map(|a| V::f_load(&st.e[a])), vis_bits);
+                    // interpolate::trilinear3 on lanes.
+                    // (Plain loops: closures of `array::map` may not inline into the
+                    // `#[target_feature]` entry points, and lane ops outside them are calls.)
+                    let mut gl = [V::f_splat(0.0); 3];
+                    let mut eye = [V::f_splat(0.0); 3];
+                    for a in 0..3 {
+                        let mut cg = [V::f_splat(0.0); 8];
+                        for n in 0..8 {
+                            cg[n] = V::f_load(&memo[a][n]);
+                        }
+                        gl[a] = trilinear_lanes::<V>(&cg, &c.f);
+                        eye[a] = V::f_load(&st.e[a]);
+                    }
+                    rgb = shade_lanes::<V>(p, rgb, gl, eye, vis_bits);
                 }
                 // composite::over
                 let w = V::f_mul(V::f_sub(V::f_splat(1.0), acc[3]), rgba[3]);
@@ -456,13 +491,13 @@ fn shade_lanes<V: Lanes>(p: &Packet, color: [V::F; 3], g: [V::F; 3], to_eye: [V:
     let m = &p.frame.rays.normal_from_gradient;
     let l = &p.frame.lighting;
     let s = V::f_splat;
-    let row = |r: usize| {
-        V::f_add(
+    let mut n = g;
+    for (r, nr) in n.iter_mut().enumerate() {
+        *nr = V::f_add(
             V::f_add(V::f_mul(s(m[r][0]), g[0]), V::f_mul(s(m[r][1]), g[1])),
             V::f_mul(s(m[r][2]), g[2]),
-        )
-    };
-    let n = [row(0), row(1), row(2)];
+        );
+    }
     let len2 = V::f_add(V::f_add(V::f_mul(n[0], n[0]), V::f_mul(n[1], n[1])), V::f_mul(n[2], n[2]));
     let dot = V::f_add(
         V::f_add(V::f_mul(n[0], to_eye[0]), V::f_mul(n[1], to_eye[1])),
@@ -486,7 +521,11 @@ fn shade_lanes<V: Lanes>(p: &Packet, color: [V::F; 3], g: [V::F; 3], to_eye: [V:
     let spec = V::f_select(lit, spec, s(0.0));
     let k = V::f_add(s(l.ambient), V::f_mul(s(l.diffuse), diffuse));
     let sp = V::f_mul(s(l.specular), spec);
-    color.map(|c| V::f_add(V::f_mul(c, k), sp))
+    let mut out = color;
+    for o in out.iter_mut() {
+        *o = V::f_add(V::f_mul(*o, k), sp);
+    }
+    out
 }
 
 /// Runs [`march_block`] at level `isa` (`Isa::Scalar` is not a packet level:
@@ -591,7 +630,11 @@ pub fn fetch_loop<V: Lanes>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ra
         let c = locate_lanes::<V>(p, &st);
         let addr = corner_addresses::<V>(p, &c);
         // SAFETY: as in `march_block`: live lanes' cells are inside the volume.
-        let corners: [V::F; 8] = addr.map(|a| V::f_from_i(unsafe { V::gather_u16(samples, a, live) }));
+        let mut corners = [V::f_splat(0.0); 8];
+        for n in 0..8 {
+            // SAFETY: as in `march_block`: live lanes' cells are inside the volume.
+            corners[n] = V::f_from_i(unsafe { V::gather_u16(samples, addr[n], live) });
+        }
         sum = V::f_select(live, V::f_add(sum, trilinear_lanes::<V>(&corners, &c.f)), sum);
         n += V::m_bits(live).count_ones() as u64;
         V::i_store(V::i_select(live, V::i_add(m, one), m), &mut st.m);
