@@ -182,12 +182,44 @@ fn node_visible<V: Lanes>(p: &Packet, c: &Cells<V>, live: V::M) -> V::M {
     V::m_and(live, V::i_eq(bit, one))
 }
 
-/// Bricked addresses of each lane's cell corners 0..8.
+/// The stored values at each lane's cell corners 0..8 (lanes in `m`).
+/// Corners 2n and 2n+1 are x neighbours: adjacent samples unless the cell
+/// is on the brick's x face, so one 32-bit gather reads both; lanes on the
+/// face (one cell in 2^log2x) get their odd corners from a second gather.
 #[inline(always)]
-fn corner_addresses<V: Lanes>(p: &Packet, c: &Cells<V>) -> [V::I; 8] {
+fn gather_cell<V: Lanes>(p: &Packet, c: &Cells<V>, m: V::M) -> ([V::I; 8], V::I) {
+    let (addr, across_x) = corner_addresses::<V>(p, c);
+    let samples = p.layout.samples().as_ptr();
+    let low = V::i_splat(0xFFFF);
+    let sixteen = V::i_splat(16);
+    let mut v = [V::i_splat(0); 8];
+    for pair in 0..4 {
+        // SAFETY: cells of live lanes lie inside the volume (locate clamps to
+        // dims - 2), so every corner address is a sample of the layout, and
+        // the sample after it exists (at worst the layout's padding sample).
+        let both = unsafe { V::gather_u16x2(samples, addr[2 * pair], m) };
+        v[2 * pair] = V::i_and(both, low);
+        v[2 * pair + 1] = V::i_shr(both, sixteen);
+    }
+    let face = V::m_and(m, across_x);
+    if V::m_bits(face) != 0 {
+        for pair in 0..4 {
+            // SAFETY: as above.
+            let odd = unsafe { V::gather_u16(samples, addr[2 * pair + 1], face) };
+            v[2 * pair + 1] = V::i_select(face, odd, v[2 * pair + 1]);
+        }
+    }
+    (v, addr[0])
+}
+
+/// Bricked addresses of each lane's cell corners 0..8, and the lanes whose
+/// cell lies on the brick's +x face.
+#[inline(always)]
+fn corner_addresses<V: Lanes>(p: &Packet, c: &Cells<V>) -> ([V::I; 8], V::M) {
     let l = p.log2;
     let mut local = V::i_splat(0);
     let mut step = [V::i_splat(0); 3];
+    let mut across_x = V::m_from_bits(0);
     for a in 0..3 {
         let mask = V::i_splat((1 << l[a]) - 1);
         let la = V::i_and(c.ijk[a], mask);
@@ -196,10 +228,13 @@ fn corner_addresses<V: Lanes>(p: &Packet, c: &Cells<V>) -> [V::I; 8] {
         // The case bit of eq. (1) on this axis: the +1 neighbour crosses the face.
         let across = V::i_eq(la, mask);
         step[a] = V::i_select(across, V::i_splat(p.steps[a][1]), V::i_splat(p.steps[a][0]));
+        if a == 0 {
+            across_x = across;
+        }
     }
     let base = V::i_or(V::i_shl(c.block, V::i_splat(l[0] + l[1] + l[2])), local);
     let xy = V::i_add(step[0], step[1]);
-    [
+    let addr = [
         base,
         V::i_add(base, step[0]),
         V::i_add(base, step[1]),
@@ -208,7 +243,8 @@ fn corner_addresses<V: Lanes>(p: &Packet, c: &Cells<V>) -> [V::I; 8] {
         V::i_add(base, V::i_add(step[0], step[2])),
         V::i_add(base, V::i_add(step[1], step[2])),
         V::i_add(base, V::i_add(xy, step[2])),
-    ]
+    ];
+    (addr, across_x)
 }
 
 /// `a + (b − a)·t` on lanes.
@@ -287,7 +323,6 @@ pub fn march_block<V: Lanes, G: Gradients>(
         }
     }
     let composite = p.frame.blend == BlendMode::Composite;
-    let samples = p.layout.samples().as_ptr();
     let entries = p.frame.table.entries().as_ptr().cast::<f32>();
     let table_last = V::i_splat(p.frame.table.entries().len() as i32 - 1);
     let table_lo = V::i_splat(p.frame.table.lo());
@@ -321,14 +356,7 @@ pub fn march_block<V: Lanes, G: Gradients>(
         let left = V::m_andnot(visible_node, V::i_eq(c.block, V::i_splat(current as i32)));
         let mut sample = V::m_andnot(visible_node, left);
         // 3. Gathers, SAT and invisibility cache.
-        let corner_addr = corner_addresses::<V>(p, &c);
-        let mut corners = [zero_i; 8];
-        for (k, a) in corner_addr.iter().enumerate() {
-            // SAFETY: cells of live lanes lie inside the volume (locate clamps
-            // to dims - 2), so every corner address is a sample of the
-            // layout; the padding sample covers the 32-bit load's upper half.
-            corners[k] = unsafe { V::gather_u16(samples, *a, sample) };
-        }
+        let (corners, base_addr) = gather_cell::<V>(p, &c, sample);
         let advance = sample;
         if let (Some(cache), Some(sat)) = (cells_cache, sat) {
             let (mut lo, mut hi) = (corners[0], corners[0]);
@@ -351,7 +379,7 @@ pub fn march_block<V: Lanes, G: Gradients>(
                 )
             };
             let sat_visible = V::i_gt(pb, pa);
-            V::i_store(corner_addr[0], &mut addr);
+            V::i_store(base_addr, &mut addr);
             let mut cached = 0u32;
             for lane in lanes_of(V::m_bits(sample)) {
                 let a = addr[lane] as usize;
@@ -396,7 +424,7 @@ pub fn march_block<V: Lanes, G: Gradients>(
                     // Corner gradients per lane from the worker's gradient cache (on
                     // lanes, gathering the cache's presence bits and gradients measured
                     // 1.4x slower: few lanes of a packet miss the memo at once).
-                    V::i_store(corner_addr[0], &mut addr);
+                    V::i_store(base_addr, &mut addr);
                     for lane in lanes_of(vis_bits) {
                         if memo_key[lane] != addr[lane] {
                             let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
@@ -619,7 +647,6 @@ pub fn fetch_loop<V: Lanes>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ra
             active |= 1 << lane;
         }
     }
-    let samples = p.layout.samples().as_ptr();
     let mut sum = V::f_splat(0.0);
     let mut total = 0f64;
     let mut n = 0u64;
@@ -628,12 +655,10 @@ pub fn fetch_loop<V: Lanes>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ra
         let m = V::i_load(&st.m);
         let live = V::m_and(V::m_from_bits(active), V::i_gt(V::i_load(&st.count), m));
         let c = locate_lanes::<V>(p, &st);
-        let addr = corner_addresses::<V>(p, &c);
-        // SAFETY: as in `march_block`: live lanes' cells are inside the volume.
+        let (cell, _) = gather_cell::<V>(p, &c, live);
         let mut corners = [V::f_splat(0.0); 8];
         for n in 0..8 {
-            // SAFETY: as in `march_block`: live lanes' cells are inside the volume.
-            corners[n] = V::f_from_i(unsafe { V::gather_u16(samples, addr[n], live) });
+            corners[n] = V::f_from_i(cell[n]);
         }
         sum = V::f_select(live, V::f_add(sum, trilinear_lanes::<V>(&corners, &c.f)), sum);
         n += V::m_bits(live).count_ones() as u64;

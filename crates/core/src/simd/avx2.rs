@@ -192,4 +192,9 @@ unsafe impl Lanes for Avx2 {
             _mm256_and_si256(v, _mm256_set1_epi32(0xFFFF))
         }
     }
+    #[inline(always)]
+    unsafe fn gather_u16x2(base: *const u16, idx: __m256i, m: __m256i) -> __m256i {
+        // SAFETY: as gather_u16.
+        unsafe { _mm256_mask_i32gather_epi32::<2>(_mm256_setzero_si256(), base.cast(), idx, m) }
+    }
 }

@@ -191,4 +191,9 @@ unsafe impl Lanes for Avx512 {
             _mm512_and_si512(v, _mm512_set1_epi32(0xFFFF))
         }
     }
+    #[inline(always)]
+    unsafe fn gather_u16x2(base: *const u16, idx: __m512i, m: __mmask16) -> __m512i {
+        // SAFETY: as gather_u16.
+        unsafe { _mm512_mask_i32gather_epi32::<2>(_mm512_setzero_si512(), m, idx, base.cast()) }
+    }
 }

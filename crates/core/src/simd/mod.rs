@@ -221,6 +221,11 @@ pub unsafe trait Lanes: Copy {
     /// # Safety
     /// `base + idx` and `base + idx + 1` are valid `u16`s for every lane in `m`.
     unsafe fn gather_u16(base: *const u16, idx: Self::I, m: Self::M) -> Self::I;
+    /// `base[idx] | base[idx + 1] << 16`: two neighbouring samples in one load.
+    ///
+    /// # Safety
+    /// As [`Lanes::gather_u16`].
+    unsafe fn gather_u16x2(base: *const u16, idx: Self::I, m: Self::M) -> Self::I;
 }
 
 /// `x.powi(n)` for `n >= 0` lane-wise, with the multiplications
@@ -338,6 +343,13 @@ mod tests {
         // SAFETY: every index + 1 < table.len().
         unsafe {
             V::i_store(V::gather_u16(table.as_ptr(), V::i_load(&idx), m), &mut io);
+            let mut pair = [0i32; MAX_LANES];
+            V::i_store(V::gather_u16x2(table.as_ptr(), V::i_load(&idx), m), &mut pair);
+            for n in 0..V::N {
+                let on = V::m_bits(m) >> n & 1 == 1;
+                let want = table[idx[n] as usize] as u32 | (table[idx[n] as usize + 1] as u32) << 16;
+                assert_eq!(pair[n] as u32, if on { want } else { 0 });
+            }
             V::f_store(V::gather_f32(ftable.as_ptr(), V::i_load(&idx), m), &mut fo);
         }
         let bits = V::m_bits(m);

@@ -217,4 +217,15 @@ unsafe impl Lanes for Portable {
             }
         })
     }
+    #[inline(always)]
+    unsafe fn gather_u16x2(base: *const u16, idx: Self::I, m: u32) -> Self::I {
+        // SAFETY: as above, idx + 1 included.
+        std::array::from_fn(|n| {
+            if m >> n & 1 == 1 {
+                unsafe { (*base.offset(idx[n] as isize) as u32 | (*base.offset(idx[n] as isize + 1) as u32) << 16) as i32 }
+            } else {
+                0
+            }
+        })
+    }
 }
