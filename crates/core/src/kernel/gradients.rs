@@ -12,6 +12,12 @@ use crate::volume::VoxelLayout;
 /// Supplies the gradients at the eight corners of cell (i, j, k).
 pub trait Gradients {
     fn corners<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8];
+    /// Like [`Self::corners`] for a caller that keeps its own memo of the
+    /// last cell (the packet kernel, per lane): skips this cache's memo.
+    #[inline(always)]
+    fn corners_unmemoized<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
+        self.corners(layout, i, j, k, est)
+    }
     /// A new ray starts (cell caches forget their cell).
     fn start_ray(&mut self) {}
     /// Processing moves to the block with voxel origin `origin`.
@@ -97,6 +103,13 @@ impl Gradients for BlockGradientCache {
         if self.memo_cell == [i, j, k] {
             return self.memo;
         }
+        let out = self.corners_unmemoized(layout, i, j, k, est);
+        self.memo_cell = [i, j, k];
+        self.memo = out;
+        out
+    }
+    #[inline(always)]
+    fn corners_unmemoized<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
         let e = self.extent;
         let (li, lj, lk) = (i - self.origin[0], j - self.origin[1], k - self.origin[2]);
         let mut out = [[0f32; 3]; 8];
@@ -112,8 +125,6 @@ impl Gradients for BlockGradientCache {
             }
             *g = self.grads[idx];
         }
-        self.memo_cell = [i, j, k];
-        self.memo = out;
         out
     }
     fn enter_block(&mut self, origin: [usize; 3]) {

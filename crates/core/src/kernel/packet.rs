@@ -428,7 +428,7 @@ pub fn march_block<V: Lanes, G: Gradients>(
                     for lane in lanes_of(vis_bits) {
                         if memo_key[lane] != addr[lane] {
                             let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
-                            let corners = grads.corners(p.layout, i, j, k, p.frame.gradient);
+                            let corners = grads.corners_unmemoized(p.layout, i, j, k, p.frame.gradient);
                             for (n, gn) in corners.iter().enumerate() {
                                 for a in 0..3 {
                                     memo[a][n][lane] = gn[a];
