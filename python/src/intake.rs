@@ -11,7 +11,7 @@
 //! whatever the dtype.
 //!
 //! Stored values and mappings per dtype are those of the CLI's raw loader
-//! (`brickcast_io::raw::decode_samples`), so an array and the same bytes read
+//! (`brickcast_io`'s `stream::decode`), so an array and the same bytes read
 //! by `brickcast render --raw-type` give the same volume:
 //!
 //! | dtype | stored | mapping |

@@ -3,8 +3,12 @@
 //! Every loader validates at the boundary: header fields are checked against
 //! each other and against the file's actual size *before* any allocation is
 //! sized by them, and every failure is an [`Error`] naming the file and the
-//! problem. Every writer writes to a temporary name in the target directory
-//! and renames, so nothing is left half-written.
+//! problem. Samples are then streamed from the file (or its decompressor) in
+//! bounded chunks straight into the volume's `u16` samples, so a load peaks
+//! at the volume plus one chunk, never the file's bytes next to the volume
+//! (`stream`; DICOM decodes each file straight into its slices). Every
+//! writer writes to a temporary name in the target directory and renames, so
+//! nothing is left half-written.
 //!
 //! All loaders produce one coordinate convention: patient LPS millimetres, as
 //! DICOM and ITK (see `brickcast_core::volume`).
@@ -22,7 +26,7 @@ mod nifti2;
 pub mod nrrd;
 pub mod png_out;
 pub mod raw;
-mod scaled;
+mod stream;
 
 pub use error::{Error, ErrorKind};
 pub use raw::{DType, Endian, RawOptions};

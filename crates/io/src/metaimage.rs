@@ -5,6 +5,10 @@
 //! spacing, direction, data span against the file size — or, for
 //! `CompressedData = True`, the expected size against the most zlib can
 //! inflate the compressed bytes to) before the voxel buffer is allocated.
+//! The voxels of the frame are then streamed in chunks (from the file or
+//! through the zlib decoder) straight into the volume's samples
+//! (`crates/io/src/stream.rs`): the peak is the volume plus one chunk; float and
+//! 32-bit data are read (or inflated) twice, a range scan first.
 //!
 //! Geometry, as ITK reads it (`itkMetaImageIO.cxx`): `TransformMatrix` (alias
 //! `Rotation`, `Orientation`) lists the direction matrix **column by
@@ -31,6 +35,7 @@ use brickcast_core::Geometry;
 
 use crate::error::{Error, ErrorKind};
 use crate::raw::{DType, Endian};
+use crate::stream::{self, Sink, Values};
 use crate::{LoadOptions, Loaded, SourceInfo};
 
 /// Longest header accepted (a MetaImage header is a few hundred bytes).
@@ -164,7 +169,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     let header_size: Option<i64> = h.parse("HeaderSize")?;
     let what = || format!("DimSize {dim_size:?} of {type_name}");
 
-    let bytes = if compressed {
+    // Where the frame's bytes are, checked before anything is allocated.
+    let span = if compressed {
         let start = if local {
             header_len
         } else {
@@ -190,7 +196,11 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
                 ),
             ));
         }
-        inflate_frame(&data_path, start, stored, frame as u64 * frame_bytes, frame_bytes)?
+        Span::Zlib {
+            start,
+            stored,
+            skip: frame as u64 * frame_bytes,
+        }
     } else {
         let start = match (local, header_size) {
             (true, _) => header_len,
@@ -204,11 +214,17 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         };
         let start = start + frame as u64 * frame_bytes;
         crate::raw::check_span(&data_path, start, frame_bytes, file_len, what)?;
-        crate::raw::read_span(&data_path, start, frame_bytes)?
+        Span::Raw { start }
     };
-    let volume = crate::scaled::decode_scaled(&bytes, dtype, endian, dims, geometry, 1.0, 0.0)
-        .map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
-    drop(bytes);
+    let values = Values::Scaled {
+        slope: 1.0,
+        intercept: 0.0,
+    };
+    let volume = stream::decode(dtype, endian, dims, geometry, values, voxels, &mut |sink| match span {
+        Span::Zlib { start, stored, skip } => inflate_frame(&data_path, start, stored, skip, frame_bytes, sink),
+        Span::Raw { start } => crate::raw::stream_span(&data_path, start, frame_bytes, sink),
+    })
+    .map_err(|e| e.at(path))?;
     Ok(Loaded {
         volume,
         info: SourceInfo {
@@ -222,29 +238,42 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     })
 }
 
-/// Inflates the zlib stream of `stored` bytes at `start` and returns the
-/// `len` bytes at `skip` of its output (one frame).
-fn inflate_frame(path: &Path, start: u64, stored: u64, skip: u64, len: u64) -> Result<Vec<u8>, Error> {
+/// Where a frame's bytes are in the data file.
+#[derive(Clone, Copy)]
+enum Span {
+    /// Uncompressed, from byte `start`.
+    Raw { start: u64 },
+    /// The zlib stream of `stored` bytes at `start`; the frame is `skip`
+    /// bytes into its output.
+    Zlib { start: u64, stored: u64, skip: u64 },
+}
+
+/// Inflates the zlib stream of `stored` bytes at `start` and streams the
+/// `len` bytes at `skip` of its output (one frame) to `sink`.
+fn inflate_frame(path: &Path, start: u64, stored: u64, skip: u64, len: u64, sink: &mut Sink<'_>) -> Result<(), Error> {
     use std::io::{Seek, SeekFrom};
     let mut f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     f.seek(SeekFrom::Start(start)).map_err(|e| Error::io(path, e))?;
     let mut z = flate2::read::ZlibDecoder::new(std::io::BufReader::new(f.take(stored)));
     let bad = |e: std::io::Error| Error::invalid(path, format!("corrupt zlib data: {e}"));
     let skipped = std::io::copy(&mut (&mut z).take(skip), &mut std::io::sink()).map_err(bad)?;
-    let cap = usize::try_from(len).map_err(|_| Error::unsupported(path, format!("{len} bytes do not fit in memory")))?;
-    let mut out = Vec::with_capacity(cap);
-    z.take(len).read_to_end(&mut out).map_err(bad)?;
-    if skipped != skip || out.len() as u64 != len {
+    // A short stream is reported below, with what it held.
+    let got = if skipped == skip {
+        stream::pump(&mut z, len, sink).map_err(|(e, _)| bad(e))?
+    } else {
+        0
+    };
+    if skipped != skip || got != len {
         return Err(Error::truncated(
             path,
             format!(
                 "the compressed data inflate to {} bytes, the header needs {}",
-                skipped + out.len() as u64,
+                skipped + got,
                 skip + len
             ),
         ));
     }
-    Ok(out)
+    Ok(())
 }
 
 /// ITK element type names → brickcast's.

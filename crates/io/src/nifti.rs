@@ -8,7 +8,10 @@
 //! that every size is checked before anything is allocated: the data span
 //! against the file size (uncompressed), or against the largest output
 //! deflate can make of the compressed file (gzip: 1032 : 1), and at most one
-//! frame of a 4D file is ever read.
+//! frame of a 4D file is ever read. The frame is streamed in chunks (from
+//! the file or through the gzip decoder) straight into the volume's samples
+//! (`crates/io/src/stream.rs`): the peak is the volume plus one chunk; float and
+//! 32-bit data are read (or decompressed) twice, a range scan first.
 //!
 //! Geometry (NIfTI-1 §"3 methods"): the sform when `sform_code > 0`, else the
 //! qform (quaternion, `pixdim[0]` = qfac) when `qform_code > 0`, else
@@ -18,7 +21,7 @@
 //!
 //! Values: `scl_slope`/`scl_inter` when the slope is finite and non-zero
 //! (a zero slope means "unscaled", per the standard), through
-//! [`crate::scaled::decode_scaled`] — exact for 8/16-bit data, and HU-exact
+//! `stream::Values::Scaled` — exact for 8/16-bit data, and HU-exact
 //! (`SIGNED16`) for int16 CT with slope 1 and an integral intercept.
 
 use std::fs::File;
@@ -34,6 +37,7 @@ use crate::nifti2;
 
 use crate::error::{Error, ErrorKind};
 use crate::raw::{DType, Endian};
+use crate::stream::{self, Failed, Sink, Values};
 use crate::{LoadOptions, Loaded, SourceInfo};
 
 /// Largest output deflate produces per compressed byte (RFC 1951 limit,
@@ -169,9 +173,10 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     let offset = header.offset.clone().map_err(|m| Error::invalid(&hdr_path, m))?;
     let frame_bytes = voxels as u64 * dtype.size() as u64;
     // Saturating: a vox_offset of 2⁶⁴ or more (an f32 can say so) is past the
-    // end of any file, and read_voxels reports it (an overflow found by fuzzing).
+    // end of any file, and check_voxels reports it (an overflow found by fuzzing).
     let start = offset.saturating_add((frame as u64).saturating_mul(frame_bytes));
-    let bytes = read_voxels(&img_path, start, frame_bytes, dims, frames, name)?;
+    // Checked against the file size before anything is allocated.
+    check_voxels(&img_path, start, frame_bytes, dims, frames, name)?;
 
     // Scaling, then geometry.
     let (slope, inter) = (header.scl_slope, header.scl_inter);
@@ -186,11 +191,25 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     if (slope, inter) != (1.0, 0.0) {
         notes.push(format!("values scaled: value = stored × {slope} + {inter} (scl_slope, scl_inter)"));
     }
-    let (geometry, method) = geometry_of(&header).map_err(|m| Error::invalid(&hdr_path, m))?;
+    let values = Values::Scaled { slope, intercept: inter };
+    // The voxels are read before a bad geometry is reported, as ever: a
+    // read error wins over a geometry error, which wins over a volume error.
+    let geometry = geometry_of(&header);
+    let decoded = stream::decode(
+        dtype,
+        endian,
+        dims,
+        geometry.as_ref().map_or_else(|_| Geometry::default(), |(g, _)| *g),
+        values,
+        voxels,
+        &mut |sink| stream_voxels(&img_path, start, frame_bytes, dims, frames, name, sink),
+    );
+    if let Err(Failed::Read(e)) = decoded {
+        return Err(e);
+    }
+    let (_, method) = geometry.map_err(|m| Error::invalid(&hdr_path, m))?;
     notes.push(format!("geometry from the {method} (RAS converted to LPS)"));
-    let volume = crate::scaled::decode_scaled(&bytes, dtype, endian, dims, geometry, slope, inter)
-        .map_err(|e| Error::new(&hdr_path, ErrorKind::Volume(e)))?;
-    drop(bytes);
+    let volume = decoded.map_err(|e| e.at(&hdr_path))?;
     let description = String::from_utf8_lossy(&header.descrip).trim_end_matches('\0').trim().to_string();
     Ok(Loaded {
         volume,
@@ -276,15 +295,16 @@ fn read_header(path: &Path) -> Result<Header, Error> {
         .map_err(|e| Error::invalid(path, format!("NIfTI header: {e}")))
 }
 
-/// Reads the `len` bytes at `start` of the (possibly gzipped) image file.
-fn read_voxels(path: &Path, start: u64, len: u64, dims: [usize; 3], frames: usize, dtype: &str) -> Result<Vec<u8>, Error> {
+/// Checks that the `len` bytes at `start` of the (possibly gzipped) image
+/// file can exist: within the file (uncompressed), or within the most that
+/// deflate can make of the compressed bytes.
+fn check_voxels(path: &Path, start: u64, len: u64, dims: [usize; 3], frames: usize, dtype: &str) -> Result<(), Error> {
     let file_len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
     let what = || format!("dims {dims:?} × {frames} volume(s) of {dtype}");
     if !is_gz(path) {
-        crate::raw::check_span(path, start, len, file_len, what)?;
-        return crate::raw::read_span(path, start, len);
+        return crate::raw::check_span(path, start, len, file_len, what);
     }
-    // gzip: refuse a promise the compressed size cannot keep, then stream.
+    // gzip: refuse a promise the compressed size cannot keep.
     let need = start.saturating_add(len);
     if need > file_len.saturating_mul(DEFLATE_MAX_RATIO) + 4096 {
         return Err(Error::truncated(
@@ -295,7 +315,24 @@ fn read_voxels(path: &Path, start: u64, len: u64, dims: [usize; 3], frames: usiz
             ),
         ));
     }
-    let cap = usize::try_from(len).map_err(|_| Error::unsupported(path, format!("{len} bytes do not fit in memory")))?;
+    Ok(())
+}
+
+/// Streams the `len` bytes at `start` of the (possibly gzipped) image file
+/// to `sink`; [`check_voxels`] has passed.
+fn stream_voxels(
+    path: &Path,
+    start: u64,
+    len: u64,
+    dims: [usize; 3],
+    frames: usize,
+    dtype: &str,
+    sink: &mut Sink<'_>,
+) -> Result<(), Error> {
+    if !is_gz(path) {
+        return crate::raw::stream_span(path, start, len, sink);
+    }
+    let what = || format!("dims {dims:?} × {frames} volume(s) of {dtype}");
     let mut r = open_maybe_gz(path)?;
     let skipped = std::io::copy(&mut (&mut r).take(start), &mut std::io::sink()).map_err(|e| gz_error(path, e))?;
     if skipped < start {
@@ -304,19 +341,17 @@ fn read_voxels(path: &Path, start: u64, len: u64, dims: [usize; 3], frames: usiz
             format!("the decompressed file ends at byte {skipped}, before the voxels at {start}"),
         ));
     }
-    let mut bytes = Vec::with_capacity(cap);
-    r.take(len).read_to_end(&mut bytes).map_err(|e| gz_error(path, e))?;
-    if bytes.len() as u64 != len {
+    let got = stream::pump(&mut r, len, sink).map_err(|(e, _)| gz_error(path, e))?;
+    if got != len {
         return Err(Error::truncated(
             path,
             format!(
-                "{} need {len} bytes from byte {start}, the decompressed file has only {}",
-                what(),
-                bytes.len()
+                "{} need {len} bytes from byte {start}, the decompressed file has only {got}",
+                what()
             ),
         ));
     }
-    Ok(bytes)
+    Ok(())
 }
 
 fn gz_error(path: &Path, e: std::io::Error) -> Error {

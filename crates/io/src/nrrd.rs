@@ -23,7 +23,12 @@
 //! dims pass [`check_dims`] before any allocation; raw data is checked
 //! against the real file size, and compressed data is decompressed through
 //! `take(expected)` plus a one-byte probe, so a lying header or a gzip bomb
-//! cannot make us allocate more than the volume the header describes. Geometry comes out
+//! cannot make us allocate more than the volume the header describes (nor
+//! reserve more than the compressed bytes can inflate to). Raw and gzip
+//! data are streamed in chunks straight into the volume's samples
+//! (`crates/io/src/stream.rs`): the peak is the volume plus one chunk (wide types
+//! read, or decompress, the data twice). ASCII and hex text is read whole
+//! and decoded to bytes first (a text volume is small). Geometry comes out
 //! in LPS: RAS (and LAS) directions and origin are converted by negating x
 //! and y (x).
 
@@ -41,7 +46,9 @@ use flate2::Compression;
 
 use crate::atomic::write_atomic;
 use crate::error::{Error, ErrorKind};
-use crate::raw::{check_span, data_bytes, decode_samples, decode_u16, read_span, DType, Endian};
+use crate::nifti::DEFLATE_MAX_RATIO;
+use crate::raw::{check_span, data_bytes, stream_span, DType, Endian};
+use crate::stream::{self, Sink, Values};
 use crate::{Loaded, SourceInfo};
 
 /// Longest header we read: real headers are under 4 KiB; this bounds the
@@ -73,7 +80,6 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
 
     let expected = data_bytes(plan.voxels, h.dtype);
     let mut notes = plan.notes;
-    let bytes = source.read(&h, base, expected, &mut notes)?;
 
     // The text decoder produces little-endian bytes; hex and binary data are
     // in the header's byte order.
@@ -81,12 +87,35 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
         Encoding::Ascii => Endian::Little,
         _ => h.endian.unwrap_or_default(),
     };
-    let volume = match h.brickcast_mapping(&mut notes) {
-        Some(mapping) => Volume::new(plan.dims, decode_u16(&bytes, endian), mapping, plan.geometry),
-        None => decode_samples(&bytes, h.dtype, endian, plan.dims, plan.geometry),
-    }
-    .map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
-    drop(bytes);
+    // Its note follows the data's notes, as before streaming.
+    let mut mapping_notes = Vec::new();
+    let values = match h.brickcast_mapping(&mut mapping_notes) {
+        Some(mapping) => Values::Stored(mapping),
+        None => Values::Plain,
+    };
+    let decode = |reserve: usize, pass: &mut dyn FnMut(&mut Sink<'_>) -> Result<(), Error>| {
+        stream::decode(h.dtype, endian, plan.dims, plan.geometry, values, reserve, pass).map_err(|e| e.at(path))
+    };
+    let volume = match h.encoding {
+        Encoding::Ascii | Encoding::Hex => {
+            let bytes = source.read_text(&h, base, expected)?;
+            decode(plan.voxels, &mut |sink| {
+                stream::feed(&bytes, sink);
+                Ok(())
+            })?
+        }
+        Encoding::Raw | Encoding::Gzip => {
+            // Notes from the first pass only (wide types stream the data twice).
+            let mut first = true;
+            let reserve = source.reserve(&h, base, plan.voxels)?;
+            decode(reserve, &mut |sink| {
+                let mut scratch = Vec::new();
+                let pass_notes = if std::mem::take(&mut first) { &mut notes } else { &mut scratch };
+                source.stream(&h, base, expected, pass_notes, sink)
+            })?
+        }
+    };
+    notes.extend(mapping_notes);
 
     Ok(Loaded {
         volume,
@@ -973,9 +1002,10 @@ impl DataSource {
         Error::io(&self.path, e)
     }
 
-    /// Reads exactly `expected` sample bytes in file byte order, starting at
-    /// `base` (+ line skip, + byte skip).
-    fn read(&self, h: &Header, base: u64, expected: u64, notes: &mut Vec<String>) -> Result<Vec<u8>, Error> {
+    /// Opens the data file at `base` and skips `line skip` lines; returns the
+    /// reader, where the data (or the byte skip before it) starts, and the
+    /// file's length.
+    fn open(&self, h: &Header, base: u64) -> Result<(BufReader<File>, u64, u64), Error> {
         let file_len = std::fs::metadata(&self.path).map_err(|e| self.io(e))?.len();
         let mut file = File::open(&self.path).map_err(|e| self.io(e))?;
         file.seek(SeekFrom::Start(base)).map_err(|e| self.io(e))?;
@@ -984,10 +1014,34 @@ impl DataSource {
         let Some(skipped) = skipped else {
             return Err(self.truncated(format!("'line skip: {}' passes the end of the file", h.line_skip)));
         };
-        let start = base + skipped;
+        Ok((r, base + skipped, file_len))
+    }
+
+    /// Samples to allocate before streaming: all of them for raw data (its
+    /// span is checked against the file size first), at most what the
+    /// compressed bytes could inflate to for gzip (the buffer grows if the
+    /// ratio is real), so a lying header cannot size the allocation.
+    fn reserve(&self, h: &Header, base: u64, voxels: usize) -> Result<usize, Error> {
+        if h.encoding != Encoding::Gzip {
+            return Ok(voxels);
+        }
+        let file_len = std::fs::metadata(&self.path).map_err(|e| self.io(e))?.len();
+        let bound = file_len
+            .saturating_sub(base)
+            .saturating_mul(DEFLATE_MAX_RATIO)
+            .saturating_add(1 << 16)
+            / h.dtype.size() as u64;
+        Ok(voxels.min(usize::try_from(bound).unwrap_or(usize::MAX)))
+    }
+
+    /// Streams exactly `expected` sample bytes, in file byte order (ASCII:
+    /// little-endian), starting at `base` (+ line skip, + byte skip), to `sink`.
+    fn stream(&self, h: &Header, base: u64, expected: u64, notes: &mut Vec<String>, sink: &mut Sink<'_>) -> Result<(), Error> {
+        let (r, start, file_len) = self.open(h, base)?;
         let what = || format!("sizes {:?} of {}", h.sizes, h.dtype.name());
         match h.encoding {
             Encoding::Raw => {
+                drop(r);
                 let start = if h.byte_skip == -1 {
                     // The data are the last `expected` bytes of the file.
                     if expected > file_len - start {
@@ -1009,33 +1063,45 @@ impl DataSource {
                 if trailing > 0 {
                     notes.push(format!("{trailing} bytes after the data were ignored"));
                 }
-                read_span(&self.path, start, expected)
+                stream_span(&self.path, start, expected, sink)
             }
-            Encoding::Gzip => self.read_gzip(r, h.byte_skip as u64, expected, file_len.saturating_sub(start), notes),
+            Encoding::Gzip => self.stream_gzip(r, h.byte_skip as u64, expected, notes, sink),
             Encoding::Ascii | Encoding::Hex => {
-                let mut text = Vec::new();
-                // Bounded by the real file size.
-                r.read_to_end(&mut text).map_err(|e| self.io(e))?;
-                let text = text.get(h.byte_skip as usize..).unwrap_or(&[]);
-                if h.encoding == Encoding::Ascii {
-                    self.decode_ascii(text, h.dtype, expected)
-                } else {
-                    self.decode_hex(text, expected)
-                }
+                // `load` decodes text once itself; this keeps every encoding streamable.
+                drop(r);
+                let bytes = self.read_text(h, base, expected)?;
+                stream::feed(&bytes, sink);
+                Ok(())
             }
         }
     }
 
-    /// Decompresses at most `expected` bytes (plus a one-byte probe), so a bomb
-    /// cannot allocate more than the header's volume, and checks the length is exact.
-    fn read_gzip(
+    /// Reads ASCII or hex data whole and decodes it to exactly `expected`
+    /// bytes (little-endian for ASCII, the header's byte order for hex).
+    fn read_text(&self, h: &Header, base: u64, expected: u64) -> Result<Vec<u8>, Error> {
+        let (mut r, _, _) = self.open(h, base)?;
+        let mut text = Vec::new();
+        // Bounded by the real file size.
+        r.read_to_end(&mut text).map_err(|e| self.io(e))?;
+        let text = text.get(h.byte_skip as usize..).unwrap_or(&[]);
+        if h.encoding == Encoding::Ascii {
+            self.decode_ascii(text, h.dtype, expected)
+        } else {
+            self.decode_hex(text, expected)
+        }
+    }
+
+    /// Decompresses exactly `expected` bytes (plus a one-byte probe) to
+    /// `sink`, so a bomb cannot make us inflate more than the header's
+    /// volume, and checks the length is exact.
+    fn stream_gzip(
         &self,
         mut r: BufReader<File>,
         byte_skip: u64,
         expected: u64,
-        compressed: u64,
         notes: &mut Vec<String>,
-    ) -> Result<Vec<u8>, Error> {
+        sink: &mut Sink<'_>,
+    ) -> Result<(), Error> {
         let head = r.fill_buf().map_err(|e| self.io(e))?;
         if head.len() < 2 {
             return Err(self.truncated("the compressed data are missing or empty".into()));
@@ -1043,21 +1109,21 @@ impl DataSource {
         // Teem writes gzip; some writers wrap the deflate stream in zlib instead.
         let zlib = head[0] == 0x78 && (u16::from(head[0]) << 8 | u16::from(head[1])) % 31 == 0;
         if zlib {
-            return self.inflate(&mut ZlibDecoder::new(r), byte_skip, expected, compressed);
+            return self.inflate(&mut ZlibDecoder::new(r), byte_skip, expected, sink);
         }
         let mut members = GzMembers {
             dec: Some(GzDecoder::new(r)),
             junk: false,
         };
-        let bytes = self.inflate(&mut members, byte_skip, expected, compressed)?;
+        self.inflate(&mut members, byte_skip, expected, sink)?;
         if members.junk {
             notes.push("bytes after the last gzip member were ignored".into());
         }
-        Ok(bytes)
+        Ok(())
     }
 
-    /// Skips `byte_skip` decompressed bytes, then reads exactly `expected`.
-    fn inflate(&self, dec: &mut impl Read, byte_skip: u64, expected: u64, compressed: u64) -> Result<Vec<u8>, Error> {
+    /// Skips `byte_skip` decompressed bytes, then streams exactly `expected`.
+    fn inflate(&self, dec: &mut impl Read, byte_skip: u64, expected: u64, sink: &mut Sink<'_>) -> Result<(), Error> {
         let describe = |e: io::Error, got: u64| -> Error {
             match e.kind() {
                 io::ErrorKind::UnexpectedEof => self.truncated(format!(
@@ -1077,15 +1143,7 @@ impl DataSource {
                 )));
             }
         }
-        let cap = usize::try_from(expected)
-            .map_err(|_| Error::unsupported(&self.path, format!("{expected} bytes do not fit in memory on this platform")))?;
-        // Deflate expands at most ~1032:1: don't reserve more than the
-        // compressed bytes could produce (the Vec grows if the ratio is real).
-        let mut bytes = Vec::with_capacity(cap.min(compressed.saturating_mul(1032).saturating_add(1 << 16) as usize));
-        if let Err(e) = dec.take(expected).read_to_end(&mut bytes) {
-            return Err(describe(e, bytes.len() as u64));
-        }
-        let got = bytes.len() as u64;
+        let got = stream::pump(dec, expected, sink).map_err(|(e, got)| describe(e, got))?;
         if got < expected {
             return Err(self.truncated(format!("the compressed data decompress to {got} bytes, header promises {expected}")));
         }
@@ -1094,7 +1152,7 @@ impl DataSource {
         // stream's trailer (CRC and length).
         let mut probe = [0u8; 1];
         match dec.read(&mut probe) {
-            Ok(0) => Ok(bytes),
+            Ok(0) => Ok(()),
             Ok(_) => Err(self.invalid(format!(
                 "the compressed data decompress to more than the {expected} bytes the header promises"
             ))),

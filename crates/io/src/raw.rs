@@ -6,20 +6,22 @@
 //! supplies [`RawOptions`] and this module checks them against the real file
 //! size before allocating anything.
 //!
-//! [`decode_samples`] turns file bytes of any [`DType`] into a core
-//! [`Volume`]; the NRRD, MetaImage and NIfTI loaders reuse it so that every
-//! format maps element types to stored values the same way.
+//! The samples are streamed into the volume in chunks by
+//! `stream::decode` (`crates/io/src/stream.rs`), which the NRRD, MetaImage and NIfTI loaders
+//! share, so that every format maps element types to stored values the same
+//! way and no loader holds the file's bytes next to the volume.
 
 use std::fmt;
 use std::fs::File;
-use std::io::{Read, Seek, SeekFrom};
+use std::io::{Seek, SeekFrom};
 use std::path::Path;
 use std::str::FromStr;
 
 use brickcast_core::volume::check_dims;
-use brickcast_core::{Geometry, ValueMapping, Volume, VolumeError};
+use brickcast_core::Geometry;
 
 use crate::error::{Error, ErrorKind};
+use crate::stream::{self, Sink, Values};
 use crate::{Loaded, SourceInfo};
 
 /// Element type of the samples in a file.
@@ -177,8 +179,9 @@ impl RawOptions {
 ///
 /// Checks, in order and before allocating: dims ([`check_dims`]), spacing,
 /// and that `header_offset + voxels · dtype.size()` bytes exist. Reads only
-/// that span. The result has origin 0 and identity direction, since a raw
-/// file carries no orientation.
+/// that span, in chunks straight into the volume (peak: the volume plus one
+/// chunk). The result has origin 0 and identity direction, since a raw file
+/// carries no orientation.
 pub fn load(path: &Path, opts: &RawOptions) -> Result<Loaded, Error> {
     let n = check_dims(opts.dims).map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
     let geometry = Geometry {
@@ -192,10 +195,10 @@ pub fn load(path: &Path, opts: &RawOptions) -> Result<Loaded, Error> {
     check_span(path, opts.header_offset, expected, file_len, || {
         format!("dims {:?} of {}", opts.dims, opts.dtype)
     })?;
-    let bytes = read_span(path, opts.header_offset, expected)?;
-    let volume =
-        decode_samples(&bytes, opts.dtype, opts.endian, opts.dims, geometry).map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
-    drop(bytes);
+    let volume = stream::decode(opts.dtype, opts.endian, opts.dims, geometry, Values::Plain, n, &mut |sink| {
+        stream_span(path, opts.header_offset, expected, sink)
+    })
+    .map_err(|e| e.at(path))?;
 
     let mut notes = vec!["raw input has no orientation: origin 0, identity direction".to_string()];
     let trailing = file_len - opts.header_offset - expected;
@@ -244,117 +247,31 @@ pub(crate) fn check_span(path: &Path, offset: u64, expected: u64, file_len: u64,
     Ok(())
 }
 
-/// Reads exactly `len` bytes at `offset`. The caller has checked the span
-/// against the file size with [`check_span`]; a file that shrinks meanwhile
-/// is reported as truncated.
-pub(crate) fn read_span(path: &Path, offset: u64, len: u64) -> Result<Vec<u8>, Error> {
-    let cap = usize::try_from(len).map_err(|_| Error::unsupported(path, format!("{len} bytes do not fit in memory on this platform")))?;
+/// Streams exactly `len` bytes at `offset` to `sink`, in chunks. The caller
+/// has checked the span against the file size with [`check_span`]; a file
+/// that shrinks meanwhile is reported as truncated.
+pub(crate) fn stream_span(path: &Path, offset: u64, len: u64, sink: &mut Sink<'_>) -> Result<(), Error> {
     let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
     file.seek(SeekFrom::Start(offset)).map_err(|e| Error::io(path, e))?;
-    let mut bytes = Vec::with_capacity(cap);
-    file.take(len).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
-    if bytes.len() != cap {
+    let got = stream::pump(&mut file, len, sink).map_err(|(e, _)| Error::io(path, e))?;
+    if got != len {
         return Err(Error::truncated(
             path,
-            format!(
-                "expected {len} bytes from byte {offset}, read only {} (did the file change?)",
-                bytes.len()
-            ),
+            format!("expected {len} bytes from byte {offset}, read only {got} (did the file change?)"),
         ));
     }
-    Ok(bytes)
-}
-
-/// Converts file bytes to a [`Volume`]: the one place where element types
-/// become stored `u16` values, shared by every loader.
-///
-/// `bytes` must hold exactly `dims[0]·dims[1]·dims[2]` samples of `dtype` in
-/// `endian` order, i fastest. The mapping per type:
-///
-/// | dtype | stored | mapping |
-/// | --- | --- | --- |
-/// | u8, u16 | the value | [`ValueMapping::IDENTITY`] |
-/// | i16 | value + 32768 | [`ValueMapping::SIGNED16`] (as [`Volume::from_i16`]: HU exact) |
-/// | i8 | value + 128 | scale 1, offset −128 (exact) |
-/// | u32, i32, f32, f64 | via [`Volume::from_f64_values`] | exact for integral data spanning ≤ 65536 values, quantized otherwise |
-///
-/// Memory: u8, u16, i16 and i8 decode straight into the volume's samples,
-/// so the peak is `bytes` plus the volume. The wide types go through an
-/// `f64` buffer because that is what `from_f64_values` takes (peak: `bytes`
-/// + 8 bytes/voxel + the volume).
-pub(crate) fn decode_samples(
-    bytes: &[u8],
-    dtype: DType,
-    endian: Endian,
-    dims: [usize; 3],
-    geometry: Geometry,
-) -> Result<Volume, VolumeError> {
-    let n = check_dims(dims)?;
-    if bytes.len() != n * dtype.size() {
-        return Err(VolumeError::LengthMismatch {
-            dims,
-            expected: n,
-            got: bytes.len() / dtype.size(),
-        });
-    }
-    match dtype {
-        DType::U8 => Volume::from_u8(dims, bytes, geometry),
-        DType::I8 => {
-            // Flipping the sign bit adds 128 to a two's-complement byte.
-            let stored = bytes.iter().map(|&b| (b ^ 0x80) as u16).collect();
-            Volume::new(
-                dims,
-                stored,
-                ValueMapping {
-                    scale: 1.0,
-                    offset: -128.0,
-                },
-                geometry,
-            )
-        }
-        DType::U16 => Volume::new(dims, decode_u16(bytes, endian), ValueMapping::IDENTITY, geometry),
-        DType::I16 => {
-            // Same stored values as `Volume::from_i16` ((v as i32 + 32768) as u16
-            // == bits ^ 0x8000), without an intermediate `Vec<i16>`.
-            let mut stored = decode_u16(bytes, endian);
-            stored.iter_mut().for_each(|s| *s ^= 0x8000);
-            Volume::new(dims, stored, ValueMapping::SIGNED16, geometry)
-        }
-        DType::U32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| u32::from_le_bytes(b) as f64), geometry),
-        DType::I32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| i32::from_le_bytes(b) as f64), geometry),
-        DType::F32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| f32::from_le_bytes(b) as f64), geometry),
-        DType::F64 => Volume::from_f64_values(dims, &wide::<8>(bytes, endian, f64::from_le_bytes), geometry),
-    }
-}
-
-/// 16-bit words of `bytes` in `endian` order.
-pub(crate) fn decode_u16(bytes: &[u8], endian: Endian) -> Vec<u16> {
-    let chunks = bytes.chunks_exact(2);
-    match endian {
-        Endian::Little => chunks.map(|c| u16::from_le_bytes([c[0], c[1]])).collect(),
-        Endian::Big => chunks.map(|c| u16::from_be_bytes([c[0], c[1]])).collect(),
-    }
-}
-
-/// `N`-byte samples as f64: each chunk is put in little-endian order, then
-/// `from_le` reads it.
-fn wide<const N: usize>(bytes: &[u8], endian: Endian, from_le: impl Fn([u8; N]) -> f64) -> Vec<f64> {
-    bytes
-        .chunks_exact(N)
-        .map(|c| {
-            let mut a = [0u8; N];
-            a.copy_from_slice(c);
-            if endian == Endian::Big {
-                a.reverse();
-            }
-            from_le(a)
-        })
-        .collect()
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use brickcast_core::{ValueMapping, Volume, VolumeError};
+
+    /// The shared decoder on bytes in memory, as every loader calls it.
+    fn decode_samples(bytes: &[u8], dtype: DType, endian: Endian, dims: [usize; 3], geometry: Geometry) -> Result<Volume, VolumeError> {
+        stream::decode_slice(bytes, dtype, endian, dims, geometry, Values::Plain)
+    }
 
     const DIMS: [usize; 3] = [2, 2, 2];
 

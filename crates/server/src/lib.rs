@@ -126,34 +126,30 @@ pub struct Viewer {
 }
 
 impl Viewer {
-    /// Builds the renderer (bricked, block-wise) and the page's metadata.
+    /// Builds the renderer (bricked, block-wise) and the page's metadata,
+    /// copying the volume's samples (the caller keeps the volume).
     pub fn new(volume: &Volume, source: Source, config: ViewerConfig) -> Result<Viewer, Error> {
-        if !(1..=100).contains(&config.jpeg_quality) {
-            return Err(Error::BadJpegQuality(config.jpeg_quality));
-        }
-        let info = info::Info::new(
-            volume,
-            &source,
-            config.jpeg_quality,
-            config.target_fps,
-            config.parallelism.workers(),
-        );
-        let default_tf = presets::preset(info.default_preset, volume.value_range()).expect("built-in presets are valid");
+        let page = Page::of(volume, &source, config)?;
         let renderer = Renderer::with_parallelism(
             volume,
             LayoutChoice::Bricked(BrickShape::DEFAULT),
             config.parallelism,
             Traversal::Auto,
         )?;
-        Ok(Viewer {
-            shared: Arc::new(Shared {
-                renderer,
-                default_tf: Arc::new(default_tf),
-                config,
-                info_json: serde_json::to_string(&info).expect("plain fields serialize"),
-                presets_json: serde_json::to_string(&info::presets(volume)).expect("plain fields serialize"),
-            }),
-        })
+        Ok(page.with(renderer, config))
+    }
+
+    /// Like [`Self::new`], but moves the volume's samples into the renderer's
+    /// bricks (peak memory one volume plus one slab of bricks, not two volumes).
+    pub fn from_volume(volume: Volume, source: Source, config: ViewerConfig) -> Result<Viewer, Error> {
+        let page = Page::of(&volume, &source, config)?;
+        let renderer = Renderer::from_volume(
+            volume,
+            LayoutChoice::Bricked(BrickShape::DEFAULT),
+            config.parallelism,
+            Traversal::Auto,
+        )?;
+        Ok(page.with(renderer, config))
     }
 
     /// The routes, for a server listening on `local`.
@@ -188,12 +184,44 @@ impl Viewer {
     }
 }
 
+/// What the page gets about the volume, computed before the renderer takes it.
+struct Page {
+    default_tf: TransferFunction,
+    info_json: String,
+    presets_json: String,
+}
+
+impl Page {
+    fn of(volume: &Volume, source: &Source, config: ViewerConfig) -> Result<Page, Error> {
+        if !(1..=100).contains(&config.jpeg_quality) {
+            return Err(Error::BadJpegQuality(config.jpeg_quality));
+        }
+        let info = info::Info::new(volume, source, config.jpeg_quality, config.target_fps, config.parallelism.workers());
+        Ok(Page {
+            default_tf: presets::preset(info.default_preset, volume.value_range()).expect("built-in presets are valid"),
+            info_json: serde_json::to_string(&info).expect("plain fields serialize"),
+            presets_json: serde_json::to_string(&info::presets(volume)).expect("plain fields serialize"),
+        })
+    }
+
+    fn with(self, renderer: Renderer, config: ViewerConfig) -> Viewer {
+        Viewer {
+            shared: Arc::new(Shared {
+                renderer,
+                default_tf: Arc::new(self.default_tf),
+                config,
+                info_json: self.info_json,
+                presets_json: self.presets_json,
+            }),
+        }
+    }
+}
+
 /// Builds the viewer for `volume`, listens, prints the URL,
 /// opens a browser (unless told not to) and serves until Ctrl-C.
 pub fn serve(volume: Volume, source: Source, opts: &ServeOptions) -> Result<(), Error> {
-    let viewer = Viewer::new(&volume, source, opts.config)?;
-    // The renderer holds its own copy of the samples.
-    drop(volume);
+    // The renderer takes the samples: no second copy of the volume.
+    let viewer = Viewer::from_volume(volume, source, opts.config)?;
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let result = runtime.block_on(async {
         let addr = SocketAddr::new(opts.host, opts.port);
@@ -338,6 +366,40 @@ fn json(body: String) -> Response {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_moved_volume_serves_the_same_page_and_frames_as_a_copied_one() {
+        let volume = brickcast_core::phantom::phantom([24, 20, 18]).unwrap();
+        let source = || Source {
+            name: "phantom".into(),
+            modality: Some("CT".into()),
+            description: None,
+        };
+        let config = ViewerConfig::default();
+        let copied = Viewer::new(&volume, source(), config).unwrap();
+        let moved = Viewer::from_volume(volume, source(), config).unwrap();
+        let (a, b) = (&copied.shared, &moved.shared);
+        assert_eq!(a.info_json, b.info_json);
+        assert_eq!(a.presets_json, b.presets_json);
+        let settings = brickcast_core::RenderSettings {
+            width: 32,
+            height: 24,
+            ..Default::default()
+        };
+        let (fa, fb) = (
+            a.renderer.render(&a.default_tf, &settings).unwrap(),
+            b.renderer.render(&b.default_tf, &settings).unwrap(),
+        );
+        assert!(fa.to_rgba8([0.0; 3]) == fb.to_rgba8([0.0; 3]));
+        assert!(matches!(
+            Viewer::from_volume(
+                brickcast_core::phantom::phantom([8, 8, 8]).unwrap(),
+                source(),
+                ViewerConfig { jpeg_quality: 0, ..config }
+            ),
+            Err(Error::BadJpegQuality(0))
+        ));
+    }
 
     fn headers(pairs: &[(&'static str, &'static str)]) -> HeaderMap {
         let mut h = HeaderMap::new();

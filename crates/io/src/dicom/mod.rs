@@ -23,8 +23,9 @@
 //! [`Volume::from_i16`] would; any other shared slope/intercept is kept as an
 //! exact [`ValueMapping`]; slopes or intercepts that differ between slices are
 //! quantized to 65536 levels (and noted). 32-bit samples (uncompressed only:
-//! RT dose, with `DoseGridScaling` as the slope) take a separate path through
-//! `f64` and are quantized by [`Volume::from_f64_values`].
+//! RT dose, with `DoseGridScaling` as the slope) take a separate path, one
+//! frame of `f64` at a time, and are quantized as [`Volume::from_f64_values`]
+//! does (two passes: a range scan, then the stored values).
 //!
 //! Limitation (upstream): dicom-object sizes each element's buffer by the
 //! length in its header before reading it, so a crafted file whose PixelData
@@ -43,6 +44,7 @@ use brickcast_core::{volume::check_dims, ValueMapping, Volume};
 use rayon::prelude::*;
 
 use crate::error::Error;
+use crate::stream::RangeScan;
 use crate::{LoadOptions, Loaded, SourceInfo};
 use header::{scan_file, Scanned, SkipReason};
 use series::{assemble, group_by_series, Rescale, SliceHeader};
@@ -459,28 +461,71 @@ fn decode_narrow(asm: &series::Assembled, n: usize, dir: &Path, notes: &mut Vec<
     Volume::new(dims, data, mapping, asm.geometry).map_err(|e| Error::new(dir, e.into()))
 }
 
-/// The 32-bit path: raw values as f64, rescaled per slice, then quantized by
-/// [`Volume::from_f64_values`] (peak: 8 bytes per voxel plus the volume).
+/// The 32-bit path: raw values as f64, rescaled per slice, quantized as
+/// [`Volume::from_f64_values`] does. Two passes over the files, each
+/// decoding one frame at a time: a range scan, then the stored values
+/// straight into the volume (peak: the volume plus, per worker thread, one
+/// file and one frame of `f64`; the file is decoded twice).
 fn decode_wide(asm: &series::Assembled, n: usize, dir: &Path) -> Result<Volume, Error> {
     let slice_len = asm.dims[0] * asm.dims[1];
-    let mut values = vec![0f64; n];
-    {
-        let work = file_jobs(asm, &mut values, slice_len);
-        work.into_par_iter()
-            .map(|job| pixels::decode_file_wide(job.path, job.pixel, job.outs))
-            .collect::<Result<Vec<()>, Error>>()?;
-    }
-    for (k, s) in values.chunks_mut(slice_len).enumerate() {
+    let rescaled = |k: usize, v: f64| {
         let r = asm.slices[k].rescale;
+        v * r.slope + r.intercept
+    };
+    // Pass 1: the range of each slice, folded in slice order below.
+    let mut by_file: BTreeMap<&Path, Vec<(usize, u32)>> = BTreeMap::new();
+    for (k, s) in asm.slices.iter().enumerate() {
+        by_file.entry(s.path.as_path()).or_default().push((k, s.frame));
+    }
+    let mut scans: Vec<Option<RangeScan>> = vec![None; asm.slices.len()];
+    let found = by_file
+        .into_par_iter()
+        .map(|(path, ks)| {
+            let frames: Vec<u32> = ks.iter().map(|&(_, f)| f).collect();
+            let mut out = Vec::with_capacity(ks.len());
+            pixels::decode_file_wide(path, &asm.slices[ks[0].0].pixel, &frames, slice_len, |i, raw| {
+                let k = ks[i].0;
+                let mut scan = RangeScan::new();
+                raw.iter().for_each(|&v| scan.push(rescaled(k, v)));
+                out.push((k, scan));
+            })
+            .map(|()| out)
+        })
+        .collect::<Result<Vec<_>, Error>>()?;
+    for (k, scan) in found.into_iter().flatten() {
+        scans[k] = Some(scan);
+    }
+    for s in &asm.slices {
+        let r = s.rescale;
         if !r.slope.is_finite() || r.slope == 0.0 || !r.intercept.is_finite() {
             return Err(Error::invalid(
-                &asm.slices[k].path,
+                &s.path,
                 format!("RescaleSlope {} / RescaleIntercept {} are not usable", r.slope, r.intercept),
             ));
         }
-        s.iter_mut().for_each(|v| *v = *v * r.slope + r.intercept);
     }
-    Volume::from_f64_values(asm.dims, &values, asm.geometry).map_err(|e| Error::new(dir, e.into()))
+    let quant = scans
+        .into_iter()
+        .fold(RangeScan::new(), |all, s| all.merge(&s.unwrap_or_else(RangeScan::new)))
+        .finish();
+    // Pass 2: the stored values, into each file's slices of the volume.
+    let mut data = vec![0u16; n];
+    {
+        let work = file_jobs(asm, &mut data, slice_len);
+        work.into_par_iter()
+            .map(|job| {
+                let frames: Vec<u32> = job.outs.iter().map(|(f, _)| *f).collect();
+                let mut outs = job.outs;
+                pixels::decode_file_wide(job.path, job.pixel, &frames, slice_len, |i, raw| {
+                    let k = job.slices[i];
+                    for (o, &v) in outs[i].1.iter_mut().zip(raw) {
+                        *o = quant.stored(rescaled(k, v));
+                    }
+                })
+            })
+            .collect::<Result<Vec<()>, Error>>()?;
+    }
+    Volume::new(asm.dims, data, quant.mapping(), asm.geometry).map_err(|e| Error::new(dir, e.into()))
 }
 
 /// Runs `f`, turning a panic inside dicom-rs or one of its codecs into an

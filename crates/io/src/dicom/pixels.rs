@@ -102,9 +102,17 @@ pub(crate) fn decode_file(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32, &mut
 }
 
 /// Decodes 32-bit native samples (RT dose, some parametric maps) of one file
-/// as raw values (`BitsStored`, sign and MONOCHROME1 as in [`extract`]);
-/// the caller rescales them and quantizes the volume.
-pub(crate) fn decode_file_wide(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32, &mut [f64])>) -> Result<(), Error> {
+/// as raw values (`BitsStored`, sign and MONOCHROME1 as in [`extract`]),
+/// one frame of `frame_len` samples at a time: `f(i, values)` gets frame
+/// `frames[i]`, in that order. The caller rescales and quantizes them; only
+/// one frame of `f64` is held, whatever the number of frames.
+pub(crate) fn decode_file_wide(
+    path: &Path,
+    pixel: &PixelFormat,
+    frames: &[u32],
+    frame_len: usize,
+    mut f: impl FnMut(usize, &[f64]),
+) -> Result<(), Error> {
     use dicom_core::value::{PrimitiveValue, Value};
     check_transfer_syntax(path, &pixel.transfer_syntax)?;
     let obj = super::shielded(path, "the DICOM parser", || {
@@ -149,9 +157,10 @@ pub(crate) fn decode_file_wide(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32,
     let mask = if bits >= 32 { u32::MAX as u64 } else { (1u64 << bits) - 1 };
     let sign = 1i64 << (bits - 1);
     let (lo, hi) = if pixel.signed { (-sign, sign - 1) } else { (0, mask as i64) };
-    for (frame, out) in jobs {
-        let start = frame as usize * out.len();
-        let src = words.get(start..start + out.len()).ok_or_else(|| {
+    let mut out = vec![0f64; frame_len];
+    for (i, &frame) in frames.iter().enumerate() {
+        let start = frame as usize * frame_len;
+        let src = words.get(start..start + frame_len).ok_or_else(|| {
             Error::truncated(
                 path,
                 format!("PixelData ends before frame {} of {}", frame + 1, pixel.number_of_frames),
@@ -167,6 +176,7 @@ pub(crate) fn decode_file_wide(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32,
             }
             *o = v as f64;
         }
+        f(i, &out);
     }
     Ok(())
 }
