@@ -203,7 +203,7 @@ pub struct ViewArgs {
     /// Jump over transparent min-max octree nodes (default: as --accel).
     #[arg(long, value_enum)]
     pub skip_octree: Option<OnOff>,
-    /// Cell invisibility cache (default: as --accel).
+    /// Cell invisibility cache (default: as --accel). Used by the scalar kernel; the SIMD kernels leave it out (it measured slower there).
     #[arg(long, value_enum)]
     pub invisibility_cache: Option<OnOff>,
     /// Entry-point buffer for orthographic views (default: as --accel).

@@ -200,13 +200,15 @@ proptest! {
 fn transfer_function_change_resets_the_caches() {
     let v = thin_features([40, 40, 40], 300, 3);
     // 32³ bricks: leaf nodes of 4³ cells, so the cell cache has work inside visible leaves.
-    let r = Renderer::with_parallelism(
+    let mut r = Renderer::with_parallelism(
         &v,
         LayoutChoice::Bricked(BrickShape::cubic(32).unwrap()),
         Parallelism::new(2, 1).unwrap(),
         Traversal::BlockWise,
     )
     .unwrap();
+    // The cell invisibility cache belongs to the scalar kernel (the packet kernel leaves it out).
+    r.set_isa(brickcast_core::simd::Isa::Scalar).unwrap();
     let a = window(-1000.0, -990.0); // only air visible: features' cells classified invisible... and air ones visible
     let b = window(250.0, 350.0); // only the features
     for tf in [&a, &b, &a, &b] {

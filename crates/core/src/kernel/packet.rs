@@ -13,10 +13,17 @@
 //! opacity-SAT test of the cell (gathers), trilinear resampling,
 //! classification (gathers), shading, compositing and early termination.
 //! Per lane, in scalar code shared with the scalar kernel: the jump over an
-//! invisible octree node (`skip_past`, f64), the cell invisibility cache
-//! (atomic bits: read and set one lane at a time, no plain loads racing
-//! atomic stores), and the eight corner gradients of a shaded sample (the
-//! per-block gradient cache is shared by the lanes).
+//! invisible octree node (`skip_past`, f64) and the eight corner gradients
+//! of a shaded sample when the lane's memo of its last cell misses (the
+//! per-block gradient cache is shared by the lanes). `dyn` appears only per
+//! ray (refill and hand-over), never per sample.
+//!
+//! The cell invisibility cache (§5.3) is left to the scalar kernel: here the
+//! eight voxels are gathered for all lanes at once before a cache bit could
+//! be consulted, and its bits are atomics, tested one lane at a time, which
+//! costs more than the classification gather it saves — measured 6–10 %
+//! slower with it (BENCHMARKS.md, "SIMD kernels"). Skipping stays exact
+//! either way: the image does not depend on it.
 //!
 //! Neighbour addressing: the 8-case table of §3.2 is separable (each row is
 //! the sum of one x, one y and one z step, each either inside the brick or
@@ -326,10 +333,6 @@ pub fn march_block<V: Lanes, G: Gradients>(
     let entries = p.frame.table.entries().as_ptr().cast::<f32>();
     let table_last = V::i_splat(p.frame.table.entries().len() as i32 - 1);
     let table_lo = V::i_splat(p.frame.table.lo());
-    let (cells_cache, sat) = match (p.skip.cells, p.skip.sat) {
-        (Some(c), Some(s)) if composite => (Some(c), Some(s)),
-        _ => (None, None),
-    };
     let zero_i = V::i_splat(0);
     let one_i = V::i_splat(1);
     let mut ijk = [[0i32; MAX_LANES]; 3];
@@ -354,43 +357,10 @@ pub fn march_block<V: Lanes, G: Gradients>(
         let jump = V::m_andnot(live, visible_node);
         // 2. Block bound.
         let left = V::m_andnot(visible_node, V::i_eq(c.block, V::i_splat(current as i32)));
-        let mut sample = V::m_andnot(visible_node, left);
-        // 3. Gathers, SAT and invisibility cache.
+        let sample = V::m_andnot(visible_node, left);
+        // 3. The eight voxels (two per 32-bit gather).
         let (corners, base_addr) = gather_cell::<V>(p, &c, sample);
         let advance = sample;
-        if let (Some(cache), Some(sat)) = (cells_cache, sat) {
-            let (mut lo, mut hi) = (corners[0], corners[0]);
-            for &v in &corners[1..] {
-                lo = V::i_min(lo, v);
-                hi = V::i_max(hi, v);
-            }
-            let prefix = sat.prefix();
-            let last = V::i_splat(prefix.len() as i32 - 2);
-            let base = V::i_splat(sat.lo());
-            let (lo, hi) = (
-                V::i_min(V::i_max(V::i_sub(lo, base), zero_i), last),
-                V::i_min(V::i_max(V::i_sub(hi, base), zero_i), last),
-            );
-            // SAFETY: clamped to [0, len - 2], +1 at most len - 1.
-            let (pa, pb) = unsafe {
-                (
-                    V::gather_i32(prefix.as_ptr().cast(), lo, sample),
-                    V::gather_i32(prefix.as_ptr().cast(), V::i_add(hi, one_i), sample),
-                )
-            };
-            let sat_visible = V::i_gt(pb, pa);
-            V::i_store(base_addr, &mut addr);
-            let mut cached = 0u32;
-            for lane in lanes_of(V::m_bits(sample)) {
-                let a = addr[lane] as usize;
-                if cache.is_invisible(a) {
-                    cached |= 1 << lane;
-                } else if V::m_bits(sat_visible) >> lane & 1 == 0 {
-                    cache.mark_invisible(a);
-                }
-            }
-            sample = V::m_andnot(V::m_and(sample, sat_visible), V::m_from_bits(cached));
-        }
         *processed += V::m_bits(sample).count_ones() as u64;
         let mut cf = [V::f_splat(0.0); 8];
         for n in 0..8 {
