@@ -337,7 +337,6 @@ pub fn march_block<V: Lanes, G: Gradients>(
     let one_i = V::i_splat(1);
     let mut ijk = [[0i32; MAX_LANES]; 3];
     let mut blocks = [0i32; MAX_LANES];
-    let mut addr = [0i32; MAX_LANES];
     // Per lane, the last shaded cell (its base address) and its corner
     // gradients: consecutive samples of a ray often share a cell (two per
     // cell at half-voxel sampling). A gradient depends only on its grid
@@ -391,12 +390,12 @@ pub fn march_block<V: Lanes, G: Gradients>(
                     for a in 0..3 {
                         V::i_store(c.ijk[a], &mut ijk[a]);
                     }
-                    // Corner gradients per lane from the worker's gradient cache (on
-                    // lanes, gathering the cache's presence bits and gradients measured
-                    // 1.4x slower: few lanes of a packet miss the memo at once).
-                    V::i_store(base_addr, &mut addr);
-                    for lane in lanes_of(vis_bits) {
-                        if memo_key[lane] != addr[lane] {
+                    // Corner gradients of lanes whose memo misses, per lane from the
+                    // worker's gradient cache (gathering the cache's presence bits and
+                    // gradients on lanes measured no faster: BENCHMARKS.md).
+                    let miss = V::m_andnot(vis, V::i_eq(V::i_load(&memo_key), base_addr));
+                    if V::m_bits(miss) != 0 {
+                        for lane in lanes_of(V::m_bits(miss)) {
                             let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
                             let corners = grads.corners_unmemoized(p.layout, i, j, k, p.frame.gradient);
                             for (n, gn) in corners.iter().enumerate() {
@@ -404,8 +403,8 @@ pub fn march_block<V: Lanes, G: Gradients>(
                                     memo[a][n][lane] = gn[a];
                                 }
                             }
-                            memo_key[lane] = addr[lane];
                         }
+                        V::i_store(V::i_select(miss, base_addr, V::i_load(&memo_key)), &mut memo_key);
                     }
                     // interpolate::trilinear3 on lanes.
                     // (Plain loops: closures of `array::map` may not inline into the
