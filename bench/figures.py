@@ -7,7 +7,7 @@ bench/results/<figure>.json, a markdown table to bench/results/<figure>.md,
 and a chart to docs/images/<figure>.png (matplotlib, installed into
 bench/.venv by this script when missing).
 
-Usage: python3 bench/figures.py [fig4 fig5 fig6 fig7 accel tfchange]...
+Usage: python3 bench/figures.py [fig4 fig5 fig6 fig7 accel tfchange isa]...
 Environment: BRICKCAST (binary, default target/release/brickcast),
 FRAMES (frames per configuration, default per figure).
 """
@@ -180,9 +180,10 @@ def fig7():
     inp = phantom([512, 512, 1024])
     f = int(os.environ.get("FRAMES", 6))
     configs = [
-        ("block entry points", ["--accel", "none", "--skip-blocks", "on", "--entry-points", "on", "--gradient-cache", "block"]),
-        ("octree entry points", ["--accel", "none", "--skip-blocks", "on", "--skip-octree", "on", "--entry-points", "on", "--gradient-cache", "block"]),
-        ("octree + invisibility cache", ["--accel", "all"]),
+        # The scalar kernel: the invisibility cache is the scalar kernel's (the SIMD kernels leave it out).
+        ("block entry points", ["--isa", "scalar", "--accel", "none", "--skip-blocks", "on", "--entry-points", "on", "--gradient-cache", "block"]),
+        ("octree entry points", ["--isa", "scalar", "--accel", "none", "--skip-blocks", "on", "--skip-octree", "on", "--entry-points", "on", "--gradient-cache", "block"]),
+        ("octree + invisibility cache", ["--isa", "scalar", "--accel", "all"]),
     ]
     rows, table = [], []
     for preset in ["ct-bone", "ct-skin"]:
@@ -194,7 +195,7 @@ def fig7():
             line.append(f"{r['median_ms']:.0f} ({r['fps']:.1f} fps)")
         table.append(line)
     save("fig7", rows, ["preset", *[c[0] for c in configs]], table,
-         "512×512×1024 phantom (0.5 × 0.5 × 0.25 mm), 512×512, orbit, 2 threads, shading on.")
+         "512×512×1024 phantom (0.5 × 0.5 × 0.25 mm), 512×512, orbit, 2 threads, shading on, scalar kernel.")
     p = plt()
     p.figure(figsize=(7, 3.5))
     import numpy as np
@@ -233,8 +234,46 @@ def tfchange():
          "512³ phantom, ct-bone, --accel all, 512×512; every other frame gets a new transfer function (reclassification of all octree nodes, invisibility cache cleared).")
 
 
+def isa():
+    """Every kernel level side by side (`bench --compare-isa`), with the bare fetch loop as the floor."""
+    f = int(os.environ.get("FRAMES", 24))
+    cases = [([512, 512, 512], "ct-bone"), ([512, 512, 512], "ct-soft-tissue"), ([512, 512, 1024], "ct-bone")]
+    rows, table = [], []
+    for dims, preset in cases:
+        out = sh([BIN, "bench", phantom(dims), "--json", "--frames", f, "--preset", preset, "--compare-isa"], capture_output=True, text=True)
+        j = json.loads(out.stdout)
+        case = f"{dims[0]}×{dims[1]}×{dims[2]} {preset}"
+        for r in j["isa_compare"]:
+            r["case"] = case
+            rows.append(r)
+            table.append([case, r["isa"], r["lanes"], f"{r['median_ms']:.1f}", f"{r['fps']:.1f}", f"{r['speedup_vs_scalar']:.2f}×",
+                          f"{r['samples_per_s_per_core'] / 1e6:.1f}", f"{r['fetch_loop_samples_per_s_per_core'] / 1e6:.0f}", f"{r['pipeline_cost_in_fetches']:.1f}"])
+        print(f"  images identical across levels: {j['images_identical']}", flush=True)
+    save("isa", rows, ["case", "level", "lanes", "ms/frame", "fps", "vs scalar", "pipeline Msamples/s/core", "bare fetch Msamples/s/core", "cost per sample (fetches)"], table,
+         f"512×512 image, sample distance 0.5 voxel, shading on, orthographic, orbit of {f} frames (levels interleaved frame by frame), 2 threads, --accel all. "
+         "Samples are the ones resampled and classified (skipped ones not counted); the bare fetch loop marches every sample of the same rays "
+         "(position, cell, addressing, 8 voxel gathers, trilinear) and nothing else.")
+    p = plt()
+    import numpy as np
+
+    levels = sorted({r["isa"] for r in rows}, key=["scalar", "portable", "avx2", "avx512"].index)
+    names = [f"{d[0]}×{d[1]}×{d[2]}\n{pr}" for d, pr in cases]
+    x = np.arange(len(cases))
+    p.figure(figsize=(7.5, 3.6))
+    w = 0.8 / len(levels)
+    for i, lv in enumerate(levels):
+        ys = [next(r["fps"] for r in rows if r["isa"] == lv and r["case"].endswith(pr) and r["case"].startswith(f"{d[0]}×{d[1]}×{d[2]}")) for d, pr in cases]
+        p.bar(x + (i - (len(levels) - 1) / 2) * w, ys, w, label=lv)
+    p.xticks(x, names)
+    p.ylabel("frames / s")
+    p.legend()
+    p.title("Kernel levels (same images)")
+    p.tight_layout()
+    p.savefig(IMAGES / "isa.png", dpi=110)
+
+
 if __name__ == "__main__":
     plt()  # re-executes in bench/.venv first if matplotlib is missing
-    todo = sys.argv[1:] or ["accel", "tfchange", "fig4", "fig5", "fig7", "fig6"]
+    todo = sys.argv[1:] or ["accel", "tfchange", "isa", "fig4", "fig5", "fig7", "fig6"]
     for name in todo:
         globals()[name]()

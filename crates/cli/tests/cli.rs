@@ -84,6 +84,70 @@ fn reference_and_fast_write_the_same_png() {
     assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
 }
 
+/// `--isa` at every level writes the reference's PNG; `bench --compare-isa`
+/// reports every level and that their images agree.
+#[test]
+fn every_isa_level_writes_the_same_png() {
+    let want = tmp("isa-ref.png");
+    let common = [
+        "render",
+        "--phantom-size",
+        "44,52,40",
+        "--size",
+        "48x40",
+        "--azimuth",
+        "-35",
+        "--elevation",
+        "25",
+    ];
+    let mut r = common.to_vec();
+    r.extend(["--renderer", "reference", "-o", want.to_str().unwrap()]);
+    assert!(brickcast(&r).status.success());
+    for isa in ["scalar", "portable", "avx2", "avx512"] {
+        let out = tmp(&format!("isa-{isa}.png"));
+        let mut r = common.to_vec();
+        r.extend(["--isa", isa, "-o", out.to_str().unwrap()]);
+        let o = brickcast(&r);
+        if !o.status.success() {
+            // A level this CPU lacks is a clear error, never a crash.
+            assert_clean_error(&o, &["does not support", isa]);
+            continue;
+        }
+        assert_eq!(std::fs::read(&out).unwrap(), std::fs::read(&want).unwrap(), "{isa}");
+    }
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "32,32,32",
+        "--isa",
+        "sse9",
+        "-o",
+        tmp("x.png").to_str().unwrap(),
+    ]);
+    assert_clean_error(&o, &["sse9", "avx512"]);
+    let o = brickcast(&[
+        "bench",
+        "--phantom-size",
+        "40,40,40",
+        "--size",
+        "32x32",
+        "--frames",
+        "2",
+        "--compare-isa",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["images_identical"], true);
+    let levels: Vec<&str> = j["isa_compare"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["isa"].as_str().unwrap())
+        .collect();
+    assert_eq!(levels[..2], ["scalar", "portable"]);
+}
+
 #[test]
 fn phantom_then_info_json() {
     let f = tmp("ph.nrrd");

@@ -105,7 +105,31 @@ struct LaneState {
     acc: [[f32; MAX_LANES]; 4],
 }
 
+/// A ray with no samples (fills unused lanes).
+const BLANK: RayState = RayState {
+    ray: crate::ray::Ray {
+        o: [0.0; 3],
+        d: [0.0; 3],
+        count: 0,
+        to_eye: [0.0; 3],
+    },
+    m: 0,
+    pixel: 0,
+    acc: [0.0; 4],
+};
+
 impl LaneState {
+    fn new() -> Self {
+        LaneState {
+            rays: [BLANK; MAX_LANES],
+            o: [[0.0; MAX_LANES]; 3],
+            d: [[0.0; MAX_LANES]; 3],
+            e: [[0.0; MAX_LANES]; 3],
+            m: [0; MAX_LANES],
+            count: [0; MAX_LANES],
+            acc: [[0.0; MAX_LANES]; 4],
+        }
+    }
     fn set(&mut self, lane: usize, s: RayState) {
         self.rays[lane] = s;
         for a in 0..3 {
@@ -299,26 +323,7 @@ pub fn march_block<V: Lanes, G: Gradients>(
     out: &mut dyn FnMut(RayState, Exit),
 ) {
     let n = V::N;
-    let blank = RayState {
-        ray: crate::ray::Ray {
-            o: [0.0; 3],
-            d: [0.0; 3],
-            count: 0,
-            to_eye: [0.0; 3],
-        },
-        m: 0,
-        pixel: 0,
-        acc: [0.0; 4],
-    };
-    let mut st = LaneState {
-        rays: [blank; MAX_LANES],
-        o: [[0.0; MAX_LANES]; 3],
-        d: [[0.0; MAX_LANES]; 3],
-        e: [[0.0; MAX_LANES]; 3],
-        m: [0; MAX_LANES],
-        count: [0; MAX_LANES],
-        acc: [[0.0; MAX_LANES]; 4],
-    };
+    let mut st = LaneState::new();
     let mut active = 0u32;
     for lane in 0..n {
         match rays.next() {
@@ -582,29 +587,10 @@ unsafe fn avx2_entry<G: Gradients>(
 /// `brickcast bench --compare-isa`. Returns (samples, sum of the values).
 #[inline(always)]
 pub fn fetch_loop<V: Lanes>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
-    let blank = RayState {
-        ray: crate::ray::Ray {
-            o: [0.0; 3],
-            d: [0.0; 3],
-            count: 0,
-            to_eye: [0.0; 3],
-        },
-        m: 0,
-        pixel: 0,
-        acc: [0.0; 4],
-    };
-    let mut st = LaneState {
-        rays: [blank; MAX_LANES],
-        o: [[0.0; MAX_LANES]; 3],
-        d: [[0.0; MAX_LANES]; 3],
-        e: [[0.0; MAX_LANES]; 3],
-        m: [0; MAX_LANES],
-        count: [0; MAX_LANES],
-        acc: [[0.0; MAX_LANES]; 4],
-    };
+    let mut st = LaneState::new();
     let mut next = || loop {
         match rays.next() {
-            Some(ray) if ray.count > 0 => return Some(RayState { ray, ..blank }),
+            Some(ray) if ray.count > 0 => return Some(RayState { ray, ..BLANK }),
             Some(_) => continue,
             None => return None,
         }
