@@ -8,14 +8,15 @@
 //! or leaves the block is handed back and refilled from the list at once,
 //! so lanes do not idle while rays remain.
 //!
-//! On lanes: sample position, cell location, node-visibility bit test
-//! (gather), block bound, bricked address, the eight voxel gathers, the
-//! opacity-SAT test of the cell (gathers), trilinear resampling,
-//! classification (gathers), shading, compositing and early termination.
-//! Per lane, in scalar code shared with the scalar kernel: the jump over an
-//! invisible octree node (`skip_past`, f64) and the eight corner gradients
-//! of a shaded sample when the lane's memo of its last cell misses (the
-//! per-block gradient cache is shared by the lanes). `dyn` appears only per
+//! On lanes: sample position, cell location, node-visibility bit tests
+//! (gathers), the jump over an invisible octree node (`jump_lanes`: the
+//! scalar kernel's `skip_past` in `f32`; see there why it stays exact),
+//! block bound, bricked address, the eight voxel gathers, trilinear
+//! resampling, classification (gathers), shading, compositing and early
+//! termination.
+//! Per lane, in scalar code shared with the scalar kernel: the eight corner
+//! gradients of a shaded sample when the lane's memo of its last cell misses
+//! (the per-block gradient cache is shared by the lanes). `dyn` appears only per
 //! ray (refill and hand-over), never per sample.
 //!
 //! The cell invisibility cache (§5.3) is left to the scalar kernel: here the
@@ -36,7 +37,7 @@
 //! ([`BrickedLayout`] keeps one); [`Packet::new`] returns `None` otherwise
 //! and the renderer uses the scalar kernel.
 
-use super::{skip_past, Exit, Gradients, RayState, Skip};
+use super::{Exit, Gradients, RayState, Skip};
 use crate::composite::BlendMode;
 use crate::render::Frame;
 use crate::shading::lighting::specular_term;
@@ -187,23 +188,29 @@ fn locate_lanes<V: Lanes>(p: &Packet, st: &LaneState) -> Cells<V> {
 /// skipping is off).
 #[inline(always)]
 fn node_visible<V: Lanes>(p: &Packet, c: &Cells<V>, live: V::M) -> V::M {
-    let Some((nodes, _, fine)) = p.skip.nodes else {
-        return live;
-    };
+    match p.skip.nodes {
+        Some((nodes, _, fine)) => node_bit::<V>(p, nodes, c, fine, live),
+        None => live,
+    }
+}
+
+/// Whether each lane's node at `level` (0 = the block) is visible.
+#[inline(always)]
+fn node_bit<V: Lanes>(p: &Packet, nodes: &crate::skip::NodeVisibility, c: &Cells<V>, level: u32, live: V::M) -> V::M {
     let mut index = V::i_splat(0);
     let one = V::i_splat(1);
-    for bit in (0..fine).rev() {
+    for bit in (0..level).rev() {
         let mut octant = V::i_splat(0);
         for a in 0..3 {
-            // Node coordinate at level `fine` = local >> (log2 - fine); its bit `bit`.
+            // Node coordinate at `level` = local >> (log2 - level); its bit `bit`.
             let local = V::i_and(c.ijk[a], V::i_splat((1 << p.log2[a]) - 1));
-            let shift = V::i_splat(p.log2[a] - fine as i32 + bit as i32);
+            let shift = V::i_splat(p.log2[a] - level as i32 + bit as i32);
             octant = V::i_or(octant, V::i_shl(V::i_and(V::i_shr(local, shift), one), V::i_splat(a as i32)));
         }
         index = V::i_or(V::i_shl(index, V::i_splat(3)), octant);
     }
     let npb = nodes.nodes_per_block() as i32;
-    let bitpos = V::i_add(V::i_mul(c.block, V::i_splat(npb)), V::i_splat(level_offset(fine) as i32));
+    let bitpos = V::i_add(V::i_mul(c.block, V::i_splat(npb)), V::i_splat(level_offset(level) as i32));
     let bitpos = V::i_add(bitpos, index);
     let word = V::i_shr(bitpos, V::i_splat(5));
     // SAFETY: block < brick count and the node index < nodes per block, so
@@ -211,6 +218,60 @@ fn node_visible<V: Lanes>(p: &Packet, c: &Cells<V>, live: V::M) -> V::M {
     let w = unsafe { V::gather_i32(nodes.words().as_ptr().cast(), word, live) };
     let bit = V::i_and(V::i_shr(w, V::i_and(bitpos, V::i_splat(31))), one);
     V::m_and(live, V::i_eq(bit, one))
+}
+
+/// The next sample of each lane in `jump` (whose finest node is invisible):
+/// past every sample inside the coarsest invisible node holding the cell,
+/// shrunk by the kernel's face margin — `skip_past` on lanes, in `f32`.
+/// Its decisions may differ from the scalar kernel's `f64` ones by a sample
+/// at a node face, which cannot change the image: every skipped sample's
+/// cell lies in an invisible node (the 0.01-voxel margin is ~20× the `f32`
+/// error of the slab parameters for a 4096-voxel axis), and not skipping is
+/// always exact.
+#[inline(always)]
+fn jump_lanes<V: Lanes>(p: &Packet, c: &Cells<V>, st: &LaneState, m: V::I, jump: V::M) -> V::I {
+    let one = V::i_splat(1);
+    let m1 = V::i_add(m, one);
+    let Some((nodes, coarse, fine)) = p.skip.nodes else {
+        return m1;
+    };
+    // The coarsest invisible level: the longest jump.
+    let mut level = V::i_splat(fine as i32);
+    let mut found = V::m_from_bits(0);
+    for l in coarse..fine {
+        let visible = node_bit::<V>(p, nodes, c, l, jump);
+        let first = V::m_andnot(V::m_andnot(jump, visible), found);
+        level = V::i_select(first, V::i_splat(l as i32), level);
+        found = V::m_or(found, first);
+    }
+    let margin = V::f_splat(super::FACE_MARGIN as f32);
+    let (zero, inf) = (V::f_splat(0.0), V::f_splat(f32::INFINITY));
+    let mf = V::f_from_i(m);
+    let mut t_in = V::f_splat(f32::NEG_INFINITY);
+    let mut t_out = inf;
+    let mut outside = V::m_from_bits(0);
+    for a in 0..3 {
+        let shift = V::i_sub(V::i_splat(p.log2[a]), level);
+        let local = V::i_and(c.ijk[a], V::i_splat((1 << p.log2[a]) - 1));
+        let lo_i = V::i_add(V::i_sub(c.ijk[a], local), V::i_shl(V::i_shr(local, shift), shift));
+        let hi_i = V::i_add(lo_i, V::i_shl(one, shift));
+        let lo = V::f_add(V::f_from_i(lo_i), margin);
+        let hi = V::f_sub(V::f_from_i(hi_i), margin);
+        let (o, d) = (V::f_load(&st.o[a]), V::f_load(&st.d[a]));
+        let flat = V::m_andnot(V::m_from_bits(u32::MAX), V::m_or(V::f_gt(d, zero), V::f_lt(d, zero)));
+        outside = V::m_or(outside, V::m_and(flat, V::m_or(V::f_lt(o, lo), V::f_gt(o, hi))));
+        let ta = V::f_div(V::f_sub(lo, o), d);
+        let tb = V::f_div(V::f_sub(hi, o), d);
+        // Axes the ray does not move along constrain nothing (their 0/0 never reaches min/max).
+        t_in = V::f_max(t_in, V::f_select(flat, V::f_splat(f32::NEG_INFINITY), V::f_min(ta, tb)));
+        t_out = V::f_min(t_out, V::f_select(flat, inf, V::f_max(ta, tb)));
+    }
+    let count = V::i_load(&st.count);
+    let fail = V::m_or(outside, V::m_or(V::f_lt(mf, t_in), V::f_lt(t_out, mf)));
+    // t_out >= m >= 0 where not failed: truncation is floor.
+    let next = V::i_add(V::f_trunc(V::f_min(t_out, V::f_from_i(count))), one);
+    let next = V::i_max(V::i_min(next, count), m1);
+    V::i_select(fail, m1, next)
 }
 
 /// The stored values at each lane's cell corners 0..8 (lanes in `m`).
@@ -448,25 +509,14 @@ pub fn march_block<V: Lanes, G: Gradients>(
             acc[0] = V::f_select(sample, a0, acc[0]);
             acc[1] = V::f_select(sample, V::f_add(acc[1], V::f_splat(1.0)), acc[1]);
         }
+        if V::m_bits(jump) != 0 {
+            m_next = V::i_select(jump, jump_lanes::<V>(p, &c, &st, m, jump), m_next);
+        }
         V::i_store(m_next, &mut st.m);
         for (k, a) in acc.iter().enumerate() {
             V::f_store(*a, &mut st.acc[k]);
         }
-        // Rare per-lane events.
-        let jump_bits = V::m_bits(jump);
-        if jump_bits != 0 {
-            for a in 0..3 {
-                V::i_store(c.ijk[a], &mut ijk[a]);
-            }
-            for lane in lanes_of(jump_bits) {
-                let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
-                let next = match p.skip.invisible_node(i, j, k) {
-                    Some((lo, hi)) => skip_past(&st.rays[lane].ray, st.m[lane] as u32, lo, hi),
-                    None => st.m[lane] as u32 + 1, // unreachable: the finest node is invisible
-                };
-                st.m[lane] = next.min(i32::MAX as u32) as i32;
-            }
-        }
+        // Rays that finished or left the block: hand over, refill the lane.
         let exit_bits = V::m_bits(V::m_or(done, left));
         if exit_bits != 0 {
             V::i_store(c.block, &mut blocks);
