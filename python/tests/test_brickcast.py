@@ -505,7 +505,8 @@ def test_gil_is_released_while_rendering():
     t.start()
     time.sleep(0.05)
     t0 = time.perf_counter()
-    r.render(v, size=(384, 384), accel="none")  # ~0.3 s on one core
+    # 384² took 0.07 s with the AVX-512 kernel: 1024² on one core, ~0.5 s.
+    r.render(v, size=(1024, 1024), accel="none")
     elapsed = time.perf_counter() - t0
     stop.set()
     t.join()
