@@ -125,8 +125,9 @@ fn every_switch_combination_equals_the_reference_on_thin_features() {
     .into_iter()
     .enumerate()
     {
-        // Every kernel level this CPU has, one per brick shape in turn.
-        let isa = levels[n % levels.len()];
+        // Two kernel levels per brick shape (first and second frame), so
+        // that the three shapes cover every level this CPU has (up to 4).
+        let (isa, isa2) = (levels[n % levels.len()], levels[(n + 3) % levels.len()]);
         let mut r = Renderer::with_parallelism(
             &v,
             LayoutChoice::Bricked(BrickShape::new(shape).unwrap()),
@@ -146,8 +147,11 @@ fn every_switch_combination_equals_the_reference_on_thin_features() {
                         want,
                         "block-wise {isa} {shape:?} {accel:?} az {az} el {el}"
                     );
-                    // Render twice: the second frame uses the filled invisibility cache.
-                    assert_eq!(r.render(tf, &s).unwrap(), want, "second frame {shape:?} {accel:?}");
+                    // Render twice: the second frame uses the filled invisibility cache
+                    // (scalar kernel) and another kernel level.
+                    r.set_isa(isa2).unwrap();
+                    assert_eq!(r.render(tf, &s).unwrap(), want, "second frame {isa2} {shape:?} {accel:?}");
+                    r.set_isa(isa).unwrap();
                     assert_eq!(rr.render(tf, &s).unwrap(), want, "ray-by-ray {shape:?} {accel:?}");
                 }
             }
