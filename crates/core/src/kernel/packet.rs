@@ -425,7 +425,6 @@ pub fn march_block<V: Lanes, G: Gradients>(
         let sample = V::m_andnot(visible_node, left);
         // 3. The eight voxels (two per 32-bit gather).
         let (corners, base_addr) = gather_cell::<V>(p, &c, sample);
-        let advance = sample;
         *processed += V::m_bits(sample).count_ones() as u64;
         let mut cf = [V::f_splat(0.0); 8];
         for n in 0..8 {
@@ -436,7 +435,7 @@ pub fn march_block<V: Lanes, G: Gradients>(
         for k in 0..4 {
             acc[k] = V::f_load(&st.acc[k]);
         }
-        let mut m_next = V::i_select(advance, V::i_add(m, one_i), m);
+        let mut m_next = V::i_select(sample, V::i_add(m, one_i), m);
         if composite {
             let idx = V::i_min(
                 V::i_max(V::i_sub(V::f_trunc(V::f_add(value, V::f_splat(0.5))), table_lo), zero_i),
