@@ -22,7 +22,6 @@ pub mod dicom;
 pub mod error;
 pub mod metaimage;
 pub mod nifti;
-mod nifti2;
 pub mod nrrd;
 pub mod png_out;
 pub mod raw;

@@ -10,8 +10,8 @@
 
 use std::path::Path;
 
+use super::Header;
 use crate::error::Error;
-use crate::nifti::Header;
 use crate::raw::Endian;
 
 /// Size of a NIfTI-2 header, and its `sizeof_hdr`.

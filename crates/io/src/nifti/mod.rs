@@ -3,7 +3,7 @@
 //!
 //! `sizeof_hdr` tells the two apart (348 or 540, either byte order). A
 //! NIfTI-1 header is parsed by the `nifti` crate, a NIfTI-2 one by
-//! [`crate::nifti2`]; both become one [`Header`] of plain numbers, and
+//! `v2`; both become one [`Header`] of plain numbers, and
 //! everything after that is shared. The voxels are read here, so
 //! that every size is checked before anything is allocated: the data span
 //! against the file size (uncompressed), or against the largest output
@@ -33,12 +33,12 @@ use brickcast_core::volume::check_dims;
 use brickcast_core::Geometry;
 use nifti::{Endianness, NiftiHeader};
 
-use crate::nifti2;
-
 use crate::error::{Error, ErrorKind};
 use crate::raw::{DType, Endian};
 use crate::stream::{self, Failed, Sink, Values};
 use crate::{LoadOptions, Loaded, SourceInfo};
+
+mod v2;
 
 /// Largest output deflate produces per compressed byte (RFC 1951 limit,
 /// rounded up), used to refuse headers that promise more than a `.gz` holds.
@@ -269,7 +269,7 @@ fn open_maybe_gz(path: &Path) -> Result<Box<dyn Read>, Error> {
 /// Reads the header: NIfTI-2 when `sizeof_hdr` says 540, else NIfTI-1.
 fn read_header(path: &Path) -> Result<Header, Error> {
     let mut r = open_maybe_gz(path)?;
-    let mut raw = [0u8; nifti2::HEADER_LEN];
+    let mut raw = [0u8; v2::HEADER_LEN];
     let mut n = 0;
     while n < raw.len() {
         match r.read(&mut raw[n..]) {
@@ -278,8 +278,8 @@ fn read_header(path: &Path) -> Result<Header, Error> {
             Err(e) => return Err(Error::invalid(path, format!("cannot read the header: {e}"))),
         }
     }
-    if let Some(endian) = nifti2::sniff(&raw[..n]) {
-        return nifti2::parse(path, &raw[..n], endian);
+    if let Some(endian) = v2::sniff(&raw[..n]) {
+        return v2::parse(path, &raw[..n], endian);
     }
     if n < 348 {
         return Err(Error::truncated(path, format!("a NIfTI-1 header has 348 bytes, the file has {n}")));
