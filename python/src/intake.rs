@@ -19,9 +19,9 @@
 //! | uint8, uint16 | the value | identity |
 //! | int16 | value + 32768 | `SIGNED16` (HU exact) |
 //! | int8 | value + 128 | scale 1, offset −128 |
-//! | uint32, int32, float32, float64 | [`FloatMapping`] | as `Volume::from_f64_values` |
+//! | uint32, int32, float32, float64 | core's [`RangeScan`] | as `Volume::from_f64_values` |
 
-use brickcast_core::volume::check_dims;
+use brickcast_core::volume::{check_dims, Quantizer, RangeScan};
 use brickcast_core::{Geometry, ValueMapping, Volume, VolumeError};
 use numpy::ndarray::ArrayView3;
 
@@ -57,44 +57,6 @@ pub fn gather<T: Copy>(view: &ArrayView3<'_, T>, f: impl Fn(T) -> u16) -> Vec<u1
     out
 }
 
-/// The mapping `Volume::from_f64_values` chooses, computed in one streaming
-/// pass instead of over an `f64` copy of the data (which would be 8 bytes a
-/// voxel for nothing). Mirrors it rule for rule; `tests` check the two agree.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FloatMapping(pub ValueMapping);
-
-impl FloatMapping {
-    /// Scans the values (any order): finite range, and whether all finite values are integral.
-    pub fn scan(values: impl Iterator<Item = f64>) -> Self {
-        let (mut lo, mut hi, mut integral) = (f64::INFINITY, f64::NEG_INFINITY, true);
-        for v in values {
-            if v.is_finite() {
-                lo = lo.min(v);
-                hi = hi.max(v);
-                integral &= v.fract() == 0.0;
-            }
-        }
-        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) };
-        let mapping = if integral && hi - lo <= 65535.0 {
-            ValueMapping { scale: 1.0, offset: lo }
-        } else {
-            let scale = if hi > lo { (hi - lo) / 65535.0 } else { 1.0 };
-            ValueMapping { scale, offset: lo }
-        };
-        FloatMapping(mapping)
-    }
-
-    /// Stored value of one sample; NaN and ±inf are stored as 0 (the minimum).
-    #[inline]
-    pub fn stored(&self, v: f64) -> u16 {
-        if v.is_finite() {
-            self.0.to_stored(v).round().clamp(0.0, 65535.0) as u16
-        } else {
-            0
-        }
-    }
-}
-
 /// The sample types accepted, named as numpy and the CLI's `--raw-type` name them.
 pub enum Samples<'a> {
     U8(ArrayView3<'a, u8>),
@@ -107,19 +69,21 @@ pub enum Samples<'a> {
     F64(ArrayView3<'a, f64>),
 }
 
-/// Values of a view in memory order where it is contiguous either way
-/// (order does not matter for a scan), in logical order otherwise.
-fn scan_values<T: Copy>(view: &ArrayView3<'_, T>, to_f64: impl Fn(T) -> f64) -> FloatMapping {
+/// The core's quantizer for a view, scanned in memory order where it is
+/// contiguous either way (order does not matter for a scan), in logical
+/// order otherwise: one pass instead of an `f64` copy of the data (which
+/// would be 8 bytes a voxel for nothing).
+fn scan_values<T: Copy>(view: &ArrayView3<'_, T>, to_f64: impl Fn(T) -> f64) -> Quantizer {
     match view.as_slice_memory_order() {
-        Some(s) => FloatMapping::scan(s.iter().map(|&v| to_f64(v))),
-        None => FloatMapping::scan(view.iter().map(|&v| to_f64(v))),
+        Some(s) => RangeScan::scan(s.iter().map(|&v| to_f64(v))),
+        None => RangeScan::scan(view.iter().map(|&v| to_f64(v))),
     }
 }
 
 fn wide<T: Copy>(view: &ArrayView3<'_, T>, to_f64: impl Fn(T) -> f64 + Copy, geometry: Geometry) -> Result<Volume, VolumeError> {
-    let m = scan_values(view, to_f64);
-    let stored = gather(view, |v| m.stored(to_f64(v)));
-    Volume::new(dims_of(view), stored, m.0, geometry)
+    let q = scan_values(view, to_f64);
+    let stored = gather(view, |v| q.stored(to_f64(v)));
+    Volume::new(dims_of(view), stored, q.mapping(), geometry)
 }
 
 /// Core dims `[x, y, z]` of a `[z, y, x]` view.
@@ -183,8 +147,8 @@ mod tests {
     }
 
     #[test]
-    fn float_mapping_matches_core() {
-        let dims = [5, 4, 3];
+    fn wide_types_match_from_f64_values_in_every_memory_order() {
+        let (nz, ny, nx) = (3, 4, 5);
         let cases: Vec<Vec<f64>> = vec![
             noise(60, 1),
             noise(60, 2).iter().map(|v| v.round()).collect(),
@@ -194,11 +158,14 @@ mod tests {
             vec![f64::NAN; 60],
         ];
         for values in cases {
-            let want = Volume::from_f64_values(dims, &values, Geometry::default()).unwrap();
-            let m = FloatMapping::scan(values.iter().copied());
-            assert_eq!(m.0, want.mapping());
-            let stored: Vec<u16> = values.iter().map(|&v| m.stored(v)).collect();
-            assert_eq!(stored, want.data());
+            let want = Volume::from_f64_values([nx, ny, nz], &values, Geometry::default()).unwrap();
+            let c = Array3::from_shape_vec((nz, ny, nx), values.clone()).unwrap();
+            let f = Array3::from_shape_fn((nz, ny, nx).f(), |(k, j, i)| c[[k, j, i]]);
+            for v in [c.view(), f.view()] {
+                let got = to_volume(&Samples::F64(v), Geometry::default()).unwrap();
+                assert_eq!(got.mapping(), want.mapping());
+                assert_eq!(got.data(), want.data());
+            }
         }
     }
 

@@ -33,7 +33,7 @@ use std::cell::Cell;
 use std::io::{self, Read};
 use std::path::Path;
 
-use brickcast_core::volume::check_dims;
+use brickcast_core::volume::{check_dims, RangeScan};
 use brickcast_core::{Geometry, ValueMapping, Volume, VolumeError};
 
 use crate::error::{Error, ErrorKind};
@@ -380,78 +380,6 @@ impl Splitter {
             expected: (self.total / self.size as u64) as usize,
             got: (got / self.size as u64) as usize,
         })
-    }
-}
-
-/// The mapping [`Volume::from_f64_values`] chooses, found in one streaming
-/// pass over the values (a [`RangeScan`]), and its stored value for each
-/// sample ([`Quantizer`]); rule for rule the same (the tests compare the two).
-/// Also used by the DICOM loader's 32-bit path.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct RangeScan {
-    lo: f64,
-    hi: f64,
-    integral: bool,
-}
-
-/// Stored values for the mapping a [`RangeScan`] found.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Quantizer {
-    mapping: ValueMapping,
-}
-
-impl RangeScan {
-    pub(crate) fn new() -> Self {
-        RangeScan {
-            lo: f64::INFINITY,
-            hi: f64::NEG_INFINITY,
-            integral: true,
-        }
-    }
-
-    #[inline]
-    pub(crate) fn push(&mut self, v: f64) {
-        if v.is_finite() {
-            self.lo = self.lo.min(v);
-            self.hi = self.hi.max(v);
-            self.integral &= v.fract() == 0.0;
-        }
-    }
-
-    /// This scan followed by `later` (the values `later` saw come after).
-    pub(crate) fn merge(&self, later: &RangeScan) -> RangeScan {
-        RangeScan {
-            lo: self.lo.min(later.lo),
-            hi: self.hi.max(later.hi),
-            integral: self.integral && later.integral,
-        }
-    }
-
-    pub(crate) fn finish(&self) -> Quantizer {
-        let (lo, hi) = if self.lo.is_finite() { (self.lo, self.hi) } else { (0.0, 0.0) };
-        let mapping = if self.integral && hi - lo <= 65535.0 {
-            ValueMapping { scale: 1.0, offset: lo }
-        } else {
-            let scale = if hi > lo { (hi - lo) / 65535.0 } else { 1.0 };
-            ValueMapping { scale, offset: lo }
-        };
-        Quantizer { mapping }
-    }
-}
-
-impl Quantizer {
-    pub(crate) fn mapping(&self) -> ValueMapping {
-        self.mapping
-    }
-
-    /// NaN and ±inf are stored as 0 (the minimum), as `from_f64_values` does.
-    #[inline]
-    pub(crate) fn stored(&self, v: f64) -> u16 {
-        if v.is_finite() {
-            self.mapping.to_stored(v).round().clamp(0.0, 65535.0) as u16
-        } else {
-            0
-        }
     }
 }
 
@@ -1028,42 +956,6 @@ mod tests {
             }
         }
         let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn range_scan_matches_from_f64_values() {
-        let cases: Vec<Vec<f64>> = vec![
-            vec![0.0, 0.5, 1.0, 0.25, 0.75, 0.1, 0.2, 0.3],
-            vec![-70000.0, -69990.0, -68000.0, -68000.0, -68000.0, -68000.0, -68000.0, -65000.0],
-            vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1.0, 2.0, 3.0, -0.0, 0.0],
-            vec![f64::NAN; 8],
-            vec![7.0; 8],
-            vec![-1e300, 1e300, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0],
-            vec![0.0, 65535.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
-            vec![0.0, 65536.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
-            vec![-0.0, -0.0, -0.0, -0.0, -0.0, -0.0, -0.0, 1.5],
-        ];
-        for values in cases {
-            let want = Volume::from_f64_values([2, 2, 2], &values, Geometry::default()).unwrap();
-            let mut scan = RangeScan::new();
-            values.iter().for_each(|&v| scan.push(v));
-            let q = scan.finish();
-            let stored: Vec<u16> = values.iter().map(|&v| q.stored(v)).collect();
-            // Scans of parts, merged in order, find the same mapping.
-            for cut in 0..=values.len() {
-                let (mut a, mut b) = (RangeScan::new(), RangeScan::new());
-                values[..cut].iter().for_each(|&v| a.push(v));
-                values[cut..].iter().for_each(|&v| b.push(v));
-                let m = a.merge(&b).finish().mapping();
-                assert_eq!(
-                    (m.scale.to_bits(), m.offset.to_bits()),
-                    (q.mapping.scale.to_bits(), q.mapping.offset.to_bits())
-                );
-            }
-            assert_eq!(q.mapping, want.mapping(), "{values:?}");
-            assert_eq!(q.mapping.offset.to_bits(), want.mapping().offset.to_bits(), "{values:?}");
-            assert_eq!(stored, want.data(), "{values:?}");
-        }
     }
 
     #[test]

@@ -18,11 +18,13 @@ pub mod addressing;
 pub mod brick;
 pub mod layout;
 pub mod minmax;
+pub mod quantize;
 
 use crate::math::{Affine, Mat3, Point3, Vec3};
 
 pub use brick::BrickShape;
 pub use layout::{BrickedLayout, LinearLayout, VoxelLayout};
+pub use quantize::{Quantizer, RangeScan, ValueMapping};
 
 /// Largest number of voxels accepted along one axis. Larger dims are an error
 /// at the boundary (a lying header must not size an allocation).
@@ -49,29 +51,6 @@ pub enum VolumeError {
     BadBrick([usize; 3]),
     #[error("value mapping is invalid: scale must be finite and non-zero, and map every stored value to a finite value")]
     BadMapping,
-}
-
-/// `data value = stored * scale + offset`.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ValueMapping {
-    pub scale: f64,
-    pub offset: f64,
-}
-
-impl ValueMapping {
-    /// Unsigned data stored as is.
-    pub const IDENTITY: ValueMapping = ValueMapping { scale: 1.0, offset: 0.0 };
-    /// Signed 16-bit data (CT in HU): stored = value + 32768.
-    pub const SIGNED16: ValueMapping = ValueMapping {
-        scale: 1.0,
-        offset: -32768.0,
-    };
-    pub fn to_value(&self, stored: f64) -> f64 {
-        stored * self.scale + self.offset
-    }
-    pub fn to_stored(&self, value: f64) -> f64 {
-        (value - self.offset) / self.scale
-    }
 }
 
 /// Where a volume sits in patient space.
@@ -203,29 +182,12 @@ impl Volume {
     /// Real-valued samples (floats, or integers wider than 16 bits): integral
     /// data whose range fits in 65536 steps is stored exactly (offset = min,
     /// scale = 1); anything else is quantized linearly over [min, max] and
-    /// the mapping records the step. NaN is stored as the minimum.
+    /// the mapping records the step. NaN is stored as the minimum. The rule
+    /// is [`RangeScan`]'s, which loaders also run on streamed data.
     pub fn from_f64_values(dims: [usize; 3], data: &[f64], geometry: Geometry) -> Result<Self, VolumeError> {
-        let finite = data.iter().copied().filter(|v| v.is_finite());
-        let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
-        let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) };
-        let integral = data.iter().all(|v| !v.is_finite() || v.fract() == 0.0);
-        let mapping = if integral && hi - lo <= 65535.0 {
-            ValueMapping { scale: 1.0, offset: lo }
-        } else {
-            let scale = if hi > lo { (hi - lo) / 65535.0 } else { 1.0 };
-            ValueMapping { scale, offset: lo }
-        };
-        let stored = data
-            .iter()
-            .map(|&v| {
-                if v.is_finite() {
-                    mapping.to_stored(v).round().clamp(0.0, 65535.0) as u16
-                } else {
-                    0
-                }
-            })
-            .collect();
-        Self::new(dims, stored, mapping, geometry)
+        let q = RangeScan::scan(data.iter().copied());
+        let stored = data.iter().map(|&v| q.stored(v)).collect();
+        Self::new(dims, stored, q.mapping(), geometry)
     }
 
     pub fn from_f32(dims: [usize; 3], data: &[f32], geometry: Geometry) -> Result<Self, VolumeError> {

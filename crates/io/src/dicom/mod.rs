@@ -40,11 +40,11 @@ mod series;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use brickcast_core::{volume::check_dims, ValueMapping, Volume};
+use brickcast_core::volume::{check_dims, RangeScan};
+use brickcast_core::{ValueMapping, Volume};
 use rayon::prelude::*;
 
 use crate::error::Error;
-use crate::stream::RangeScan;
 use crate::{LoadOptions, Loaded, SourceInfo};
 use header::{scan_file, Scanned, SkipReason};
 use series::{assemble, group_by_series, Rescale, SliceHeader};
