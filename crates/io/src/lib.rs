@@ -15,55 +15,26 @@
 
 use std::path::{Path, PathBuf};
 
-use brickcast_core::Volume;
-
 pub mod atomic;
+mod compress;
 pub mod dicom;
 pub mod error;
+mod loaded;
+#[cfg(test)]
+mod loader_tests;
 pub mod metaimage;
 pub mod nifti;
 pub mod nrrd;
+#[cfg(test)]
+mod oracle;
 pub mod png_out;
 pub mod raw;
+mod sample;
 mod stream;
 
 pub use error::{Error, ErrorKind};
-pub use raw::{DType, Endian, RawOptions};
-
-/// What a loader knew about the data besides the voxels (for `brickcast info`).
-#[derive(Clone, Debug, Default)]
-pub struct SourceInfo {
-    /// "nrrd", "raw", "dicom", "nifti", "metaimage".
-    pub format: String,
-    /// Element type in the file ("int16", "uint8", "float32", …).
-    pub dtype: String,
-    /// DICOM modality ("CT", "MR") when known.
-    pub modality: Option<String>,
-    /// Series description or file comment.
-    pub description: Option<String>,
-    /// The file carried a patient-space orientation (so the default view can face anterior).
-    pub has_patient_orientation: bool,
-    /// Human-readable notes: slices skipped and why, series chosen, conversions done.
-    pub notes: Vec<String>,
-}
-
-/// A loaded volume and what was learnt on the way.
-#[derive(Clone, Debug)]
-pub struct Loaded {
-    pub volume: Volume,
-    pub info: SourceInfo,
-}
-
-/// Options that apply to some formats.
-#[derive(Clone, Debug, Default)]
-pub struct LoadOptions {
-    /// Required for raw input (`.raw` or any file with `--raw-*` flags).
-    pub raw: Option<RawOptions>,
-    /// DICOM: SeriesInstanceUID to pick when a folder holds several series.
-    pub series: Option<String>,
-    /// 4D input: which volume (0-based).
-    pub frame: Option<usize>,
-}
+pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo};
+pub use sample::{DType, Endian, ParseDTypeError, ParseEndianError};
 
 /// Loads any supported input: a file (format from its extension or magic)
 /// or a directory (DICOM series).

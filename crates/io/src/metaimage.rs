@@ -33,67 +33,195 @@ use brickcast_core::math::{Mat3, Vec3};
 use brickcast_core::volume::check_dims;
 use brickcast_core::Geometry;
 
+use crate::compress::{inflate_bound, DEFLATE_MAX_RATIO};
 use crate::error::{Error, ErrorKind};
-use crate::raw::{DType, Endian};
-use crate::stream::{self, Sink, Values};
-use crate::{LoadOptions, Loaded, SourceInfo};
+use crate::loaded::{LoadOptions, Loaded, SourceInfo};
+use crate::sample::{check_span, DType, Endian};
+use crate::stream::{self, stream_span, Sink, Values};
 
 /// Longest header accepted (a MetaImage header is a few hundred bytes).
 const MAX_HEADER: usize = 64 * 1024;
-/// zlib never inflates more than this per input byte (deflate's limit, rounded up).
-const ZLIB_MAX_RATIO: u64 = crate::nifti::DEFLATE_MAX_RATIO;
 
 /// Loads a `.mhd` or `.mha` file.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     let (h, header_len) = Header::read(path)?;
-    let inv = |m: String| Error::invalid(path, m);
     let mut notes = Vec::new();
+    let layout = Layout::of(&h, opts, &mut notes)?;
+    let (geometry, oriented) = geometry_of(&h, layout.ndims, &mut notes)?;
+    let (data_path, local) = data_path(&h)?;
+    let span = layout.span(&h, &data_path, local, header_len)?;
+    let frame_bytes = layout.frame_bytes();
+    let values = Values::Scaled {
+        slope: 1.0,
+        intercept: 0.0,
+    };
+    let volume = stream::decode(
+        layout.dtype,
+        layout.endian,
+        layout.dims,
+        geometry,
+        values,
+        layout.voxels,
+        &mut |sink| match span {
+            Span::Zlib { start, stored, skip } => inflate_frame(&data_path, start, stored, skip, frame_bytes, sink),
+            Span::Raw { start } => stream_span(&data_path, start, frame_bytes, sink),
+        },
+    )
+    .map_err(|e| e.at(path))?;
+    Ok(Loaded {
+        volume,
+        info: SourceInfo {
+            format: "metaimage".into(),
+            dtype: layout.type_name,
+            modality: h.get("Modality").map(|m| m.trim_start_matches("MET_MOD_").to_string()),
+            description: h.get("Comment").map(str::to_string),
+            has_patient_orientation: oriented,
+            notes,
+        },
+    })
+}
 
-    if let Some(t) = h.get("ObjectType") {
-        if !t.eq_ignore_ascii_case("Image") {
-            return Err(Error::unsupported(path, format!("ObjectType {t} (only Image is read)")));
+/// What the samples are: dims, the frame picked, element type, byte order.
+struct Layout {
+    ndims: usize,
+    dim_size: Vec<usize>,
+    dims: [usize; 3],
+    voxels: usize,
+    /// Volumes in the file (the 4th DimSize, else 1).
+    frames: usize,
+    frame: usize,
+    dtype: DType,
+    type_name: String,
+    endian: Endian,
+}
+
+impl Layout {
+    fn of(h: &Header, opts: &LoadOptions, notes: &mut Vec<String>) -> Result<Layout, Error> {
+        let path = h.path.as_path();
+        let inv = |m: String| Error::invalid(path, m);
+        if let Some(t) = h.get("ObjectType") {
+            if !t.eq_ignore_ascii_case("Image") {
+                return Err(Error::unsupported(path, format!("ObjectType {t} (only Image is read)")));
+            }
         }
-    }
-    let ndims: usize = h.parse("NDims")?.ok_or_else(|| inv("no NDims".into()))?;
-    if !(2..=4).contains(&ndims) {
-        return Err(Error::unsupported(path, format!("NDims {ndims} (2, 3 or 4 are read)")));
-    }
-    let dim_size: Vec<usize> = h.list("DimSize")?.ok_or_else(|| inv("no DimSize".into()))?;
-    if dim_size.len() != ndims {
-        return Err(inv(format!("DimSize has {} values for NDims {ndims}", dim_size.len())));
-    }
-    let dims = [dim_size[0], dim_size[1], *dim_size.get(2).unwrap_or(&1)];
-    let frames = *dim_size.get(3).unwrap_or(&1);
-    let voxels = check_dims(dims).map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
-    let frame = opts.frame.unwrap_or(0);
-    if frame >= frames.max(1) {
-        return Err(inv(format!("frame {frame} requested, but the file has {frames} volume(s)")));
-    }
-    if frames > 1 {
-        notes.push(format!(
-            "4D file with {frames} volumes: loaded volume {frame} (choose with --frame)"
-        ));
-    }
-    if let Some(c) = h.parse::<usize>("ElementNumberOfChannels")? {
-        if c != 1 {
-            return Err(Error::unsupported(
-                path,
-                format!("ElementNumberOfChannels {c} (only scalar images)"),
+        let ndims: usize = h.parse("NDims")?.ok_or_else(|| inv("no NDims".into()))?;
+        if !(2..=4).contains(&ndims) {
+            return Err(Error::unsupported(path, format!("NDims {ndims} (2, 3 or 4 are read)")));
+        }
+        let dim_size: Vec<usize> = h.list("DimSize")?.ok_or_else(|| inv("no DimSize".into()))?;
+        if dim_size.len() != ndims {
+            return Err(inv(format!("DimSize has {} values for NDims {ndims}", dim_size.len())));
+        }
+        let dims = [dim_size[0], dim_size[1], *dim_size.get(2).unwrap_or(&1)];
+        let frames = *dim_size.get(3).unwrap_or(&1);
+        let voxels = check_dims(dims).map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
+        let frame = opts.frame.unwrap_or(0);
+        if frame >= frames.max(1) {
+            return Err(inv(format!("frame {frame} requested, but the file has {frames} volume(s)")));
+        }
+        if frames > 1 {
+            notes.push(format!(
+                "4D file with {frames} volumes: loaded volume {frame} (choose with --frame)"
             ));
         }
-    }
-    let type_name = h.get("ElementType").ok_or_else(|| inv("no ElementType".into()))?;
-    let dtype = dtype_of(type_name).map_err(|m| Error::unsupported(path, m))?;
-    let msb = h
-        .flag("BinaryDataByteOrderMSB")?
-        .or(h.flag("ElementByteOrderMSB")?)
-        .unwrap_or(false);
-    let endian = if msb { Endian::Big } else { Endian::Little };
-    if h.flag("BinaryData")? == Some(false) {
-        return Err(Error::unsupported(path, "BinaryData = False (ASCII voxels)"));
+        if let Some(c) = h.parse::<usize>("ElementNumberOfChannels")? {
+            if c != 1 {
+                return Err(Error::unsupported(
+                    path,
+                    format!("ElementNumberOfChannels {c} (only scalar images)"),
+                ));
+            }
+        }
+        let type_name = h.get("ElementType").ok_or_else(|| inv("no ElementType".into()))?;
+        let dtype = dtype_of(type_name).map_err(|m| Error::unsupported(path, m))?;
+        let msb = h
+            .flag("BinaryDataByteOrderMSB")?
+            .or(h.flag("ElementByteOrderMSB")?)
+            .unwrap_or(false);
+        let endian = if msb { Endian::Big } else { Endian::Little };
+        if h.flag("BinaryData")? == Some(false) {
+            return Err(Error::unsupported(path, "BinaryData = False (ASCII voxels)"));
+        }
+        Ok(Layout {
+            ndims,
+            dim_size,
+            dims,
+            voxels,
+            frames,
+            frame,
+            dtype,
+            type_name: type_name.to_string(),
+            endian,
+        })
     }
 
-    // Geometry: spacing, origin, direction (see the module doc).
+    fn frame_bytes(&self) -> u64 {
+        self.voxels as u64 * self.dtype.size() as u64
+    }
+
+    /// Where the frame's bytes are, checked against the file (or what its
+    /// compressed bytes can inflate to) before anything is allocated.
+    fn span(&self, h: &Header, data_path: &Path, local: bool, header_len: u64) -> Result<Span, Error> {
+        let (dim_size, frame_bytes) = (&self.dim_size, self.frame_bytes());
+        // Checked: the 4th DimSize is not bounded by check_dims (an overflow
+        // found while writing the fuzz targets: DimSize 4 3 2 18446744073709551615).
+        let total = frame_bytes
+            .checked_mul(self.frames.max(1) as u64)
+            .ok_or_else(|| Error::invalid(&h.path, format!("DimSize {dim_size:?}: more volumes than any file can hold")))?;
+        let file_len = std::fs::metadata(data_path).map_err(|e| Error::io(data_path, e))?.len();
+        let compressed = h.flag("CompressedData")?.unwrap_or(false);
+        let header_size: Option<i64> = h.parse("HeaderSize")?;
+        let what = || format!("DimSize {dim_size:?} of {}", self.type_name);
+        let skip = self.frame as u64 * frame_bytes;
+        if compressed {
+            let start = if local {
+                header_len
+            } else {
+                header_size.filter(|&s| s > 0).unwrap_or(0) as u64
+            };
+            let stored = file_len.saturating_sub(start);
+            let stored = match h.parse::<u64>("CompressedDataSize")? {
+                Some(n) if n <= stored => n,
+                Some(n) => {
+                    return Err(Error::truncated(
+                        data_path,
+                        format!("CompressedDataSize {n} but only {stored} bytes follow"),
+                    ))
+                }
+                None => stored,
+            };
+            if total > inflate_bound(stored) {
+                return Err(Error::truncated(
+                    data_path,
+                    format!(
+                        "{} need {total} bytes, more than {stored} compressed bytes can inflate to (zlib expands at most {DEFLATE_MAX_RATIO}×)",
+                        what()
+                    ),
+                ));
+            }
+            return Ok(Span::Zlib { start, stored, skip });
+        }
+        let start = match (local, header_size) {
+            (true, _) => header_len,
+            // HeaderSize = -1: the data are the last bytes of the file.
+            (false, Some(-1)) => file_len
+                .checked_sub(total)
+                .ok_or_else(|| Error::truncated(data_path, format!("{} need {total} bytes, the file has {file_len}", what())))?,
+            (false, Some(s)) if s >= 0 => s as u64,
+            (false, Some(s)) => return Err(Error::invalid(&h.path, format!("HeaderSize {s} (must be ≥ 0 or -1)"))),
+            (false, None) => 0,
+        };
+        let start = start + skip;
+        check_span(data_path, start, frame_bytes, file_len, what)?;
+        Ok(Span::Raw { start })
+    }
+}
+
+/// Spacing, origin and direction (see the module doc), and whether the file
+/// gave an orientation.
+fn geometry_of(h: &Header, ndims: usize, notes: &mut Vec<String>) -> Result<(Geometry, bool), Error> {
+    let path = h.path.as_path();
+    let inv = |m: String| Error::invalid(path, m);
     let n3 = ndims.min(3);
     let pad = |v: Vec<f64>, fill: f64| -> [f64; 3] { [0, 1, 2].map(|i| if i < n3 { v[i] } else { fill }) };
     let spacing = match h.list_f64_any(&["ElementSpacing", "ElementSize"], ndims)? {
@@ -137,105 +265,31 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         direction,
     };
     geometry.validate().map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
+    Ok((geometry, oriented))
+}
 
-    // Where the voxels are.
-    let data_file = h.get("ElementDataFile").ok_or_else(|| inv("no ElementDataFile".into()))?;
-    let (data_path, local) = if data_file.eq_ignore_ascii_case("LOCAL") {
-        (path.to_path_buf(), true)
-    } else if data_file.eq_ignore_ascii_case("LIST") || data_file.contains('%') || data_file.contains(' ') {
+/// The file holding the voxels, and whether it is the header file (`LOCAL`).
+fn data_path(h: &Header) -> Result<(PathBuf, bool), Error> {
+    let path = h.path.as_path();
+    let data_file = h.get("ElementDataFile").ok_or_else(|| Error::invalid(path, "no ElementDataFile"))?;
+    if data_file.eq_ignore_ascii_case("LOCAL") {
+        return Ok((path.to_path_buf(), true));
+    }
+    if data_file.eq_ignore_ascii_case("LIST") || data_file.contains('%') || data_file.contains(' ') {
         return Err(Error::unsupported(
             path,
             format!("ElementDataFile {data_file} (one file per slice)"),
         ));
-    } else {
-        let p = PathBuf::from(data_file);
-        (
-            if p.is_absolute() {
-                p
-            } else {
-                path.parent().unwrap_or(Path::new(".")).join(p)
-            },
-            false,
-        )
-    };
-    let frame_bytes = voxels as u64 * dtype.size() as u64;
-    // Checked: the 4th DimSize is not bounded by check_dims (an overflow
-    // found while writing the fuzz targets: DimSize 4 3 2 18446744073709551615).
-    let total = frame_bytes
-        .checked_mul(frames.max(1) as u64)
-        .ok_or_else(|| inv(format!("DimSize {dim_size:?}: more volumes than any file can hold")))?;
-    let file_len = std::fs::metadata(&data_path).map_err(|e| Error::io(&data_path, e))?.len();
-    let compressed = h.flag("CompressedData")?.unwrap_or(false);
-    let header_size: Option<i64> = h.parse("HeaderSize")?;
-    let what = || format!("DimSize {dim_size:?} of {type_name}");
-
-    // Where the frame's bytes are, checked before anything is allocated.
-    let span = if compressed {
-        let start = if local {
-            header_len
+    }
+    let p = PathBuf::from(data_file);
+    Ok((
+        if p.is_absolute() {
+            p
         } else {
-            header_size.filter(|&s| s > 0).unwrap_or(0) as u64
-        };
-        let stored = file_len.saturating_sub(start);
-        let stored = match h.parse::<u64>("CompressedDataSize")? {
-            Some(n) if n <= stored => n,
-            Some(n) => {
-                return Err(Error::truncated(
-                    &data_path,
-                    format!("CompressedDataSize {n} but only {stored} bytes follow"),
-                ))
-            }
-            None => stored,
-        };
-        if total > stored.saturating_mul(ZLIB_MAX_RATIO) + 4096 {
-            return Err(Error::truncated(
-                &data_path,
-                format!(
-                    "{} need {total} bytes, more than {stored} compressed bytes can inflate to (zlib expands at most {ZLIB_MAX_RATIO}×)",
-                    what()
-                ),
-            ));
-        }
-        Span::Zlib {
-            start,
-            stored,
-            skip: frame as u64 * frame_bytes,
-        }
-    } else {
-        let start = match (local, header_size) {
-            (true, _) => header_len,
-            // HeaderSize = -1: the data are the last bytes of the file.
-            (false, Some(-1)) => file_len
-                .checked_sub(total)
-                .ok_or_else(|| Error::truncated(&data_path, format!("{} need {total} bytes, the file has {file_len}", what())))?,
-            (false, Some(s)) if s >= 0 => s as u64,
-            (false, Some(s)) => return Err(inv(format!("HeaderSize {s} (must be ≥ 0 or -1)"))),
-            (false, None) => 0,
-        };
-        let start = start + frame as u64 * frame_bytes;
-        crate::raw::check_span(&data_path, start, frame_bytes, file_len, what)?;
-        Span::Raw { start }
-    };
-    let values = Values::Scaled {
-        slope: 1.0,
-        intercept: 0.0,
-    };
-    let volume = stream::decode(dtype, endian, dims, geometry, values, voxels, &mut |sink| match span {
-        Span::Zlib { start, stored, skip } => inflate_frame(&data_path, start, stored, skip, frame_bytes, sink),
-        Span::Raw { start } => crate::raw::stream_span(&data_path, start, frame_bytes, sink),
-    })
-    .map_err(|e| e.at(path))?;
-    Ok(Loaded {
-        volume,
-        info: SourceInfo {
-            format: "metaimage".into(),
-            dtype: type_name.to_string(),
-            modality: h.get("Modality").map(|m| m.trim_start_matches("MET_MOD_").to_string()),
-            description: h.get("Comment").map(str::to_string),
-            has_patient_orientation: oriented,
-            notes,
+            path.parent().unwrap_or(Path::new(".")).join(p)
         },
-    })
+        false,
+    ))
 }
 
 /// Where a frame's bytes are in the data file.

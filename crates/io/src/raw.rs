@@ -1,7 +1,7 @@
-//! Headerless raw volumes, and the sample decoder every format shares.
+//! Headerless raw volumes.
 //!
 //! A raw file is `header_offset` bytes of anything, then
-//! `dims[0] · dims[1] · dims[2]` samples of one [`DType`] in one [`Endian`]
+//! `dims[0] · dims[1] · dims[2]` samples of one [`DType`](crate::DType) in one [`Endian`](crate::Endian)
 //! byte order, i fastest. Nothing in the file describes it, so the caller
 //! supplies [`RawOptions`] and this module checks them against the real file
 //! size before allocating anything.
@@ -11,169 +11,15 @@
 //! share, so that every format maps element types to stored values the same
 //! way and no loader holds the file's bytes next to the volume.
 
-use std::fmt;
-use std::fs::File;
-use std::io::{Seek, SeekFrom};
 use std::path::Path;
-use std::str::FromStr;
 
 use brickcast_core::volume::check_dims;
 use brickcast_core::Geometry;
 
 use crate::error::{Error, ErrorKind};
-use crate::stream::{self, Sink, Values};
-use crate::{Loaded, SourceInfo};
-
-/// Element type of the samples in a file.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum DType {
-    U8,
-    I8,
-    U16,
-    I16,
-    U32,
-    I32,
-    F32,
-    F64,
-}
-
-impl DType {
-    /// Every element type, in the order of the enum.
-    pub const ALL: [DType; 8] = [
-        DType::U8,
-        DType::I8,
-        DType::U16,
-        DType::I16,
-        DType::U32,
-        DType::I32,
-        DType::F32,
-        DType::F64,
-    ];
-
-    /// Bytes per sample.
-    pub fn size(self) -> usize {
-        match self {
-            DType::U8 | DType::I8 => 1,
-            DType::U16 | DType::I16 => 2,
-            DType::U32 | DType::I32 | DType::F32 => 4,
-            DType::F64 => 8,
-        }
-    }
-
-    /// The long name ("uint8", "int16", "float32", …), as in [`SourceInfo::dtype`].
-    pub fn name(self) -> &'static str {
-        match self {
-            DType::U8 => "uint8",
-            DType::I8 => "int8",
-            DType::U16 => "uint16",
-            DType::I16 => "int16",
-            DType::U32 => "uint32",
-            DType::I32 => "int32",
-            DType::F32 => "float32",
-            DType::F64 => "float64",
-        }
-    }
-
-    /// The short name ("u8", "i16", "f32", …).
-    pub fn short_name(self) -> &'static str {
-        match self {
-            DType::U8 => "u8",
-            DType::I8 => "i8",
-            DType::U16 => "u16",
-            DType::I16 => "i16",
-            DType::U32 => "u32",
-            DType::I32 => "i32",
-            DType::F32 => "f32",
-            DType::F64 => "f64",
-        }
-    }
-}
-
-impl fmt::Display for DType {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// A string that names no [`DType`].
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown data type '{0}' (expected uint8, int8, uint16, int16, uint32, int32, float32 or float64, or u8, i16, f32, …)")]
-pub struct ParseDTypeError(pub String);
-
-impl FromStr for DType {
-    type Err = ParseDTypeError;
-
-    /// Accepts the long names ("uint8" … "float64") and the short ones
-    /// ("u8" … "f64"), in any case.
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let t = s.trim().to_ascii_lowercase();
-        DType::ALL
-            .into_iter()
-            .find(|d| d.name() == t || d.short_name() == t)
-            .ok_or_else(|| ParseDTypeError(s.to_string()))
-    }
-}
-
-/// Byte order of multi-byte samples.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-pub enum Endian {
-    #[default]
-    Little,
-    Big,
-}
-
-impl fmt::Display for Endian {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Endian::Little => "little",
-            Endian::Big => "big",
-        })
-    }
-}
-
-/// A string that names no [`Endian`].
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown byte order '{0}' (expected little or big)")]
-pub struct ParseEndianError(pub String);
-
-impl FromStr for Endian {
-    type Err = ParseEndianError;
-
-    /// Accepts "little"/"le" and "big"/"be", in any case.
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "little" | "le" => Ok(Endian::Little),
-            "big" | "be" => Ok(Endian::Big),
-            _ => Err(ParseEndianError(s.to_string())),
-        }
-    }
-}
-
-/// How to read a headerless file.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RawOptions {
-    /// Samples along i, j, k (i fastest in the file).
-    pub dims: [usize; 3],
-    pub dtype: DType,
-    pub endian: Endian,
-    /// Millimetres between voxel centres along i, j, k.
-    pub spacing: [f64; 3],
-    /// Bytes to skip before the first sample.
-    pub header_offset: u64,
-}
-
-impl RawOptions {
-    /// Little-endian samples from byte 0 with 1 mm spacing.
-    pub fn new(dims: [usize; 3], dtype: DType) -> Self {
-        RawOptions {
-            dims,
-            dtype,
-            endian: Endian::Little,
-            spacing: [1.0; 3],
-            header_offset: 0,
-        }
-    }
-}
+use crate::loaded::{Loaded, RawOptions, SourceInfo};
+use crate::sample::{check_span, data_bytes};
+use crate::stream::{self, stream_span, Values};
 
 /// Loads a headerless volume described by `opts`.
 ///
@@ -218,54 +64,10 @@ pub fn load(path: &Path, opts: &RawOptions) -> Result<Loaded, Error> {
     })
 }
 
-/// Bytes taken by `voxels` samples of `dtype`. Cannot overflow: `voxels` has
-/// passed [`check_dims`] (at most 2³³) and a sample is at most 8 bytes.
-pub(crate) fn data_bytes(voxels: usize, dtype: DType) -> u64 {
-    voxels as u64 * dtype.size() as u64
-}
-
-/// Checks that `expected` bytes starting at `offset` lie inside a file of
-/// `file_len` bytes; the error states both sizes. `what` describes the data
-/// ("dims [..] of int16") and is only built on failure.
-pub(crate) fn check_span(path: &Path, offset: u64, expected: u64, file_len: u64, what: impl FnOnce() -> String) -> Result<(), Error> {
-    if offset > file_len {
-        return Err(Error::truncated(
-            path,
-            format!("data should start at byte {offset}, past the end of the file ({file_len} bytes)"),
-        ));
-    }
-    let available = file_len - offset;
-    if expected > available {
-        return Err(Error::truncated(
-            path,
-            format!(
-                "{} need {expected} bytes from byte {offset}, but the file has only {available} bytes there ({file_len} bytes in all)",
-                what()
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// Streams exactly `len` bytes at `offset` to `sink`, in chunks. The caller
-/// has checked the span against the file size with [`check_span`]; a file
-/// that shrinks meanwhile is reported as truncated.
-pub(crate) fn stream_span(path: &Path, offset: u64, len: u64, sink: &mut Sink<'_>) -> Result<(), Error> {
-    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
-    file.seek(SeekFrom::Start(offset)).map_err(|e| Error::io(path, e))?;
-    let got = stream::pump(&mut file, len, sink).map_err(|(e, _)| Error::io(path, e))?;
-    if got != len {
-        return Err(Error::truncated(
-            path,
-            format!("expected {len} bytes from byte {offset}, read only {got} (did the file change?)"),
-        ));
-    }
-    Ok(())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::sample::{DType, Endian};
     use brickcast_core::{ValueMapping, Volume, VolumeError};
 
     /// The shared decoder on bytes in memory, as every loader calls it.
@@ -274,20 +76,6 @@ mod tests {
     }
 
     const DIMS: [usize; 3] = [2, 2, 2];
-
-    #[test]
-    fn dtype_names_parse() {
-        for d in DType::ALL {
-            assert_eq!(d.name().parse::<DType>(), Ok(d));
-            assert_eq!(d.short_name().parse::<DType>(), Ok(d));
-            assert_eq!(d.name().to_uppercase().parse::<DType>(), Ok(d));
-        }
-        assert_eq!("int16".parse::<DType>(), Ok(DType::I16));
-        assert_eq!("f32".parse::<DType>(), Ok(DType::F32));
-        assert!("int64".parse::<DType>().is_err());
-        assert!("BE".parse::<Endian>() == Ok(Endian::Big));
-        assert!("middle".parse::<Endian>().is_err());
-    }
 
     #[test]
     fn i16_matches_from_i16_in_both_byte_orders() {

@@ -20,7 +20,7 @@
 //! | u32, i32, f32, f64 | as [`Volume::from_f64_values`] | exact for integral data spanning ≤ 65536 values, quantized otherwise |
 //!
 //! [`Values::Scaled`] (NIfTI's `scl_slope`/`scl_inter`, MetaImage) applies
-//! `value = raw · slope + intercept` with the rules of [`crate::scaled`].
+//! `value = raw · slope + intercept` (see [`Values::Scaled`]).
 //!
 //! Peak memory: the volume (2 bytes a voxel) plus one chunk. The 8- and
 //! 16-bit types take one pass. The wide types (u32, i32, f32, f64) need
@@ -30,14 +30,15 @@
 //! chunk).
 
 use std::cell::Cell;
-use std::io::{self, Read};
+use std::fs::File;
+use std::io::{self, Read, Seek, SeekFrom};
 use std::path::Path;
 
 use brickcast_core::volume::{check_dims, RangeScan};
 use brickcast_core::{Geometry, ValueMapping, Volume, VolumeError};
 
 use crate::error::{Error, ErrorKind};
-use crate::raw::{DType, Endian};
+use crate::sample::{append_biased, bias, for_each_wide, DType, Endian, Splitter};
 
 /// Bytes read per chunk: big enough for full-speed reads and inflation,
 /// small next to any volume worth streaming (and it stays in L2).
@@ -94,6 +95,22 @@ pub(crate) fn feed(bytes: &[u8], sink: &mut Sink<'_>) {
     bytes.chunks(chunk_bytes()).for_each(sink);
 }
 
+/// Streams exactly `len` bytes at `offset` to `sink`, in chunks. The caller
+/// has checked the span against the file size with [`check_span`]; a file
+/// that shrinks meanwhile is reported as truncated.
+pub(crate) fn stream_span(path: &Path, offset: u64, len: u64, sink: &mut Sink<'_>) -> Result<(), Error> {
+    let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
+    file.seek(SeekFrom::Start(offset)).map_err(|e| Error::io(path, e))?;
+    let got = pump(&mut file, len, sink).map_err(|(e, _)| Error::io(path, e))?;
+    if got != len {
+        return Err(Error::truncated(
+            path,
+            format!("expected {len} bytes from byte {offset}, read only {got} (did the file change?)"),
+        ));
+    }
+    Ok(())
+}
+
 /// How file samples become data values.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum Values {
@@ -102,7 +119,7 @@ pub(crate) enum Values {
     /// `u16` words that already are stored values, with this mapping (NRRD
     /// written by brickcast with a non-trivial mapping).
     Stored(ValueMapping),
-    /// `value = raw · slope + intercept` ([`crate::scaled`]'s rules). The
+    /// `value = raw · slope + intercept`, the rules of `decode`'s 8/16-bit arm. The
     /// caller has checked both are finite and the slope non-zero.
     Scaled { slope: f64, intercept: f64 },
 }
@@ -261,286 +278,10 @@ pub(crate) fn decode_slice(
     })
 }
 
-/// What an 8- or 16-bit raw value gets added to become its stored value:
-/// the smallest value of the type maps to 0.
-fn bias(dtype: DType) -> i32 {
-    match dtype {
-        DType::I8 => 128,
-        DType::I16 => 32768,
-        _ => 0,
-    }
-}
-
-/// Appends the stored values `raw + bias` of whole 8/16-bit samples. For i8
-/// and i16 that is the sign bit flipped (two's complement).
-fn append_biased(dtype: DType, endian: Endian, bytes: &[u8], out: &mut Vec<u16>) {
-    let words = |flip: u16, out: &mut Vec<u16>| {
-        let c = bytes.chunks_exact(2);
-        match endian {
-            Endian::Little => out.extend(c.map(|c| u16::from_le_bytes([c[0], c[1]]) ^ flip)),
-            Endian::Big => out.extend(c.map(|c| u16::from_be_bytes([c[0], c[1]]) ^ flip)),
-        }
-    };
-    match dtype {
-        DType::U8 => out.extend(bytes.iter().map(|&b| b as u16)),
-        DType::I8 => out.extend(bytes.iter().map(|&b| (b ^ 0x80) as u16)),
-        DType::U16 => words(0, out),
-        DType::I16 => words(0x8000, out),
-        _ => unreachable!("append_biased takes 8- and 16-bit types"),
-    }
-}
-
-/// Calls `f` with each whole wide sample as f64 (`raw · slope + intercept`
-/// when `scale` is given), specialised per type and byte order.
-fn for_each_wide(dtype: DType, endian: Endian, scale: Option<(f64, f64)>, bytes: &[u8], mut f: impl FnMut(f64)) {
-    fn each<const N: usize>(bytes: &[u8], endian: Endian, from_le: impl Fn([u8; N]) -> f64, mut f: impl FnMut(f64)) {
-        for c in bytes.chunks_exact(N) {
-            let mut a = [0u8; N];
-            a.copy_from_slice(c);
-            if endian == Endian::Big {
-                a.reverse();
-            }
-            f(from_le(a));
-        }
-    }
-    let mut g = |v: f64| match scale {
-        Some((slope, intercept)) => f(v * slope + intercept),
-        None => f(v),
-    };
-    match dtype {
-        DType::U32 => each::<4>(bytes, endian, |b| u32::from_le_bytes(b) as f64, &mut g),
-        DType::I32 => each::<4>(bytes, endian, |b| i32::from_le_bytes(b) as f64, &mut g),
-        DType::F32 => each::<4>(bytes, endian, |b| f32::from_le_bytes(b) as f64, &mut g),
-        DType::F64 => each::<8>(bytes, endian, f64::from_le_bytes, &mut g),
-        _ => unreachable!("for_each_wide takes 32- and 64-bit types"),
-    }
-}
-
-/// Cuts a byte stream into whole samples, carrying a sample split between
-/// two chunks over to the next, and refusing more than `voxels` samples.
-struct Splitter {
-    size: usize,
-    carry: [u8; 8],
-    held: usize,
-    /// Bytes still wanted.
-    left: u64,
-    /// Bytes past the last sample (dropped, reported by `finish`).
-    excess: u64,
-    total: u64,
-}
-
-impl Splitter {
-    fn new(size: usize, voxels: usize) -> Self {
-        let total = voxels as u64 * size as u64;
-        Splitter {
-            size,
-            carry: [0; 8],
-            held: 0,
-            left: total,
-            excess: 0,
-            total,
-        }
-    }
-
-    /// Hands the whole samples of `bytes` (with any carried bytes before
-    /// them) to `whole`, which gets only multiples of the sample size.
-    fn feed(&mut self, bytes: &[u8], mut whole: impl FnMut(&[u8])) {
-        let keep = (bytes.len() as u64).min(self.left) as usize;
-        self.excess += (bytes.len() - keep) as u64;
-        self.left -= keep as u64;
-        let mut bytes = &bytes[..keep];
-        if self.held > 0 {
-            let take = (self.size - self.held).min(bytes.len());
-            self.carry[self.held..self.held + take].copy_from_slice(&bytes[..take]);
-            self.held += take;
-            bytes = &bytes[take..];
-            if self.held < self.size {
-                return;
-            }
-            whole(&self.carry[..self.size]);
-            self.held = 0;
-        }
-        let cut = bytes.len() - bytes.len() % self.size;
-        if cut > 0 {
-            whole(&bytes[..cut]);
-        }
-        let rest = &bytes[cut..];
-        self.carry[..rest.len()].copy_from_slice(rest);
-        self.held = rest.len();
-    }
-
-    /// Every sample arrived, and nothing more.
-    fn finish(&self, dims: [usize; 3]) -> Result<(), VolumeError> {
-        if self.left == 0 && self.excess == 0 {
-            return Ok(());
-        }
-        let got = self.total - self.left + self.excess;
-        Err(VolumeError::LengthMismatch {
-            dims,
-            expected: (self.total / self.size as u64) as usize,
-            got: (got / self.size as u64) as usize,
-        })
-    }
-}
-
 #[cfg(test)]
 mod tests {
-    use std::io::Write;
-    use std::path::PathBuf;
-
     use super::*;
-    use crate::{metaimage, nifti, nrrd, raw, LoadOptions, RawOptions};
-
-    /// The decoders as they were before streaming (commit c6540fb:
-    /// `raw::decode_samples` and `scaled::decode_scaled`, verbatim), kept as
-    /// the oracle: the streamed loaders must give the same volumes.
-    mod before {
-        use brickcast_core::volume::check_dims;
-        use brickcast_core::{Geometry, ValueMapping, Volume, VolumeError};
-
-        use crate::raw::{DType, Endian};
-
-        pub(crate) fn decode_samples(
-            bytes: &[u8],
-            dtype: DType,
-            endian: Endian,
-            dims: [usize; 3],
-            geometry: Geometry,
-        ) -> Result<Volume, VolumeError> {
-            let n = check_dims(dims)?;
-            if bytes.len() != n * dtype.size() {
-                return Err(VolumeError::LengthMismatch {
-                    dims,
-                    expected: n,
-                    got: bytes.len() / dtype.size(),
-                });
-            }
-            match dtype {
-                DType::U8 => Volume::from_u8(dims, bytes, geometry),
-                DType::I8 => {
-                    // Flipping the sign bit adds 128 to a two's-complement byte.
-                    let stored = bytes.iter().map(|&b| (b ^ 0x80) as u16).collect();
-                    Volume::new(
-                        dims,
-                        stored,
-                        ValueMapping {
-                            scale: 1.0,
-                            offset: -128.0,
-                        },
-                        geometry,
-                    )
-                }
-                DType::U16 => Volume::new(dims, decode_u16(bytes, endian), ValueMapping::IDENTITY, geometry),
-                DType::I16 => {
-                    // Same stored values as `Volume::from_i16` ((v as i32 + 32768) as u16
-                    // == bits ^ 0x8000), without an intermediate `Vec<i16>`.
-                    let mut stored = decode_u16(bytes, endian);
-                    stored.iter_mut().for_each(|s| *s ^= 0x8000);
-                    Volume::new(dims, stored, ValueMapping::SIGNED16, geometry)
-                }
-                DType::U32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| u32::from_le_bytes(b) as f64), geometry),
-                DType::I32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| i32::from_le_bytes(b) as f64), geometry),
-                DType::F32 => Volume::from_f64_values(dims, &wide::<4>(bytes, endian, |b| f32::from_le_bytes(b) as f64), geometry),
-                DType::F64 => Volume::from_f64_values(dims, &wide::<8>(bytes, endian, f64::from_le_bytes), geometry),
-            }
-        }
-
-        /// 16-bit words of `bytes` in `endian` order.
-        pub(crate) fn decode_u16(bytes: &[u8], endian: Endian) -> Vec<u16> {
-            let chunks = bytes.chunks_exact(2);
-            match endian {
-                Endian::Little => chunks.map(|c| u16::from_le_bytes([c[0], c[1]])).collect(),
-                Endian::Big => chunks.map(|c| u16::from_be_bytes([c[0], c[1]])).collect(),
-            }
-        }
-
-        /// `N`-byte samples as f64: each chunk is put in little-endian order, then
-        /// `from_le` reads it.
-        fn wide<const N: usize>(bytes: &[u8], endian: Endian, from_le: impl Fn([u8; N]) -> f64) -> Vec<f64> {
-            bytes
-                .chunks_exact(N)
-                .map(|c| {
-                    let mut a = [0u8; N];
-                    a.copy_from_slice(c);
-                    if endian == Endian::Big {
-                        a.reverse();
-                    }
-                    from_le(a)
-                })
-                .collect()
-        }
-
-        pub(crate) fn decode_scaled(
-            bytes: &[u8],
-            dtype: DType,
-            endian: Endian,
-            dims: [usize; 3],
-            geometry: Geometry,
-            slope: f64,
-            intercept: f64,
-        ) -> Result<Volume, VolumeError> {
-            let unscaled = slope == 1.0 && intercept == 0.0;
-            if unscaled && !matches!(dtype, DType::U8 | DType::I8 | DType::U16) {
-                // i16 → SIGNED16 and the wide types → from_f64_values, as below.
-                return decode_samples(bytes, dtype, endian, dims, geometry);
-            }
-            let n = check_dims(dims)?;
-            if bytes.len() != n * dtype.size() {
-                return Err(VolumeError::LengthMismatch {
-                    dims,
-                    expected: n,
-                    got: bytes.len() / dtype.size(),
-                });
-            }
-            let raw16 = |c: &[u8]| match endian {
-                Endian::Little => [c[0], c[1]],
-                Endian::Big => [c[1], c[0]],
-            };
-            // Raw samples as i32, with the bias that makes them non-negative u16.
-            let (raw, bias): (Vec<i32>, i32) = match dtype {
-                DType::U8 => (bytes.iter().map(|&b| b as i32).collect(), 0),
-                DType::I8 => (bytes.iter().map(|&b| b as i8 as i32).collect(), 128),
-                DType::U16 => (bytes.chunks_exact(2).map(|c| u16::from_le_bytes(raw16(c)) as i32).collect(), 0),
-                DType::I16 => (bytes.chunks_exact(2).map(|c| i16::from_le_bytes(raw16(c)) as i32).collect(), 32768),
-                DType::U32 | DType::I32 | DType::F32 | DType::F64 => {
-                    let values: Vec<f64> = wide_values(bytes, dtype, endian).map(|v| v * slope + intercept).collect();
-                    return Volume::from_f64_values(dims, &values, geometry);
-                }
-            };
-            let (lo, hi) = raw.iter().fold((i32::MAX, i32::MIN), |(a, b), &v| (a.min(v), b.max(v)));
-            let integral = intercept.fract() == 0.0 && intercept.abs() < 1e9;
-            if slope == 1.0 && integral && lo as f64 + intercept >= -32768.0 && hi as f64 + intercept <= 32767.0 {
-                let shift = intercept as i32 + 32768;
-                let stored = raw.iter().map(|&v| (v + shift) as u16).collect();
-                return Volume::new(dims, stored, ValueMapping::SIGNED16, geometry);
-            }
-            let stored = raw.iter().map(|&v| (v + bias) as u16).collect();
-            let mapping = ValueMapping {
-                scale: slope,
-                offset: intercept - bias as f64 * slope,
-            };
-            Volume::new(dims, stored, mapping, geometry)
-        }
-
-        /// Samples of the 32- and 64-bit types as f64.
-        fn wide_values(bytes: &[u8], dtype: DType, endian: Endian) -> impl Iterator<Item = f64> + '_ {
-            let size = dtype.size();
-            bytes.chunks_exact(size).map(move |c| {
-                let mut a = [0u8; 8];
-                a[..size].copy_from_slice(c);
-                if endian == Endian::Big {
-                    a[..size].reverse();
-                }
-                let w4 = [a[0], a[1], a[2], a[3]];
-                match dtype {
-                    DType::U32 => u32::from_le_bytes(w4) as f64,
-                    DType::I32 => i32::from_le_bytes(w4) as f64,
-                    DType::F32 => f32::from_le_bytes(w4) as f64,
-                    _ => f64::from_le_bytes(a),
-                }
-            })
-        }
-    }
+    use crate::oracle::{self as before, assert_same, noise, values};
 
     const SCALINGS: [(f64, f64); 8] = [
         (1.0, 0.0),
@@ -552,74 +293,6 @@ mod tests {
         (2.0, 1.0),
         (1e-3, -1e9),
     ];
-
-    /// Deterministic pseudo-random bytes (xorshift).
-    fn noise(n: usize, seed: u64) -> Vec<u8> {
-        let mut x = seed | 1;
-        (0..n)
-            .map(|_| {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                (x >> 24) as u8
-            })
-            .collect()
-    }
-
-    /// `n` samples of `dtype` in `endian` order: integral HU-like values
-    /// (`integral`) or fractional ones, within every type's range.
-    fn values(dtype: DType, endian: Endian, n: usize, integral: bool) -> Vec<u8> {
-        let r = noise(n * 2, 99 + n as u64);
-        (0..n)
-            .flat_map(|i| {
-                let u = u16::from_le_bytes([r[2 * i], r[2 * i + 1]]) as f64;
-                let v = if integral { u % 4000.0 - 1000.0 } else { u / 37.0 - 700.0 };
-                let v = match dtype {
-                    DType::U8 => u % 256.0,
-                    DType::I8 => u % 256.0 - 128.0,
-                    DType::U16 => u,
-                    DType::U32 => v + 1000.0,
-                    _ => v,
-                };
-                let le = match dtype {
-                    DType::U8 => vec![v as u8],
-                    DType::I8 => vec![v as i8 as u8],
-                    DType::U16 => (v as u16).to_le_bytes().to_vec(),
-                    DType::I16 => (v as i16).to_le_bytes().to_vec(),
-                    DType::U32 => (v as u32).to_le_bytes().to_vec(),
-                    DType::I32 => (v as i32).to_le_bytes().to_vec(),
-                    DType::F32 => (v as f32).to_le_bytes().to_vec(),
-                    DType::F64 => v.to_le_bytes().to_vec(),
-                };
-                match endian {
-                    Endian::Little => le,
-                    Endian::Big => le.into_iter().rev().collect(),
-                }
-            })
-            .collect()
-    }
-
-    /// Same dims, samples, mapping (to the bit) and geometry.
-    #[track_caller]
-    fn assert_same(got: &Volume, want: &Volume, what: &str) {
-        assert_eq!(got.dims(), want.dims(), "{what}");
-        assert_eq!(
-            got.mapping().scale.to_bits(),
-            want.mapping().scale.to_bits(),
-            "{what}: {:?} vs {:?}",
-            got.mapping(),
-            want.mapping()
-        );
-        assert_eq!(
-            got.mapping().offset.to_bits(),
-            want.mapping().offset.to_bits(),
-            "{what}: {:?} vs {:?}",
-            got.mapping(),
-            want.mapping()
-        );
-        assert_eq!(got.geometry(), want.geometry(), "{what}");
-        assert!(got.data() == want.data(), "{what}: samples differ");
-    }
 
     #[track_caller]
     fn assert_same_result(got: Result<Volume, VolumeError>, want: Result<Volume, VolumeError>, what: &str) {
@@ -790,203 +463,6 @@ mod tests {
         let v = scaled(&raw, DType::F32, Endian::Little, 2.0, 1.0);
         assert_eq!(v.value(0, 0, 0), 4.0);
         assert_eq!(v.value(1, 1, 1), 18.0);
-    }
-
-    // --- every loader, with chunk boundaries anywhere ---
-
-    fn scratch(test: &str) -> PathBuf {
-        let dir = std::env::temp_dir()
-            .join(format!("brickcast-io-stream-{}", std::process::id()))
-            .join(test);
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
-    }
-
-    fn gzip(data: &[u8]) -> Vec<u8> {
-        let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
-        e.write_all(data).unwrap();
-        e.finish().unwrap()
-    }
-
-    fn zlib(data: &[u8]) -> Vec<u8> {
-        let mut e = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-        e.write_all(data).unwrap();
-        e.finish().unwrap()
-    }
-
-    /// A NIfTI-1 `.nii` header (352 bytes with the extension flag) for `dims`
-    /// of datatype `code`, little-endian, pixdim spacing, no sform/qform.
-    fn nii_header(dims: [usize; 3], code: i16, bits: i16, slope: f32, inter: f32) -> Vec<u8> {
-        let mut h = vec![0u8; 352];
-        h[0..4].copy_from_slice(&348i32.to_le_bytes());
-        for (i, d) in [3, dims[0], dims[1], dims[2], 1, 1, 1, 1].iter().enumerate() {
-            h[40 + 2 * i..42 + 2 * i].copy_from_slice(&(*d as i16).to_le_bytes());
-        }
-        h[70..72].copy_from_slice(&code.to_le_bytes());
-        h[72..74].copy_from_slice(&bits.to_le_bytes());
-        for (i, p) in [1.0f32, 0.5, 0.75, 1.25, 1.0, 1.0, 1.0, 1.0].iter().enumerate() {
-            h[76 + 4 * i..80 + 4 * i].copy_from_slice(&p.to_le_bytes());
-        }
-        h[108..112].copy_from_slice(&352f32.to_le_bytes());
-        h[112..116].copy_from_slice(&slope.to_le_bytes());
-        h[116..120].copy_from_slice(&inter.to_le_bytes());
-        h[344..348].copy_from_slice(b"n+1\0");
-        h
-    }
-
-    /// Loads `path` with chunks of many sizes, also 1 byte and sizes that
-    /// split samples, and checks every load gives `want` (and the same notes).
-    #[track_caller]
-    fn check_chunked(what: &str, load: &dyn Fn() -> Result<crate::Loaded, Error>, want: &Volume) {
-        let reference = load().unwrap_or_else(|e| panic!("{what}: {e}"));
-        assert_same(&reference.volume, want, what);
-        for chunk in [1, 2, 3, 5, 7, 13, 4093] {
-            let l = with_chunk_bytes(chunk, load).unwrap_or_else(|e| panic!("{what} chunk {chunk}: {e}"));
-            assert_same(&l.volume, want, &format!("{what} chunk {chunk}"));
-            assert_eq!(l.info.notes, reference.info.notes, "{what} chunk {chunk}");
-        }
-    }
-
-    #[test]
-    fn every_loader_streams_to_the_volumes_before_streaming() {
-        let dir = scratch("loaders");
-        // Odd dims: rows, slices and the volume end mid-chunk.
-        let dims = [7, 5, 3];
-        let n = 105;
-        for (dtype, nrrd_type, nii_code, met) in [
-            (DType::I16, "short", 4i16, "MET_SHORT"),
-            (DType::U8, "uchar", 2, "MET_UCHAR"),
-            (DType::U16, "ushort", 512, "MET_USHORT"),
-            (DType::F32, "float", 16, "MET_FLOAT"),
-            (DType::F64, "double", 64, "MET_DOUBLE"),
-            (DType::I32, "int", 8, "MET_INT"),
-        ] {
-            for endian in [Endian::Little, Endian::Big] {
-                let data = values(dtype, endian, n, dtype != DType::F32);
-                let tag = format!("{dtype}-{endian}");
-                let what = |f: &str| format!("{f} {tag}");
-
-                // raw, with a header offset that misaligns the samples.
-                let p = dir.join(format!("{tag}.raw"));
-                std::fs::write(&p, [&b"abc"[..], &data, b"xy"].concat()).unwrap();
-                let opts = RawOptions {
-                    endian,
-                    header_offset: 3,
-                    spacing: [0.5, 0.75, 1.25],
-                    ..RawOptions::new(dims, dtype)
-                };
-                let want = before::decode_samples(
-                    &data,
-                    dtype,
-                    endian,
-                    dims,
-                    raw::load(&p, &opts).unwrap().volume.geometry().to_owned(),
-                )
-                .unwrap();
-                check_chunked(&what("raw"), &|| raw::load(&p, &opts), &want);
-
-                // NRRD: raw, gzip with a byte skip, zlib, in two gzip members.
-                let hdr = format!("NRRD0004\ntype: {nrrd_type}\ndimension: 3\nsizes: 7 5 3\nendian: {endian}\nspacings: 0.5 0.75 1.25\n");
-                let variants: [(&str, String, Vec<u8>); 4] = [
-                    ("raw", "encoding: raw\n".into(), data.clone()),
-                    (
-                        "gzip",
-                        "encoding: gzip\nbyte skip: 5\n".into(),
-                        gzip(&[&b"12345"[..], &data].concat()),
-                    ),
-                    ("zlib", "encoding: gzip\n".into(), zlib(&data)),
-                    ("members", "encoding: gz\n".into(), [gzip(&data[..33]), gzip(&data[33..])].concat()),
-                ];
-                for (name, fields, body) in variants {
-                    let p = dir.join(format!("{tag}-{name}.nrrd"));
-                    std::fs::write(&p, [format!("{hdr}{fields}\n").into_bytes(), body].concat()).unwrap();
-                    let g = nrrd::load(&p).unwrap().volume.geometry().to_owned();
-                    let want = before::decode_samples(&data, dtype, endian, dims, g).unwrap();
-                    check_chunked(&what(&format!("nrrd {name}")), &|| nrrd::load(&p), &want);
-                }
-
-                // NIfTI-1 .nii and .nii.gz (little-endian headers only), unscaled and scaled.
-                if endian == Endian::Little {
-                    for (slope, inter) in [(0.0f32, 0.0f32), (1.0, -1024.0), (0.5, 3.0)] {
-                        let bits = dtype.size() as i16 * 8;
-                        let file = [nii_header(dims, nii_code, bits, slope, inter), data.clone()].concat();
-                        for (ext, bytes) in [("nii", file.clone()), ("nii.gz", gzip(&file))] {
-                            let p = dir.join(format!("{tag}-{slope}.{ext}"));
-                            std::fs::write(&p, bytes).unwrap();
-                            let o = LoadOptions::default();
-                            let g = nifti::load(&p, &o).unwrap().volume.geometry().to_owned();
-                            let (s, i) = if slope == 0.0 { (1.0, 0.0) } else { (slope as f64, inter as f64) };
-                            let want = before::decode_scaled(&data, dtype, endian, dims, g, s, i).unwrap();
-                            check_chunked(&what(&format!("nifti {ext} {slope}")), &|| nifti::load(&p, &o), &want);
-                        }
-                    }
-                }
-
-                // MetaImage: .mha raw and zlib, .mhd + a data file.
-                let msb = if endian == Endian::Big { "True" } else { "False" };
-                let mhd = |compressed: Option<usize>, file: &str| {
-                    format!(
-                        "ObjectType = Image\nNDims = 3\nDimSize = 7 5 3\nElementSpacing = 0.5 0.75 1.25\nBinaryData = True\n\
-                         BinaryDataByteOrderMSB = {msb}\nCompressedData = {}\n{}ElementType = {met}\nElementDataFile = {file}\n",
-                        if compressed.is_some() { "True" } else { "False" },
-                        compressed.map(|c| format!("CompressedDataSize = {c}\n")).unwrap_or_default()
-                    )
-                };
-                let z = zlib(&data);
-                std::fs::write(dir.join(format!("{tag}.zraw")), &z).unwrap();
-                std::fs::write(dir.join(format!("{tag}.img")), &data).unwrap();
-                let files = [
-                    (format!("{tag}.mha"), [mhd(None, "LOCAL").into_bytes(), data.clone()].concat()),
-                    (
-                        format!("{tag}-z.mha"),
-                        [mhd(Some(z.len()), "LOCAL").into_bytes(), z.clone()].concat(),
-                    ),
-                    (format!("{tag}-z.mhd"), mhd(Some(z.len()), &format!("{tag}.zraw")).into_bytes()),
-                    (format!("{tag}.mhd"), mhd(None, &format!("{tag}.img")).into_bytes()),
-                ];
-                for (name, bytes) in files {
-                    let p = dir.join(&name);
-                    std::fs::write(&p, bytes).unwrap();
-                    let o = LoadOptions::default();
-                    let g = metaimage::load(&p, &o).unwrap().volume.geometry().to_owned();
-                    let want = before::decode_scaled(&data, dtype, endian, dims, g, 1.0, 0.0).unwrap();
-                    check_chunked(&what(&name), &|| metaimage::load(&p, &o), &want);
-                }
-            }
-        }
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-
-    #[test]
-    fn splitter_carries_samples_across_chunks_and_counts_exactly() {
-        let bytes: Vec<u8> = (0..40u8).collect();
-        for size in [1, 2, 4, 8] {
-            for cut in 1..=11 {
-                let mut split = Splitter::new(size, 40 / size);
-                let mut got = Vec::new();
-                for c in bytes.chunks(cut) {
-                    split.feed(c, |w| {
-                        assert_eq!(w.len() % size, 0);
-                        got.extend_from_slice(w)
-                    });
-                }
-                assert_eq!(got, bytes, "size {size} cut {cut}");
-                split.finish([2, 2, 2]).unwrap();
-            }
-        }
-        let mut split = Splitter::new(2, 8);
-        split.feed(&[0; 15], |_| {});
-        assert!(matches!(
-            split.finish([2, 2, 2]),
-            Err(VolumeError::LengthMismatch { expected: 8, got: 7, .. })
-        ));
-        let mut split = Splitter::new(2, 8);
-        split.feed(&[0; 20], |_| {});
-        assert!(matches!(
-            split.finish([2, 2, 2]),
-            Err(VolumeError::LengthMismatch { expected: 8, got: 10, .. })
-        ));
     }
 
     #[test]

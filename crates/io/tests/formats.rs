@@ -9,8 +9,7 @@ use std::time::{Duration, Instant};
 
 use brickcast_core::math::{Mat3, Vec3};
 use brickcast_core::{Geometry, ValueMapping, Volume};
-use brickcast_io::raw::{self, DType, Endian, RawOptions};
-use brickcast_io::{nrrd, png_out, Error, ErrorKind, LoadOptions};
+use brickcast_io::{nrrd, png_out, raw, DType, Endian, Error, ErrorKind, LoadOptions, RawOptions};
 
 // ---------------------------------------------------------------------------
 // Helpers

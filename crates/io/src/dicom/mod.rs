@@ -45,7 +45,7 @@ use brickcast_core::{ValueMapping, Volume};
 use rayon::prelude::*;
 
 use crate::error::Error;
-use crate::{LoadOptions, Loaded, SourceInfo};
+use crate::loaded::{LoadOptions, Loaded, SourceInfo};
 use header::{scan_file, Scanned, SkipReason};
 use series::{assemble, group_by_series, Rescale, SliceHeader};
 

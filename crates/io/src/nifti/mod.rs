@@ -2,12 +2,12 @@
 //! `.img.gz`) pairs.
 //!
 //! `sizeof_hdr` tells the two apart (348 or 540, either byte order). A
-//! NIfTI-1 header is parsed by the `nifti` crate, a NIfTI-2 one by
-//! `v2`; both become one [`Header`] of plain numbers, and
+//! NIfTI-1 header is parsed by the `nifti` crate (`v1`), a NIfTI-2 one by
+//! hand (`v2`); both become one `v1::Header` of plain numbers, and
 //! everything after that is shared. The voxels are read here, so
 //! that every size is checked before anything is allocated: the data span
 //! against the file size (uncompressed), or against the largest output
-//! deflate can make of the compressed file (gzip: 1032 : 1), and at most one
+//! deflate can make of the compressed file (`compress::inflate_bound`), and at most one
 //! frame of a 4D file is ever read. The frame is streamed in chunks (from
 //! the file or through the gzip decoder) straight into the volume's samples
 //! (`crates/io/src/stream.rs`): the peak is the volume plus one chunk; float and
@@ -31,177 +31,50 @@ use std::path::{Path, PathBuf};
 use brickcast_core::math::{Mat3, Vec3};
 use brickcast_core::volume::check_dims;
 use brickcast_core::Geometry;
-use nifti::{Endianness, NiftiHeader};
 
+use crate::compress::{inflate_bound, is_gzip, Gzip, DEFLATE_MAX_RATIO};
 use crate::error::{Error, ErrorKind};
-use crate::raw::{DType, Endian};
-use crate::stream::{self, Failed, Sink, Values};
-use crate::{LoadOptions, Loaded, SourceInfo};
+use crate::loaded::{LoadOptions, Loaded, SourceInfo};
+use crate::sample::{check_span, DType};
+use crate::stream::{self, stream_span, Failed, Sink, Values};
+use v1::Header;
 
+mod v1;
 mod v2;
-
-/// Largest output deflate produces per compressed byte (RFC 1951 limit,
-/// rounded up), used to refuse headers that promise more than a `.gz` holds.
-pub(crate) const DEFLATE_MAX_RATIO: u64 = 1032;
-
-/// A NIfTI-1 or NIfTI-2 header in plain numbers: the fields [`load`] uses.
-#[derive(Clone, Debug)]
-pub(crate) struct Header {
-    /// 1 or 2.
-    pub version: u8,
-    /// Single file (`n+1`/`n+2`) rather than a `.hdr`/`.img` pair.
-    pub single: bool,
-    pub dim: [i64; 8],
-    pub datatype: i16,
-    pub bitpix: i16,
-    pub endian: Endian,
-    /// Where the voxels start in the image file, or why `vox_offset` is unusable.
-    pub offset: Result<u64, String>,
-    pub pixdim: [f64; 8],
-    pub scl_slope: f64,
-    pub scl_inter: f64,
-    pub descrip: Vec<u8>,
-    pub qform_code: i32,
-    pub sform_code: i32,
-    /// quatern_b, c, d.
-    pub quatern: [f64; 3],
-    /// qoffset_x, y, z.
-    pub qoffset: [f64; 3],
-    /// srow_x, srow_y, srow_z.
-    pub srow: [[f64; 4]; 3],
-}
-
-impl Header {
-    fn from_nifti1(h: &NiftiHeader) -> Header {
-        let single = &h.magic == b"n+1\0";
-        let o = h.vox_offset;
-        let offset = if single {
-            if !o.is_finite() || o < 348.0 || o.fract() != 0.0 {
-                Err(format!("vox_offset {o} (must be an integer ≥ 348)"))
-            } else {
-                Ok(o as u64)
-            }
-        } else if o.is_finite() && o >= 0.0 && o.fract() == 0.0 {
-            // In a pair the .img holds only voxels; vox_offset may skip a prefix.
-            Ok(o as u64)
-        } else {
-            Ok(0)
-        };
-        Header {
-            version: 1,
-            single,
-            dim: h.dim.map(i64::from),
-            datatype: h.datatype,
-            bitpix: h.bitpix,
-            endian: match h.endianness {
-                Endianness::Little => Endian::Little,
-                Endianness::Big => Endian::Big,
-            },
-            offset,
-            pixdim: h.pixdim.map(f64::from),
-            scl_slope: h.scl_slope as f64,
-            scl_inter: h.scl_inter as f64,
-            descrip: h.descrip.clone(),
-            qform_code: h.qform_code.into(),
-            sform_code: h.sform_code.into(),
-            quatern: [h.quatern_b, h.quatern_c, h.quatern_d].map(f64::from),
-            qoffset: [h.quatern_x, h.quatern_y, h.quatern_z].map(f64::from),
-            srow: [h.srow_x, h.srow_y, h.srow_z].map(|r| r.map(f64::from)),
-        }
-    }
-}
 
 /// Loads a NIfTI-1 or NIfTI-2 file (`.nii`, `.nii.gz`, `.hdr`, `.img`, `.hdr.gz`, `.img.gz`).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     let (hdr_path, img_path) = pair_paths(path)?;
     let header = read_header(&hdr_path)?;
-    let single = header.single;
-    let img_path = if single { hdr_path.clone() } else { img_path };
+    let img_path = if header.single { hdr_path.clone() } else { img_path };
     let mut notes = Vec::new();
     if header.version == 2 {
         notes.push("NIfTI-2 (540-byte header)".to_string());
     }
-
-    // Dimensions: 3D, or 4D with one frame picked; nothing above.
-    let ndim = header.dim[0];
-    if !(1..=7).contains(&ndim) {
-        return Err(Error::invalid(&hdr_path, format!("dim[0] = {ndim} (must be 1..7)")));
-    }
-    let ndim = ndim as usize;
-    let mut dd = [1usize; 8];
-    for i in 1..=ndim {
-        dd[i] =
-            usize::try_from(header.dim[i]).map_err(|_| Error::invalid(&hdr_path, format!("dim[{i}] = {} (must be ≥ 0)", header.dim[i])))?;
-    }
-    let d = |i: usize| dd[i];
-    if let Some(i) = (5..=ndim).find(|&i| d(i) > 1) {
-        return Err(Error::unsupported(
-            &hdr_path,
-            format!("{ndim}-D data (dim[{i}] = {}): only 3D and 4D volumes are read", d(i)),
-        ));
-    }
-    let dims = [d(1), d(2), d(3)];
-    let frames = d(4);
-    let voxels = check_dims(dims).map_err(|e| Error::new(&hdr_path, ErrorKind::Volume(e)))?;
-    let frame = opts.frame.unwrap_or(0);
-    if frame >= frames {
-        return Err(Error::invalid(
-            &hdr_path,
-            format!("frame {frame} requested, but the file has {frames} volume(s)"),
-        ));
-    }
-    if frames > 1 {
-        notes.push(format!(
-            "4D file with {frames} volumes: loaded volume {frame} (choose with --frame)"
-        ));
-    }
-
-    let (dtype, name) = dtype_of(header.datatype).map_err(|m| Error::unsupported(&hdr_path, m))?;
-    if header.bitpix as usize != dtype.size() * 8 {
-        return Err(Error::invalid(
-            &hdr_path,
-            format!(
-                "bitpix {} does not match datatype {name} ({} bits)",
-                header.bitpix,
-                dtype.size() * 8
-            ),
-        ));
-    }
-    let endian = header.endian;
+    let frame = Frame::of(&header, &hdr_path, opts, &mut notes)?;
+    let (dtype, name) = sample_type(&header, &hdr_path)?;
 
     // Where the voxels start, and how many bytes one frame takes.
     let offset = header.offset.clone().map_err(|m| Error::invalid(&hdr_path, m))?;
-    let frame_bytes = voxels as u64 * dtype.size() as u64;
+    let frame_bytes = frame.voxels as u64 * dtype.size() as u64;
     // Saturating: a vox_offset of 2⁶⁴ or more (an f32 can say so) is past the
     // end of any file, and check_voxels reports it (an overflow found by fuzzing).
-    let start = offset.saturating_add((frame as u64).saturating_mul(frame_bytes));
+    let start = offset.saturating_add((frame.index as u64).saturating_mul(frame_bytes));
+    let (dims, frames) = (frame.dims, frame.frames);
     // Checked against the file size before anything is allocated.
     check_voxels(&img_path, start, frame_bytes, dims, frames, name)?;
 
-    // Scaling, then geometry.
-    let (slope, inter) = (header.scl_slope, header.scl_inter);
-    let (slope, inter) = if slope.is_finite() && slope != 0.0 && inter.is_finite() {
-        (slope, inter)
-    } else {
-        if slope != 0.0 || (inter != 0.0 && inter.is_finite()) {
-            notes.push(format!("scl_slope {slope} / scl_inter {inter} unusable: data read unscaled"));
-        }
-        (1.0, 0.0)
-    };
-    if (slope, inter) != (1.0, 0.0) {
-        notes.push(format!("values scaled: value = stored × {slope} + {inter} (scl_slope, scl_inter)"));
-    }
-    let values = Values::Scaled { slope, intercept: inter };
+    let values = scaling(&header, &mut notes);
     // The voxels are read before a bad geometry is reported, as ever: a
     // read error wins over a geometry error, which wins over a volume error.
     let geometry = geometry_of(&header);
     let decoded = stream::decode(
         dtype,
-        endian,
+        header.endian,
         dims,
         geometry.as_ref().map_or_else(|_| Geometry::default(), |(g, _)| *g),
         values,
-        voxels,
+        frame.voxels,
         &mut |sink| stream_voxels(&img_path, start, frame_bytes, dims, frames, name, sink),
     );
     if let Err(Failed::Read(e)) = decoded {
@@ -222,6 +95,92 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
             notes,
         },
     })
+}
+
+/// The one 3-D volume to read: 3D data, or one frame of 4D; nothing above.
+struct Frame {
+    dims: [usize; 3],
+    voxels: usize,
+    /// Volumes in the file (`dim[4]`).
+    frames: usize,
+    /// The volume picked (`--frame`).
+    index: usize,
+}
+
+impl Frame {
+    fn of(header: &Header, hdr_path: &Path, opts: &LoadOptions, notes: &mut Vec<String>) -> Result<Frame, Error> {
+        let ndim = header.dim[0];
+        if !(1..=7).contains(&ndim) {
+            return Err(Error::invalid(hdr_path, format!("dim[0] = {ndim} (must be 1..7)")));
+        }
+        let ndim = ndim as usize;
+        let mut dd = [1usize; 8];
+        for i in 1..=ndim {
+            dd[i] = usize::try_from(header.dim[i])
+                .map_err(|_| Error::invalid(hdr_path, format!("dim[{i}] = {} (must be ≥ 0)", header.dim[i])))?;
+        }
+        if let Some(i) = (5..=ndim).find(|&i| dd[i] > 1) {
+            return Err(Error::unsupported(
+                hdr_path,
+                format!("{ndim}-D data (dim[{i}] = {}): only 3D and 4D volumes are read", dd[i]),
+            ));
+        }
+        let dims = [dd[1], dd[2], dd[3]];
+        let frames = dd[4];
+        let voxels = check_dims(dims).map_err(|e| Error::new(hdr_path, ErrorKind::Volume(e)))?;
+        let index = opts.frame.unwrap_or(0);
+        if index >= frames {
+            return Err(Error::invalid(
+                hdr_path,
+                format!("frame {index} requested, but the file has {frames} volume(s)"),
+            ));
+        }
+        if frames > 1 {
+            notes.push(format!(
+                "4D file with {frames} volumes: loaded volume {index} (choose with --frame)"
+            ));
+        }
+        Ok(Frame {
+            dims,
+            voxels,
+            frames,
+            index,
+        })
+    }
+}
+
+/// The element type, checked against `bitpix`, and its NIfTI name.
+fn sample_type(header: &Header, hdr_path: &Path) -> Result<(DType, &'static str), Error> {
+    let (dtype, name) = dtype_of(header.datatype).map_err(|m| Error::unsupported(hdr_path, m))?;
+    if header.bitpix as usize != dtype.size() * 8 {
+        return Err(Error::invalid(
+            hdr_path,
+            format!(
+                "bitpix {} does not match datatype {name} ({} bits)",
+                header.bitpix,
+                dtype.size() * 8
+            ),
+        ));
+    }
+    Ok((dtype, name))
+}
+
+/// `scl_slope`/`scl_inter` when usable (a zero slope means "unscaled", per
+/// the standard), else unscaled, noted either way.
+fn scaling(header: &Header, notes: &mut Vec<String>) -> Values {
+    let (slope, inter) = (header.scl_slope, header.scl_inter);
+    let (slope, inter) = if slope.is_finite() && slope != 0.0 && inter.is_finite() {
+        (slope, inter)
+    } else {
+        if slope != 0.0 || (inter != 0.0 && inter.is_finite()) {
+            notes.push(format!("scl_slope {slope} / scl_inter {inter} unusable: data read unscaled"));
+        }
+        (1.0, 0.0)
+    };
+    if (slope, inter) != (1.0, 0.0) {
+        notes.push(format!("values scaled: value = stored × {slope} + {inter} (scl_slope, scl_inter)"));
+    }
+    Values::Scaled { slope, intercept: inter }
 }
 
 /// `(header file, image file)` for any of the accepted names.
@@ -252,18 +211,15 @@ fn pair_paths(path: &Path) -> Result<(PathBuf, PathBuf), Error> {
     })
 }
 
+/// Whether the file starts with the gzip magic (any read error is "no").
 fn is_gz(path: &Path) -> bool {
     let mut magic = [0u8; 2];
-    File::open(path).and_then(|mut f| f.read_exact(&mut magic)).is_ok() && magic == [0x1f, 0x8b]
+    File::open(path).and_then(|mut f| f.read_exact(&mut magic)).is_ok() && is_gzip(&magic)
 }
 
 fn open_maybe_gz(path: &Path) -> Result<Box<dyn Read>, Error> {
     let f = BufReader::new(File::open(path).map_err(|e| Error::io(path, e))?);
-    Ok(if is_gz(path) {
-        Box::new(flate2::bufread::MultiGzDecoder::new(f))
-    } else {
-        Box::new(f)
-    })
+    Ok(if is_gz(path) { Box::new(Gzip::new(f)) } else { Box::new(f) })
 }
 
 /// Reads the header: NIfTI-2 when `sizeof_hdr` says 540, else NIfTI-1.
@@ -281,18 +237,7 @@ fn read_header(path: &Path) -> Result<Header, Error> {
     if let Some(endian) = v2::sniff(&raw[..n]) {
         return v2::parse(path, &raw[..n], endian);
     }
-    if n < 348 {
-        return Err(Error::truncated(path, format!("a NIfTI-1 header has 348 bytes, the file has {n}")));
-    }
-    if !matches!(&raw[344..348], b"n+1\0" | b"ni1\0") {
-        return Err(Error::unsupported(
-            path,
-            "no NIfTI-1 magic ('n+1' or 'ni1' at byte 344): plain ANALYZE 7.5 is not read",
-        ));
-    }
-    NiftiHeader::from_reader(&raw[..348])
-        .map(|h| Header::from_nifti1(&h))
-        .map_err(|e| Error::invalid(path, format!("NIfTI header: {e}")))
+    v1::parse(path, &raw[..n])
 }
 
 /// Checks that the `len` bytes at `start` of the (possibly gzipped) image
@@ -302,11 +247,11 @@ fn check_voxels(path: &Path, start: u64, len: u64, dims: [usize; 3], frames: usi
     let file_len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
     let what = || format!("dims {dims:?} × {frames} volume(s) of {dtype}");
     if !is_gz(path) {
-        return crate::raw::check_span(path, start, len, file_len, what);
+        return check_span(path, start, len, file_len, what);
     }
     // gzip: refuse a promise the compressed size cannot keep.
     let need = start.saturating_add(len);
-    if need > file_len.saturating_mul(DEFLATE_MAX_RATIO) + 4096 {
+    if need > inflate_bound(file_len) {
         return Err(Error::truncated(
             path,
             format!(
@@ -330,7 +275,7 @@ fn stream_voxels(
     sink: &mut Sink<'_>,
 ) -> Result<(), Error> {
     if !is_gz(path) {
-        return crate::raw::stream_span(path, start, len, sink);
+        return stream_span(path, start, len, sink);
     }
     let what = || format!("dims {dims:?} × {frames} volume(s) of {dtype}");
     let mut r = open_maybe_gz(path)?;
@@ -443,6 +388,8 @@ fn pixdim(h: &Header) -> Result<[f64; 3], String> {
 
 #[cfg(test)]
 mod tests {
+    use nifti::NiftiHeader;
+
     use super::*;
 
     #[test]

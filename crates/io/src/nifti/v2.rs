@@ -10,9 +10,9 @@
 
 use std::path::Path;
 
-use super::Header;
+use super::v1::Header;
 use crate::error::Error;
-use crate::raw::Endian;
+use crate::sample::Endian;
 
 /// Size of a NIfTI-2 header, and its `sizeof_hdr`.
 pub(crate) const HEADER_LEN: usize = 540;

@@ -1,0 +1,69 @@
+//! What the loaders take and return: [`LoadOptions`] (with [`RawOptions`]
+//! for headerless files) in, a [`Loaded`] volume with its [`SourceInfo`] out.
+//! One file below every format, so that `lib.rs` can dispatch to the
+//! formats without the formats depending on it.
+
+use brickcast_core::Volume;
+
+use crate::sample::{DType, Endian};
+
+/// What a loader knew about the data besides the voxels (for `brickcast info`).
+#[derive(Clone, Debug, Default)]
+pub struct SourceInfo {
+    /// "nrrd", "raw", "dicom", "nifti", "metaimage".
+    pub format: String,
+    /// Element type in the file ("int16", "uint8", "float32", …).
+    pub dtype: String,
+    /// DICOM modality ("CT", "MR") when known.
+    pub modality: Option<String>,
+    /// Series description or file comment.
+    pub description: Option<String>,
+    /// The file carried a patient-space orientation (so the default view can face anterior).
+    pub has_patient_orientation: bool,
+    /// Human-readable notes: slices skipped and why, series chosen, conversions done.
+    pub notes: Vec<String>,
+}
+
+/// A loaded volume and what was learnt on the way.
+#[derive(Clone, Debug)]
+pub struct Loaded {
+    pub volume: Volume,
+    pub info: SourceInfo,
+}
+
+/// Options that apply to some formats.
+#[derive(Clone, Debug, Default)]
+pub struct LoadOptions {
+    /// Required for raw input (`.raw` or any file with `--raw-*` flags).
+    pub raw: Option<RawOptions>,
+    /// DICOM: SeriesInstanceUID to pick when a folder holds several series.
+    pub series: Option<String>,
+    /// 4D input: which volume (0-based).
+    pub frame: Option<usize>,
+}
+
+/// How to read a headerless file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawOptions {
+    /// Samples along i, j, k (i fastest in the file).
+    pub dims: [usize; 3],
+    pub dtype: DType,
+    pub endian: Endian,
+    /// Millimetres between voxel centres along i, j, k.
+    pub spacing: [f64; 3],
+    /// Bytes to skip before the first sample.
+    pub header_offset: u64,
+}
+
+impl RawOptions {
+    /// Little-endian samples from byte 0 with 1 mm spacing.
+    pub fn new(dims: [usize; 3], dtype: DType) -> Self {
+        RawOptions {
+            dims,
+            dtype,
+            endian: Endian::Little,
+            spacing: [1.0; 3],
+            header_offset: 0,
+        }
+    }
+}
