@@ -486,14 +486,36 @@ fn oblique_and_tilted_series_have_the_right_geometry() {
 
 // ------------------------------------------------------------------ bad input
 
-#[test]
-fn bad_series_are_clear_errors() {
+type Edit = Box<dyn Fn(&mut DefaultDicomObject, usize)>;
+type Position = Box<dyn Fn(usize) -> [f64; 3]>;
+/// A series of four slices that must fail: name, slice positions, an edit
+/// of slice `k`, and what the error must say.
+type BadSeries = (&'static str, Position, Edit, &'static str);
+
+/// Each case is an error (not a panic) that says `want` and names the folder.
+fn check_bad_series(cases: Vec<BadSeries>) {
     let Some(data) = data_dir() else { return };
     let mr = data.join("pydicom-test-files/MR_small.dcm");
     let uid = "1.2.826.0.1.3680043.9.7785";
-    type Edit = Box<dyn Fn(&mut DefaultDicomObject, usize)>;
-    type Position = Box<dyn Fn(usize) -> [f64; 3]>;
-    let cases: Vec<(&str, Position, Edit, &str)> = vec![
+    for (name, pos, edit, want) in cases {
+        let dir = scratch(&format!("bad-{}", name.replace(' ', "-")));
+        write_series(&mr, &dir, uid, 4, pos, edit);
+        let r = catch_unwind(AssertUnwindSafe(|| load(&dir)));
+        let e = match r {
+            Ok(Ok(_)) => panic!("{name}: loaded a bad series"),
+            Ok(Err(e)) => e,
+            Err(_) => panic!("{name}: panicked"),
+        };
+        let msg = e.to_string();
+        assert!(msg.contains(want), "{name}: {msg}");
+        assert!(msg.contains(dir.to_str().unwrap()), "{name}: the error names no file: {msg}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[test]
+fn bad_series_grids_are_clear_errors() {
+    check_bad_series(vec![
         (
             "sizes",
             Box::new(axial(1.0)),
@@ -527,6 +549,26 @@ fn bad_series_are_clear_errors() {
             "different ImageOrientationPatient",
         ),
         (
+            "same position",
+            Box::new(|_| [0.0; 3]),
+            Box::new(|_, _| {}),
+            "only one slice position",
+        ),
+        (
+            "not a slice",
+            Box::new(axial(1.0)),
+            Box::new(|o, _| {
+                o.remove_element(tags::IMAGE_POSITION_PATIENT);
+            }),
+            "no ImagePositionPatient",
+        ),
+    ]);
+}
+
+#[test]
+fn bad_series_header_values_are_clear_errors() {
+    check_bad_series(vec![
+        (
             "nan spacing",
             Box::new(axial(1.0)),
             Box::new(|o, _| set(o, tags::PIXEL_SPACING, VR::DS, "NaN\\0.5")),
@@ -551,12 +593,6 @@ fn bad_series_are_clear_errors() {
             "RescaleSlope",
         ),
         (
-            "same position",
-            Box::new(|_| [0.0; 3]),
-            Box::new(|_, _| {}),
-            "only one slice position",
-        ),
-        (
             "bits",
             Box::new(axial(1.0)),
             Box::new(|o, _| set(o, tags::BITS_STORED, VR::US, 17u16)),
@@ -574,29 +610,7 @@ fn bad_series_are_clear_errors() {
             Box::new(|o, _| set(o, tags::COLUMNS, VR::US, 65535u16)),
             "PixelData needs",
         ),
-        (
-            "not a slice",
-            Box::new(axial(1.0)),
-            Box::new(|o, _| {
-                o.remove_element(tags::IMAGE_POSITION_PATIENT);
-            }),
-            "no ImagePositionPatient",
-        ),
-    ];
-    for (name, pos, edit, want) in cases {
-        let dir = scratch(&format!("bad-{}", name.replace(' ', "-")));
-        write_series(&mr, &dir, uid, 4, pos, edit);
-        let r = catch_unwind(AssertUnwindSafe(|| load(&dir)));
-        let e = match r {
-            Ok(Ok(_)) => panic!("{name}: loaded a bad series"),
-            Ok(Err(e)) => e,
-            Err(_) => panic!("{name}: panicked"),
-        };
-        let msg = e.to_string();
-        assert!(msg.contains(want), "{name}: {msg}");
-        assert!(msg.contains(dir.to_str().unwrap()), "{name}: the error names no file: {msg}");
-        fs::remove_dir_all(&dir).unwrap();
-    }
+    ]);
 }
 
 #[test]

@@ -18,6 +18,7 @@ use dicom_object::{InMemDicomObject, OpenFileOptions};
 use dicom_transfer_syntax_registry::TransferSyntaxRegistry;
 
 use super::series::{OrderKeys, PixelFormat, Rescale, SliceHeader};
+use super::shield::shielded;
 
 /// What the header pass learnt about one file.
 #[derive(Debug)]
@@ -68,7 +69,7 @@ const DICOMDIR_SOP_CLASS: &str = "1.2.840.10008.1.3.10";
 
 /// Reads one file's header (everything before the pixel data).
 pub(crate) fn scan_file(path: &Path) -> Scanned {
-    let scanned = super::shielded(path, "the DICOM parser", || Ok(scan_file_unshielded(path)));
+    let scanned = shielded(path, "the DICOM parser", || Ok(scan_file_unshielded(path)));
     scanned.unwrap_or_else(|e| Scanned::Skipped(SkipReason::Malformed(e.kind.to_string())))
 }
 
@@ -108,6 +109,45 @@ fn slices_of(
     overrun: Option<String>,
 ) -> Result<Vec<SliceHeader>, SkipReason> {
     let modality = string(obj, tags::MODALITY).unwrap_or_default();
+    let (rows, cols, pixel) = pixel_format(obj, &modality, transfer_syntax)?;
+    let (planes, truncated) = planes_in_file(&pixel, rows, cols, file_len, overrun);
+    let frames = pixel.number_of_frames;
+    let common = SliceHeader {
+        path: path.to_path_buf(),
+        frame: 0,
+        series_uid: string(obj, tags::SERIES_INSTANCE_UID).unwrap_or_default(),
+        sop_uid: string(obj, tags::SOP_INSTANCE_UID).unwrap_or_default(),
+        rows,
+        cols,
+        position: [0.0; 3],
+        orientation: [0.0; 6],
+        pixel_spacing: [f64::NAN; 2],
+        rescale: Rescale::IDENTITY,
+        keys: OrderKeys {
+            temporal_position: int(obj, tags::TEMPORAL_POSITION_IDENTIFIER),
+            trigger_time_us: float(obj, tags::TRIGGER_TIME).map(|t| (t * 1000.0).round() as i64),
+            acquisition: int(obj, tags::ACQUISITION_NUMBER),
+            echo: int(obj, tags::ECHO_NUMBERS),
+            instance: int(obj, tags::INSTANCE_NUMBER),
+            frame: 0,
+        },
+        pixel,
+        truncated,
+        modality: (!modality.is_empty()).then(|| modality.clone()),
+        description: string(obj, tags::SERIES_DESCRIPTION),
+        series_number: int(obj, tags::SERIES_NUMBER),
+    };
+    let planes_of = Planes::of(obj);
+    let mut out = Vec::with_capacity(planes.min(4096) as usize);
+    for f in 0..planes {
+        out.push(planes_of.plane(f, frames, &modality, &common)?);
+    }
+    Ok(out)
+}
+
+/// Size and sample layout, checked: what brickcast reads is one scalar
+/// sample of 8 or 16 bits (32 uncompressed), monochrome.
+fn pixel_format(obj: &InMemDicomObject, modality: &str, transfer_syntax: String) -> Result<(u16, u16, PixelFormat), SkipReason> {
     let (Some(rows), Some(cols)) = (int(obj, tags::ROWS), int(obj, tags::COLUMNS)) else {
         let what = if modality.is_empty() {
             "no Rows/Columns".to_string()
@@ -158,7 +198,13 @@ fn slices_of(
         monochrome1: photometric == "MONOCHROME1",
         number_of_frames: frames,
     };
+    Ok((rows as u16, cols as u16, pixel))
+}
 
+/// How many image planes the file can hold (at most NumberOfFrames), and
+/// why the file is truncated, if it is (`overrun`: the length guard's finding).
+fn planes_in_file(pixel: &PixelFormat, rows: u16, cols: u16, file_len: u64, overrun: Option<String>) -> (u32, Option<String>) {
+    let (frames, bits_allocated) = (pixel.number_of_frames, pixel.bits_allocated);
     // A native file (no codec: not encapsulated, not deflated) must hold all the samples its header
     // promises; checked here against the file size so that a truncated file
     // fails before anything is decoded.
@@ -188,49 +234,59 @@ fn slices_of(
             )
         })
     });
+    (planes, truncated)
+}
 
-    let shared = first_item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE);
-    let per_frame = obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).and_then(|e| e.items());
-    // A value from the frame's functional group, the shared group, or the top level.
-    let lookup = |frame_item: Option<&InMemDicomObject>, seq: Tag, tag: Tag| -> Option<Vec<f64>> {
+/// Where each image plane's position, orientation, spacing and rescale come
+/// from: the frame's functional group, the shared group, or the top level.
+struct Planes<'a> {
+    shared: Option<&'a InMemDicomObject>,
+    per_frame: Option<&'a [InMemDicomObject]>,
+    top_position: Option<Vec<f64>>,
+    top_orientation: Option<Vec<f64>>,
+    top_spacing: Option<Vec<f64>>,
+    imager_spacing: Option<Vec<f64>>,
+    top_rescale: Option<Rescale>,
+    /// Old-style multi-frame (RT dose, some NM): one position, frames offset along the normal.
+    grid_offsets: Option<Vec<f64>>,
+}
+
+impl<'a> Planes<'a> {
+    fn of(obj: &'a InMemDicomObject) -> Self {
+        Planes {
+            shared: first_item(obj, tags::SHARED_FUNCTIONAL_GROUPS_SEQUENCE),
+            per_frame: obj.get(tags::PER_FRAME_FUNCTIONAL_GROUPS_SEQUENCE).and_then(|e| e.items()),
+            top_position: floats(obj, tags::IMAGE_POSITION_PATIENT),
+            top_orientation: floats(obj, tags::IMAGE_ORIENTATION_PATIENT),
+            top_spacing: floats(obj, tags::PIXEL_SPACING),
+            imager_spacing: floats(obj, tags::IMAGER_PIXEL_SPACING),
+            // RT dose: value = stored × DoseGridScaling (in Gy), when no rescale is given.
+            top_rescale: rescale_of(obj).or_else(|| {
+                float(obj, tags::DOSE_GRID_SCALING)
+                    .filter(|s| *s != 0.0)
+                    .map(|slope| Rescale { slope, intercept: 0.0 })
+            }),
+            grid_offsets: floats(obj, tags::GRID_FRAME_OFFSET_VECTOR),
+        }
+    }
+
+    /// A value from the frame's functional group, else the shared group.
+    fn lookup(&self, frame_item: Option<&InMemDicomObject>, seq: Tag, tag: Tag) -> Option<Vec<f64>> {
         frame_item
             .and_then(|f| first_item(f, seq))
             .and_then(|i| floats(i, tag))
-            .or_else(|| shared.and_then(|s| first_item(s, seq)).and_then(|i| floats(i, tag)))
-    };
+            .or_else(|| self.shared.and_then(|s| first_item(s, seq)).and_then(|i| floats(i, tag)))
+    }
 
-    let series_uid = string(obj, tags::SERIES_INSTANCE_UID).unwrap_or_default();
-    let description = string(obj, tags::SERIES_DESCRIPTION);
-    let series_number = int(obj, tags::SERIES_NUMBER);
-    let sop_uid = string(obj, tags::SOP_INSTANCE_UID).unwrap_or_default();
-    let base_keys = OrderKeys {
-        temporal_position: int(obj, tags::TEMPORAL_POSITION_IDENTIFIER),
-        trigger_time_us: float(obj, tags::TRIGGER_TIME).map(|t| (t * 1000.0).round() as i64),
-        acquisition: int(obj, tags::ACQUISITION_NUMBER),
-        echo: int(obj, tags::ECHO_NUMBERS),
-        instance: int(obj, tags::INSTANCE_NUMBER),
-        frame: 0,
-    };
-    let top_position = floats(obj, tags::IMAGE_POSITION_PATIENT);
-    let top_orientation = floats(obj, tags::IMAGE_ORIENTATION_PATIENT);
-    let top_spacing = floats(obj, tags::PIXEL_SPACING);
-    // RT dose: value = stored × DoseGridScaling (in Gy), when no rescale is given.
-    let top_rescale = rescale_of(obj).or_else(|| {
-        float(obj, tags::DOSE_GRID_SCALING)
-            .filter(|s| *s != 0.0)
-            .map(|slope| Rescale { slope, intercept: 0.0 })
-    });
-    // Old-style multi-frame (RT dose, some NM): one position, frames offset along the normal.
-    let grid_offsets = floats(obj, tags::GRID_FRAME_OFFSET_VECTOR);
-
-    let mut out = Vec::with_capacity(planes.min(4096) as usize);
-    for f in 0..planes {
-        let item = per_frame.and_then(|items| items.get(f as usize));
-        let orientation =
-            lookup(item, tags::PLANE_ORIENTATION_SEQUENCE, tags::IMAGE_ORIENTATION_PATIENT).or_else(|| top_orientation.clone());
-        let mut position = lookup(item, tags::PLANE_POSITION_SEQUENCE, tags::IMAGE_POSITION_PATIENT);
+    /// The header of plane `f` of `frames`: `common` with this plane's own fields.
+    fn plane(&self, f: u32, frames: u32, modality: &str, common: &SliceHeader) -> Result<SliceHeader, SkipReason> {
+        let item = self.per_frame.and_then(|items| items.get(f as usize));
+        let orientation = self
+            .lookup(item, tags::PLANE_ORIENTATION_SEQUENCE, tags::IMAGE_ORIENTATION_PATIENT)
+            .or_else(|| self.top_orientation.clone());
+        let mut position = self.lookup(item, tags::PLANE_POSITION_SEQUENCE, tags::IMAGE_POSITION_PATIENT);
         if position.is_none() {
-            position = match (&top_position, &grid_offsets, &orientation) {
+            position = match (&self.top_position, &self.grid_offsets, &orientation) {
                 (Some(p), _, _) if frames == 1 => Some(p.clone()),
                 (Some(p), Some(off), Some(o)) if off.len() == frames as usize && p.len() == 3 && o.len() == 6 => {
                     let n = [o[1] * o[5] - o[2] * o[4], o[2] * o[3] - o[0] * o[5], o[0] * o[4] - o[1] * o[3]];
@@ -253,9 +309,10 @@ fn slices_of(
                 "ImagePositionPatient/ImageOrientationPatient with the wrong number of values".into(),
             ));
         };
-        let spacing = lookup(item, tags::PIXEL_MEASURES_SEQUENCE, tags::PIXEL_SPACING)
-            .or_else(|| top_spacing.clone())
-            .or_else(|| floats(obj, tags::IMAGER_PIXEL_SPACING));
+        let spacing = self
+            .lookup(item, tags::PIXEL_MEASURES_SEQUENCE, tags::PIXEL_SPACING)
+            .or_else(|| self.top_spacing.clone())
+            .or_else(|| self.imager_spacing.clone());
         let pixel_spacing = match spacing.as_deref() {
             Some([r, c, ..]) => [*r, *c],
             // No spacing at all: 1 mm, as ITK and Slicer assume (noted later).
@@ -265,15 +322,15 @@ fn slices_of(
             .and_then(|i| first_item(i, tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE))
             .and_then(rescale_of)
             .or_else(|| {
-                shared
+                self.shared
                     .and_then(|s| first_item(s, tags::PIXEL_VALUE_TRANSFORMATION_SEQUENCE))
                     .and_then(rescale_of)
             })
-            .or(top_rescale)
+            .or(self.top_rescale)
             .unwrap_or(Rescale::IDENTITY);
         let mut keys = OrderKeys {
             frame: f,
-            ..base_keys.clone()
+            ..common.keys.clone()
         };
         if let Some(t) = item
             .and_then(|i| first_item(i, tags::FRAME_CONTENT_SEQUENCE))
@@ -281,26 +338,16 @@ fn slices_of(
         {
             keys.temporal_position = Some(t);
         }
-        out.push(SliceHeader {
-            path: path.to_path_buf(),
+        Ok(SliceHeader {
             frame: f,
-            series_uid: series_uid.clone(),
-            sop_uid: sop_uid.clone(),
-            rows: rows as u16,
-            cols: cols as u16,
             position,
             orientation,
             pixel_spacing,
             rescale,
             keys,
-            pixel: pixel.clone(),
-            truncated: truncated.clone(),
-            modality: (!modality.is_empty()).then(|| modality.clone()),
-            description: description.clone(),
-            series_number,
-        });
+            ..common.clone()
+        })
     }
-    Ok(out)
 }
 
 /// The fewest bytes one frame of `pixels` samples of `bits` bits can take

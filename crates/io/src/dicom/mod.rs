@@ -36,6 +36,7 @@ mod guard;
 mod header;
 mod pixels;
 mod series;
+mod shield;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -272,18 +273,7 @@ fn describe(s: &SeriesSummary) -> String {
 
 fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<String>) -> Result<(Loaded, SeriesReport), Error> {
     let Scan { files, slices, skipped } = scan;
-    // Skipped files, counted by reason, with one example each.
-    let mut by_reason: BTreeMap<&'static str, (usize, String)> = BTreeMap::new();
-    for (p, why) in &skipped {
-        let e = by_reason
-            .entry(why.category())
-            .or_insert((0, format!("{}: {}", p.display(), why.detail())));
-        e.0 += 1;
-    }
-    let skipped_notes: Vec<String> = by_reason
-        .iter()
-        .map(|(what, (n, example))| format!("skipped {n} file(s): {what} (e.g. {example})"))
-        .collect();
+    let skipped_notes = skipped_summary(&skipped);
     if slices.is_empty() {
         return Err(Error::invalid(
             dir,
@@ -295,9 +285,79 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
         ));
     }
 
-    // Pick the series.
     let mut by_series = group_by_series(slices);
     let all = summaries(&by_series);
+    let chosen = choose_series(dir, &all, opts, &mut notes)?;
+    let series = by_series.remove(&chosen).unwrap_or_default();
+    let other_slices: usize = by_series.values().map(Vec::len).sum();
+    let first = series[0].clone();
+    check_decodable(&series)?;
+
+    let total_planes = series.len();
+    let mut asm = assemble(series, opts.frame, dir)?;
+    notes.append(&mut asm.notes);
+    let dims = asm.dims;
+    let volume = decode_series(&asm, dir, &mut notes)?;
+    let used = asm.slices.len();
+    notes.insert(
+        0,
+        format!(
+            "{used} slices used ({}×{} pixels, {} file(s) read); {} file(s) skipped{}",
+            dims[0],
+            dims[1],
+            files - skipped.len(),
+            skipped.len(),
+            if other_slices > 0 {
+                format!("; {other_slices} slice(s) of other series not loaded")
+            } else {
+                String::new()
+            }
+        ),
+    );
+    if total_planes > used {
+        notes.push(format!(
+            "{} image(s) of the series not used (other frames/volumes)",
+            total_planes - used
+        ));
+    }
+    notes.extend(skipped_notes);
+    let loaded = Loaded {
+        volume,
+        info: SourceInfo {
+            format: "dicom".into(),
+            dtype: dtype_name(&first.pixel),
+            modality: first.modality.clone(),
+            description: first.description.clone(),
+            has_patient_orientation: true,
+            notes,
+        },
+    };
+    let report = SeriesReport {
+        slices_used: used,
+        files_skipped: skipped.len(),
+        series: all,
+    };
+    Ok((loaded, report))
+}
+
+/// Skipped files, counted by reason, with one example each.
+fn skipped_summary(skipped: &[(PathBuf, SkipReason)]) -> Vec<String> {
+    let mut by_reason: BTreeMap<&'static str, (usize, String)> = BTreeMap::new();
+    for (p, why) in skipped {
+        let e = by_reason
+            .entry(why.category())
+            .or_insert((0, format!("{}: {}", p.display(), why.detail())));
+        e.0 += 1;
+    }
+    by_reason
+        .iter()
+        .map(|(what, (n, example))| format!("skipped {n} file(s): {what} (e.g. {example})"))
+        .collect()
+}
+
+/// The series to load: `--series` (a UID or a unique prefix), else the
+/// largest; notes the others when there are several.
+fn choose_series(dir: &Path, all: &[SeriesSummary], opts: &LoadOptions, notes: &mut Vec<String>) -> Result<String, Error> {
     let chosen = match &opts.series {
         Some(want) => {
             let hits: Vec<&SeriesSummary> = all
@@ -345,65 +405,45 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
             others.join("; ")
         ));
     }
-    let series = by_series.remove(&chosen).unwrap_or_default();
-    let other_slices: usize = by_series.values().map(Vec::len).sum();
-    let first = series[0].clone();
+    Ok(chosen)
+}
 
-    // Fail before decoding anything: unknown syntaxes and truncated files.
+/// Fails before decoding anything: unknown transfer syntaxes and truncated files.
+fn check_decodable(series: &[SliceHeader]) -> Result<(), Error> {
     let mut syntaxes: Vec<&str> = series.iter().map(|s| s.pixel.transfer_syntax.as_str()).collect();
     syntaxes.sort_unstable();
     syntaxes.dedup();
     for ts in syntaxes {
-        let s = series.iter().find(|s| s.pixel.transfer_syntax == ts).unwrap_or(&first);
+        let s = series.iter().find(|s| s.pixel.transfer_syntax == ts).unwrap_or(&series[0]);
         pixels::check_transfer_syntax(&s.path, ts)?;
     }
     if let Some(s) = series.iter().find(|s| s.truncated.is_some()) {
         return Err(Error::truncated(&s.path, s.truncated.clone().unwrap_or_default()));
     }
+    Ok(())
+}
 
-    let total_planes = series.len();
-    let mut asm = assemble(series, opts.frame, dir)?;
-    notes.append(&mut asm.notes);
-    let dims = asm.dims;
-    let n = check_dims(dims).map_err(|e| Error::new(dir, e.into()))?;
+/// The assembled slices decoded into one volume (32-bit or 8/16-bit path).
+fn decode_series(asm: &series::Assembled, dir: &Path, notes: &mut Vec<String>) -> Result<Volume, Error> {
+    let n = check_dims(asm.dims).map_err(|e| Error::new(dir, e.into()))?;
     let volume = if asm.slices.iter().any(|s| s.pixel.bits_allocated == 32) {
         if let Some(s) = asm.slices.iter().find(|s| s.pixel.bits_allocated != 32) {
             return Err(Error::unsupported(&s.path, "a series mixing 32-bit and narrower slices"));
         }
         notes.push("32-bit samples: values quantized to 16 bits (the mapping records the step)".into());
-        decode_wide(&asm, n, dir)?
+        decode_wide(asm, n, dir)?
     } else {
-        decode_narrow(&asm, n, dir, &mut notes)?
+        decode_narrow(asm, n, dir, notes)?
     };
     if asm.slices.iter().any(|s| s.pixel.monochrome1) {
         notes.push("MONOCHROME1: stored values inverted over their range so that bright is high".into());
     }
-    let used = asm.slices.len();
-    notes.insert(
-        0,
-        format!(
-            "{used} slices used ({}×{} pixels, {} file(s) read); {} file(s) skipped{}",
-            dims[0],
-            dims[1],
-            files - skipped.len(),
-            skipped.len(),
-            if other_slices > 0 {
-                format!("; {other_slices} slice(s) of other series not loaded")
-            } else {
-                String::new()
-            }
-        ),
-    );
-    if total_planes > used {
-        notes.push(format!(
-            "{} image(s) of the series not used (other frames/volumes)",
-            total_planes - used
-        ));
-    }
-    notes.extend(skipped_notes);
+    Ok(volume)
+}
 
-    let p = &first.pixel;
-    let dtype = format!(
+/// The element type as `brickcast info` shows it ("int16 (12 bits stored)").
+fn dtype_name(p: &series::PixelFormat) -> String {
+    format!(
         "{}int{}{}",
         if p.signed { "" } else { "u" },
         p.bits_allocated,
@@ -412,24 +452,7 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
         } else {
             String::new()
         }
-    );
-    let loaded = Loaded {
-        volume,
-        info: SourceInfo {
-            format: "dicom".into(),
-            dtype,
-            modality: first.modality.clone(),
-            description: first.description.clone(),
-            has_patient_orientation: true,
-            notes,
-        },
-    };
-    let report = SeriesReport {
-        slices_used: used,
-        files_skipped: skipped.len(),
-        series: all,
-    };
-    Ok((loaded, report))
+    )
 }
 
 /// The 8/16-bit path: decode into the volume's `u16` buffer, then apply
@@ -526,25 +549,6 @@ fn decode_wide(asm: &series::Assembled, n: usize, dir: &Path) -> Result<Volume, 
             .collect::<Result<Vec<()>, Error>>()?;
     }
     Volume::new(asm.dims, data, quant.mapping(), asm.geometry).map_err(|e| Error::new(dir, e.into()))
-}
-
-/// Runs `f`, turning a panic inside dicom-rs or one of its codecs into an
-/// error for `path`. Found by the mutation test: the RLE decoder indexes past
-/// its buffer on corrupt segments. Our own code does not panic on input; this
-/// is the fence around the third-party parsers (the default panic hook still
-/// prints the panic message to stderr).
-pub(crate) fn shielded<T>(path: &Path, what: &str, f: impl FnOnce() -> Result<T, Error>) -> Result<T, Error> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|panic| {
-        let msg = panic
-            .downcast_ref::<&str>()
-            .map(|s| s.to_string())
-            .or_else(|| panic.downcast_ref::<String>().cloned())
-            .unwrap_or_default();
-        Err(Error::invalid(
-            path,
-            format!("{what} failed on this file (corrupt data; the parser panicked: {msg})"),
-        ))
-    })
 }
 
 /// One file's share of the decode pass: its frames and where they go.

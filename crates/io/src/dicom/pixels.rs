@@ -25,6 +25,7 @@ use dicom_transfer_syntax_registry::TransferSyntaxRegistry;
 use rayon::prelude::*;
 
 use super::series::PixelFormat;
+use super::shield::shielded;
 use crate::error::Error;
 
 /// Offset added to raw values so that they fit a `u16`.
@@ -54,7 +55,7 @@ pub(crate) fn check_transfer_syntax(path: &Path, uid: &str) -> Result<(), Error>
 /// Decodes `jobs` (frame index, output slice of `rows·cols` samples) of one file.
 pub(crate) fn decode_file(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32, &mut [u16])>) -> Result<Vec<RawRange>, Error> {
     check_transfer_syntax(path, &pixel.transfer_syntax)?;
-    let obj = super::shielded(path, "the DICOM parser", || {
+    let obj = shielded(path, "the DICOM parser", || {
         OpenFileOptions::new()
             .open_file(path)
             .map_err(|e| Error::invalid(path, format!("cannot read the DICOM file: {e}")))
@@ -115,7 +116,7 @@ pub(crate) fn decode_file_wide(
 ) -> Result<(), Error> {
     use dicom_core::value::{PrimitiveValue, Value};
     check_transfer_syntax(path, &pixel.transfer_syntax)?;
-    let obj = super::shielded(path, "the DICOM parser", || {
+    let obj = shielded(path, "the DICOM parser", || {
         OpenFileOptions::new()
             .open_file(path)
             .map_err(|e| Error::invalid(path, format!("cannot read the DICOM file: {e}")))
@@ -237,7 +238,7 @@ fn decode_encapsulated(
 ) -> Result<RawRange, Error> {
     check_rle_header(obj, path, pixel, frame)?;
     let what = format!("the {ts_name} decoder");
-    let decoded = super::shielded(path, &what, || {
+    let decoded = shielded(path, &what, || {
         obj.decode_pixel_data_frame(frame).map_err(|e| {
             Error::unsupported(
                 path,

@@ -134,8 +134,43 @@ const ORIENTATION_TOLERANCE: f64 = 1e-4;
 pub(crate) fn assemble(mut slices: Vec<SliceHeader>, frame: Option<usize>, dir: &Path) -> Result<Assembled, Error> {
     let mut notes = Vec::new();
     let err = |msg: String| Error::invalid(dir, msg);
+    drop_duplicates(&mut slices, &mut notes);
+    let plane = Plane::common_to(&slices, &mut notes).map_err(err)?;
 
-    // The same image twice (a copied file) is not a second slice.
+    // Sort along the normal; ties (one position, several images) by the keys.
+    let depth = |s: &SliceHeader| Vec3::from_array(s.position).dot(plane.normal);
+    if let Some(s) = slices.iter().find(|s| s.position.iter().any(|v| !v.is_finite())) {
+        return Err(err(format!("{}: ImagePositionPatient {:?} is not finite", s.name(), s.position)));
+    }
+    slices.sort_by(|a, b| depth(a).total_cmp(&depth(b)).then_with(|| a.keys.cmp(&b.keys)));
+    let slices = one_per_position(slices, frame, &depth, &mut notes).map_err(err)?;
+    let n = slices.len();
+    if n < 2 {
+        return Err(err(format!(
+            "only one slice position ({}): a volume needs at least 2 slices",
+            slices[0].name()
+        )));
+    }
+    let depths: Vec<f64> = slices.iter().map(depth).collect();
+    let steps = even_steps(&slices, &depths).map_err(err)?;
+    let (slice_dir, slice_spacing) = slice_axis(&slices, &steps, plane.normal, &mut notes).map_err(err)?;
+    let ps = plane.pixel_spacing;
+    let geometry = Geometry {
+        spacing: [ps[1], ps[0], slice_spacing],
+        origin: slices[0].position,
+        direction: Mat3::from_cols(plane.row_dir, plane.col_dir, slice_dir),
+    };
+    geometry.validate().map_err(|e| err(format!("{} (from the slice headers)", e)))?;
+    Ok(Assembled {
+        dims: [plane.cols as usize, plane.rows as usize, n],
+        slices,
+        geometry,
+        notes,
+    })
+}
+
+/// The same image twice (a copied file) is not a second slice.
+fn drop_duplicates(slices: &mut Vec<SliceHeader>, notes: &mut Vec<String>) {
     let before = slices.len();
     let mut seen = std::collections::HashSet::new();
     slices.retain(|s| s.sop_uid.is_empty() || seen.insert((s.sop_uid.clone(), s.frame)));
@@ -145,74 +180,100 @@ pub(crate) fn assemble(mut slices: Vec<SliceHeader>, frame: Option<usize>, dir: 
             before - slices.len()
         ));
     }
-    let Some(first) = slices.first() else {
-        return Err(err("the series has no image slices".into()));
-    };
+}
 
-    // One size, one orientation, one pixel spacing.
-    let (rows, cols) = (first.rows, first.cols);
-    if let Some(s) = slices.iter().find(|s| (s.rows, s.cols) != (rows, cols)) {
-        return Err(err(format!(
-            "slices of different sizes in one series: {} is {}×{} (columns×rows) but {} is {}×{}",
-            first.name(),
-            cols,
-            rows,
-            s.name(),
-            s.cols,
-            s.rows
-        )));
-    }
-    let orientation = first.orientation;
-    if let Some(s) = slices.iter().find(|s| {
-        s.orientation
-            .iter()
-            .zip(orientation.iter())
-            .any(|(a, b)| (a - b).abs() > ORIENTATION_TOLERANCE)
-    }) {
-        return Err(err(format!(
-            "slices with different ImageOrientationPatient in one series: {} has {:?} but {} has {:?}",
-            first.name(),
-            orientation,
-            s.name(),
+/// What every slice of a series shares: size, orientation, pixel spacing.
+struct Plane {
+    rows: u16,
+    cols: u16,
+    /// `[between rows, between columns]`, as in the files.
+    pixel_spacing: [f64; 2],
+    row_dir: Vec3,
+    col_dir: Vec3,
+    /// `row_dir × col_dir`, normalized.
+    normal: Vec3,
+}
+
+impl Plane {
+    /// One size, one orientation, one pixel spacing, or an error naming two
+    /// slices that differ.
+    fn common_to(slices: &[SliceHeader], notes: &mut Vec<String>) -> Result<Plane, String> {
+        let Some(first) = slices.first() else {
+            return Err("the series has no image slices".into());
+        };
+        let (rows, cols) = (first.rows, first.cols);
+        if let Some(s) = slices.iter().find(|s| (s.rows, s.cols) != (rows, cols)) {
+            return Err(format!(
+                "slices of different sizes in one series: {} is {}×{} (columns×rows) but {} is {}×{}",
+                first.name(),
+                cols,
+                rows,
+                s.name(),
+                s.cols,
+                s.rows
+            ));
+        }
+        let orientation = first.orientation;
+        if let Some(s) = slices.iter().find(|s| {
             s.orientation
-        )));
-    }
-    let ps = first.pixel_spacing;
-    let ps = if ps.iter().all(|v| v.is_nan()) {
-        notes.push("no PixelSpacing in the headers: 1 mm × 1 mm assumed (as ITK and 3D Slicer do)".into());
-        [1.0, 1.0]
-    } else {
-        ps
-    };
-    if let Some(s) = slices.iter().find(|s| {
-        s.pixel_spacing
-            .iter()
-            .zip(ps.iter())
-            .any(|(a, b)| (a - b).abs() > 1e-4 * b.abs().max(1.0))
-    }) {
-        return Err(err(format!(
-            "slices with different PixelSpacing in one series: {} has {:?} but {} has {:?}",
-            first.name(),
-            ps,
-            s.name(),
+                .iter()
+                .zip(orientation.iter())
+                .any(|(a, b)| (a - b).abs() > ORIENTATION_TOLERANCE)
+        }) {
+            return Err(format!(
+                "slices with different ImageOrientationPatient in one series: {} has {:?} but {} has {:?}",
+                first.name(),
+                orientation,
+                s.name(),
+                s.orientation
+            ));
+        }
+        let ps = first.pixel_spacing;
+        let ps = if ps.iter().all(|v| v.is_nan()) {
+            notes.push("no PixelSpacing in the headers: 1 mm × 1 mm assumed (as ITK and 3D Slicer do)".into());
+            [1.0, 1.0]
+        } else {
+            ps
+        };
+        if let Some(s) = slices.iter().find(|s| {
             s.pixel_spacing
-        )));
+                .iter()
+                .zip(ps.iter())
+                .any(|(a, b)| (a - b).abs() > 1e-4 * b.abs().max(1.0))
+        }) {
+            return Err(format!(
+                "slices with different PixelSpacing in one series: {} has {:?} but {} has {:?}",
+                first.name(),
+                ps,
+                s.name(),
+                s.pixel_spacing
+            ));
+        }
+        if ps.iter().any(|v| !v.is_finite() || *v <= 0.0) {
+            return Err(format!("{}: PixelSpacing {:?} must be finite and > 0", first.name(), ps));
+        }
+        let (row_dir, col_dir) = unit_axes(&orientation).map_err(|m| format!("{}: {m}", first.name()))?;
+        Ok(Plane {
+            rows,
+            cols,
+            pixel_spacing: ps,
+            row_dir,
+            col_dir,
+            normal: row_dir.cross(col_dir).normalized(),
+        })
     }
-    if ps.iter().any(|v| !v.is_finite() || *v <= 0.0) {
-        return Err(err(format!("{}: PixelSpacing {:?} must be finite and > 0", first.name(), ps)));
-    }
-    let (row_dir, col_dir) = unit_axes(&orientation).map_err(|m| err(format!("{}: {m}", first.name())))?;
-    let normal = row_dir.cross(col_dir).normalized();
+}
 
-    // Sort along the normal; ties (one position, several images) by the keys.
-    let depth = |s: &SliceHeader| Vec3::from_array(s.position).dot(normal);
-    if let Some(s) = slices.iter().find(|s| s.position.iter().any(|v| !v.is_finite())) {
-        return Err(err(format!("{}: ImagePositionPatient {:?} is not finite", s.name(), s.position)));
-    }
-    slices.sort_by(|a, b| depth(a).total_cmp(&depth(b)).then_with(|| a.keys.cmp(&b.keys)));
-
-    // Group images at the same position. "Same" is well below any real slice
-    // step (the thinnest clinical slices are ~0.5 mm).
+/// Groups the sorted slices by position and keeps one image per position:
+/// `frame` of each group when every position holds the same number.
+fn one_per_position(
+    slices: Vec<SliceHeader>,
+    frame: Option<usize>,
+    depth: &dyn Fn(&SliceHeader) -> f64,
+    notes: &mut Vec<String>,
+) -> Result<Vec<SliceHeader>, String> {
+    // "Same" is well below any real slice step (the thinnest clinical
+    // slices are ~0.5 mm).
     const SAME_POSITION: f64 = 1e-3;
     let mut groups: Vec<Vec<SliceHeader>> = Vec::new();
     for s in slices {
@@ -224,7 +285,7 @@ pub(crate) fn assemble(mut slices: Vec<SliceHeader>, frame: Option<usize>, dir: 
     let per_position = groups[0].len();
     if let Some(g) = groups.iter().find(|g| g.len() != per_position) {
         let (small, big) = if g.len() > per_position { (&groups[0], g) } else { (g, &groups[0]) };
-        return Err(err(format!(
+        return Err(format!(
             "duplicate slice positions: {} images share the position of {} ({} and {}), but only {} sit at the position of {}; \
              the series mixes acquisitions (pick another series, or remove the extra files)",
             big.len(),
@@ -233,42 +294,43 @@ pub(crate) fn assemble(mut slices: Vec<SliceHeader>, frame: Option<usize>, dir: 
             big[1].name(),
             small.len(),
             small[0].name()
-        )));
-    }
-    let slices: Vec<SliceHeader> = if per_position > 1 {
-        let f = frame.unwrap_or(0);
-        if f >= per_position {
-            return Err(err(format!(
-                "frame {f} requested, but the series has {per_position} images at each of {} positions (frames 0..={})",
-                groups.len(),
-                per_position - 1
-            )));
-        }
-        notes.push(format!(
-            "the series holds {per_position} volumes (4D or multi-echo: {per_position} images at each of {} positions); \
-             loaded volume {f} (choose with --frame)",
-            groups.len()
         ));
-        groups.into_iter().map(|mut g| g.swap_remove(f)).collect()
-    } else {
+    }
+    if per_position == 1 {
         if frame.is_some_and(|f| f > 0) {
-            return Err(err(format!(
+            return Err(format!(
                 "frame {} requested, but the series holds a single volume",
                 frame.unwrap_or(0)
-            )));
+            ));
         }
-        groups.into_iter().map(|mut g| g.swap_remove(0)).collect()
-    };
-    let n = slices.len();
-    if n < 2 {
-        return Err(err(format!(
-            "only one slice position ({}): a volume needs at least 2 slices",
-            slices[0].name()
-        )));
+        return Ok(groups.into_iter().map(|mut g| g.swap_remove(0)).collect());
     }
+    let f = frame.unwrap_or(0);
+    if f >= per_position {
+        return Err(format!(
+            "frame {f} requested, but the series has {per_position} images at each of {} positions (frames 0..={})",
+            groups.len(),
+            per_position - 1
+        ));
+    }
+    notes.push(format!(
+        "the series holds {per_position} volumes (4D or multi-echo: {per_position} images at each of {} positions); \
+         loaded volume {f} (choose with --frame)",
+        groups.len()
+    ));
+    Ok(groups.into_iter().map(|mut g| g.swap_remove(f)).collect())
+}
 
-    // Steps along the normal: missing slices and uneven spacing are errors.
-    let depths: Vec<f64> = slices.iter().map(depth).collect();
+/// Steps between neighbouring depths along the normal, and the tolerance
+/// around their median.
+struct Steps {
+    steps: Vec<f64>,
+    tol: f64,
+}
+
+/// The steps along the normal, or an error naming the missing slices or
+/// uneven spacing (up to three places).
+fn even_steps(slices: &[SliceHeader], depths: &[f64]) -> Result<Steps, String> {
     let steps: Vec<f64> = depths.windows(2).map(|w| w[1] - w[0]).collect();
     let mut sorted = steps.clone();
     sorted.sort_by(f64::total_cmp);
@@ -297,15 +359,23 @@ pub(crate) fn assemble(mut slices: Vec<SliceHeader>, frame: Option<usize>, dir: 
     if !problems.is_empty() {
         let count = problems.len();
         problems.truncate(3);
-        return Err(err(format!(
-            "the {n} slices are not evenly spaced (the usual step is {median:.4} mm, tolerance {tol:.3} mm; \
+        return Err(format!(
+            "the {} slices are not evenly spaced (the usual step is {median:.4} mm, tolerance {tol:.3} mm; \
              {count} irregular step(s)): {}{}",
+            slices.len(),
             problems.join("; "),
             if count > 3 { "; …" } else { "" }
-        )));
+        ));
     }
+    Ok(Steps { steps, tol })
+}
 
-    // The third axis: the normal, unless the slices drift sideways (tilt).
+/// The third axis and its spacing: the normal, unless the slices drift
+/// sideways (gantry tilt; see the module doc). Every slice must sit on the
+/// line `p0 + k·step` (catches in-plane jitter).
+fn slice_axis(slices: &[SliceHeader], steps: &Steps, normal: Vec3, notes: &mut Vec<String>) -> Result<(Vec3, f64), String> {
+    let n = slices.len();
+    let tol = steps.tol;
     let p0 = Vec3::from_array(slices[0].position);
     let p_last = Vec3::from_array(slices[n - 1].position);
     let step = (p_last - p0) * (1.0 / (n - 1) as f64);
@@ -321,36 +391,24 @@ pub(crate) fn assemble(mut slices: Vec<SliceHeader>, frame: Option<usize>, dir: 
         ));
         (step.normalized(), step.length())
     };
-    // Every slice must sit on the line p0 + k·step (catches in-plane jitter).
     for (k, s) in slices.iter().enumerate() {
         let ideal = p0 + step * k as f64;
         let off = (Vec3::from_array(s.position) - ideal).length();
         if off > tol {
-            return Err(err(format!(
+            return Err(format!(
                 "slice positions do not lie on a straight line: {} is {off:.3} mm away from where the other slices put it \
                  (tolerance {tol:.3} mm)",
                 s.name()
-            )));
+            ));
         }
     }
-    let max_dev = steps.iter().map(|s| (s - along).abs()).fold(0.0, f64::max);
+    let max_dev = steps.steps.iter().map(|s| (s - along).abs()).fold(0.0, f64::max);
     if max_dev > 1e-4 {
         notes.push(format!(
             "slice steps vary by up to {max_dev:.4} mm around {slice_spacing:.4} mm (within tolerance)"
         ));
     }
-    let geometry = Geometry {
-        spacing: [ps[1], ps[0], slice_spacing],
-        origin: slices[0].position,
-        direction: Mat3::from_cols(row_dir, col_dir, slice_dir),
-    };
-    geometry.validate().map_err(|e| err(format!("{} (from the slice headers)", e)))?;
-    Ok(Assembled {
-        dims: [cols as usize, rows as usize, n],
-        slices,
-        geometry,
-        notes,
-    })
+    Ok((slice_dir, slice_spacing))
 }
 
 /// Row and column unit vectors from ImageOrientationPatient, checked.
