@@ -1,4 +1,10 @@
 //! Typed I/O errors: every error names the file and the problem.
+//!
+//! The kinds a caller can act on without reading the message are variants
+//! of their own, with the facts as fields: [`ErrorKind::NeedsRawOptions`]
+//! (ask for dims and type), [`ErrorKind::UnknownFormat`],
+//! [`ErrorKind::NoSuchSeries`] and [`ErrorKind::AmbiguousSeries`] (offer
+//! the folder's series). The others carry a message for people.
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -28,6 +34,35 @@ pub enum ErrorKind {
     /// The voxels do not make a valid volume (dims, spacing, direction).
     #[error("{0}")]
     Volume(#[from] brickcast_core::VolumeError),
+    /// A headerless file was given without [`RawOptions`](crate::RawOptions).
+    #[error("a raw file needs --raw-dims and --raw-type (it has no header)")]
+    NeedsRawOptions,
+    /// Neither the file's name nor its first bytes name a format brickcast reads.
+    #[error("unsupported: unknown file type '{name}'")]
+    UnknownFormat { name: String },
+    /// DICOM: no series of the folder has the UID (or UID prefix) asked for.
+    #[error("no series {wanted} here; the folder holds: {}", join(available, "; "))]
+    NoSuchSeries { wanted: String, available: Vec<SeriesChoice> },
+    /// DICOM: the UID prefix asked for starts several series' UIDs.
+    #[error("series prefix {prefix} matches {} series: {}", matches.len(), join_uids(matches))]
+    AmbiguousSeries { prefix: String, matches: Vec<SeriesChoice> },
+}
+
+/// A series a DICOM folder holds, as an error offers it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SeriesChoice {
+    /// SeriesInstanceUID (what `--series` takes).
+    pub uid: String,
+    /// The UID with slice count, modality and description, for people.
+    pub summary: String,
+}
+
+fn join(series: &[SeriesChoice], sep: &str) -> String {
+    series.iter().map(|s| s.summary.as_str()).collect::<Vec<_>>().join(sep)
+}
+
+fn join_uids(series: &[SeriesChoice]) -> String {
+    series.iter().map(|s| s.uid.as_str()).collect::<Vec<_>>().join(", ")
 }
 
 impl Error {

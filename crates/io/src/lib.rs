@@ -32,7 +32,7 @@ pub mod raw;
 mod sample;
 mod stream;
 
-pub use error::{Error, ErrorKind};
+pub use error::{Error, ErrorKind, SeriesChoice};
 pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo};
 pub use sample::{DType, Endian, ParseDTypeError, ParseEndianError};
 
@@ -51,10 +51,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         return nrrd::load(path);
     }
     if name.ends_with(".raw") {
-        return Err(Error::new(
-            path,
-            ErrorKind::Invalid("a raw file needs --raw-dims and --raw-type (it has no header)".into()),
-        ));
+        return Err(Error::new(path, ErrorKind::NeedsRawOptions));
     }
     if [".nii", ".nii.gz", ".hdr", ".img", ".hdr.gz", ".img.gz"]
         .iter()
@@ -68,7 +65,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     if name.ends_with(".dcm") || name.ends_with(".dicom") || !name.contains('.') || dicom::looks_like_dicom(path) {
         return dicom::load_file(path, opts);
     }
-    Err(Error::new(path, ErrorKind::Unsupported(format!("unknown file type '{name}'"))))
+    Err(Error::new(path, ErrorKind::UnknownFormat { name }))
 }
 
 /// A path next to `path` for writing before the rename.

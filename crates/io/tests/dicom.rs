@@ -286,6 +286,21 @@ fn mixed_series_pick_the_largest_or_the_requested_one() {
     };
     let e = brickcast_io::load(&dir, &opts).unwrap_err();
     assert!(e.to_string().contains("no series 9.9.9"), "{e}");
+    // The kind carries the series to offer, without parsing the message.
+    let ErrorKind::NoSuchSeries { wanted, available } = &e.kind else {
+        panic!("{e:?}")
+    };
+    assert_eq!((wanted.as_str(), available.len()), ("9.9.9", 2));
+    assert!(available.iter().any(|s| s.uid == "1.2.826.0.1.3680043.9.7777.1"), "{available:?}");
+    let opts = LoadOptions {
+        series: Some("1.".into()),
+        ..Default::default()
+    };
+    let e = brickcast_io::load(&dir, &opts).unwrap_err();
+    let ErrorKind::AmbiguousSeries { prefix, matches } = &e.kind else {
+        panic!("{e:?}")
+    };
+    assert_eq!((prefix.as_str(), matches.len()), ("1.", 2), "{e}");
     let list = dicom::list_series(&dir).unwrap();
     assert_eq!(list.iter().map(|s| s.slices).collect::<Vec<_>>(), [6, 3]);
     fs::remove_dir_all(&dir).unwrap();

@@ -182,9 +182,11 @@ fn raw_trailing_bytes_are_noted() {
 fn dispatch_by_extension() {
     let dir = scratch("dispatch");
     let p = write_file(&dir, "v.raw", &[0; 8]);
-    assert_err(brickcast_io::load(&p, &LoadOptions::default()), &p, &["--raw-dims"]);
+    let e = assert_err(brickcast_io::load(&p, &LoadOptions::default()), &p, &["--raw-dims"]);
+    assert!(matches!(e.kind, ErrorKind::NeedsRawOptions), "{e:?}");
     let p = write_file(&dir, "v.xyz", &[0; 8]);
-    assert_err(brickcast_io::load(&p, &LoadOptions::default()), &p, &["unknown file type"]);
+    let e = assert_err(brickcast_io::load(&p, &LoadOptions::default()), &p, &["unknown file type"]);
+    assert!(matches!(&e.kind, ErrorKind::UnknownFormat { name } if name == "v.xyz"), "{e:?}");
     let p = dir.join("missing.nrrd");
     assert_err(brickcast_io::load(&p, &LoadOptions::default()), &p, &[]);
     let data = i16_le(&ramp(24));

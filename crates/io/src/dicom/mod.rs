@@ -45,7 +45,7 @@ use brickcast_core::volume::{check_dims, RangeScan};
 use brickcast_core::{ValueMapping, Volume};
 use rayon::prelude::*;
 
-use crate::error::Error;
+use crate::error::{Error, ErrorKind, SeriesChoice};
 use crate::loaded::{LoadOptions, Loaded, SourceInfo};
 use header::{scan_file, Scanned, SkipReason};
 use series::{assemble, group_by_series, Rescale, SliceHeader};
@@ -365,27 +365,35 @@ fn choose_series(dir: &Path, all: &[SeriesSummary], opts: &LoadOptions, notes: &
                 .filter(|s| s.series_instance_uid == *want || s.series_instance_uid.starts_with(want.as_str()))
                 .collect();
             let exact = all.iter().find(|s| s.series_instance_uid == *want);
+            let choices = |v: &mut dyn Iterator<Item = &SeriesSummary>| {
+                v.map(|s| SeriesChoice {
+                    uid: s.series_instance_uid.clone(),
+                    summary: describe(s),
+                })
+                .collect()
+            };
             match (exact, hits.as_slice()) {
                 (Some(s), _) => s.series_instance_uid.clone(),
                 (None, [s]) => s.series_instance_uid.clone(),
                 (None, []) => {
-                    return Err(Error::invalid(
+                    let available = choices(&mut all.iter());
+                    return Err(Error::new(
                         dir,
-                        format!(
-                            "no series {want} here; the folder holds: {}",
-                            all.iter().map(describe).collect::<Vec<_>>().join("; ")
-                        ),
-                    ))
+                        ErrorKind::NoSuchSeries {
+                            wanted: want.clone(),
+                            available,
+                        },
+                    ));
                 }
                 (None, many) => {
-                    return Err(Error::invalid(
+                    let matches = choices(&mut many.iter().copied());
+                    return Err(Error::new(
                         dir,
-                        format!(
-                            "series prefix {want} matches {} series: {}",
-                            many.len(),
-                            many.iter().map(|s| s.series_instance_uid.as_str()).collect::<Vec<_>>().join(", ")
-                        ),
-                    ))
+                        ErrorKind::AmbiguousSeries {
+                            prefix: want.clone(),
+                            matches,
+                        },
+                    ));
                 }
             }
         }
