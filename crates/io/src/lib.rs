@@ -1,4 +1,4 @@
-//! brickcast-io: files → [`Volume`], images → files.
+//! brickcast-io: files → [`Volume`](brickcast_core::Volume), images → files.
 //!
 //! Every loader validates at the boundary: header fields are checked against
 //! each other and against the file's actual size *before* any allocation is

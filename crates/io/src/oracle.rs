@@ -177,22 +177,27 @@ pub(crate) fn values(dtype: DType, endian: Endian, n: usize, integral: bool) -> 
                 DType::U32 => v + 1000.0,
                 _ => v,
             };
-            let le = match dtype {
-                DType::U8 => vec![v as u8],
-                DType::I8 => vec![v as i8 as u8],
-                DType::U16 => (v as u16).to_le_bytes().to_vec(),
-                DType::I16 => (v as i16).to_le_bytes().to_vec(),
-                DType::U32 => (v as u32).to_le_bytes().to_vec(),
-                DType::I32 => (v as i32).to_le_bytes().to_vec(),
-                DType::F32 => (v as f32).to_le_bytes().to_vec(),
-                DType::F64 => v.to_le_bytes().to_vec(),
-            };
-            match endian {
-                Endian::Little => le,
-                Endian::Big => le.into_iter().rev().collect(),
-            }
+            encode(v, dtype, endian)
         })
         .collect()
+}
+
+/// One sample `v` of `dtype` (cast as `as` casts) in `endian` byte order.
+pub(crate) fn encode(v: f64, dtype: DType, endian: Endian) -> Vec<u8> {
+    let le = match dtype {
+        DType::U8 => vec![v as u8],
+        DType::I8 => vec![v as i8 as u8],
+        DType::U16 => (v as u16).to_le_bytes().to_vec(),
+        DType::I16 => (v as i16).to_le_bytes().to_vec(),
+        DType::U32 => (v as u32).to_le_bytes().to_vec(),
+        DType::I32 => (v as i32).to_le_bytes().to_vec(),
+        DType::F32 => (v as f32).to_le_bytes().to_vec(),
+        DType::F64 => v.to_le_bytes().to_vec(),
+    };
+    match endian {
+        Endian::Little => le,
+        Endian::Big => le.into_iter().rev().collect(),
+    }
 }
 
 /// Same dims, samples, mapping (to the bit) and geometry.

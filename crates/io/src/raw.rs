@@ -67,6 +67,7 @@ pub fn load(path: &Path, opts: &RawOptions) -> Result<Loaded, Error> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::oracle::encode;
     use crate::sample::{DType, Endian};
     use brickcast_core::{ValueMapping, Volume, VolumeError};
 
@@ -124,22 +125,5 @@ mod tests {
         assert!(matches!(r, Err(VolumeError::LengthMismatch { expected: 8, got: 7, .. })));
         let r = decode_samples(&[0u8; 8], DType::U8, Endian::Little, [1_000_000; 3], Geometry::default());
         assert!(matches!(r, Err(VolumeError::TooLarge(_))));
-    }
-
-    fn encode(v: f64, d: DType, e: Endian) -> Vec<u8> {
-        let le = match d {
-            DType::U8 => vec![v as u8],
-            DType::I8 => vec![v as i8 as u8],
-            DType::U16 => (v as u16).to_le_bytes().to_vec(),
-            DType::I16 => (v as i16).to_le_bytes().to_vec(),
-            DType::U32 => (v as u32).to_le_bytes().to_vec(),
-            DType::I32 => (v as i32).to_le_bytes().to_vec(),
-            DType::F32 => (v as f32).to_le_bytes().to_vec(),
-            DType::F64 => v.to_le_bytes().to_vec(),
-        };
-        match e {
-            Endian::Little => le,
-            Endian::Big => le.into_iter().rev().collect(),
-        }
     }
 }

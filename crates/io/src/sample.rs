@@ -51,7 +51,7 @@ impl DType {
         }
     }
 
-    /// The long name ("uint8", "int16", "float32", …), as in [`SourceInfo::dtype`].
+    /// The long name ("uint8", "int16", "float32", …), as in [`SourceInfo::dtype`](crate::SourceInfo::dtype).
     pub fn name(self) -> &'static str {
         match self {
             DType::U8 => "uint8",
@@ -141,7 +141,7 @@ impl FromStr for Endian {
 }
 
 /// Bytes taken by `voxels` samples of `dtype`. Cannot overflow: `voxels` has
-/// passed [`check_dims`] (at most 2³³) and a sample is at most 8 bytes.
+/// passed [`check_dims`](brickcast_core::volume::check_dims) (at most 2³³) and a sample is at most 8 bytes.
 pub(crate) fn data_bytes(voxels: usize, dtype: DType) -> u64 {
     voxels as u64 * dtype.size() as u64
 }

@@ -96,7 +96,7 @@ pub(crate) fn feed(bytes: &[u8], sink: &mut Sink<'_>) {
 }
 
 /// Streams exactly `len` bytes at `offset` to `sink`, in chunks. The caller
-/// has checked the span against the file size with [`check_span`]; a file
+/// has checked the span against the file size with [`check_span`](crate::sample::check_span); a file
 /// that shrinks meanwhile is reported as truncated.
 pub(crate) fn stream_span(path: &Path, offset: u64, len: u64, sink: &mut Sink<'_>) -> Result<(), Error> {
     let mut file = File::open(path).map_err(|e| Error::io(path, e))?;

@@ -13,7 +13,7 @@ use crate::sample::Endian;
 /// Size of a NIfTI-1 header, and its `sizeof_hdr`.
 pub(crate) const HEADER_LEN: usize = 348;
 
-/// A NIfTI-1 or NIfTI-2 header in plain numbers: the fields [`load`] uses.
+/// A NIfTI-1 or NIfTI-2 header in plain numbers: the fields [`load`](super::load) uses.
 #[derive(Clone, Debug)]
 pub(crate) struct Header {
     /// 1 or 2.
