@@ -12,14 +12,14 @@ use std::path::{Path, PathBuf};
 use crate::error::Error;
 
 /// Writes `path` atomically: `f` fills a buffered writer on a temporary file
-/// in the same directory ([`crate::temp_path_for`]), which is then flushed,
+/// in the same directory (`temp_path_for`), which is then flushed,
 /// fsynced and renamed over `path`.
 ///
 /// Errors name `path` (not the temporary name). The temporary file never
 /// outlives a failed call.
 pub fn write_atomic(path: &Path, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> Result<(), Error> {
     let mut tmp = TempFile {
-        path: crate::temp_path_for(path),
+        path: temp_path_for(path),
         renamed: false,
     };
     let result = (|| {
@@ -76,6 +76,13 @@ fn sync_parent_dir(path: &Path) {
     let _ = path;
 }
 
+/// A path next to `path` for writing before the rename.
+pub(crate) fn temp_path_for(path: &Path) -> PathBuf {
+    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    name.push(format!(".{}.tmp", std::process::id()));
+    path.with_file_name(name)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -94,7 +101,7 @@ mod tests {
         write_atomic(&p, |w| w.write_all(b"first")).unwrap();
         write_atomic(&p, |w| w.write_all(b"second")).unwrap();
         assert_eq!(fs::read(&p).unwrap(), b"second");
-        assert!(!crate::temp_path_for(&p).exists());
+        assert!(!temp_path_for(&p).exists());
         fs::remove_dir_all(dir).unwrap();
     }
 
@@ -111,7 +118,7 @@ mod tests {
         assert!(err.to_string().contains("out.bin"), "{err}");
         assert!(err.to_string().contains("disk on fire"), "{err}");
         assert_eq!(fs::read(&p).unwrap(), b"old");
-        assert!(!crate::temp_path_for(&p).exists());
+        assert!(!temp_path_for(&p).exists());
         fs::remove_dir_all(dir).unwrap();
     }
 
@@ -124,7 +131,7 @@ mod tests {
         });
         assert!(r.is_err());
         assert!(!p.exists());
-        assert!(!crate::temp_path_for(&p).exists());
+        assert!(!temp_path_for(&p).exists());
         fs::remove_dir_all(dir).unwrap();
     }
 

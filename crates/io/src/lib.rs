@@ -13,7 +13,7 @@
 //! All loaders produce one coordinate convention: patient LPS millimetres, as
 //! DICOM and ITK (see `brickcast_core::volume`).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub mod atomic;
 mod compress;
@@ -66,11 +66,4 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         return dicom::load_file(path, opts);
     }
     Err(Error::new(path, ErrorKind::UnknownFormat { name }))
-}
-
-/// A path next to `path` for writing before the rename.
-pub(crate) fn temp_path_for(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(format!(".{}.tmp", std::process::id()));
-    path.with_file_name(name)
 }
