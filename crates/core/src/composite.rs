@@ -23,18 +23,7 @@ pub enum BlendMode {
     Average,
 }
 
-impl std::str::FromStr for BlendMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "composite" => Ok(BlendMode::Composite),
-            "mip" => Ok(BlendMode::Mip),
-            "minip" => Ok(BlendMode::MinIp),
-            "average" => Ok(BlendMode::Average),
-            _ => Err(format!("unknown blend mode '{s}' (composite, mip, minip, average)")),
-        }
-    }
-}
+// Names (`composite`, `mip`, …) are parsed in `settings`, with the other front-end names.
 
 /// Early ray termination: stop once accumulated opacity reaches `threshold`.
 /// A threshold of 1.0 (or more) switches it off.

@@ -6,8 +6,37 @@
 //! contrast-filled vessels 150…400, cancellous bone 300…800, cortical bone
 //! 1000…2000+. `mr-default` is relative to the volume's value range, since MR
 //! intensities have no absolute unit.
+//!
+//! [`default_for`] is the one rule every front end (CLI, Python, the viewer
+//! through `/api/info`) uses when the user names no transfer function.
 
 use super::{TransferError, TransferFunction};
+use crate::composite::BlendMode;
+
+/// Data minimum below which a volume without a modality is taken for CT:
+/// air is −1000 HU, and MR or unsigned-intensity data never go this negative.
+pub const CT_LIKE_BELOW: f64 = -500.0;
+
+/// Whether a volume looks like CT in Hounsfield units: its modality says
+/// `CT` (DICOM, or the phantom), or — for formats that carry no modality,
+/// like raw, NRRD or NIfTI — its smallest value lies below [`CT_LIKE_BELOW`].
+pub fn is_ct_like(modality: Option<&str>, value_range: (f64, f64)) -> bool {
+    modality == Some("CT") || value_range.0 < CT_LIKE_BELOW
+}
+
+/// The preset used when none is named: for CT-like data ([`is_ct_like`])
+/// `ct-bone` in composite mode and the `ct-gray` HU ramp for the
+/// projections (MIP, MinIP, average); otherwise `mr-default` and the
+/// range-relative `gray`.
+pub fn default_for(modality: Option<&str>, value_range: (f64, f64), blend: BlendMode) -> &'static str {
+    let projection = blend != BlendMode::Composite;
+    match (is_ct_like(modality, value_range), projection) {
+        (true, false) => "ct-bone",
+        (true, true) => "ct-gray",
+        (false, false) => "mr-default",
+        (false, true) => "gray",
+    }
+}
 
 /// One preset: name and one-line description.
 pub struct PresetInfo {
@@ -159,5 +188,20 @@ mod tests {
         }
         let e = preset("ct-bones", (0.0, 1.0)).unwrap_err().to_string();
         assert!(e.contains("ct-bone"), "{e}");
+    }
+
+    #[test]
+    fn default_is_ct_by_modality_or_by_air_values() {
+        let (hu, mr) = ((-1024.0, 3000.0), (0.0, 800.0));
+        assert_eq!(default_for(None, hu, BlendMode::Composite), "ct-bone");
+        assert_eq!(default_for(Some("CT"), mr, BlendMode::Mip), "ct-gray");
+        assert_eq!(default_for(Some("MR"), mr, BlendMode::Composite), "mr-default");
+        assert_eq!(default_for(None, mr, BlendMode::MinIp), "gray");
+        // Every default names a preset that exists.
+        for blend in [BlendMode::Composite, BlendMode::Mip, BlendMode::MinIp, BlendMode::Average] {
+            for (m, r) in [(None, hu), (None, mr)] {
+                preset(default_for(m, r, blend), r).unwrap();
+            }
+        }
     }
 }
