@@ -9,10 +9,11 @@ use std::time::Instant;
 use anyhow::Result;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::simd::Isa;
-use brickcast_core::{reference, RenderSettings, Renderer, TransferFunction};
+use brickcast_core::{reference, RenderSettings, Renderer, TransferFunction, Volume};
 
 use crate::args::{BenchArgs, RendererArg};
-use crate::commands::{fast_renderer, load_input, settings, transfer_function};
+use crate::input::{fast_renderer, load_input, settings, transfer_function};
+use crate::stats::{median as median_of, Summary};
 
 /// Peak resident set size of this process in MiB (Linux `VmHWM`), if known.
 pub fn peak_rss_mib() -> Option<f64> {
@@ -22,114 +23,165 @@ pub fn peak_rss_mib() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
+/// The volume, prepared for the orbit: loaded, classified, bricked.
+struct Prepared {
+    tf: TransferFunction,
+    base: RenderSettings,
+    info: VolumeInfo,
+    /// The fast renderer, or (`--renderer reference`) the volume for the reference.
+    target: Target,
+    volume_mib: f64,
+    load_s: f64,
+    prep_s: f64,
+}
+
+enum Target {
+    Fast(Renderer),
+    Reference(Volume),
+}
+
+/// The orbit's timings: ms per frame, and those of the frames with a new
+/// transfer function (`--tf-change`).
+struct Orbit {
+    ms: Vec<f64>,
+    changed_ms: Vec<f64>,
+    unchanged_ms: Vec<f64>,
+    samples: u64,
+}
+
 pub fn bench(a: BenchArgs) -> Result<()> {
+    let p = prepare(&a)?;
+    if a.compare_isa {
+        let Target::Fast(mut r) = p.target else {
+            anyhow::bail!("--compare-isa needs the fast renderer (not --renderer reference)");
+        };
+        return compare_isa(&mut r, &p.tf, &p.base, &a, p.volume_mib);
+    }
+    let orbit = run_orbit(&p, &a)?;
+    report(&p, &orbit, &a)
+}
+
+fn prepare(a: &BenchArgs) -> Result<Prepared> {
     let t_load = Instant::now();
     let (volume, src) = load_input(&a.input)?;
     let tf = transfer_function(&a.view, &volume, &src)?;
-    let base = settings(&a.view);
+    let base = settings(&a.view, &volume)?;
     let info = VolumeInfo::of(&volume);
-    base.validate(&info)?;
     let volume_mib = volume.size_bytes() as f64 / (1 << 20) as f64;
     let load_s = t_load.elapsed().as_secs_f64();
     let t_prep = Instant::now();
-    let (fast, volume) = match a.view.renderer {
-        RendererArg::Fast => (Some(fast_renderer(&a.view, volume)?), None),
-        RendererArg::Reference => (None, Some(volume)),
+    let target = match a.view.renderer {
+        RendererArg::Fast => Target::Fast(fast_renderer(&a.view, volume)?),
+        RendererArg::Reference => Target::Reference(volume),
     };
-    let prep_s = t_prep.elapsed().as_secs_f64();
-    if a.compare_isa {
-        let Some(mut r) = fast else {
-            anyhow::bail!("--compare-isa needs the fast renderer (not --renderer reference)");
-        };
-        return compare_isa(&mut r, &tf, &base, &a, volume_mib);
-    }
+    Ok(Prepared {
+        tf,
+        base,
+        info,
+        target,
+        volume_mib,
+        load_s,
+        prep_s: t_prep.elapsed().as_secs_f64(),
+    })
+}
+
+/// Frame `n` of the orbit: the requested view turned by 360°·n/frames.
+fn orbit_view(base: &RenderSettings, n: u32, frames: u32) -> RenderSettings {
+    let mut s = base.clone();
+    s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / frames as f64;
+    s
+}
+
+/// One warm-up frame, then the orbit. With `--tf-change`, odd frames get a
+/// new transfer function (same points, new revision: everything that
+/// depends on the classification is redone).
+fn run_orbit(p: &Prepared, a: &BenchArgs) -> Result<Orbit> {
     let frame_at = |n: u32, tf: &TransferFunction| -> Result<(f64, u64)> {
-        let mut s: RenderSettings = base.clone();
-        s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / a.frames as f64;
+        let s = orbit_view(&p.base, n, a.frames);
         let t = Instant::now();
-        let samples = match (&fast, &volume) {
-            (Some(r), _) => r.render_with_stats(tf, &s)?.1.samples(),
-            (None, Some(v)) => {
+        let samples = match &p.target {
+            Target::Fast(r) => r.render_with_stats(tf, &s)?.1.samples(),
+            Target::Reference(v) => {
                 reference::render(v, tf, &s)?;
                 0
             }
-            (None, None) => unreachable!("one renderer exists"),
         };
         Ok((t.elapsed().as_secs_f64() * 1e3, samples))
     };
-    frame_at(0, &tf)?; // warm-up
-    let mut ms = Vec::with_capacity(a.frames as usize);
-    // With --tf-change, odd frames get a new transfer function (same points,
-    // new revision: everything that depends on the classification is redone).
-    let mut changed_ms = Vec::new();
-    let mut samples = 0u64;
-    for n in 0..a.frames {
-        let (t, s) = if a.tf_change && n % 2 == 1 {
-            let fresh = TransferFunction::new(tf.colors().to_vec(), tf.opacities().to_vec(), tf.unit_distance())?;
-            let r = frame_at(n, &fresh)?;
-            changed_ms.push(r.0);
-            r
-        } else {
-            frame_at(n, &tf)?
-        };
-        ms.push(t);
-        samples += s;
-    }
-    let total_s: f64 = ms.iter().sum::<f64>() / 1e3;
-    let mut sorted = ms.clone();
-    sorted.sort_by(|x, y| x.total_cmp(y));
-    let median = if sorted.len() % 2 == 1 {
-        sorted[sorted.len() / 2]
-    } else {
-        (sorted[sorted.len() / 2 - 1] + sorted[sorted.len() / 2]) / 2.0
+    frame_at(0, &p.tf)?; // warm-up
+    let mut orbit = Orbit {
+        ms: Vec::with_capacity(a.frames as usize),
+        changed_ms: Vec::new(),
+        unchanged_ms: Vec::new(),
+        samples: 0,
     };
-    let (min, max) = (sorted[0], sorted[sorted.len() - 1]);
-    let fps = 1e3 / median;
-    let samples_per_s = if total_s > 0.0 { samples as f64 / total_s } else { 0.0 };
-    let par = fast.as_ref().map(|r| r.parallelism());
-    let settings_json = serde_json::json!({
+    for n in 0..a.frames {
+        let changed = a.tf_change && n % 2 == 1;
+        let (t, s) = if changed {
+            let tf = &p.tf;
+            frame_at(
+                n,
+                &TransferFunction::new(tf.colors().to_vec(), tf.opacities().to_vec(), tf.unit_distance())?,
+            )?
+        } else {
+            frame_at(n, &p.tf)?
+        };
+        if changed { &mut orbit.changed_ms } else { &mut orbit.unchanged_ms }.push(t);
+        orbit.ms.push(t);
+        orbit.samples += s;
+    }
+    Ok(orbit)
+}
+
+/// What was rendered, for the report.
+fn settings_json(p: &Prepared, a: &BenchArgs) -> serde_json::Value {
+    let fast = match &p.target {
+        Target::Fast(r) => Some(r),
+        Target::Reference(_) => None,
+    };
+    let par = fast.map(|r| r.parallelism());
+    let (v, base) = (&a.view, &p.base);
+    serde_json::json!({
         "input": a.input.input.as_ref().map(|p| p.display().to_string()).unwrap_or_else(|| format!("phantom {:?}", a.input.phantom_size)),
-        "dims": info.dims,
-        "spacing": info.geometry.spacing,
+        "dims": p.info.dims,
+        "spacing": p.info.geometry.spacing,
         "size": [base.width, base.height],
-        "preset": a.view.preset,
-        "tf": a.view.tf.as_ref().map(|p| p.display().to_string()),
-        "mode": format!("{:?}", a.view.mode).to_lowercase(),
-        "projection": format!("{:?}", a.view.projection).to_lowercase(),
-        "sample_distance_mm": base.sample_distance_mm(&info),
+        "preset": v.preset,
+        "tf": v.tf.as_ref().map(|p| p.display().to_string()),
+        "mode": format!("{:?}", v.mode).to_lowercase(),
+        "projection": format!("{:?}", v.projection).to_lowercase(),
+        "sample_distance_mm": base.sample_distance_mm(&p.info),
         "shading": base.shading,
         "ert": base.ert_threshold,
-        "renderer": format!("{:?}", a.view.renderer).to_lowercase(),
-        "layout": format!("{:?}", a.view.layout).to_lowercase(),
-        "brick": a.view.brick,
-        "traversal": format!("{:?}", a.view.traversal).to_lowercase(),
+        "renderer": format!("{:?}", v.renderer).to_lowercase(),
+        "layout": format!("{:?}", v.layout).to_lowercase(),
+        "brick": v.brick,
+        "traversal": format!("{:?}", v.traversal).to_lowercase(),
         "threads": par.map(|p| p.cores),
         "smt": par.map(|p| p.smt),
-        "isa": fast.as_ref().map(|r| r.isa().name()),
+        "isa": fast.map(|r| r.isa().name()),
         "frames": a.frames,
         "zoom": base.view.zoom,
         "accel": base.accel,
-    });
+    })
+}
+
+fn report(p: &Prepared, orbit: &Orbit, a: &BenchArgs) -> Result<()> {
+    let t = Summary::of(&orbit.ms).expect("at least one frame (clap checks --frames)");
+    let (median, min, max) = (t.median, t.min, t.max);
+    let total_s = t.sum / 1e3;
+    let fps = 1e3 / median;
+    let samples_per_s = if total_s > 0.0 { orbit.samples as f64 / total_s } else { 0.0 };
+    let settings_json = settings_json(p, a);
     let peak = peak_rss_mib();
-    let memory = fast.as_ref().map(|r| r.memory_report());
-    let med = |v: &[f64]| {
-        let mut v = v.to_vec();
-        v.sort_by(|x, y| x.total_cmp(y));
-        if v.is_empty() {
-            None
-        } else {
-            Some(v[v.len() / 2])
-        }
+    let memory = match &p.target {
+        Target::Fast(r) => Some(r.memory_report()),
+        Target::Reference(_) => None,
     };
-    let unchanged: Vec<f64> = ms
-        .iter()
-        .enumerate()
-        .filter(|(n, _)| !(a.tf_change && n % 2 == 1))
-        .map(|(_, t)| *t)
-        .collect();
-    let tf_change_json = a
-        .tf_change
-        .then(|| serde_json::json!({"changed_median_ms": med(&changed_ms), "unchanged_median_ms": med(&unchanged)}));
+    let tf_change_json = a.tf_change.then(
+        || serde_json::json!({"changed_median_ms": median_of(&orbit.changed_ms), "unchanged_median_ms": median_of(&orbit.unchanged_ms)}),
+    );
+    let (volume_mib, load_s, prep_s) = (p.volume_mib, p.load_s, p.prep_s);
     if a.json {
         let j = serde_json::json!({
             "median_ms": median,
@@ -137,7 +189,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             "max_ms": max,
             "fps": fps,
             "samples_per_s": samples_per_s,
-            "samples_per_frame": samples as f64 / a.frames as f64,
+            "samples_per_frame": orbit.samples as f64 / a.frames as f64,
             "peak_rss_mib": peak,
             "volume_mib": volume_mib,
             "load_s": load_s,
@@ -147,34 +199,24 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             "tf_change": tf_change_json,
         });
         println!("{}", serde_json::to_string(&j)?);
-    } else {
-        println!("frames      {} (after 1 warm-up)", a.frames);
-        println!("ms/frame    median {median:.2}  min {min:.2}  max {max:.2}");
-        println!("fps         {fps:.2}");
-        println!("samples/s   {:.1} M", samples_per_s / 1e6);
-        if let Some(p) = peak {
-            println!("peak RSS    {p:.1} MiB (volume {volume_mib:.1} MiB)");
-        }
-        println!("load {load_s:.2} s, prepare {prep_s:.2} s");
-        if let Some(m) = memory {
-            println!("memory      {m:?}");
-        }
-        if let Some(t) = &tf_change_json {
-            println!("tf change   {t}");
-        }
-        println!("settings    {settings_json}");
+        return Ok(());
     }
+    println!("frames      {} (after 1 warm-up)", a.frames);
+    println!("ms/frame    median {median:.2}  min {min:.2}  max {max:.2}");
+    println!("fps         {fps:.2}");
+    println!("samples/s   {:.1} M", samples_per_s / 1e6);
+    if let Some(p) = peak {
+        println!("peak RSS    {p:.1} MiB (volume {volume_mib:.1} MiB)");
+    }
+    println!("load {load_s:.2} s, prepare {prep_s:.2} s");
+    if let Some(m) = memory {
+        println!("memory      {m:?}");
+    }
+    if let Some(t) = &tf_change_json {
+        println!("tf change   {t}");
+    }
+    println!("settings    {settings_json}");
     Ok(())
-}
-
-fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_by(|x, y| x.total_cmp(y));
-    if v.len() % 2 == 1 {
-        v[v.len() / 2]
-    } else {
-        (v[v.len() / 2 - 1] + v[v.len() / 2]) / 2.0
-    }
 }
 
 /// `--compare-isa`: every supported kernel level on the same orbit, frame
@@ -182,11 +224,7 @@ fn median(v: &[f64]) -> f64 {
 /// levels alike. Frame 0 of every level must equal the scalar kernel's.
 fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a: &BenchArgs, volume_mib: f64) -> Result<()> {
     let levels = Isa::available();
-    let view = |n: u32| {
-        let mut s = base.clone();
-        s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / a.frames as f64;
-        s
-    };
+    let view = |n: u32| orbit_view(base, n, a.frames);
     // Warm-up, and the identity check.
     let mut first = Vec::new();
     for &isa in &levels {
@@ -217,6 +255,8 @@ fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a
         }
         fetch.push(n as f64 / best / r.parallelism().cores as f64);
     }
+    // Every level rendered a.frames >= 1 frames.
+    let median = |v: &[f64]| median_of(v).unwrap_or(f64::NAN);
     let scalar = median(&ms[0]);
     let rows: Vec<serde_json::Value> = levels
         .iter()

@@ -2,19 +2,13 @@
 
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use brickcast_core::phantom::phantom;
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::shading::GradientEstimator;
-use brickcast_core::skip::{AccelSettings, GradientCache};
-use brickcast_core::transfer::presets;
-use brickcast_core::{
-    reference, BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, TransferFunction, Traversal,
-    ViewSettings, Volume,
-};
-use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
+use brickcast_core::{reference, BrickShape, RenderSettings, TransferFunction, Volume};
 
 use crate::args::*;
+use crate::input::{fast_renderer, load_input, settings, transfer_function};
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -26,164 +20,11 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Loads the input, or makes the phantom when there is none.
-pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
-    let Some(path) = &a.input else {
-        if a.raw_dims.is_some() || a.raw_type.is_some() {
-            bail!("--raw-dims/--raw-type need an input file");
-        }
-        let v = phantom(a.phantom_size).context("building the phantom")?;
-        let info = SourceInfo {
-            format: "phantom".into(),
-            dtype: "int16".into(),
-            modality: Some("CT".into()),
-            description: Some(format!("built-in procedural CT phantom {:?}", a.phantom_size)),
-            has_patient_orientation: true,
-            notes: vec![],
-        };
-        return Ok((v, info));
-    };
-    let raw = match (&a.raw_dims, &a.raw_type) {
-        (Some(dims), Some(t)) => Some(RawOptions {
-            dims: *dims,
-            dtype: t.parse().map_err(|e| anyhow::anyhow!("--raw-type: {e}"))?,
-            endian: match a.raw_endian {
-                EndianArg::Little => brickcast_io::Endian::Little,
-                EndianArg::Big => brickcast_io::Endian::Big,
-            },
-            spacing: a.raw_spacing,
-            header_offset: a.raw_offset,
-        }),
-        (None, None) => None,
-        _ => bail!("raw input needs both --raw-dims and --raw-type"),
-    };
-    let opts = LoadOptions {
-        raw,
-        series: a.series.clone(),
-        frame: a.frame,
-    };
-    // A spinner on a terminal (indicatif draws nothing when stderr is not one).
-    let spinner = indicatif::ProgressBar::new_spinner().with_message(format!("loading {}", path.display()));
-    spinner.enable_steady_tick(std::time::Duration::from_millis(120));
-    let loaded = brickcast_io::load(path, &opts);
-    spinner.finish_and_clear();
-    let loaded = loaded?;
-    Ok((loaded.volume, loaded.info))
-}
-
-/// The transfer function the flags ask for (default `ct-bone` for CT-like data, `mr-default` otherwise).
-pub fn transfer_function(v: &ViewArgs, volume: &Volume, info: &SourceInfo) -> Result<TransferFunction> {
-    if let Some(path) = &v.tf {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
-        return TransferFunction::from_json(&text).with_context(|| format!("{}", path.display()));
-    }
-    let name = match &v.preset {
-        Some(n) => n.clone(),
-        None => {
-            let ct = info.modality.as_deref() == Some("CT") || volume.value_range().0 < -500.0;
-            let projection = v.mode != ModeArg::Composite;
-            (match (ct, projection) {
-                (true, false) => "ct-bone",
-                (true, true) => "ct-gray",
-                (false, false) => "mr-default",
-                (false, true) => "gray",
-            })
-            .to_string()
-        }
-    };
-    Ok(presets::preset(&name, volume.value_range())?)
-}
-
-pub fn settings(v: &ViewArgs) -> RenderSettings {
-    RenderSettings {
-        width: v.size.0,
-        height: v.size.1,
-        blend: match v.mode {
-            ModeArg::Composite => BlendMode::Composite,
-            ModeArg::Mip => BlendMode::Mip,
-            ModeArg::Minip => BlendMode::MinIp,
-            ModeArg::Average => BlendMode::Average,
-        },
-        sample_distance: v.sample_distance,
-        shading: v.shading == OnOff::On,
-        gradient: match v.gradient {
-            GradientArg::Central => GradientEstimator::CentralDifference,
-            GradientArg::Sobel => GradientEstimator::Sobel26,
-        },
-        ert_threshold: v.ert,
-        jitter: v.jitter == OnOff::On,
-        clipping: brickcast_core::ray::Clipping {
-            crop: v.crop,
-            plane: v.clip,
-        },
-        accel: accel_settings(v),
-        view: ViewSettings {
-            projection: match v.projection {
-                ProjectionArg::Ortho => Projection::Orthographic,
-                ProjectionArg::Perspective => Projection::Perspective,
-            },
-            azimuth: v.azimuth,
-            elevation: v.elevation,
-            roll: v.roll,
-            zoom: v.zoom,
-            dolly: v.dolly,
-            ..Default::default()
-        },
-        ..Default::default()
-    }
-}
-
-/// `--accel` refined by the individual switches.
-pub fn accel_settings(v: &ViewArgs) -> AccelSettings {
-    let base = match v.accel {
-        AccelArg::All => AccelSettings::ALL,
-        AccelArg::None => AccelSettings::NONE,
-    };
-    let on = |o: Option<OnOff>, d: bool| o.map_or(d, |o| o == OnOff::On);
-    AccelSettings {
-        skip_blocks: on(v.skip_blocks, base.skip_blocks),
-        skip_octree: on(v.skip_octree, base.skip_octree),
-        invisibility_cache: on(v.invisibility_cache, base.invisibility_cache),
-        entry_points: on(v.entry_points, base.entry_points),
-        gradient_cache: match v.gradient_cache {
-            None => base.gradient_cache,
-            Some(GradientCacheArg::None) => GradientCache::None,
-            Some(GradientCacheArg::Cell) => GradientCache::Cell,
-            Some(GradientCacheArg::Block) => GradientCache::Block,
-        },
-    }
-}
-
-/// The fast renderer the flags ask for.
-/// Takes the volume: its samples move into the renderer's layout.
-pub fn fast_renderer(v: &ViewArgs, volume: Volume) -> Result<Renderer> {
-    let detected = Parallelism::detect();
-    let par = Parallelism::new(v.threads.unwrap_or(detected.cores), v.smt.unwrap_or(detected.smt))?;
-    let traversal = match v.traversal {
-        TraversalArg::Block => Traversal::Auto,
-        TraversalArg::Ray => Traversal::RayByRay,
-    };
-    let mut r = Renderer::from_volume(volume, layout_choice(v)?, par, traversal)?;
-    if let Some(isa) = v.isa {
-        r.set_isa(isa)?;
-    }
-    Ok(r)
-}
-
-pub fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {
-    Ok(match v.layout {
-        LayoutArg::Linear => LayoutChoice::Linear,
-        LayoutArg::Bricked => LayoutChoice::Bricked(BrickShape::new(v.brick)?),
-    })
-}
-
 fn render(a: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
     let (volume, src) = load_input(&a.input)?;
     let tf = transfer_function(&a.view, &volume, &src)?;
-    let settings = settings(&a.view);
-    let info = VolumeInfo::of(&volume);
-    settings.validate(&info)?;
+    let settings = settings(&a.view, &volume)?;
     let load_s = t0.elapsed().as_secs_f64();
     if let Some((x, y)) = a.debug_pixel {
         debug_pixel(&volume, &tf, &settings, &a.view, x, y)?;

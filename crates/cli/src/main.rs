@@ -6,6 +6,8 @@
 mod args;
 mod bench;
 mod commands;
+mod input;
+mod stats;
 
 use clap::Parser;
 

@@ -1,0 +1,169 @@
+//! What the flags ask for, shared by `render`, `bench`, `info` and `view`:
+//! the volume, the transfer function, the render settings and the renderer.
+//!
+//! The policy itself lives in core (`presets::default_for`,
+//! `settings::RenderOptions`); this file only turns clap's values into it.
+
+use anyhow::{bail, Context, Result};
+use brickcast_core::phantom::phantom;
+use brickcast_core::render::VolumeInfo;
+use brickcast_core::settings::{AccelBase, AccelOptions, RenderOptions};
+use brickcast_core::shading::GradientEstimator;
+use brickcast_core::skip::GradientCache;
+use brickcast_core::transfer::presets;
+use brickcast_core::{
+    BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, TransferFunction, Traversal, ViewSettings,
+    Volume,
+};
+use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
+
+use crate::args::*;
+
+/// Loads the input, or makes the phantom when there is none.
+pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
+    let Some(path) = &a.input else {
+        if a.raw_dims.is_some() || a.raw_type.is_some() {
+            bail!("--raw-dims/--raw-type need an input file");
+        }
+        let v = phantom(a.phantom_size).context("building the phantom")?;
+        let info = SourceInfo {
+            format: "phantom".into(),
+            dtype: "int16".into(),
+            modality: Some("CT".into()),
+            description: Some(format!("built-in procedural CT phantom {:?}", a.phantom_size)),
+            has_patient_orientation: true,
+            notes: vec![],
+        };
+        return Ok((v, info));
+    };
+    let opts = LoadOptions {
+        raw: raw_options(a)?,
+        series: a.series.clone(),
+        frame: a.frame,
+    };
+    // A spinner on a terminal (indicatif draws nothing when stderr is not one).
+    let spinner = indicatif::ProgressBar::new_spinner().with_message(format!("loading {}", path.display()));
+    spinner.enable_steady_tick(std::time::Duration::from_millis(120));
+    let loaded = brickcast_io::load(path, &opts);
+    spinner.finish_and_clear();
+    let loaded = loaded?;
+    Ok((loaded.volume, loaded.info))
+}
+
+/// `--raw-*`: both or neither of dims and type.
+fn raw_options(a: &InputArgs) -> Result<Option<RawOptions>> {
+    Ok(match (&a.raw_dims, &a.raw_type) {
+        (Some(dims), Some(t)) => Some(RawOptions {
+            dims: *dims,
+            dtype: t.parse().map_err(|e| anyhow::anyhow!("--raw-type: {e}"))?,
+            endian: match a.raw_endian {
+                EndianArg::Little => brickcast_io::Endian::Little,
+                EndianArg::Big => brickcast_io::Endian::Big,
+            },
+            spacing: a.raw_spacing,
+            header_offset: a.raw_offset,
+        }),
+        (None, None) => None,
+        _ => bail!("raw input needs both --raw-dims and --raw-type"),
+    })
+}
+
+/// The transfer function the flags ask for: `--tf`, `--preset`, or core's
+/// default for this volume and blend mode ([`presets::default_for`]).
+pub fn transfer_function(v: &ViewArgs, volume: &Volume, info: &SourceInfo) -> Result<TransferFunction> {
+    if let Some(path) = &v.tf {
+        let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+        return TransferFunction::from_json(&text).with_context(|| format!("{}", path.display()));
+    }
+    let range = volume.value_range();
+    let name = match &v.preset {
+        Some(n) => n.as_str(),
+        None => presets::default_for(info.modality.as_deref(), range, blend(v.mode)),
+    };
+    Ok(presets::preset(name, range)?)
+}
+
+fn blend(m: ModeArg) -> BlendMode {
+    match m {
+        ModeArg::Composite => BlendMode::Composite,
+        ModeArg::Mip => BlendMode::Mip,
+        ModeArg::Minip => BlendMode::MinIp,
+        ModeArg::Average => BlendMode::Average,
+    }
+}
+
+/// The flags as core's front-end options.
+pub fn render_options(v: &ViewArgs) -> RenderOptions {
+    let on = |o: Option<OnOff>| o.map(|o| o == OnOff::On);
+    RenderOptions {
+        size: [v.size.0, v.size.1],
+        blend: blend(v.mode),
+        sample_distance: v.sample_distance,
+        shading: v.shading == OnOff::On,
+        gradient: match v.gradient {
+            GradientArg::Central => GradientEstimator::CentralDifference,
+            GradientArg::Sobel => GradientEstimator::Sobel26,
+        },
+        ert: v.ert,
+        jitter: v.jitter == OnOff::On,
+        clipping: brickcast_core::ray::Clipping {
+            crop: v.crop,
+            plane: v.clip,
+        },
+        accel: AccelOptions {
+            base: match v.accel {
+                AccelArg::All => AccelBase::All,
+                AccelArg::None => AccelBase::None,
+            },
+            skip_blocks: on(v.skip_blocks),
+            skip_octree: on(v.skip_octree),
+            invisibility_cache: on(v.invisibility_cache),
+            entry_points: on(v.entry_points),
+            gradient_cache: v.gradient_cache.map(|g| match g {
+                GradientCacheArg::None => GradientCache::None,
+                GradientCacheArg::Cell => GradientCache::Cell,
+                GradientCacheArg::Block => GradientCache::Block,
+            }),
+        },
+        view: ViewSettings {
+            projection: match v.projection {
+                ProjectionArg::Ortho => Projection::Orthographic,
+                ProjectionArg::Perspective => Projection::Perspective,
+            },
+            azimuth: v.azimuth,
+            elevation: v.elevation,
+            roll: v.roll,
+            zoom: v.zoom,
+            dolly: v.dolly,
+            ..Default::default()
+        },
+    }
+}
+
+/// The render settings the flags ask for, checked against the volume.
+pub fn settings(v: &ViewArgs, volume: &Volume) -> Result<RenderSettings> {
+    Ok(render_options(v).settings(&VolumeInfo::of(volume))?)
+}
+
+/// The fast renderer the flags ask for.
+/// Takes the volume: its samples move into the renderer's layout.
+pub fn fast_renderer(v: &ViewArgs, volume: Volume) -> Result<Renderer> {
+    let detected = Parallelism::detect();
+    let par = Parallelism::new(v.threads.unwrap_or(detected.cores), v.smt.unwrap_or(detected.smt))?;
+    let traversal = match v.traversal {
+        TraversalArg::Block => Traversal::Auto,
+        TraversalArg::Ray => Traversal::RayByRay,
+    };
+    let mut r = Renderer::from_volume(volume, layout_choice(v)?, par, traversal)?;
+    if let Some(isa) = v.isa {
+        r.set_isa(isa)?;
+    }
+    Ok(r)
+}
+
+fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {
+    Ok(match v.layout {
+        LayoutArg::Linear => LayoutChoice::Linear,
+        LayoutArg::Bricked => LayoutChoice::Bricked(BrickShape::new(v.brick)?),
+    })
+}
