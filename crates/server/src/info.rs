@@ -4,7 +4,7 @@
 
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::transfer::presets;
-use brickcast_core::Volume;
+use brickcast_core::{BlendMode, Volume};
 use serde::Serialize;
 
 use crate::protocol::{TransferJson, MAX_EDGE, MAX_MESSAGE_BYTES, SAMPLE_DISTANCE_RANGE};
@@ -62,7 +62,11 @@ pub struct Info {
     /// Half the smallest spacing, mm: the sample distance when none is set.
     pub default_sample_distance: f64,
     pub sample_distance_range: [f64; 2],
+    /// The preset of the first frame (composite): `default_presets.composite`.
     pub default_preset: &'static str,
+    /// Core's default preset per blend mode (`presets::default_for`): the
+    /// viewer switches to it when the user changes the mode.
+    pub default_presets: DefaultPresets,
     pub histogram: Histogram,
     pub max_edge: usize,
     pub max_message_bytes: usize,
@@ -89,7 +93,8 @@ impl Info {
             value_range: [vlo, vhi],
             default_sample_distance: 0.5 * s,
             sample_distance_range: [SAMPLE_DISTANCE_RANGE.0 * s, SAMPLE_DISTANCE_RANGE.1 * s],
-            default_preset: default_preset(volume, source),
+            default_preset: default_preset(volume, source, BlendMode::Composite),
+            default_presets: DefaultPresets::of(volume, source),
             histogram: Histogram::of(volume, HISTOGRAM_BINS),
             max_edge: MAX_EDGE,
             max_message_bytes: MAX_MESSAGE_BYTES,
@@ -101,13 +106,29 @@ impl Info {
     }
 }
 
-/// `ct-bone` for CT-like data, `mr-default` otherwise (as `brickcast render`).
-pub fn default_preset(volume: &Volume, source: &Source) -> &'static str {
-    let ct = source.modality.as_deref() == Some("CT") || volume.value_range().0 < -500.0;
-    if ct {
-        "ct-bone"
-    } else {
-        "mr-default"
+/// Core's default preset for this volume and blend mode.
+pub fn default_preset(volume: &Volume, source: &Source, blend: BlendMode) -> &'static str {
+    presets::default_for(source.modality.as_deref(), volume.value_range(), blend)
+}
+
+/// The default preset of each blend mode, named as the protocol names the modes.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DefaultPresets {
+    pub composite: &'static str,
+    pub mip: &'static str,
+    pub minip: &'static str,
+    pub average: &'static str,
+}
+
+impl DefaultPresets {
+    pub fn of(volume: &Volume, source: &Source) -> Self {
+        let d = |b| default_preset(volume, source, b);
+        DefaultPresets {
+            composite: d(BlendMode::Composite),
+            mip: d(BlendMode::Mip),
+            minip: d(BlendMode::MinIp),
+            average: d(BlendMode::Average),
+        }
     }
 }
 

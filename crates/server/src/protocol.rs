@@ -26,6 +26,7 @@
 
 use brickcast_core::ray::Clipping;
 use brickcast_core::render::VolumeInfo;
+use brickcast_core::settings;
 use brickcast_core::shading::GradientEstimator;
 use brickcast_core::{BlendMode, RenderSettings, TransferFunction, ViewSettings};
 use serde::{Deserialize, Serialize};
@@ -173,11 +174,11 @@ impl TabState {
         }
     }
 
-    /// The full-quality settings of this state at `size`.
+    /// The full-quality settings of this state at `size`, unchecked
+    /// ([`TabState::apply`] validates them; interactive frames adjust them).
     pub fn settings(&self, size: [usize; 2]) -> RenderSettings {
-        RenderSettings {
-            width: size[0],
-            height: size[1],
+        settings::RenderOptions {
+            size,
             blend: self.render.blend,
             sample_distance: self.render.sample_distance,
             shading: self.render.shading,
@@ -187,6 +188,7 @@ impl TabState {
             view: self.view,
             ..Default::default()
         }
+        .to_settings()
     }
 
     /// This state with `u` applied, if the result is valid; otherwise an

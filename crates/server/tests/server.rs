@@ -134,6 +134,10 @@ async fn http_serves_the_page_info_and_presets_and_nothing_else() {
     assert_eq!(info["dims"], json!([48, 48, 48]));
     assert_eq!(info["modality"], "CT");
     assert_eq!(info["default_preset"], "ct-bone");
+    assert_eq!(
+        info["default_presets"],
+        json!({"composite": "ct-bone", "mip": "ct-gray", "minip": "ct-gray", "average": "ct-gray"})
+    );
     let counts = info["histogram"]["counts"].as_array().unwrap();
     assert_eq!(counts.len(), 256);
     assert_eq!(counts.iter().map(|c| c.as_u64().unwrap()).sum::<u64>(), 48 * 48 * 48);
