@@ -15,9 +15,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use brickcast_core::ray::Clipping;
-use brickcast_core::render::RenderSettings;
-use brickcast_core::shading::GradientEstimator;
-use brickcast_core::skip::AccelSettings;
+use brickcast_core::settings::{AccelOptions, RenderOptions};
+use brickcast_core::transfer::presets;
 use brickcast_core::{BlendMode, BrickShape, LayoutChoice, Parallelism, TransferFunction as CoreTf, Traversal};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -76,8 +75,9 @@ fn brick_shape(obj: Option<&Bound<'_, PyAny>>) -> PyResult<[usize; 3]> {
 }
 
 /// The transfer function the CLI would choose: `tf` as given, a preset by
-/// name over the volume's range, or (None) `ct-bone`/`ct-gray` for CT-like
-/// data and `mr-default`/`gray` otherwise (`brickcast render`'s rule).
+/// name over the volume's range, or (None) core's default for this volume
+/// and blend mode (`presets::default_for`: `ct-bone`/`ct-gray` for CT-like
+/// data, `mr-default`/`gray` otherwise).
 fn resolve_tf(tf: Option<&Bound<'_, PyAny>>, volume: &Volume, blend: BlendMode) -> PyResult<CoreTf> {
     let range = volume.inner.value_range();
     match tf {
@@ -93,35 +93,25 @@ fn resolve_tf(tf: Option<&Bound<'_, PyAny>>, volume: &Volume, blend: BlendMode) 
                 t.get_type().name()?
             )))
         }
-        _ => {
-            let ct = volume.source.modality.as_deref() == Some("CT") || range.0 < -500.0;
-            let projection = blend != BlendMode::Composite;
-            let name = match (ct, projection) {
-                (true, false) => "ct-bone",
-                (true, true) => "ct-gray",
-                (false, false) => "mr-default",
-                (false, true) => "gray",
-            };
-            preset_for(name, Some(range))
-        }
+        _ => preset_for(presets::default_for(volume.source.modality.as_deref(), range, blend), Some(range)),
     }
 }
 
 /// `accel`: None or "all" (the CLI's default), "none", or a dict of the
 /// core's `AccelSettings` fields (the missing ones as in "all"), read
-/// through serde so new switches need no code here.
-fn accel_settings(py: Python<'_>, accel: Option<&Bound<'_, PyAny>>) -> PyResult<AccelSettings> {
+/// through serde into core's `AccelOptions`, so new switches need no code here.
+fn accel_options(py: Python<'_>, accel: Option<&Bound<'_, PyAny>>) -> PyResult<AccelOptions> {
     let Some(a) = accel.filter(|a| !a.is_none()) else {
-        return Ok(AccelSettings::ALL);
+        return Ok(AccelOptions::default());
     };
     if let Ok(name) = a.extract::<String>() {
-        return match name.as_str() {
-            "all" => Ok(AccelSettings::ALL),
-            "none" => Ok(AccelSettings::NONE),
-            _ => Err(PyValueError::new_err(format!(
-                "accel must be 'all', 'none' or a dict, got '{name}'"
-            ))),
-        };
+        let base = name
+            .parse()
+            .map_err(|_| PyValueError::new_err(format!("accel must be 'all', 'none' or a dict, got '{name}'")))?;
+        return Ok(AccelOptions {
+            base,
+            ..Default::default()
+        });
     }
     if !a.is_instance_of::<PyDict>() {
         return Err(pyo3::exceptions::PyTypeError::new_err("accel must be 'all', 'none' or a dict"));
@@ -255,18 +245,10 @@ impl Renderer {
         clip: Option<&Bound<'py, PyAny>>,
         accel: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyAny>> {
-        let accel = accel_settings(py, accel)?;
-        let blend: BlendMode = mode.parse().map_err(PyValueError::new_err)?;
+        let accel = accel_options(py, accel)?;
+        let blend: BlendMode = mode.parse().map_err(value_error)?;
         let tf = resolve_tf(tf, &volume, blend)?;
-        let gradient = match gradient {
-            "central" => GradientEstimator::CentralDifference,
-            "sobel" => GradientEstimator::Sobel26,
-            _ => {
-                return Err(PyValueError::new_err(format!(
-                    "gradient must be 'central' or 'sobel', got '{gradient}'"
-                )))
-            }
-        };
+        let gradient = gradient.parse().map_err(value_error)?;
         let bg = match background {
             Some(b) if !b.is_none() => {
                 let c = vec3(b, "background")?;
@@ -290,24 +272,20 @@ impl Renderer {
         };
         let crop = crop.filter(|c| !c.is_none()).map(|c| six(c, "crop")).transpose()?;
         let plane = clip.filter(|c| !c.is_none()).map(|c| six(c, "clip")).transpose()?;
-        // The CLI's `settings()`, field for field.
-        let settings = RenderSettings {
-            width: size.0,
-            height: size.1,
+        let settings = RenderOptions {
+            size: [size.0, size.1],
             blend,
             sample_distance,
             shading,
             gradient,
-            ert_threshold: ert,
+            ert,
             jitter,
             clipping: Clipping { crop, plane },
             accel,
             view: camera.map(|c| c.view).unwrap_or_default(),
-            ..Default::default()
-        };
-        settings
-            .validate(&brickcast_core::render::VolumeInfo::of(&volume.inner))
-            .map_err(value_error)?;
+        }
+        .settings(&brickcast_core::render::VolumeInfo::of(&volume.inner))
+        .map_err(value_error)?;
         let (vol, id) = (volume.inner.clone(), volume.id);
         drop(volume);
         enum Pixels {
