@@ -201,6 +201,43 @@ var Trackball = class {
   }
 };
 
+// src/viewer/dom.ts
+function el(tag, attrs = {}, ...children) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (v === void 0 || v === false) continue;
+    if (k === "class") e.className = String(v);
+    else if (k === "text") e.textContent = String(v);
+    else e.setAttribute(k, v === true ? "" : String(v));
+  }
+  for (const c of children) if (c !== null) e.append(c);
+  return e;
+}
+function section(title, ...children) {
+  return el("section", { class: "panel-section" }, el("h2", { text: title }), ...children);
+}
+function row(label, ...children) {
+  return el("label", { class: "row" }, el("span", { class: "row-label", text: label }), ...children);
+}
+function select(id, options, value, onChange) {
+  const s = el("select", { id });
+  for (const [v, label] of options) s.append(el("option", { value: v, text: label }));
+  s.value = value;
+  s.addEventListener("change", () => onChange(s.value));
+  return s;
+}
+function checkbox(id, checked, onChange) {
+  const c = el("input", { id, type: "checkbox" });
+  c.checked = checked;
+  c.addEventListener("change", () => onChange(c.checked));
+  return c;
+}
+function button(text, title, onClick, attrs = {}) {
+  const b = el("button", { type: "button", title, text, ...attrs });
+  b.addEventListener("click", onClick);
+  return b;
+}
+
 // src/transfer-editor/editor.ts
 var CURVE_H = 132;
 var GAP = 6;
@@ -566,6 +603,85 @@ function windowRamp(window2, level) {
   };
 }
 
+// src/transfer-editor/panel.ts
+var TransferPanel = class {
+  constructor(info, presets, onChange) {
+    this.info = info;
+    this.presets = presets;
+    this.onChange = onChange;
+    this.name = info.default_preset;
+    this.current = presets.find((p) => p.name === this.name)?.tf ?? presets[0].tf;
+    const options = [...presets.map((p) => [p.name, p.name]), ["custom", "custom"]];
+    this.presetSelect = select("preset", options, this.name, (name) => {
+      if (this.choose(name)) this.onChange(this.current, false);
+    });
+    this.presetSelect.title = "transfer-function preset";
+    const editorHost = el("div", { class: "tf-host" });
+    this.editor = new TransferEditor(editorHost, info.histogram, this.current, (next, interactive) => {
+      this.current = next;
+      this.markCustom();
+      this.onChange(next, interactive);
+    });
+    this.elements = [
+      row("Preset", this.presetSelect),
+      editorHost,
+      this.windowLevel(),
+      el("p", { class: "hint", text: "drag points · click to add · right-click to remove · alt-drag: window/level" })
+    ];
+  }
+  info;
+  presets;
+  onChange;
+  /** The section's contents, in order. */
+  elements;
+  name;
+  current;
+  presetSelect;
+  editor;
+  /** The current transfer function. */
+  get tf() {
+    return this.current;
+  }
+  /**
+   * The blend mode went from `from` to `to`: a preset follows the new mode's
+   * default when that differs from the old mode's (composite ↔ projections).
+   * Returns whether the function changed (the caller sends it).
+   */
+  followBlend(from, to) {
+    const d = this.info.default_presets;
+    return this.name !== "custom" && d[from] !== d[to] && this.choose(d[to]);
+  }
+  /** Switches to preset `name`, if it exists. */
+  choose(name) {
+    const p = this.presets.find((q) => q.name === name);
+    if (!p) return false;
+    this.name = name;
+    this.presetSelect.value = name;
+    this.current = p.tf;
+    this.editor.value = p.tf;
+    return true;
+  }
+  markCustom() {
+    this.name = "custom";
+    this.presetSelect.value = "custom";
+  }
+  /** W / L inputs over the value range and the button that applies them as a grey ramp. */
+  windowLevel() {
+    const [vlo, vhi] = this.info.value_range;
+    const wInput = el("input", { type: "number", id: "window", value: Math.round(vhi - vlo), step: 10, title: "window width" });
+    const lInput = el("input", { type: "number", id: "level", value: Math.round((vlo + vhi) / 2), step: 10, title: "window level" });
+    const apply = () => {
+      this.current = windowRamp(Number(wInput.value), Number(lInput.value));
+      this.editor.value = this.current;
+      this.markCustom();
+      this.onChange(this.current, false);
+    };
+    wInput.addEventListener("change", apply);
+    lInput.addEventListener("change", apply);
+    return el("div", { class: "wl" }, el("span", { class: "row-label", text: "W / L" }), wInput, lInput, button("Ramp", "grey ramp over the window", apply));
+  }
+};
+
 // src/viewer/canvas.ts
 var WHEEL_END_MS = 160;
 var ImageCanvas = class {
@@ -691,43 +807,6 @@ var ImageCanvas = class {
     );
   }
 };
-
-// src/viewer/dom.ts
-function el(tag, attrs = {}, ...children) {
-  const e = document.createElement(tag);
-  for (const [k, v] of Object.entries(attrs)) {
-    if (v === void 0 || v === false) continue;
-    if (k === "class") e.className = String(v);
-    else if (k === "text") e.textContent = String(v);
-    else e.setAttribute(k, v === true ? "" : String(v));
-  }
-  for (const c of children) if (c !== null) e.append(c);
-  return e;
-}
-function section(title, ...children) {
-  return el("section", { class: "panel-section" }, el("h2", { text: title }), ...children);
-}
-function row(label, ...children) {
-  return el("label", { class: "row" }, el("span", { class: "row-label", text: label }), ...children);
-}
-function select(id, options, value, onChange) {
-  const s = el("select", { id });
-  for (const [v, label] of options) s.append(el("option", { value: v, text: label }));
-  s.value = value;
-  s.addEventListener("change", () => onChange(s.value));
-  return s;
-}
-function checkbox(id, checked, onChange) {
-  const c = el("input", { id, type: "checkbox" });
-  c.checked = checked;
-  c.addEventListener("change", () => onChange(c.checked));
-  return c;
-}
-function button(text, title, onClick, attrs = {}) {
-  const b = el("button", { type: "button", title, text, ...attrs });
-  b.addEventListener("click", onClick);
-  return b;
-}
 
 // src/viewer/clipping.ts
 var AXES = [
@@ -868,180 +947,199 @@ var ClippingControls = class {
   }
 };
 
-// src/main.ts
-var BACKGROUND = [0.043, 0.047, 0.059];
-var QUALITY = { fast: 2, normal: 1, fine: 0.5 };
-async function main() {
-  const debug = { frames: [], drawn: 0, firstFrameMs: null, errors: [], status: "connecting" };
-  window.brickcast = debug;
-  const [info, presets] = await Promise.all([fetchJson("/api/info"), fetchJson("/api/presets")]);
-  const camera = new Trackball();
-  let quality = "normal";
-  const render = { blend: "composite", shading: true, sample_distance: null, background: BACKGROUND };
-  let presetName = info.default_preset;
-  let tf = presets.find((p) => p.name === presetName)?.tf ?? presets[0].tf;
-  const viewport = el("div", { class: "viewport", id: "viewport" });
-  const toast = el("div", { class: "toast", role: "status" });
-  const statusDot = el("span", { class: "status connecting", title: "connection" });
-  const frameInfo = el("dl", { class: "frame-info" });
-  const help = el("div", { class: "help hidden", id: "help" });
-  const panel = el("aside", { class: "panel" });
-  document.body.append(el("main", { class: "app" }, el("div", { class: "stage" }, viewport, toast, help), panel));
-  let canvas;
-  let conn;
-  const sections = () => ({
-    size: canvas.size(),
-    view: camera.json(),
-    tf,
-    render,
-    clipping: clipping.value(),
-    jpeg_quality: info.jpeg_quality
-  });
-  const sendView = (interactive) => conn.update({ view: camera.json() }, interactive);
-  const sendRender = () => conn.update({ render: { ...render } }, false);
-  canvas = new ImageCanvas(viewport, camera, sendView, (w, h) => conn?.update({ size: [w, h] }, false));
-  const editorHost = el("div", { class: "tf-host" });
-  const presetSelect = select(
-    "preset",
-    [...presets.map((p) => [p.name, p.name]), ["custom", "custom"]],
-    presetName,
-    (name) => {
-      const p = presets.find((q) => q.name === name);
-      if (!p) return;
-      presetName = name;
-      tf = p.tf;
-      editor.value = tf;
-      conn.update({ tf }, false);
-    }
-  );
-  presetSelect.title = "transfer-function preset";
-  const editor = new TransferEditor(editorHost, info.histogram, tf, (next, interactive) => {
-    tf = next;
-    if (presetName !== "custom") {
-      presetName = "custom";
-      presetSelect.value = "custom";
-    }
-    conn.update({ tf }, interactive);
-  });
-  const [vlo, vhi] = info.value_range;
-  const wInput = el("input", { type: "number", id: "window", value: Math.round(vhi - vlo), step: 10, title: "window width" });
-  const lInput = el("input", { type: "number", id: "level", value: Math.round((vlo + vhi) / 2), step: 10, title: "window level" });
-  const applyWindow = () => {
-    tf = windowRamp(Number(wInput.value), Number(lInput.value));
-    editor.value = tf;
-    presetName = "custom";
-    presetSelect.value = "custom";
-    conn.update({ tf }, false);
+// src/viewer/keyboard.ts
+var VIEWS = { a: "A", p: "P", l: "L", r: "R", s: "S", i: "I" };
+var STEP_DEG = 10;
+var ZOOM_STEP = 1.2;
+function plainKeys(act) {
+  const keys = {
+    "0": act.reset,
+    Home: act.reset,
+    ArrowLeft: () => act.rotate(-STEP_DEG, 0),
+    ArrowRight: () => act.rotate(STEP_DEG, 0),
+    ArrowUp: () => act.rotate(0, -STEP_DEG),
+    ArrowDown: () => act.rotate(0, STEP_DEG),
+    ",": () => act.roll(-STEP_DEG),
+    ".": () => act.roll(STEP_DEG),
+    "+": () => act.zoom(ZOOM_STEP),
+    "=": () => act.zoom(ZOOM_STEP),
+    "-": () => act.zoom(1 / ZOOM_STEP),
+    _: () => act.zoom(1 / ZOOM_STEP),
+    m: act.nextBlend,
+    h: act.toggleShading,
+    o: act.toggleProjection,
+    q: act.nextQuality,
+    c: act.toggleClipPlane,
+    "?": act.toggleHelp
   };
-  wInput.addEventListener("change", applyWindow);
-  lInput.addEventListener("change", applyWindow);
-  const blendSelect = select(
-    "blend",
-    [
+  for (const [k, v] of Object.entries(VIEWS)) keys[k] = () => act.view(v);
+  return keys;
+}
+function bindKeys(act) {
+  const keys = plainKeys(act);
+  document.addEventListener("keydown", (e) => {
+    const t = e.target;
+    if (t.closest("input, select, textarea")) return;
+    if ((e.ctrlKey || e.metaKey) && e.key.toLowerCase() === "s") {
+      e.preventDefault();
+      act.save();
+      return;
+    }
+    if (e.ctrlKey || e.metaKey || e.altKey) return;
+    const run = Object.hasOwn(keys, e.key) ? keys[e.key] : void 0;
+    if (!run) return;
+    run();
+    e.preventDefault();
+  });
+}
+function helpPanel() {
+  const rows = [
+    ["drag", "rotate"],
+    ["shift/right-drag", "pan"],
+    ["wheel", "zoom"],
+    ["a p l r s i", "standard views"],
+    ["0", "reset view"],
+    ["← → ↑ ↓", "rotate 10°"],
+    [", .", "roll 10°"],
+    ["+ −", "zoom"],
+    ["m", "next blend mode"],
+    ["h", "shading on/off"],
+    ["o", "orthographic/perspective"],
+    ["q", "next quality"],
+    ["c", "clip plane on/off"],
+    ["Ctrl+S", "save PNG"],
+    ["?", "this help"]
+  ];
+  return el(
+    "div",
+    { class: "help hidden", id: "help" },
+    el("h2", { text: "Keyboard" }),
+    el("dl", {}, ...rows.flatMap(([k, v]) => [el("dt", { text: k }), el("dd", { text: v })]))
+  );
+}
+
+// src/viewer/rendering.ts
+var QUALITY = { fast: 2, normal: 1, fine: 0.5 };
+var BLENDS = ["composite", "mip", "minip", "average"];
+var QUALITIES = ["fast", "normal", "fine"];
+var RenderingControls = class {
+  constructor(camera, defaultSampleDistance, background, on) {
+    this.camera = camera;
+    this.defaultSampleDistance = defaultSampleDistance;
+    this.on = on;
+    this.render = { blend: "composite", shading: true, sample_distance: null, background };
+    const blends = [
       ["composite", "composite"],
       ["mip", "MIP"],
       ["minip", "MinIP"],
       ["average", "average"]
-    ],
-    render.blend,
-    (b) => setBlend(b)
-  );
-  const setBlend = (b) => {
-    const wasComposite = render.blend === "composite";
-    render.blend = b;
-    blendSelect.value = b;
-    if (presetName !== "custom" && wasComposite !== (b === "composite")) {
-      const ct = info.modality === "CT" || info.value_range[0] < -500;
-      const name = b === "composite" ? info.default_preset : ct ? "ct-gray" : "gray";
-      const p = presets.find((q) => q.name === name);
-      if (p) {
-        presetName = name;
-        presetSelect.value = name;
-        tf = p.tf;
-        editor.value = tf;
-        conn.update({ tf, render: { ...render } }, false);
-        return;
-      }
-    }
-    sendRender();
-  };
-  const shadingBox = checkbox("shading", render.shading, (v) => {
-    render.shading = v;
-    sendRender();
-  });
-  const projectionSelect = select(
-    "projection",
-    [
+    ];
+    this.blendSelect = select("blend", blends, this.render.blend, (b) => this.setBlend(b));
+    this.shadingBox = checkbox("shading", this.render.shading, (v) => this.setShading(v));
+    const projections = [
       ["orthographic", "orthographic"],
       ["perspective", "perspective"]
-    ],
-    camera.projection,
-    (p) => {
-      camera.projection = p;
-      sendView(false);
-    }
-  );
-  const setQuality = (q) => {
-    quality = q;
-    qualitySelect.value = q;
-    render.sample_distance = q === "normal" ? null : info.default_sample_distance * QUALITY[q];
-    sendRender();
-  };
-  const qualitySelect = select(
-    "quality",
-    [
+    ];
+    this.projectionSelect = select("projection", projections, camera.projection, (p) => this.setProjection(p));
+    const qualities = [
       ["fast", "fast (1 sample / voxel)"],
       ["normal", "normal (2 / voxel)"],
       ["fine", "fine (4 / voxel)"]
-    ],
-    quality,
-    setQuality
-  );
-  const clipping = new ClippingControls(
-    info.world_bounds,
-    () => camera.direction(),
-    (c, interactive) => conn.update({ clipping: c }, interactive)
-  );
-  const stillScale = select(
-    "still-scale",
-    [
-      ["1", "1×"],
-      ["2", "2×"]
-    ],
-    "1",
-    () => {
-    }
-  );
-  const saveButton = button("Save PNG", "render a full-quality still and download it (Ctrl+S)", () => savePng());
-  saveButton.id = "save-png";
-  const savePng = async () => {
-    const k = Number(stillScale.value);
-    const [w, h] = canvas.size();
-    const size = [Math.min(info.max_edge, w * k), Math.min(info.max_edge, h * k)];
-    saveButton.disabled = true;
-    saveButton.textContent = "Rendering…";
-    try {
-      const { image } = await conn.still(size);
-      const a = el("a", { href: URL.createObjectURL(image), download: `brickcast-${info.name.replace(/[^\w.-]+/g, "_")}.png` });
-      document.body.append(a);
-      a.click();
-      a.remove();
-      setTimeout(() => URL.revokeObjectURL(a.href), 1e4);
-    } finally {
-      saveButton.disabled = false;
-      saveButton.textContent = "Save PNG";
-    }
-  };
-  const setView = (v) => {
-    camera.standard(v);
-    sendView(false);
-  };
-  const reset = () => {
-    camera.reset();
-    sendView(false);
-  };
+    ];
+    this.qualitySelect = select("quality", qualities, this.quality, (q) => this.setQuality(q));
+  }
+  camera;
+  defaultSampleDistance;
+  on;
+  render;
+  blendSelect;
+  shadingBox;
+  projectionSelect;
+  qualitySelect;
+  quality = "normal";
+  setBlend(b) {
+    const from = this.render.blend;
+    this.render.blend = b;
+    this.blendSelect.value = b;
+    this.on.blend(from);
+  }
+  nextBlend() {
+    this.setBlend(BLENDS[(BLENDS.indexOf(this.render.blend) + 1) % BLENDS.length]);
+  }
+  setShading(on) {
+    this.render.shading = on;
+    this.shadingBox.checked = on;
+    this.on.render();
+  }
+  setProjection(p) {
+    this.camera.projection = p;
+    this.projectionSelect.value = p;
+    this.on.view();
+  }
+  toggleProjection() {
+    this.setProjection(this.camera.projection === "orthographic" ? "perspective" : "orthographic");
+  }
+  setQuality(q) {
+    this.quality = q;
+    this.qualitySelect.value = q;
+    this.render.sample_distance = q === "normal" ? null : this.defaultSampleDistance * QUALITY[q];
+    this.on.render();
+  }
+  nextQuality() {
+    this.setQuality(QUALITIES[(QUALITIES.indexOf(this.quality) + 1) % QUALITIES.length]);
+  }
+};
+
+// src/viewer/status.ts
+var KEEP_FRAMES = 1e3;
+var TOAST_MS = 5e3;
+var StatusView = class {
+  debug = { frames: [], drawn: 0, firstFrameMs: null, errors: [], status: "connecting" };
+  toast = el("div", { class: "toast", role: "status" });
+  dot = el("span", { class: "status connecting", title: "connection" });
+  frameInfo = el("dl", { class: "frame-info" });
+  toastTimer = 0;
+  constructor() {
+    window.brickcast = this.debug;
+  }
+  error(m) {
+    this.debug.errors.push(m);
+    this.toast.textContent = m;
+    this.toast.classList.add("visible");
+    clearTimeout(this.toastTimer);
+    this.toastTimer = window.setTimeout(() => this.toast.classList.remove("visible"), TOAST_MS);
+  }
+  status(s) {
+    this.debug.status = s;
+    this.dot.className = `status ${s}`;
+    this.dot.title = `connection: ${s}`;
+  }
+  /** A frame arrived (it may be dropped as stale before it is drawn). */
+  received(h) {
+    this.debug.frames.push({ ...h, t: performance.now() });
+    if (this.debug.frames.length > KEEP_FRAMES) this.debug.frames.shift();
+  }
+  /** A frame is on the canvas. */
+  drawn(h) {
+    this.debug.drawn++;
+    if (this.debug.firstFrameMs === null) this.debug.firstFrameMs = performance.now();
+    const cut = h.interactive ? ` · cut ×${h.scale.toFixed(2)}${h.step > 1 ? `, step ×${h.step.toFixed(1)}` : ""}` : "";
+    this.frameInfo.replaceChildren(
+      el("dt", { text: "frame" }),
+      el("dd", { id: "info-frame", text: `${h.width} × ${h.height}${cut}` }),
+      el("dt", { text: "ms/frame" }),
+      el("dd", { id: "info-ms", text: `${h.render_ms.toFixed(1)} render + ${h.encode_ms.toFixed(1)} encode` }),
+      el("dt", { text: "fps" }),
+      el("dd", { id: "info-fps", text: h.fps > 0 ? h.fps.toFixed(1) : "–" }),
+      el("dt", { text: "sampling" }),
+      el("dd", { text: `${h.sample_distance.toFixed(3)} mm` })
+    );
+  }
+};
+function volumeInfo(info) {
   const fmt2 = (v, d = 2) => v.map((x) => +x.toFixed(d)).join(" × ");
-  const volumeInfo = el(
+  const [vlo, vhi] = info.value_range;
+  return el(
     "dl",
     { class: "volume-info" },
     el("dt", { text: "source" }),
@@ -1053,139 +1151,146 @@ async function main() {
     el("dt", { text: "values" }),
     el("dd", { text: `${vlo.toFixed(0)} … ${vhi.toFixed(0)}${info.modality === "CT" ? " HU" : ""}` })
   );
+}
+
+// src/viewer/still.ts
+var REVOKE_AFTER_MS = 1e4;
+var StillControls = class {
+  constructor(info, size, still) {
+    this.info = info;
+    this.size = size;
+    this.still = still;
+    const scales = [
+      ["1", "1×"],
+      ["2", "2×"]
+    ];
+    this.scale = select("still-scale", scales, "1", () => {
+    });
+    this.saveButton = button("Save PNG", "render a full-quality still and download it (Ctrl+S)", () => void this.save());
+    this.saveButton.id = "save-png";
+  }
+  info;
+  size;
+  still;
+  saveButton;
+  scale;
+  async save() {
+    const k = Number(this.scale.value);
+    const [w, h] = this.size();
+    const size = [Math.min(this.info.max_edge, w * k), Math.min(this.info.max_edge, h * k)];
+    const b = this.saveButton;
+    b.disabled = true;
+    b.textContent = "Rendering…";
+    try {
+      const { image } = await this.still(size);
+      const name = `brickcast-${this.info.name.replace(/[^\w.-]+/g, "_")}.png`;
+      const a = el("a", { href: URL.createObjectURL(image), download: name });
+      document.body.append(a);
+      a.click();
+      a.remove();
+      setTimeout(() => URL.revokeObjectURL(a.href), REVOKE_AFTER_MS);
+    } finally {
+      b.disabled = false;
+      b.textContent = "Save PNG";
+    }
+  }
+};
+
+// src/main.ts
+var BACKGROUND = [0.043, 0.047, 0.059];
+function buildControls(info, presets, viewport, conn) {
+  const camera = new Trackball();
+  const sendView = (interactive) => conn().update({ view: camera.json() }, interactive);
+  const canvas = new ImageCanvas(viewport, camera, sendView, (w, h) => conn()?.update({ size: [w, h] }, false));
+  const transfer = new TransferPanel(info, presets, (tf, interactive) => conn().update({ tf }, interactive));
+  const rendering = new RenderingControls(camera, info.default_sample_distance, BACKGROUND, {
+    render: () => conn().update({ render: { ...rendering.render } }, false),
+    view: () => sendView(false),
+    // Projections and composite start from different presets: the new mode's goes out with it.
+    blend: (from) => {
+      const render = { ...rendering.render };
+      conn().update(transfer.followBlend(from, render.blend) ? { tf: transfer.tf, render } : { render }, false);
+    }
+  });
+  const clipping = new ClippingControls(info.world_bounds, () => camera.direction(), (c, interactive) => conn().update({ clipping: c }, interactive));
+  const still = new StillControls(info, () => canvas.size(), (size) => conn().still(size));
+  return { camera, canvas, transfer, rendering, clipping, still };
+}
+function fillPanel(panel, c, info, status, toggleHelp, act) {
+  const views = Object.keys(STANDARD_VIEWS).map(
+    (v) => button(v, `${STANDARD_VIEWS[v].label} view (${v.toLowerCase()})`, () => act.view(v), { id: `view-${v}` })
+  );
+  const r = c.rendering;
   panel.append(
-    el("header", { class: "panel-header" }, el("h1", { text: "brickcast" }), statusDot, button("?", "keyboard shortcuts (?)", () => toggleHelp())),
+    el("header", { class: "panel-header" }, el("h1", { text: "brickcast" }), status.dot, button("?", "keyboard shortcuts (?)", toggleHelp)),
+    section("View", el("div", { class: "buttons views" }, ...views, button("Reset", "reset the camera (0)", act.reset, { id: "reset" })), row("Projection", r.projectionSelect)),
+    section("Transfer function", ...c.transfer.elements),
     section(
-      "View",
-      el(
-        "div",
-        { class: "buttons views" },
-        ...Object.keys(STANDARD_VIEWS).map(
-          (v) => button(v, `${STANDARD_VIEWS[v].label} view (${v.toLowerCase()})`, () => setView(v), { id: `view-${v}` })
-        ),
-        button("Reset", "reset the camera (0)", reset, { id: "reset" })
-      ),
-      row("Projection", projectionSelect)
+      "Rendering",
+      row("Mode", r.blendSelect),
+      row("Shading", r.shadingBox),
+      row("Quality", r.qualitySelect),
+      el("div", { class: "buttons" }, c.still.saveButton, c.still.scale)
     ),
-    section(
-      "Transfer function",
-      row("Preset", presetSelect),
-      editorHost,
-      el("div", { class: "wl" }, el("span", { class: "row-label", text: "W / L" }), wInput, lInput, button("Ramp", "grey ramp over the window", applyWindow)),
-      el("p", { class: "hint", text: "drag points · click to add · right-click to remove · alt-drag: window/level" })
-    ),
-    section("Rendering", row("Mode", blendSelect), row("Shading", shadingBox), row("Quality", qualitySelect), el("div", { class: "buttons" }, saveButton, stillScale)),
-    section("Crop & clip", clipping.element),
-    section("Info", volumeInfo, frameInfo)
+    section("Crop & clip", c.clipping.element),
+    section("Info", volumeInfo(info), status.frameInfo)
   );
-  help.append(
-    el("h2", { text: "Keyboard" }),
-    el(
-      "dl",
-      {},
-      ...[
-        ["drag", "rotate"],
-        ["shift/right-drag", "pan"],
-        ["wheel", "zoom"],
-        ["a p l r s i", "standard views"],
-        ["0", "reset view"],
-        ["← → ↑ ↓", "rotate 10°"],
-        [", .", "roll 10°"],
-        ["+ −", "zoom"],
-        ["m", "next blend mode"],
-        ["h", "shading on/off"],
-        ["o", "orthographic/perspective"],
-        ["q", "next quality"],
-        ["c", "clip plane on/off"],
-        ["Ctrl+S", "save PNG"],
-        ["?", "this help"]
-      ].flatMap(([k, v]) => [el("dt", { text: k }), el("dd", { text: v })])
-    )
-  );
+}
+function actions(c, sendView, toggleHelp) {
+  const { camera, canvas, rendering } = c;
+  const px = (deg) => canvas.size()[1] * deg / 180;
+  const move = (f) => {
+    f();
+    sendView();
+  };
+  return {
+    view: (v) => move(() => camera.standard(v)),
+    reset: () => move(() => camera.reset()),
+    rotate: (dx, dy) => move(() => camera.rotate(px(dx), px(dy), canvas.size()[1])),
+    roll: (deg) => move(() => camera.roll(deg * Math.PI / 180)),
+    zoom: (factor) => {
+      const [w, h] = canvas.size();
+      move(() => camera.zoomAt(factor, w / 2, h / 2, w, h));
+    },
+    nextBlend: () => rendering.nextBlend(),
+    toggleShading: () => rendering.setShading(!rendering.render.shading),
+    toggleProjection: () => rendering.toggleProjection(),
+    nextQuality: () => rendering.nextQuality(),
+    toggleClipPlane: () => c.clipping.togglePlane(),
+    toggleHelp,
+    save: () => void c.still.save()
+  };
+}
+async function main() {
+  const status = new StatusView();
+  const [info, presets] = await Promise.all([fetchJson("/api/info"), fetchJson("/api/presets")]);
+  const viewport = el("div", { class: "viewport", id: "viewport" });
+  const help = helpPanel();
+  const stage = el("div", { class: "stage" }, viewport, status.toast, help);
+  const panel = el("aside", { class: "panel" });
+  document.body.append(el("main", { class: "app" }, stage, panel));
+  let conn;
+  const c = buildControls(info, presets, viewport, () => conn);
   const toggleHelp = () => help.classList.toggle("hidden");
-  let toastTimer = 0;
-  const showError = (m) => {
-    debug.errors.push(m);
-    toast.textContent = m;
-    toast.classList.add("visible");
-    clearTimeout(toastTimer);
-    toastTimer = window.setTimeout(() => toast.classList.remove("visible"), 5e3);
-  };
-  const showFrame = (h) => {
-    const cut = h.interactive ? ` · cut ×${h.scale.toFixed(2)}${h.step > 1 ? `, step ×${h.step.toFixed(1)}` : ""}` : "";
-    frameInfo.replaceChildren(
-      el("dt", { text: "frame" }),
-      el("dd", { id: "info-frame", text: `${h.width} × ${h.height}${cut}` }),
-      el("dt", { text: "ms/frame" }),
-      el("dd", { id: "info-ms", text: `${h.render_ms.toFixed(1)} render + ${h.encode_ms.toFixed(1)} encode` }),
-      el("dt", { text: "fps" }),
-      el("dd", { id: "info-fps", text: h.fps > 0 ? h.fps.toFixed(1) : "–" }),
-      el("dt", { text: "sampling" }),
-      el("dd", { text: `${h.sample_distance.toFixed(3)} mm` })
-    );
-  };
+  const act = actions(c, () => conn.update({ view: c.camera.json() }, false), toggleHelp);
+  fillPanel(panel, c, info, status, toggleHelp, act);
+  const sections = () => ({
+    size: c.canvas.size(),
+    view: c.camera.json(),
+    tf: c.transfer.tf,
+    render: c.rendering.render,
+    clipping: c.clipping.value(),
+    jpeg_quality: info.jpeg_quality
+  });
   conn = new Connection(`ws://${location.host}/ws`, sections, {
     frame: (h, image) => {
-      debug.frames.push({ ...h, t: performance.now() });
-      if (debug.frames.length > 1e3) debug.frames.shift();
-      void canvas.show(h, image).then((drawn) => {
-        if (!drawn) return;
-        debug.drawn++;
-        if (debug.firstFrameMs === null) debug.firstFrameMs = performance.now();
-        showFrame(h);
-      });
+      status.received(h);
+      void c.canvas.show(h, image).then((drawn) => drawn && status.drawn(h));
     },
-    error: showError,
-    status: (s) => {
-      debug.status = s;
-      statusDot.className = `status ${s}`;
-      statusDot.title = `connection: ${s}`;
-    }
+    error: (m) => status.error(m),
+    status: (s) => status.status(s)
   });
-  document.addEventListener("keydown", (e) => {
-    const t = e.target;
-    if (t.closest("input, select, textarea")) return;
-    const [, h] = canvas.size();
-    const deg = (d) => h * d / 180;
-    if ((e.ctrlKey || e.metaKey) && e.key.toLowerCase() === "s") {
-      e.preventDefault();
-      void savePng();
-      return;
-    }
-    if (e.ctrlKey || e.metaKey || e.altKey) return;
-    const k = e.key;
-    const views = { a: "A", p: "P", l: "L", r: "R", s: "S", i: "I" };
-    const blends = ["composite", "mip", "minip", "average"];
-    const qualities = ["fast", "normal", "fine"];
-    if (views[k]) setView(views[k]);
-    else if (k === "0" || k === "Home") reset();
-    else if (k === "ArrowLeft") camera.rotate(-deg(10), 0, h), sendView(false);
-    else if (k === "ArrowRight") camera.rotate(deg(10), 0, h), sendView(false);
-    else if (k === "ArrowUp") camera.rotate(0, -deg(10), h), sendView(false);
-    else if (k === "ArrowDown") camera.rotate(0, deg(10), h), sendView(false);
-    else if (k === ",") camera.roll(-10 * Math.PI / 180), sendView(false);
-    else if (k === ".") camera.roll(10 * Math.PI / 180), sendView(false);
-    else if (k === "+" || k === "=") camera.zoomAt(1.2, ...center()), sendView(false);
-    else if (k === "-" || k === "_") camera.zoomAt(1 / 1.2, ...center()), sendView(false);
-    else if (k === "m") setBlend(blends[(blends.indexOf(render.blend) + 1) % blends.length]);
-    else if (k === "h") {
-      render.shading = !render.shading;
-      shadingBox.checked = render.shading;
-      sendRender();
-    } else if (k === "o") {
-      camera.projection = camera.projection === "orthographic" ? "perspective" : "orthographic";
-      projectionSelect.value = camera.projection;
-      sendView(false);
-    } else if (k === "q") setQuality(qualities[(qualities.indexOf(quality) + 1) % qualities.length]);
-    else if (k === "c") clipping.togglePlane();
-    else if (k === "?") toggleHelp();
-    else return;
-    e.preventDefault();
-  });
-  const center = () => {
-    const [w, h] = canvas.size();
-    return [w / 2, h / 2, w, h];
-  };
+  bindKeys(act);
 }
 main().catch((e) => {
   document.body.append(el("pre", { class: "fatal", text: `brickcast view failed to start: ${String(e)}` }));

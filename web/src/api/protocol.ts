@@ -22,7 +22,10 @@ export interface Info {
   value_range: [number, number];
   default_sample_distance: number;
   sample_distance_range: [number, number];
+  /** The preset of the first frame: `default_presets.composite`. */
   default_preset: string;
+  /** core's default preset per blend mode (`presets::default_for`). */
+  default_presets: Record<Blend, string>;
   histogram: Histogram;
   max_edge: number;
   max_message_bytes: number;

@@ -1,0 +1,98 @@
+// The "Rendering" section and the projection choice: blend mode, shading,
+// quality (the sample distance) and orthographic/perspective. Holds the
+// `render` section of the tab's state.
+
+import { Blend, Projection, RenderJson, Vec3 } from "../api/protocol";
+import { Trackball } from "../camera/trackball";
+import { checkbox, select } from "./dom";
+
+export type Quality = "fast" | "normal" | "fine";
+/** Sample distance as a multiple of the default (half the smallest spacing). */
+const QUALITY: Record<Quality, number> = { fast: 2, normal: 1, fine: 0.5 };
+const BLENDS: Blend[] = ["composite", "mip", "minip", "average"];
+const QUALITIES: Quality[] = ["fast", "normal", "fine"];
+
+export interface RenderingEvents {
+  /** `render` changed (not the blend mode). */
+  render(): void;
+  /** The blend mode changed from `from` (`render.blend` is the new one). */
+  blend(from: Blend): void;
+  /** The camera's projection changed. */
+  view(): void;
+}
+
+export class RenderingControls {
+  readonly render: RenderJson;
+  readonly blendSelect: HTMLSelectElement;
+  readonly shadingBox: HTMLInputElement;
+  readonly projectionSelect: HTMLSelectElement;
+  readonly qualitySelect: HTMLSelectElement;
+  private quality: Quality = "normal";
+
+  constructor(
+    private camera: Trackball,
+    /** Half the smallest spacing, mm (/api/info). */
+    private defaultSampleDistance: number,
+    background: Vec3,
+    private on: RenderingEvents,
+  ) {
+    this.render = { blend: "composite", shading: true, sample_distance: null, background };
+    const blends: [Blend, string][] = [
+      ["composite", "composite"],
+      ["mip", "MIP"],
+      ["minip", "MinIP"],
+      ["average", "average"],
+    ];
+    this.blendSelect = select<Blend>("blend", blends, this.render.blend, (b) => this.setBlend(b));
+    this.shadingBox = checkbox("shading", this.render.shading, (v) => this.setShading(v));
+    const projections: [Projection, string][] = [
+      ["orthographic", "orthographic"],
+      ["perspective", "perspective"],
+    ];
+    this.projectionSelect = select<Projection>("projection", projections, camera.projection, (p) => this.setProjection(p));
+    const qualities: [Quality, string][] = [
+      ["fast", "fast (1 sample / voxel)"],
+      ["normal", "normal (2 / voxel)"],
+      ["fine", "fine (4 / voxel)"],
+    ];
+    this.qualitySelect = select<Quality>("quality", qualities, this.quality, (q) => this.setQuality(q));
+  }
+
+  setBlend(b: Blend): void {
+    const from = this.render.blend;
+    this.render.blend = b;
+    this.blendSelect.value = b;
+    this.on.blend(from);
+  }
+
+  nextBlend(): void {
+    this.setBlend(BLENDS[(BLENDS.indexOf(this.render.blend) + 1) % BLENDS.length]);
+  }
+
+  setShading(on: boolean): void {
+    this.render.shading = on;
+    this.shadingBox.checked = on;
+    this.on.render();
+  }
+
+  setProjection(p: Projection): void {
+    this.camera.projection = p;
+    this.projectionSelect.value = p;
+    this.on.view();
+  }
+
+  toggleProjection(): void {
+    this.setProjection(this.camera.projection === "orthographic" ? "perspective" : "orthographic");
+  }
+
+  setQuality(q: Quality): void {
+    this.quality = q;
+    this.qualitySelect.value = q;
+    this.render.sample_distance = q === "normal" ? null : this.defaultSampleDistance * QUALITY[q];
+    this.on.render();
+  }
+
+  nextQuality(): void {
+    this.setQuality(QUALITIES[(QUALITIES.indexOf(this.quality) + 1) % QUALITIES.length]);
+  }
+}
