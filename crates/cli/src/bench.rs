@@ -36,7 +36,7 @@ struct Prepared {
 }
 
 enum Target {
-    Fast(Renderer),
+    Fast(Box<Renderer>),
     Reference(Volume),
 }
 
@@ -71,7 +71,7 @@ fn prepare(a: &BenchArgs) -> Result<Prepared> {
     let load_s = t_load.elapsed().as_secs_f64();
     let t_prep = Instant::now();
     let target = match a.view.renderer {
-        RendererArg::Fast => Target::Fast(fast_renderer(&a.view, volume)?),
+        RendererArg::Fast => Target::Fast(Box::new(fast_renderer(&a.view, volume)?)),
         RendererArg::Reference => Target::Reference(volume),
     };
     Ok(Prepared {
