@@ -41,5 +41,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             print!("{}", common::thumbnail(&image, 48));
         }
     }
+    println!("MinIP keeps the air (-1000 HU) every ray passes, and air dominates the average: both dark, as they should be");
     Ok(())
 }
