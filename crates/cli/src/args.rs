@@ -268,9 +268,18 @@ pub struct ViewerArgs {
     /// Port to listen on (0: any free port).
     #[arg(long, default_value_t = 8432)]
     pub port: u16,
-    /// Address to listen on. Anything but loopback lets others on the network see the volume (a warning is printed).
+    /// Address to listen on. Anything but loopback lets others on the network reach the viewer: a token is then required (printed in the URL).
     #[arg(long, value_name = "ADDR", default_value = "127.0.0.1", value_parser = parse_host)]
     pub host: std::net::IpAddr,
+    /// Read the access token from FILE (or set BRICKCAST_TOKEN). Without either, a random one off loopback.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["token", "no_token"])]
+    pub token_file: Option<PathBuf>,
+    /// The access token itself. Other users of this machine can read it from the process list: prefer --token-file.
+    #[arg(long, value_name = "TOKEN", conflicts_with = "no_token")]
+    pub token: Option<String>,
+    /// Serve off loopback without a token: anyone who can reach the port sees the volume.
+    #[arg(long)]
+    pub no_token: bool,
     /// Print the URL but do not open a browser.
     #[arg(long)]
     pub no_browser: bool,

@@ -353,6 +353,37 @@ fn view(a: ViewerArgs) -> Result<()> {
             jpeg_quality: a.jpeg_quality,
             ..Default::default()
         },
+        access: view_access(&a)?,
     };
     Ok(brickcast_server::serve(volume, source, &opts)?)
+}
+
+/// The viewer's token: `--token-file`, `--token`, `BRICKCAST_TOKEN`, else a
+/// random one off loopback (Jupyter's model); none with `--no-token`.
+fn view_access(a: &ViewerArgs) -> Result<brickcast_server::Access> {
+    use brickcast_server::{Access, Token};
+    use std::io::Read;
+    if a.no_token {
+        return Ok(Access::Open);
+    }
+    let given = if let Some(path) = &a.token_file {
+        let mut text = String::new();
+        // A token file is a line; don't read /dev/zero to the end.
+        std::fs::File::open(path)
+            .and_then(|f| f.take(Token::MAX_LEN as u64 + 64).read_to_string(&mut text))
+            .with_context(|| format!("cannot read the token file {}", path.display()))?;
+        Some(Token::new(&text).with_context(|| format!("bad token in {}", path.display()))?)
+    } else if let Some(t) = &a.token {
+        eprintln!("warning: --token is visible to other users of this machine (ps); prefer --token-file or BRICKCAST_TOKEN");
+        Some(Token::new(t).context("bad --token")?)
+    } else if let Some(t) = std::env::var_os("BRICKCAST_TOKEN") {
+        Some(Token::new(&t.to_string_lossy()).context("bad BRICKCAST_TOKEN")?)
+    } else {
+        None
+    };
+    Ok(match given {
+        Some(t) => Access::Token(t),
+        None if a.host.is_loopback() => Access::Open,
+        None => Access::Token(Token::generate()?),
+    })
 }

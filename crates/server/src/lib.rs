@@ -13,21 +13,24 @@
 //!
 //! Nothing else is served: no file on disk other than the loaded volume
 //! (already in memory) is reachable. The server binds to loopback unless
-//! told otherwise; on loopback it also refuses requests whose `Host` is not
-//! a loopback name (against DNS rebinding), and everywhere it refuses
-//! cross-origin WebSocket and API requests (another site open in the same
-//! browser must not read the volume).
+//! told otherwise; who may ask is checked by [`access`] (host names,
+//! origins, the token off loopback), how long and how many by [`net`].
 //!
 //! Tabs share one [`Renderer`]: frames run on tokio's blocking pool, one at
 //! a time (the renderer serializes them), so the I/O threads keep serving.
 //! Each tab coalesces its updates and refines progressively ([`session`]).
 
+pub mod access;
 pub mod assets;
 pub mod encode;
 pub mod info;
+pub mod net;
 pub mod pacing;
 pub mod protocol;
 pub mod session;
+
+pub use access::{Access, Token, TokenError};
+pub use net::Limits;
 
 use std::future::Future;
 use std::net::{IpAddr, SocketAddr};
@@ -35,7 +38,7 @@ use std::sync::Arc;
 
 use axum::extract::ws::WebSocketUpgrade;
 use axum::extract::{Request, State};
-use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::http::{header, HeaderValue, StatusCode};
 use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -43,6 +46,10 @@ use axum::Router;
 use brickcast_core::scheduler::ParallelError;
 use brickcast_core::transfer::presets;
 use brickcast_core::{BrickShape, LayoutChoice, Parallelism, Renderer, TransferFunction, Traversal, Volume};
+use tokio::sync::Semaphore;
+
+use crate::access::{Guard, Verdict};
+use crate::encode::Buffers;
 
 /// Where the volume came from, for the info panel.
 #[derive(Clone, Debug, Default)]
@@ -62,6 +69,7 @@ pub struct ViewerConfig {
     /// Frame rate that interactive frames are cut to hold.
     pub target_fps: f64,
     pub parallelism: Parallelism,
+    pub limits: Limits,
 }
 
 impl Default for ViewerConfig {
@@ -70,6 +78,7 @@ impl Default for ViewerConfig {
             jpeg_quality: 85,
             target_fps: 20.0,
             parallelism: Parallelism::detect(),
+            limits: Limits::default(),
         }
     }
 }
@@ -82,6 +91,8 @@ pub struct ServeOptions {
     pub port: u16,
     pub open_browser: bool,
     pub config: ViewerConfig,
+    /// Whether every request must carry a token (see [`access`]).
+    pub access: Access,
 }
 
 impl Default for ServeOptions {
@@ -91,6 +102,7 @@ impl Default for ServeOptions {
             port: DEFAULT_PORT,
             open_browser: true,
             config: ViewerConfig::default(),
+            access: Access::Open,
         }
     }
 }
@@ -116,13 +128,18 @@ pub(crate) struct Shared {
     pub(crate) renderer: Renderer,
     pub(crate) default_tf: Arc<TransferFunction>,
     pub(crate) config: ViewerConfig,
+    pub(crate) buffers: Buffers,
+    /// One permit per open tab ([`Limits::max_tabs`]).
+    pub(crate) tabs: Arc<Semaphore>,
     info_json: String,
     presets_json: String,
 }
 
-/// A viewer for one volume, ready to serve.
+/// A viewer for one volume, ready to serve (clones share the renderer).
+#[derive(Clone)]
 pub struct Viewer {
     shared: Arc<Shared>,
+    access: Access,
 }
 
 impl Viewer {
@@ -152,9 +169,20 @@ impl Viewer {
         Ok(page.with(renderer, config))
     }
 
+    /// Requires a token on every request (or not).
+    pub fn with_access(mut self, access: Access) -> Viewer {
+        self.access = access;
+        self
+    }
+
+    /// Bytes of encoding buffers kept for the next frames.
+    pub fn kept_buffer_bytes(&self) -> usize {
+        self.shared.buffers.kept_bytes()
+    }
+
     /// The routes, for a server listening on `local`.
     pub fn router(&self, local: SocketAddr) -> Router {
-        let guard = Arc::new(Guard::for_address(local));
+        let guard = Arc::new(Guard::new(local, self.access.clone()));
         Router::new()
             .route("/", get(|| async { html(assets::INDEX_HTML) }))
             .route("/app.js", get(|| async { asset("text/javascript; charset=utf-8", assets::APP_JS) }))
@@ -176,10 +204,7 @@ impl Viewer {
     /// Serves on `listener` until `shutdown` completes.
     pub async fn run(self, listener: tokio::net::TcpListener, shutdown: impl Future<Output = ()>) -> Result<(), Error> {
         let app = self.router(listener.local_addr()?);
-        tokio::select! {
-            r = axum::serve(listener, app) => r?,
-            _ = shutdown => {}
-        }
+        net::serve(listener, app, self.shared.config.limits, shutdown).await;
         Ok(())
     }
 }
@@ -210,9 +235,12 @@ impl Page {
                 renderer,
                 default_tf: Arc::new(self.default_tf),
                 config,
+                buffers: Buffers::default(),
+                tabs: Arc::new(Semaphore::new(config.limits.max_tabs)),
                 info_json: self.info_json,
                 presets_json: self.presets_json,
             }),
+            access: Access::Open,
         }
     }
 }
@@ -221,7 +249,7 @@ impl Page {
 /// opens a browser (unless told not to) and serves until Ctrl-C.
 pub fn serve(volume: Volume, source: Source, opts: &ServeOptions) -> Result<(), Error> {
     // The renderer takes the samples: no second copy of the volume.
-    let viewer = Viewer::from_volume(volume, source, opts.config)?;
+    let viewer = Viewer::from_volume(volume, source, opts.config)?.with_access(opts.access.clone());
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let result = runtime.block_on(async {
         let addr = SocketAddr::new(opts.host, opts.port);
@@ -229,15 +257,13 @@ pub fn serve(volume: Volume, source: Source, opts: &ServeOptions) -> Result<(), 
             .await
             .map_err(|source| Error::Bind { addr, source })?;
         let local = listener.local_addr()?;
-        let url = format!("http://{local}/");
+        let url = match &opts.access {
+            // The one place the token is printed.
+            Access::Token(t) => format!("http://{local}/?token={}", t.reveal()),
+            Access::Open => format!("http://{local}/"),
+        };
         println!("brickcast view: {url}  (Ctrl-C stops)");
-        if !opts.host.is_loopback() {
-            eprintln!(
-                "warning: listening on {local}, not on loopback: anyone who can reach this address can view the volume. \
-                 Prefer the default 127.0.0.1 and an SSH tunnel (ssh -L {p}:127.0.0.1:{p} host).",
-                p = local.port()
-            );
-        }
+        warn_exposure(local, &opts.access);
         if opts.open_browser {
             open_browser(&url);
         }
@@ -250,6 +276,24 @@ pub fn serve(volume: Volume, source: Source, opts: &ServeOptions) -> Result<(), 
     // Frames in flight finish on the blocking pool; don't wait long for them.
     runtime.shutdown_timeout(std::time::Duration::from_secs(1));
     result
+}
+
+/// Off loopback, says who can see the volume.
+fn warn_exposure(local: SocketAddr, access: &Access) {
+    if local.ip().is_loopback() {
+        return;
+    }
+    let p = local.port();
+    match access {
+        Access::Token(_) => eprintln!(
+            "note: listening on {local}, not on loopback: anyone who has the URL above (with its token) can view the volume. \
+             An SSH tunnel to 127.0.0.1 keeps it private (ssh -L {p}:127.0.0.1:{p} host)."
+        ),
+        Access::Open => eprintln!(
+            "WARNING: listening on {local} WITHOUT A TOKEN (--no-token): ANYONE WHO CAN REACH THIS ADDRESS CAN VIEW THE VOLUME. \
+             Drop --no-token, or use the default 127.0.0.1 and an SSH tunnel (ssh -L {p}:127.0.0.1:{p} host)."
+        ),
+    }
 }
 
 /// Starts `xdg-open URL` when it is on the PATH; failures are ignored (the URL is printed).
@@ -275,65 +319,33 @@ fn open_browser(url: &str) {
 async fn websocket(ws: WebSocketUpgrade, State(shared): State<Arc<Shared>>) -> Response {
     // Messages over the protocol's limit but under the socket's get an error
     // reply and the connection stays; larger ones close it (code 1009).
+    let place = shared.tabs.clone().try_acquire_owned();
+    let max = shared.config.limits.max_tabs;
     ws.max_message_size(16 * protocol::MAX_MESSAGE_BYTES)
         .max_frame_size(16 * protocol::MAX_MESSAGE_BYTES)
-        .on_upgrade(move |socket| session::run(socket, shared))
-}
-
-/// Which `Host` and `Origin` headers are accepted.
-struct Guard {
-    /// Bound to loopback: only loopback host names (any port, so that an
-    /// SSH tunnel may forward from another local port).
-    loopback_only: bool,
-}
-
-impl Guard {
-    fn for_address(local: SocketAddr) -> Guard {
-        Guard {
-            loopback_only: local.ip().is_loopback(),
-        }
-    }
-
-    fn check(&self, headers: &HeaderMap) -> Result<(), &'static str> {
-        let host = headers
-            .get(header::HOST)
-            .and_then(|h| h.to_str().ok())
-            .ok_or("missing Host header")?;
-        if self.loopback_only && !is_loopback_name(host) {
-            return Err("this viewer only answers to loopback host names");
-        }
-        // Browsers send Origin on WebSocket and cross-origin requests: it
-        // must be this server itself.
-        if let Some(origin) = headers.get(header::ORIGIN) {
-            let ok = origin
-                .to_str()
-                .ok()
-                .and_then(|o| o.strip_prefix("http://"))
-                .is_some_and(|o| o.eq_ignore_ascii_case(host));
-            if !ok {
-                return Err("cross-origin requests are refused");
+        .on_upgrade(move |socket| async move {
+            match place {
+                Ok(place) => session::run(socket, shared, place).await,
+                // A close frame with a reason, not a bare 503: the page's
+                // WebSocket sees the reason, never the HTTP status.
+                Err(_) => {
+                    let why = format!("brickcast view has its limit of {max} tabs open; close one and reload");
+                    session::refuse(socket, axum::extract::ws::close_code::AGAIN, why).await
+                }
             }
-        }
-        Ok(())
-    }
-}
-
-/// `localhost`, `127.x.y.z` or `[::1]`, with or without a port.
-fn is_loopback_name(host: &str) -> bool {
-    let name = match host.rsplit_once(':') {
-        // "[::1]:8432", "127.0.0.1:8432", "localhost:8432"; a bare "::1" has no brackets.
-        Some((name, port)) if port.bytes().all(|b| b.is_ascii_digit()) && !name.ends_with(':') => name,
-        _ => host,
-    };
-    let name = name.trim_start_matches('[').trim_end_matches(']');
-    name.eq_ignore_ascii_case("localhost") || name.parse::<IpAddr>().is_ok_and(|ip| ip.is_loopback())
+        })
 }
 
 async fn check_request(State(guard): State<Arc<Guard>>, req: Request, next: Next) -> Response {
-    if let Err(why) = guard.check(req.headers()) {
-        return (StatusCode::FORBIDDEN, format!("{why}\n")).into_response();
-    }
-    let mut res = next.run(req).await;
+    let mut res = match guard.check(req.uri(), req.headers()) {
+        Verdict::Refuse(status, why) => (status, format!("{why}\n")).into_response(),
+        Verdict::Pass => next.run(req).await,
+        Verdict::PassSetCookie => {
+            let (method, uri) = (req.method().clone(), req.uri().clone());
+            let res = next.run(req).await;
+            guard.with_cookie(&method, &uri, || res)
+        }
+    };
     let h = res.headers_mut();
     h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
     h.insert(header::X_CONTENT_TYPE_OPTIONS, HeaderValue::from_static("nosniff"));
@@ -399,41 +411,5 @@ mod tests {
             ),
             Err(Error::BadJpegQuality(0))
         ));
-    }
-
-    fn headers(pairs: &[(&'static str, &'static str)]) -> HeaderMap {
-        let mut h = HeaderMap::new();
-        for (k, v) in pairs {
-            h.insert(*k, HeaderValue::from_static(v));
-        }
-        h
-    }
-
-    #[test]
-    fn loopback_guard_refuses_other_hosts_and_origins() {
-        let g = Guard::for_address("127.0.0.1:8432".parse().unwrap());
-        assert!(g.check(&headers(&[("host", "127.0.0.1:8432")])).is_ok());
-        assert!(g
-            .check(&headers(&[("host", "localhost:8432"), ("origin", "http://localhost:8432")]))
-            .is_ok());
-        // A tunnel from another local port.
-        assert!(g.check(&headers(&[("host", "localhost:9000")])).is_ok());
-        assert!(g.check(&headers(&[("host", "[::1]:8432")])).is_ok());
-        assert!(g.check(&headers(&[("host", "127.0.0.1")])).is_ok());
-        // DNS rebinding: a foreign name that resolves to us.
-        assert!(g.check(&headers(&[("host", "evil.example:8432")])).is_err());
-        assert!(g.check(&headers(&[("host", "localhost.evil.example:8432")])).is_err());
-        assert!(g.check(&headers(&[("host", "10.0.0.1:8432")])).is_err());
-        // Another site's page opening our WebSocket.
-        assert!(g
-            .check(&headers(&[("host", "127.0.0.1:8432"), ("origin", "http://evil.example")]))
-            .is_err());
-        assert!(g.check(&headers(&[])).is_err());
-        // Bound elsewhere: any host, but still same-origin only.
-        let g = Guard::for_address("0.0.0.0:8432".parse().unwrap());
-        assert!(g.check(&headers(&[("host", "scanner.lan:8432")])).is_ok());
-        assert!(g
-            .check(&headers(&[("host", "scanner.lan:8432"), ("origin", "http://evil.example")]))
-            .is_err());
     }
 }

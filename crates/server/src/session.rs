@@ -18,17 +18,23 @@
 //! the preview rule keeps the frames that follow input short.
 //! Rendering runs on tokio's blocking pool; the renderer itself serializes
 //! frames of all tabs, so a tab waits there, never on an I/O thread.
+//!
+//! A tab is pinged every third of [`Limits::idle_timeout`] and dropped when
+//! nothing (not even a pong) came for that long, or when a message takes
+//! longer than that to send (the peer stopped reading).
 
 use std::collections::VecDeque;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use axum::extract::ws::{CloseFrame, Message, Utf8Bytes, WebSocket};
+use axum::extract::ws::{close_code, CloseFrame, Message, Utf8Bytes, WebSocket};
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::{RenderSettings, TransferFunction};
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, OwnedSemaphorePermit};
 
-use crate::encode;
+use crate::encode::{self, Buffers};
+#[cfg(doc)]
+use crate::net::Limits;
 use crate::pacing::{CostClass, Pacer, Plan};
 use crate::protocol::{self, ClientMessage, FrameHeader, TabState};
 use crate::Shared;
@@ -68,8 +74,15 @@ struct Encoded {
     encode_ms: f64,
 }
 
-/// Runs one tab until its socket closes.
-pub(crate) async fn run(mut socket: WebSocket, shared: Arc<Shared>) {
+/// Runs one tab until its socket closes, it goes idle, or it stops reading.
+/// `_place` is the tab's place under [`Limits::max_tabs`], freed on return.
+pub(crate) async fn run(socket: WebSocket, shared: Arc<Shared>, _place: OwnedSemaphorePermit) {
+    let limits = shared.config.limits;
+    let mut link = Link {
+        socket,
+        timeout: limits.idle_timeout,
+        heard: Instant::now(),
+    };
     let mut tab = Tab {
         state: TabState::new(shared.default_tf.clone(), shared.config.jpeg_quality),
         pacer: Pacer::new(shared.config.target_fps),
@@ -82,73 +95,110 @@ pub(crate) async fn run(mut socket: WebSocket, shared: Arc<Shared>) {
         sent: VecDeque::new(),
     };
     let (done_tx, mut done_rx) = mpsc::channel::<Done>(1);
-    loop {
+    let mut ping = tokio::time::interval(limits.idle_timeout / 3);
+    ping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let ended = loop {
         if !tab.busy {
             if let Some(job) = tab.next_job(shared.renderer.info()) {
                 tab.busy = true;
-                let shared = shared.clone();
-                let tx = done_tx.clone();
-                tokio::task::spawn_blocking(move || {
-                    let failed = job.done(Err("internal error: rendering this frame failed".into()));
-                    // A panic must not leave the tab waiting for this frame forever.
-                    let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| job.run(&shared))).unwrap_or(failed);
-                    // The tab may be gone; then nobody wants the frame.
-                    let _ = tx.blocking_send(done);
-                });
+                job.spawn(shared.clone(), done_tx.clone());
             }
         }
         let refine = tab.refine_at.filter(|_| !tab.busy);
-        tokio::select! {
-            msg = socket.recv() => {
-                let msg = match msg {
-                    Some(Ok(msg)) => msg,
-                    // Over the socket's size limit, or not WebSocket at all.
-                    Some(Err(_)) => {
-                        close(&mut socket, axum::extract::ws::close_code::SIZE, "message too large or malformed").await;
-                        return;
-                    }
-                    None => return,
-                };
-                match msg {
-                    Message::Text(text) => {
-                        if let Err((seq, e)) = tab.receive(text.as_str(), &shared) {
-                            if socket.send(Message::Text(protocol::error_message(seq, &e).into())).await.is_err() {
-                                break;
-                            }
-                        }
-                    }
-                    Message::Binary(_) => {
-                        let e = protocol::error_message(None, "binary messages are not accepted; send JSON text");
-                        if socket.send(Message::Text(e.into())).await.is_err() {
-                            break;
-                        }
-                    }
-                    Message::Close(_) => break,
-                    Message::Ping(_) | Message::Pong(_) => {}
-                }
-            }
+        let step = tokio::select! {
+            msg = link.socket.recv() => link.receive(msg, &mut tab, &shared).await,
             Some(done) = done_rx.recv() => {
                 tab.busy = false;
-                let out = tab.finish(done, Instant::now());
-                if socket.send(out).await.is_err() {
-                    break;
-                }
+                let out = tab.finish(done, Instant::now(), &shared.buffers);
+                link.send(out).await
             }
             _ = sleep_until(refine), if refine.is_some() => {
                 tab.refine_at = None;
                 tab.full_next = true;
+                Ok(())
             }
+            _ = ping.tick() => link.ping().await,
+        };
+        if let Err(end) = step {
+            break end;
         }
+    };
+    if let Some((code, reason)) = ended {
+        link.close(code, reason).await;
     }
-    close(&mut socket, axum::extract::ws::close_code::NORMAL, "bye").await;
 }
 
-async fn close(socket: &mut WebSocket, code: u16, reason: &'static str) {
+/// A tab's socket, with the time it was last heard from.
+struct Link {
+    socket: WebSocket,
+    /// See [`Limits::idle_timeout`].
+    timeout: Duration,
+    heard: Instant,
+}
+
+/// Why a tab ends: the close frame to send, or none (the socket is gone).
+type End = Option<(u16, &'static str)>;
+
+impl Link {
+    /// Sends within the timeout: a tab that stops reading must not hold a
+    /// frame (and its place) forever.
+    async fn send(&mut self, msg: Message) -> Result<(), End> {
+        match tokio::time::timeout(self.timeout, self.socket.send(msg)).await {
+            Ok(Ok(())) => Ok(()),
+            Ok(Err(_)) | Err(_) => Err(None),
+        }
+    }
+
+    /// Browsers answer pings by themselves; a peer that answers nothing for
+    /// the idle timeout is gone (or hostile).
+    async fn ping(&mut self) -> Result<(), End> {
+        if self.heard.elapsed() >= self.timeout {
+            return Err(Some((close_code::AWAY, "idle: no reply to pings")));
+        }
+        self.send(Message::Ping(Default::default())).await
+    }
+
+    async fn receive(&mut self, msg: Option<Result<Message, axum::Error>>, tab: &mut Tab, shared: &Shared) -> Result<(), End> {
+        let msg = match msg {
+            Some(Ok(msg)) => msg,
+            // Over the socket's size limit, or not WebSocket at all.
+            Some(Err(_)) => return Err(Some((close_code::SIZE, "message too large or malformed"))),
+            None => return Err(None),
+        };
+        self.heard = Instant::now();
+        match msg {
+            Message::Text(text) => match tab.receive(text.as_str(), shared) {
+                Err((seq, e)) => self.send(Message::Text(protocol::error_message(seq, &e).into())).await,
+                Ok(()) => Ok(()),
+            },
+            Message::Binary(_) => {
+                let e = protocol::error_message(None, "binary messages are not accepted; send JSON text");
+                self.send(Message::Text(e.into())).await
+            }
+            Message::Close(_) => Err(Some((close_code::NORMAL, "bye"))),
+            Message::Ping(_) | Message::Pong(_) => Ok(()),
+        }
+    }
+
+    async fn close(&mut self, code: u16, reason: &'static str) {
+        let _ = self.send(Message::Close(Some(close_frame(code, reason)))).await;
+    }
+}
+
+/// Ends a WebSocket at once with `code` and `reason` (a tab over the cap).
+pub(crate) async fn refuse(mut socket: WebSocket, code: u16, reason: String) {
     let frame = CloseFrame {
         code,
-        reason: Utf8Bytes::from_static(reason),
+        reason: Utf8Bytes::from(reason),
     };
-    let _ = socket.send(Message::Close(Some(frame))).await;
+    let _ = tokio::time::timeout(Duration::from_secs(5), socket.send(Message::Close(Some(frame)))).await;
+}
+
+fn close_frame(code: u16, reason: &'static str) -> CloseFrame {
+    CloseFrame {
+        code,
+        reason: Utf8Bytes::from_static(reason),
+    }
 }
 
 async fn sleep_until(t: Option<Instant>) {
@@ -266,7 +316,7 @@ impl Tab {
     }
 
     /// The message for a finished job; schedules refinement after a cut frame.
-    fn finish(&mut self, done: Done, now: Instant) -> Message {
+    fn finish(&mut self, done: Done, now: Instant, buffers: &Buffers) -> Message {
         let enc = match done.result {
             Ok(e) => e,
             Err(e) => return Message::Text(protocol::error_message(Some(done.seq), &e).into()),
@@ -316,11 +366,24 @@ impl Tab {
             fps,
             mime,
         };
-        Message::Binary(header.pack(&enc.bytes).into())
+        let packed = header.pack(&enc.bytes);
+        buffers.give(enc.bytes);
+        Message::Binary(packed.into())
     }
 }
 
 impl Job {
+    /// Renders on tokio's blocking pool and reports to `tx`.
+    fn spawn(self, shared: Arc<Shared>, tx: mpsc::Sender<Done>) {
+        tokio::task::spawn_blocking(move || {
+            let failed = self.done(Err("internal error: rendering this frame failed".into()));
+            // A panic must not leave the tab waiting for this frame forever.
+            let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run(&shared))).unwrap_or(failed);
+            // The tab may be gone; then nobody wants the frame.
+            let _ = tx.blocking_send(done);
+        });
+    }
+
     fn done(&self, result: Result<Encoded, String>) -> Done {
         Done {
             kind: self.kind,
@@ -340,8 +403,8 @@ impl Job {
         let result = result.and_then(|image| {
             let t1 = Instant::now();
             let bytes = match self.kind {
-                Kind::Frame(_) => encode::jpeg(&image, self.background, self.jpeg_quality)?,
-                Kind::Still => encode::png(&image, self.background)?,
+                Kind::Frame(_) => encode::jpeg(&image, self.background, self.jpeg_quality, &shared.buffers)?,
+                Kind::Still => encode::png(&image, self.background, &shared.buffers)?,
             };
             Ok(Encoded {
                 bytes,

@@ -1,12 +1,14 @@
 //! The viewer over real sockets: HTTP routes, and WebSocket sessions driven
 //! by a tokio-tungstenite client (frames, errors, coalescing, refinement,
-//! stills, several clients at once).
+//! stills, several clients at once); timeouts, caps, host checks and the
+//! access token, on raw sockets where a client must misbehave.
 
 use std::net::SocketAddr;
 use std::time::Duration;
 
 use brickcast_core::phantom::phantom;
-use brickcast_server::{Source, Viewer, ViewerConfig};
+use brickcast_server::encode::Buffers;
+use brickcast_server::{Access, Limits, Source, Token, Viewer, ViewerConfig};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
@@ -21,21 +23,34 @@ const WAIT: Duration = Duration::from_secs(20);
 
 /// A viewer of a small phantom on an ephemeral loopback port.
 async fn start(target_fps: f64) -> SocketAddr {
+    let config = ViewerConfig {
+        target_fps,
+        ..Default::default()
+    };
+    start_with(config, Access::Open).await.0
+}
+
+/// Like [`start`], with its configuration and access; the viewer is kept
+/// for a look at its buffers.
+async fn start_with(config: ViewerConfig, access: Access) -> (SocketAddr, Viewer) {
     let volume = phantom([48, 48, 48]).unwrap();
     let source = Source {
         name: "phantom".into(),
         modality: Some("CT".into()),
         description: None,
     };
-    let config = ViewerConfig {
-        target_fps,
-        ..Default::default()
-    };
-    let viewer = Viewer::new(&volume, source, config).unwrap();
+    let viewer = Viewer::new(&volume, source, config).unwrap().with_access(access);
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
     let addr = listener.local_addr().unwrap();
-    tokio::spawn(viewer.run(listener, std::future::pending()));
-    addr
+    tokio::spawn(viewer.clone().run(listener, std::future::pending()));
+    (addr, viewer)
+}
+
+fn limits(l: Limits) -> ViewerConfig {
+    ViewerConfig {
+        limits: l,
+        ..Default::default()
+    }
 }
 
 async fn connect(addr: SocketAddr) -> Ws {
@@ -105,15 +120,34 @@ async fn quiet(ws: &mut Ws, ms: u64) -> bool {
 
 /// A raw HTTP/1.1 GET: status and body.
 async fn get(addr: SocketAddr, path: &str, host: &str) -> (u16, String) {
+    let (status, _, body) = raw(addr, &format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n")).await;
+    (status, body)
+}
+
+/// Sends `request` as is: status, head and body of the answer.
+async fn raw(addr: SocketAddr, request: &str) -> (u16, String, String) {
     let mut s = TcpStream::connect(addr).await.unwrap();
-    let req = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n");
-    s.write_all(req.as_bytes()).await.unwrap();
+    s.write_all(request.as_bytes()).await.unwrap();
     let mut out = Vec::new();
-    s.read_to_end(&mut out).await.unwrap();
+    tokio::time::timeout(WAIT, s.read_to_end(&mut out))
+        .await
+        .expect("answer in time")
+        .unwrap();
     let text = String::from_utf8_lossy(&out).to_string();
     let status = text.split(' ').nth(1).unwrap().parse().unwrap();
-    let body = text.split_once("\r\n\r\n").map(|(_, b)| b.to_string()).unwrap_or_default();
-    (status, body)
+    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    (status, head.to_string(), body.to_string())
+}
+
+/// Reads until the server closes `s`; when that was, since `t`.
+async fn until_closed(s: &mut TcpStream, t: std::time::Instant) -> Duration {
+    let mut buf = [0u8; 4096];
+    loop {
+        match tokio::time::timeout(WAIT, s.read(&mut buf)).await.expect("closed in time") {
+            Ok(0) | Err(_) => return t.elapsed(),
+            Ok(_) => {}
+        }
+    }
 }
 
 fn is_jpeg(b: &[u8]) -> bool {
@@ -409,4 +443,193 @@ async fn another_sites_page_cannot_open_the_websocket() {
     let mut req = format!("ws://{addr}/ws").into_client_request().unwrap();
     req.headers_mut().insert("origin", format!("http://{addr}").parse().unwrap());
     assert!(tokio_tungstenite::connect_async(req).await.is_ok());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_slow_header_socket_and_a_silent_one_are_dropped_after_the_header_timeout() {
+    let header_timeout = Duration::from_millis(600);
+    let (addr, _) = start_with(
+        limits(Limits {
+            header_timeout,
+            ..Default::default()
+        }),
+        Access::Open,
+    )
+    .await;
+    let t = std::time::Instant::now();
+    let mut slow = TcpStream::connect(addr).await.unwrap();
+    slow.write_all(b"GET / HTTP/1.1\r\nHost: 127.").await.unwrap();
+    let mut silent = TcpStream::connect(addr).await.unwrap();
+    for s in [&mut slow, &mut silent] {
+        let took = until_closed(s, t).await;
+        assert!(took >= header_timeout / 2 && took < 5 * header_timeout, "{took:?}");
+    }
+    // A keep-alive connection idle after its answer goes the same way.
+    let mut idle = TcpStream::connect(addr).await.unwrap();
+    idle.write_all(format!("GET /api/info HTTP/1.1\r\nHost: {addr}\r\n\r\n").as_bytes())
+        .await
+        .unwrap();
+    let took = until_closed(&mut idle, std::time::Instant::now()).await;
+    assert!(took < 5 * header_timeout, "{took:?}");
+    assert_eq!(get(addr, "/", &addr.to_string()).await.0, 200);
+}
+
+/// A WebSocket handshake on a raw socket that will answer nothing after it.
+async fn mute_websocket(addr: SocketAddr) -> TcpStream {
+    let mut s = TcpStream::connect(addr).await.unwrap();
+    let req = format!(
+        "GET /ws HTTP/1.1\r\nHost: {addr}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n\
+         Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
+    );
+    s.write_all(req.as_bytes()).await.unwrap();
+    let mut head = [0u8; 12];
+    s.read_exact(&mut head).await.unwrap();
+    assert_eq!(&head, b"HTTP/1.1 101");
+    s
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_idle_websocket_that_answers_no_ping_is_dropped_and_a_live_one_stays() {
+    let idle_timeout = Duration::from_millis(900);
+    let (addr, _) = start_with(
+        limits(Limits {
+            idle_timeout,
+            ..Default::default()
+        }),
+        Access::Open,
+    )
+    .await;
+    let mut live = connect(addr).await;
+    let t = std::time::Instant::now();
+    let mut mute = mute_websocket(addr).await;
+    let mute = tokio::spawn(async move { until_closed(&mut mute, t).await });
+    // tungstenite answers pings while it reads, as browsers do.
+    let until = tokio::time::Instant::now() + 3 * idle_timeout;
+    let mut pings = 0;
+    while let Ok(msg) = tokio::time::timeout_at(until, live.next()).await {
+        match msg {
+            Some(Ok(Message::Ping(_))) => pings += 1,
+            other => panic!("the live tab got {other:?}"),
+        }
+    }
+    assert!(pings >= 3, "{pings} pings");
+    let took = mute.await.unwrap();
+    assert!(took >= idle_timeout && took < 4 * idle_timeout, "{took:?}");
+    send(&mut live, json!({"type": "update", "size": [32, 32]})).await;
+    assert_eq!(full_image(&mut live).await.0["width"], 32);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn connections_over_the_cap_get_503_and_tabs_over_theirs_a_close_reason() {
+    let cap = Limits {
+        max_connections: 3,
+        max_tabs: 1,
+        ..Default::default()
+    };
+    let (addr, _) = start_with(limits(cap), Access::Open).await;
+    let mut tab = connect(addr).await;
+    // A second tab: the socket is served, but the WebSocket is closed with 1013.
+    let mut second = connect(addr).await;
+    match second.next().await {
+        Some(Ok(Message::Close(Some(c)))) => {
+            assert_eq!(u16::from(c.code), 1013);
+            assert!(c.reason.contains("limit of 1 tabs"), "{}", c.reason);
+        }
+        other => panic!("expected a close frame, got {other:?}"),
+    }
+    drop(second);
+    let _held: Vec<TcpStream> = vec![TcpStream::connect(addr).await.unwrap(), TcpStream::connect(addr).await.unwrap()];
+    let (status, head, body) = raw(addr, &format!("GET / HTTP/1.1\r\nHost: {addr}\r\n\r\n")).await;
+    assert_eq!(status, 503, "{head}");
+    assert!(head.to_ascii_lowercase().contains("retry-after"), "{head}");
+    assert!(body.contains("limit of 3 connections"), "{body}");
+    // The tab keeps working under the cap; a place freed is served again.
+    send(&mut tab, json!({"type": "update", "size": [32, 32]})).await;
+    assert_eq!(full_image(&mut tab).await.0["width"], 32);
+    drop(tab);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(get(addr, "/", &addr.to_string()).await.0, 200);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn two_host_headers_or_an_absolute_uri_naming_a_foreign_host_are_refused() {
+    let addr = start(20.0).await;
+    let two = format!("GET /api/info HTTP/1.1\r\nHost: {addr}\r\nHost: evil.example\r\nConnection: close\r\n\r\n");
+    let (status, _, body) = raw(addr, &two).await;
+    assert_eq!(status, 400, "{body}");
+    let foreign = format!("GET http://evil.example/api/info HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
+    let (status, _, body) = raw(addr, &foreign).await;
+    assert_eq!(status, 400, "{body}");
+    assert!(body.contains("another host"), "{body}");
+    // The absolute form naming this server is fine.
+    let own = format!("GET http://{addr}/api/info HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
+    assert_eq!(raw(addr, &own).await.0, 200);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_token_is_required_its_cookie_is_accepted_and_a_wrong_one_refused() {
+    let token = "0123456789abcdef-token";
+    let (addr, _) = start_with(ViewerConfig::default(), Access::Token(Token::new(token).unwrap())).await;
+    let host = addr.to_string();
+    for path in [
+        "/",
+        "/api/info",
+        "/app.js",
+        "/?token=wrong",
+        "/api/info?token=0123456789abcdef-toke",
+    ] {
+        let (status, body) = get(addr, path, &host).await;
+        assert_eq!(status, 403, "{path}");
+        assert!(body.contains("token"), "{body}");
+        assert!(!body.contains(token), "{body}");
+    }
+    // The first visit: the cookie is set and the token leaves the address bar.
+    let (status, head, _) = raw(
+        addr,
+        &format!("GET /?token={token} HTTP/1.1\r\nHost: {host}\r\nConnection: close\r\n\r\n"),
+    )
+    .await;
+    assert_eq!(status, 303, "{head}");
+    let cookie_line = head
+        .lines()
+        .find(|l| l.to_ascii_lowercase().starts_with("set-cookie:"))
+        .expect("a cookie");
+    assert!(
+        cookie_line.contains("HttpOnly") && cookie_line.contains("SameSite=Strict"),
+        "{cookie_line}"
+    );
+    let cookie = cookie_line.split_once(':').unwrap().1.split(';').next().unwrap().trim().to_string();
+    assert_eq!(cookie, format!("brickcast-token-{}={token}", addr.port()));
+    let with_cookie = |path: &str| format!("GET {path} HTTP/1.1\r\nHost: {host}\r\nCookie: {cookie}\r\nConnection: close\r\n\r\n");
+    assert_eq!(raw(addr, &with_cookie("/")).await.0, 200);
+    assert_eq!(raw(addr, &with_cookie("/api/info")).await.0, 200);
+    let wrong = with_cookie("/api/info").replace(token, "0123456789abcdef-tokem");
+    assert_eq!(raw(addr, &wrong).await.0, 403);
+    // The WebSocket: refused without, served with the cookie (as the page sends it).
+    assert!(tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.is_err());
+    let mut req = format!("ws://{addr}/ws").into_client_request().unwrap();
+    req.headers_mut().insert("cookie", cookie.parse().unwrap());
+    let mut ws = tokio_tungstenite::connect_async(req).await.unwrap().0;
+    send(&mut ws, json!({"type": "update", "size": [32, 32]})).await;
+    assert_eq!(full_image(&mut ws).await.0["width"], 32);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn buffers_of_a_burst_of_4096_stills_are_handed_back() {
+    let (addr, viewer) = start_with(ViewerConfig::default(), Access::Open).await;
+    let mut ws = connect(addr).await;
+    send(&mut ws, json!({"type": "update", "size": [256, 256]})).await;
+    full_image(&mut ws).await;
+    // Frames of a drag reuse their buffers.
+    let kept = viewer.kept_buffer_bytes();
+    assert!(kept >= 256 * 256 * 3, "{kept}");
+    for seq in 1..=2 {
+        send(&mut ws, json!({"type": "still", "seq": seq, "size": [4096, 4096]})).await;
+        let (h, png) = image(&mut ws).await;
+        assert_eq!((h["type"].as_str(), h["width"].as_u64()), (Some("still"), Some(4096)));
+        assert!(png.starts_with(b"\x89PNG"));
+    }
+    let kept = viewer.kept_buffer_bytes();
+    assert!(kept <= Buffers::MAX_KEPT * Buffers::MAX_KEPT_CAPACITY, "{kept}");
+    assert!(kept < 4096 * 4096 * 3, "a still's buffer was kept: {kept} bytes");
 }
