@@ -335,6 +335,8 @@ fn write_phantom(a: PhantomArgs) -> Result<()> {
 
 /// `brickcast view`: load, then hand over to brickcast-server.
 fn view(a: ViewerArgs) -> Result<()> {
+    // A bad token is an error before a large volume loads.
+    let access = view_access(&a)?;
     let (volume, info) = load_input(&a.input)?;
     let name = match &a.input.input {
         Some(p) => p.file_name().unwrap_or(p.as_os_str()).to_string_lossy().into_owned(),
@@ -353,7 +355,7 @@ fn view(a: ViewerArgs) -> Result<()> {
             jpeg_quality: a.jpeg_quality,
             ..Default::default()
         },
-        access: view_access(&a)?,
+        access,
     };
     Ok(brickcast_server::serve(volume, source, &opts)?)
 }

@@ -289,3 +289,74 @@ fn bench_json_has_the_promised_fields() {
     }
     assert!(j["samples_per_s"].as_f64().unwrap() > 0.0);
 }
+
+/// `brickcast view ARGS` until it prints its URL: the child, the URL, and
+/// what it wrote to stderr by then (its warnings come right after the URL).
+fn view_url(args: &[&str], env: &[(&str, &str)]) -> (std::process::Child, String) {
+    use std::io::BufRead;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_brickcast"))
+        .args(["view", "--no-browser", "--port", "0", "--phantom-size", "16,16,16"])
+        .args(args)
+        .env_remove("BRICKCAST_TOKEN")
+        .envs(env.iter().copied())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run brickcast view");
+    let mut line = String::new();
+    std::io::BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let url = line.split_whitespace().nth(2).expect("a URL").to_string();
+    (child, url)
+}
+
+/// Status of `GET path` on the viewer at `url`.
+fn status_of(url: &str, path: &str) -> u16 {
+    use std::io::{Read, Write};
+    let port = url.rsplit_once(':').unwrap().1.split('/').next().unwrap();
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port.parse::<u16>().unwrap())).unwrap();
+    write!(s, "GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nConnection: close\r\n\r\n").unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).unwrap();
+    out.split(' ').nth(1).unwrap().parse().unwrap()
+}
+
+fn stop(mut child: std::process::Child) -> String {
+    use std::io::Read;
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let mut e = String::new();
+    child.stderr.take().unwrap().read_to_string(&mut e).unwrap();
+    e
+}
+
+#[test]
+fn view_off_loopback_requires_a_token_printed_once_in_the_url() {
+    let (child, url) = view_url(&["--host", "0.0.0.0"], &[]);
+    let token = url.split_once("/?token=").expect("a token in the URL").1.to_string();
+    assert!(token.len() == 48 && token.bytes().all(|b| b.is_ascii_hexdigit()), "{url}");
+    assert_eq!(status_of(&url, "/api/info"), 403);
+    assert_eq!(status_of(&url, &format!("/?token={token}")), 303);
+    let e = stop(child);
+    assert!(!e.contains(&token), "the token was printed again: {e}");
+
+    // From a file (not on the command line); --token warns; --no-token warns louder.
+    let file = tmp("token");
+    std::fs::write(&file, "from-a-file-0123456789\n").unwrap();
+    let (child, url) = view_url(&["--host", "0.0.0.0", "--token-file", file.to_str().unwrap()], &[]);
+    assert!(url.ends_with("/?token=from-a-file-0123456789"), "{url}");
+    stop(child);
+    let (child, url) = view_url(&["--host", "0.0.0.0"], &[("BRICKCAST_TOKEN", "from-the-env-0123")]);
+    assert!(url.ends_with("/?token=from-the-env-0123"), "{url}");
+    stop(child);
+    let (child, _) = view_url(&["--host", "0.0.0.0", "--token", "on-the-command-line"], &[]);
+    assert!(stop(child).contains("visible to other users"));
+    let (child, url) = view_url(&["--host", "0.0.0.0", "--no-token"], &[]);
+    assert!(!url.contains("token="), "{url}");
+    assert_eq!(status_of(&url, "/api/info"), 200);
+    assert!(stop(child).contains("WITHOUT A TOKEN"));
+    // On loopback no token is needed.
+    let (child, url) = view_url(&[], &[]);
+    assert_eq!(status_of(&url, "/api/info"), 200);
+    stop(child);
+    assert_clean_error(&brickcast(&["view", "--token", "a b", "--no-browser", "--port", "0"]), &["token"]);
+}

@@ -117,6 +117,8 @@ pub enum Error {
     Bind { addr: SocketAddr, source: std::io::Error },
     #[error("jpeg quality {0} is invalid: it must be in 1..=100")]
     BadJpegQuality(u8),
+    #[error("viewer limits are invalid: {0}")]
+    BadLimits(&'static str),
     #[error(transparent)]
     Parallelism(#[from] ParallelError),
     #[error(transparent)]
@@ -221,6 +223,7 @@ impl Page {
         if !(1..=100).contains(&config.jpeg_quality) {
             return Err(Error::BadJpegQuality(config.jpeg_quality));
         }
+        config.limits.check().map_err(Error::BadLimits)?;
         let info = info::Info::new(volume, source, config.jpeg_quality, config.target_fps, config.parallelism.workers());
         Ok(Page {
             default_tf: presets::preset(info.default_preset, volume.value_range()).expect("built-in presets are valid"),
@@ -410,6 +413,18 @@ mod tests {
                 ViewerConfig { jpeg_quality: 0, ..config }
             ),
             Err(Error::BadJpegQuality(0))
+        ));
+        let no_tabs = Limits {
+            max_tabs: 0,
+            ..config.limits
+        };
+        assert!(matches!(
+            Viewer::new(
+                &brickcast_core::phantom::phantom([8, 8, 8]).unwrap(),
+                source(),
+                ViewerConfig { limits: no_tabs, ..config }
+            ),
+            Err(Error::BadLimits(_))
         ));
     }
 }

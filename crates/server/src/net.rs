@@ -57,6 +57,19 @@ impl Default for Limits {
     }
 }
 
+impl Limits {
+    /// Zero would refuse everything (or, for the idle timeout, ping without pause).
+    pub fn check(&self) -> Result<(), &'static str> {
+        if self.header_timeout.is_zero() || self.idle_timeout < Duration::from_millis(3) {
+            return Err("the header and idle timeouts must be positive");
+        }
+        if self.max_connections == 0 || self.max_tabs == 0 {
+            return Err("at least one connection and one tab must be allowed");
+        }
+        Ok(())
+    }
+}
+
 /// Serves `app` on `listener` until `shutdown` completes.
 pub(crate) async fn serve(listener: TcpListener, app: Router, limits: Limits, shutdown: impl Future<Output = ()>) {
     let served = Arc::new(Semaphore::new(limits.max_connections));
