@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use brickcast_core::phantom::phantom;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::{reference, BrickShape, RenderSettings, TransferFunction, Volume};
