@@ -1,9 +1,16 @@
-//! Atomic file writes: write a temporary file beside the target, flush and
+//! Safe file writes: write a temporary file beside the target, flush and
 //! fsync it, then rename it over the target.
 //!
 //! Invariant: a reader of `path` sees either the old file or the complete new
 //! one, never a prefix. On any failure (including a panic inside the writer
 //! closure) the temporary file is removed and `path` is left untouched.
+//!
+//! Two cases are not replaced by a rename, because replacing them would
+//! destroy something that is not the user's output: a symlink is followed
+//! and its final target is replaced (the link stays a link), and a target
+//! that exists but is not a regular file (`/dev/null`, `/dev/stdout`, a FIFO)
+//! is written through in place, as a shell redirection does. Every write
+//! error, including a full device's (`/dev/full`), is reported.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Write};
@@ -11,37 +18,77 @@ use std::path::{Path, PathBuf};
 
 use crate::error::Error;
 
-/// Writes `path` atomically: `f` fills a buffered writer on a temporary file
-/// in the same directory ([`crate::temp_path_for`]), which is then flushed,
-/// fsynced and renamed over `path`.
+/// Symlink hops followed before giving up (Linux's own limit is 40).
+const MAX_SYMLINK_HOPS: usize = 40;
+
+/// Writes `path` safely: `f` fills a buffered writer on a temporary file in
+/// the same directory as the file `path` finally names ([`crate::temp_path_for`]),
+/// which is then flushed, fsynced and renamed over it; see the module doc for
+/// symlinks and non-regular files.
 ///
 /// Errors name `path` (not the temporary name). The temporary file never
 /// outlives a failed call.
 pub fn write_atomic(path: &Path, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> Result<(), Error> {
+    let target = follow_symlinks(path).map_err(|e| Error::io(path, e))?;
+    match fs::metadata(&target) {
+        Ok(m) if m.is_dir() => Err(Error::invalid(path, "is a directory, not a file")),
+        Ok(m) if !m.is_file() => write_through(&target, f).map_err(|e| Error::io(path, e)),
+        _ => replace(&target, f).map_err(|e| Error::io(path, e)),
+    }
+}
+
+/// The path `path` finally names after following every symlink (the link
+/// itself when it dangles: the rename then creates its target).
+fn follow_symlinks(path: &Path) -> io::Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_SYMLINK_HOPS {
+        match fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let link = fs::read_link(&p)?;
+                p = match p.parent() {
+                    Some(dir) if link.is_relative() => dir.join(link),
+                    _ => link,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(io::Error::other(format!("more than {MAX_SYMLINK_HOPS} symlinks to follow")))
+}
+
+/// Writes into the existing non-regular file `target` (a device or FIFO).
+fn write_through(target: &Path, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<()> {
+    let file = OpenOptions::new().write(true).open(target)?;
+    let mut w = BufWriter::with_capacity(1 << 20, file);
+    f(&mut w)?;
+    w.flush()?;
+    let file = w.into_inner().map_err(|e| e.into_error())?;
+    match file.sync_all() {
+        // Pipes and character devices cannot be synced; that is no failure.
+        // (Linux says EINVAL, std's `InvalidInput`; others ENOTSUP, `Unsupported`.)
+        Err(e) if matches!(e.kind(), io::ErrorKind::InvalidInput | io::ErrorKind::Unsupported) => Ok(()),
+        r => r,
+    }
+}
+
+/// The temp-file-and-rename write of a regular (or new) file `target`.
+fn replace(target: &Path, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>) -> io::Result<()> {
     let mut tmp = TempFile {
-        path: crate::temp_path_for(path),
+        path: crate::temp_path_for(target),
         renamed: false,
     };
-    let result = (|| {
-        let file = OpenOptions::new().write(true).create(true).truncate(true).open(&tmp.path)?;
-        let mut w = BufWriter::with_capacity(1 << 20, file);
-        f(&mut w)?;
-        w.flush()?;
-        let file = w.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        drop(file);
-        fs::rename(&tmp.path, path)
-    })();
-    match result {
-        Ok(()) => {
-            // The rename consumed the temporary name: nothing left to clean up.
-            tmp.renamed = true;
-            sync_parent_dir(path);
-            Ok(())
-        }
-        // `tmp` is dropped here, which removes the temporary file.
-        Err(e) => Err(Error::io(path, e)),
-    }
+    let file = OpenOptions::new().write(true).create(true).truncate(true).open(&tmp.path)?;
+    let mut w = BufWriter::with_capacity(1 << 20, file);
+    f(&mut w)?;
+    w.flush()?;
+    let file = w.into_inner().map_err(|e| e.into_error())?;
+    file.sync_all()?;
+    drop(file);
+    fs::rename(&tmp.path, target)?;
+    // The rename consumed the temporary name: nothing left to clean up.
+    tmp.renamed = true;
+    sync_parent_dir(target);
+    Ok(())
 }
 
 /// Removes the temporary file when dropped (error or panic paths).
@@ -133,5 +180,43 @@ mod tests {
         let p = std::env::temp_dir().join("brickcast-no-such-dir-xyz/out.bin");
         let err = write_atomic(&p, |w| w.write_all(b"x")).unwrap_err();
         assert!(err.to_string().contains("out.bin"), "{err}");
+    }
+
+    #[test]
+    #[cfg(unix)]
+    fn symlink_is_followed_and_stays_a_link() {
+        let dir = scratch("link");
+        let real = dir.join("real.png");
+        let link = dir.join("link.png");
+        fs::write(&real, b"old").unwrap();
+        std::os::unix::fs::symlink("real.png", &link).unwrap();
+        write_atomic(&link, |w| w.write_all(b"new")).unwrap();
+        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert_eq!(fs::read(&real).unwrap(), b"new");
+        fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    #[cfg(unix)]
+    fn dev_null_is_written_through_not_replaced() {
+        write_atomic(Path::new("/dev/null"), |w| w.write_all(b"x")).unwrap();
+        let m = fs::metadata("/dev/null").unwrap();
+        assert!(!m.is_file(), "/dev/null became a regular file");
+    }
+
+    #[test]
+    #[cfg(unix)]
+    fn dev_full_is_an_error() {
+        let err = write_atomic(Path::new("/dev/full"), |w| w.write_all(&[0u8; 4096])).unwrap_err();
+        assert!(err.to_string().contains("/dev/full"), "{err}");
+    }
+
+    #[test]
+    fn directory_target_is_an_error() {
+        let dir = scratch("isdir");
+        let err = write_atomic(&dir, |w| w.write_all(b"x")).unwrap_err();
+        assert!(err.to_string().contains("directory"), "{err}");
+        assert!(dir.is_dir());
+        fs::remove_dir_all(dir).unwrap();
     }
 }
