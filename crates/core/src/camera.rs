@@ -72,11 +72,11 @@ impl Default for ViewSettings {
 pub enum CameraError {
     #[error("{0} must be finite")]
     NotFinite(&'static str),
-    #[error("zoom must be in (0, 1000], got {0}")]
+    #[error("zoom must be in (0, 1000], got {0:?}")]
     BadZoom(f64),
-    #[error("view angle must be in (0, 170) degrees, got {0}")]
+    #[error("view angle must be in (0, 170) degrees, got {0:?}")]
     BadViewAngle(f64),
-    #[error("dolly must be in (0, 1000], got {0}")]
+    #[error("dolly must be in (0, 1000], got {0:?}")]
     BadDolly(f64),
     #[error("orientation must be a finite rotation matrix (orthonormal columns, determinant +1, to within 1e-3)")]
     BadOrientation,

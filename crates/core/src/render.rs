@@ -23,10 +23,10 @@ pub enum RenderError {
     #[error("image size {0}x{1} is invalid (each side 1..={MAX_IMAGE_EDGE})")]
     BadSize(usize, usize),
     #[error(
-        "sample distance {0} mm is invalid: it must be finite, > 0 and between 1/64 of the smallest spacing and the volume's diagonal"
+        "sample distance {0:?} mm is invalid: it must be finite, > 0 and between 1/64 of the smallest spacing and the volume's diagonal"
     )]
     BadSampleDistance(f64),
-    #[error("early ray termination threshold {0} is invalid: it must be in (0, 1] (1 switches it off)")]
+    #[error("early ray termination threshold {0:?} is invalid: it must be in (0, 1] (1 switches it off)")]
     BadErt(f32),
     #[error("lighting coefficients must be finite and >= 0")]
     BadLighting,

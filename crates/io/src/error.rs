@@ -58,7 +58,11 @@ impl fmt::Display for Error {
 }
 
 impl std::error::Error for Error {
+    /// None: `Display` already prints the kind and, through it, the OS error
+    /// (exposing it as the source too made every error chain, e.g. anyhow's
+    /// `{:#}`, print "No such file or directory (os error 2)" twice). Match on
+    /// [`Error::kind`] to get at the cause.
     fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        self.kind.source()
+        None
     }
 }

@@ -20,6 +20,7 @@ use brickcast_core::Volume;
 pub mod atomic;
 pub mod dicom;
 pub mod error;
+pub mod inputs;
 pub mod metaimage;
 pub mod nifti;
 mod nifti2;
@@ -27,6 +28,7 @@ pub mod nrrd;
 pub mod png_out;
 pub mod raw;
 mod stream;
+pub mod text;
 
 pub use error::{Error, ErrorKind};
 pub use raw::{DType, Endian, RawOptions};
@@ -70,6 +72,7 @@ pub struct LoadOptions {
 /// or a directory (DICOM series).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     if let Some(raw) = &opts.raw {
+        single_volume(path, opts)?;
         return raw::load(path, raw);
     }
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
@@ -78,6 +81,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     }
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") || nrrd::has_magic(path) {
+        single_volume(path, opts)?;
         return nrrd::load(path);
     }
     if name.ends_with(".raw") {
@@ -99,6 +103,18 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         return dicom::load_file(path, opts);
     }
     Err(Error::new(path, ErrorKind::Unsupported(format!("unknown file type '{name}'"))))
+}
+
+/// Formats that hold one 3D volume: `--frame` above 0 asks for what is not
+/// there, and is refused rather than ignored.
+fn single_volume(path: &Path, opts: &LoadOptions) -> Result<(), Error> {
+    match opts.frame {
+        Some(f) if f > 0 => Err(Error::invalid(
+            path,
+            format!("frame {f} requested, but the file holds a single volume (frame 0)"),
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// A path next to `path` for writing before the rename.

@@ -32,7 +32,7 @@ pub enum TransferError {
     Empty(&'static str),
     #[error("{what} point {index}: {problem}")]
     BadPoint { what: &'static str, index: usize, problem: String },
-    #[error("unit_distance must be finite and > 0, got {0}")]
+    #[error("unit_distance must be finite and > 0, got {0:?}")]
     BadUnitDistance(f64),
     #[error("invalid transfer-function JSON: {0}")]
     Json(String),
