@@ -223,9 +223,12 @@ pub struct RenderArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub view: ViewArgs,
-    /// Output PNG.
+    /// Output PNG. Never an input file; a symlink is followed, a device (/dev/null) written through.
     #[arg(short, long, value_name = "OUT.png", default_value = "brickcast.png")]
     pub output: PathBuf,
+    /// Write the output even when its name does not end in .png.
+    #[arg(long)]
+    pub force: bool,
     /// Print every sample of the ray through pixel X,Y (0,0 = top left).
     #[arg(long, value_name = "X,Y", value_parser = parse_pixel)]
     pub debug_pixel: Option<(usize, usize)>,
@@ -284,6 +287,9 @@ pub struct PhantomArgs {
     /// Output NRRD file.
     #[arg(short, long, value_name = "FILE.nrrd")]
     pub output: PathBuf,
+    /// Write the output even when its name does not end in .nrrd.
+    #[arg(long)]
+    pub force: bool,
     /// Phantom dimensions.
     #[arg(long, value_name = "X,Y,Z", default_value = "256,256,256", value_parser = parse_dims)]
     pub size: [usize; 3],

@@ -32,6 +32,12 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
         if a.raw_dims.is_some() || a.raw_type.is_some() {
             bail!("--raw-dims/--raw-type need an input file");
         }
+        if a.frame.is_some_and(|f| f > 0) {
+            bail!(
+                "--frame {}: the built-in phantom is a single volume (frame 0)",
+                a.frame.unwrap_or(0)
+            );
+        }
         let v = phantom(a.phantom_size).context("building the phantom")?;
         let info = SourceInfo {
             format: "phantom".into(),
@@ -74,7 +80,7 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
 /// The transfer function the flags ask for (default `ct-bone` for CT-like data, `mr-default` otherwise).
 pub fn transfer_function(v: &ViewArgs, volume: &Volume, info: &SourceInfo) -> Result<TransferFunction> {
     if let Some(path) = &v.tf {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+        let text = brickcast_io::text::read_text_capped(path, brickcast_io::text::MAX_TF_BYTES)?;
         return TransferFunction::from_json(&text).with_context(|| format!("{}", path.display()));
     }
     let name = match &v.preset {
@@ -178,6 +184,7 @@ pub fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {
 }
 
 fn render(a: RenderArgs) -> Result<()> {
+    crate::output::check_output(&a.output, a.input.input.as_deref(), "png", a.force)?;
     let t0 = Instant::now();
     let (volume, src) = load_input(&a.input)?;
     let tf = transfer_function(&a.view, &volume, &src)?;
@@ -326,6 +333,7 @@ fn info(a: InfoArgs) -> Result<()> {
 }
 
 fn write_phantom(a: PhantomArgs) -> Result<()> {
+    crate::output::check_output(&a.output, None, "nrrd", a.force)?;
     let t = Instant::now();
     let v = phantom(a.size)?;
     brickcast_io::nrrd::write(&a.output, &v)?;

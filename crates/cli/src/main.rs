@@ -6,13 +6,32 @@
 mod args;
 mod bench;
 mod commands;
+mod output;
 
 use clap::Parser;
 
 fn main() {
     let cli = args::Cli::parse();
+    // `brickcast info x | head -3`: end quietly when the reader goes away, as
+    // Unix tools do, instead of panicking in `println!`. The viewer keeps
+    // Rust's default (SIGPIPE ignored): a closed socket is an error there.
+    if !matches!(cli.command, args::Command::View(_)) {
+        default_sigpipe();
+    }
     if let Err(e) = commands::run(cli) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }
 }
+
+#[cfg(unix)]
+fn default_sigpipe() {
+    // SAFETY: called once on the main thread before any other thread exists;
+    // SIG_DFL is a valid disposition for SIGPIPE and no handler is installed.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn default_sigpipe() {}

@@ -289,3 +289,155 @@ fn bench_json_has_the_promised_fields() {
     }
     assert!(j["samples_per_s"].as_f64().unwrap() > 0.0);
 }
+
+// ---- issue 14: never lose a user's file, never abort ----
+
+/// A small phantom NRRD to use as an input.
+fn small_input(name: &str) -> PathBuf {
+    let p = tmp(name);
+    let o = brickcast(&["phantom", "--size", "8,8,8", "-o", p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    p
+}
+
+#[test]
+fn output_equal_to_the_input_is_refused_and_the_input_kept() {
+    let input = small_input("keep-me.nrrd");
+    let before = std::fs::read(&input).unwrap();
+    let i = input.to_str().unwrap();
+    for force in [false, true] {
+        let mut args = vec!["render", i, "--size", "8x8", "-o", i];
+        if force {
+            args.push("--force");
+        }
+        assert_clean_error(&brickcast(&args), &["would overwrite the input"]);
+    }
+    // The same file through a symlink and a hard link.
+    let (sym, hard) = (tmp("keep-me-sym.png"), tmp("keep-me-hard.png"));
+    let _ = std::fs::remove_file(&sym);
+    let _ = std::fs::remove_file(&hard);
+    std::os::unix::fs::symlink(&input, &sym).unwrap();
+    std::fs::hard_link(&input, &hard).unwrap();
+    for o in [&sym, &hard] {
+        assert_clean_error(
+            &brickcast(&["render", i, "--size", "8x8", "-o", o.to_str().unwrap()]),
+            &["would overwrite the input"],
+        );
+    }
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+}
+
+#[test]
+fn output_over_a_detached_data_file_or_into_a_dicom_folder_is_refused() {
+    let raw = tmp("detached.raw");
+    std::fs::write(&raw, [0u8; 16]).unwrap();
+    let nhdr = tmp("detached.nhdr");
+    std::fs::write(
+        &nhdr,
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 4\nencoding: raw\ndata file: detached.raw\n",
+    )
+    .unwrap();
+    let o = brickcast(&["render", nhdr.to_str().unwrap(), "-o", raw.to_str().unwrap(), "--force"]);
+    assert_clean_error(&o, &["would overwrite the input", "detached.raw"]);
+    assert_eq!(std::fs::read(&raw).unwrap(), [0u8; 16]);
+    let dir = tmp("dicom-folder");
+    std::fs::create_dir_all(&dir).unwrap();
+    let slice = dir.join("IM0001");
+    std::fs::write(&slice, b"not really DICOM").unwrap();
+    let o = brickcast(&["render", dir.to_str().unwrap(), "-o", slice.to_str().unwrap(), "--force"]);
+    assert_clean_error(&o, &["would overwrite the input"]);
+}
+
+#[test]
+fn output_whose_extension_is_not_png_needs_force() {
+    let out = tmp("not-an-image.nrrd");
+    let o = out.to_str().unwrap();
+    assert_clean_error(
+        &brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", o]),
+        &["--force", ".png"],
+    );
+    assert!(!out.exists());
+    let ok = brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", o, "--force"]);
+    assert!(ok.status.success(), "{}", stderr(&ok));
+    assert_eq!(&std::fs::read(&out).unwrap()[1..4], b"PNG");
+}
+
+#[test]
+fn output_symlink_is_followed_and_devices_are_written_through() {
+    let (real, link) = (tmp("real-target.png"), tmp("the-link.png"));
+    std::fs::write(&real, b"old").unwrap();
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    let o = brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", link.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    assert_eq!(&std::fs::read(&real).unwrap()[1..4], b"PNG");
+    let o = brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", "/dev/null"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!std::fs::metadata("/dev/null").unwrap().is_file());
+    let o = brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", "/dev/full"]);
+    assert_clean_error(&o, &["/dev/full", "no space"]);
+}
+
+#[test]
+fn tf_from_dev_zero_is_refused_at_once() {
+    let t = std::time::Instant::now();
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "8,8,8",
+        "--size",
+        "8x8",
+        "--tf",
+        "/dev/zero",
+        "-o",
+        tmp("z.png").to_str().unwrap(),
+    ]);
+    assert_clean_error(&o, &["/dev/zero", "limit"]);
+    assert!(t.elapsed().as_secs() < 20, "took {:?}", t.elapsed());
+}
+
+#[test]
+fn info_into_a_closed_pipe_exits_quietly() {
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_brickcast"))
+        .args(["info", "--phantom-size", "64,64,64"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The reader goes away before the phantom is built and anything printed.
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert!(!e.contains("panicked") && !e.contains("Broken pipe"), "{e}");
+}
+
+#[test]
+fn frame_beyond_a_single_volume_is_an_error() {
+    let input = small_input("one-frame.nrrd");
+    assert_clean_error(
+        &brickcast(&["info", input.to_str().unwrap(), "--frame", "3"]),
+        &["frame 3", "single volume"],
+    );
+    assert_clean_error(&brickcast(&["info", "--phantom-size", "8,8,8", "--frame", "1"]), &["--frame 1"]);
+    assert!(brickcast(&["info", input.to_str().unwrap(), "--frame", "0"]).status.success());
+}
+
+#[test]
+fn errors_print_numbers_short_and_the_os_error_once() {
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "8,8,8",
+        "--zoom",
+        "1e300",
+        "-o",
+        tmp("n.png").to_str().unwrap(),
+    ]);
+    assert_clean_error(&o, &["1e300"]);
+    assert!(!stderr(&o).contains("000000000"), "{}", stderr(&o));
+    let o = brickcast(&["render", "/no/such/input.nrrd", "-o", tmp("m.png").to_str().unwrap()]);
+    assert_clean_error(&o, &["input.nrrd"]);
+    assert_eq!(stderr(&o).matches("os error 2").count(), 1, "{}", stderr(&o));
+}
