@@ -49,7 +49,7 @@ pub struct DebugSample {
 pub fn render(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings) -> Result<Image, RenderError> {
     let info = VolumeInfo::of(volume);
     let frame = Frame::new(&info, tf, settings)?;
-    let mut image = Image::new(settings.width, settings.height);
+    let mut image = Image::try_new(settings.width, settings.height)?;
     let w = settings.width;
     image.pixels.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
         for (px, out) in row.iter_mut().enumerate() {

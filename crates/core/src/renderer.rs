@@ -139,6 +139,8 @@ impl Renderer {
                 Source::Owned(v) => LinearLayout::from_volume(v),
             }),
             LayoutChoice::Bricked(shape) => {
+                // No brick larger than the padded volume (issue 14: --brick 4096 aborted).
+                let shape = shape.clamped_to(info.dims);
                 let b = match volume {
                     Source::Borrowed(v) => BrickedLayout::new(v, shape),
                     Source::Owned(v) => BrickedLayout::from_volume(v, shape),
@@ -274,6 +276,10 @@ impl Renderer {
     /// Renders one frame and counts its work.
     pub fn render_with_stats(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<(Image, FrameStats), RenderError> {
         let frame = Frame::new(&self.info, tf, settings)?;
+        // The image is allocated deep inside the traversal, infallibly; find
+        // out here, as an error, whether it can be had at all (issue 14:
+        // --size 16384x16384 aborted).
+        Image::check_allocation(settings.width, settings.height)?;
         // A poisoned lock only means another frame panicked; this one starts afresh.
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         let stats = FrameStats::default();

@@ -43,6 +43,19 @@ impl BrickShape {
         Self::new(dims.map(|d| d.max(2).next_power_of_two()))
     }
 
+    /// This shape with each edge clamped to the smallest power of two that
+    /// holds the volume's extent `dims` along that axis: a larger brick only
+    /// adds padding (`--brick 4096` on a 256³ volume asked for 128 GiB), and
+    /// the image is the same for every brick shape.
+    pub fn clamped_to(self, dims: [usize; 3]) -> Self {
+        let mut log2 = self.log2;
+        for a in 0..3 {
+            let need = dims[a].clamp(2, MAX_BRICK_EDGE).next_power_of_two().trailing_zeros();
+            log2[a] = log2[a].min(need);
+        }
+        BrickShape { log2 }
+    }
+
     #[inline]
     pub fn log2(&self) -> [u32; 3] {
         self.log2
@@ -73,6 +86,15 @@ impl std::fmt::Display for BrickShape {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn brick_larger_than_the_volume_is_clamped_to_its_padded_size() {
+        let b = BrickShape::new([4096, 16, 2]).unwrap().clamped_to([300, 100, 7]);
+        assert_eq!(b.dims(), [512, 16, 2]);
+        assert_eq!(BrickShape::DEFAULT.clamped_to([2, 2, 2]).dims(), [2, 2, 2]);
+        assert_eq!(BrickShape::DEFAULT.clamped_to([512, 512, 512]), BrickShape::DEFAULT);
+    }
+
     use super::*;
     #[test]
     fn validates_powers_of_two() {
