@@ -55,6 +55,9 @@ pub struct InputArgs {
     /// 4D input: which volume to load (0-based).
     #[arg(long, value_name = "N")]
     pub frame: Option<usize>,
+    /// Refuse an input loaded with warnings (e.g. DICOM files of the series folder that could not be read).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, Default)]
@@ -124,7 +127,7 @@ pub enum GradientArg {
 /// Everything that shapes an image (shared by `render` and `bench`).
 #[derive(Args, Debug, Clone)]
 pub struct ViewArgs {
-    /// Image size.
+    /// Image size, each side up to 16384 (the viewer allows 4096: it renders for several clients at once).
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size)]
     pub size: (usize, usize),
     /// Transfer-function preset: ct-bone, ct-skin, ct-vessels, ct-soft-tissue, ct-lung, mr-default.
@@ -167,7 +170,7 @@ pub struct ViewArgs {
     /// Sample layout of the fast renderer.
     #[arg(long, value_enum, default_value_t = LayoutArg::Bricked)]
     pub layout: LayoutArg,
-    /// Brick dimensions (powers of two): N or NxNxN.
+    /// Brick dimensions (powers of two): N or NxNxN; each clamped to the volume's extent rounded up to a power of two.
     #[arg(long, value_name = "N|NxNxN", default_value = "32", value_parser = parse_brick)]
     pub brick: [usize; 3],
     /// Which renderer: the reference raycaster (the specification) or the fast one.

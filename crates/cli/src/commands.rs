@@ -74,6 +74,12 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
     let loaded = brickcast_io::load(path, &opts);
     spinner.finish_and_clear();
     let loaded = loaded?;
+    for w in loaded.info.warnings() {
+        if a.strict {
+            bail!("{}: {} (--strict)", path.display(), w.trim_start_matches(brickcast_io::WARNING));
+        }
+        eprintln!("{w}");
+    }
     Ok((loaded.volume, loaded.info))
 }
 
@@ -205,8 +211,7 @@ fn render(a: RenderArgs) -> Result<()> {
     };
     let render_s = t1.elapsed().as_secs_f64();
     let bg = a.view.background.map(|c| c as f32);
-    let rgba = image.to_rgba8(bg);
-    let rgb: Vec<u8> = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let rgb = image.try_to_rgb8(bg)?;
     brickcast_io::png_out::write_png_rgb8(&a.output, image.width as u32, image.height as u32, &rgb)?;
     eprintln!(
         "wrote {} ({}x{}) — load {:.2} s, render {:.3} s",
@@ -226,7 +231,7 @@ fn debug_pixel(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings
     let frame = brickcast_core::render::Frame::new(&VolumeInfo::of(volume), tf, settings)?;
     let mut samples = Vec::new();
     let rgba = reference::render_pixel(volume, &frame, x, y, Some(&mut samples));
-    let shape = BrickShape::new(v.brick)?;
+    let shape = BrickShape::new(v.brick)?.clamped_to(volume.dims());
     let layout = brickcast_core::volume::BrickedLayout::new(volume, shape);
     println!("pixel {x},{y}: {} samples, final premultiplied RGBA {:?}", samples.len(), rgba);
     println!(
@@ -348,10 +353,12 @@ fn view(a: ViewerArgs) -> Result<()> {
         Some(p) => p.file_name().unwrap_or(p.as_os_str()).to_string_lossy().into_owned(),
         None => "phantom".into(),
     };
+    let warnings = info.warnings().map(str::to_string).collect();
     let source = brickcast_server::Source {
         name,
         modality: info.modality,
         description: info.description,
+        warnings,
     };
     let opts = brickcast_server::ServeOptions {
         host: a.host,

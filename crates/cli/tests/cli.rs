@@ -441,3 +441,103 @@ fn errors_print_numbers_short_and_the_os_error_once() {
     assert_clean_error(&o, &["input.nrrd"]);
     assert_eq!(stderr(&o).matches("os error 2").count(), 1, "{}", stderr(&o));
 }
+
+#[test]
+fn brick_4096_is_clamped_to_the_volume_not_aborted() {
+    let out = tmp("big-brick.png");
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "24,20,9",
+        "--size",
+        "16x16",
+        "--brick",
+        "4096",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let same = tmp("small-brick.png");
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "24,20,9",
+        "--size",
+        "16x16",
+        "--brick",
+        "32",
+        "-o",
+        same.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read(out).unwrap(), std::fs::read(same).unwrap());
+}
+
+/// Runs brickcast with its address space limited to `mib` MiB (`ulimit -v`).
+fn brickcast_limited(mib: u64, args: &[&str]) -> Output {
+    let cmd = format!("ulimit -v {} && exec \"$0\" \"$@\"", mib << 10);
+    Command::new("sh")
+        .arg("-c")
+        .arg(cmd)
+        .arg(env!("CARGO_BIN_EXE_brickcast"))
+        .args(args)
+        .output()
+        .expect("run brickcast under ulimit")
+}
+
+#[test]
+fn image_too_large_for_memory_is_a_one_line_error_not_an_abort() {
+    let out = tmp("huge-image.png");
+    for renderer in ["fast", "reference"] {
+        let o = brickcast_limited(
+            1024,
+            &[
+                "render",
+                "--phantom-size",
+                "8,8,8",
+                "--size",
+                "16384x16384",
+                "--renderer",
+                renderer,
+                "-o",
+                out.to_str().unwrap(),
+            ],
+        );
+        assert_clean_error(&o, &["out of memory", "16384x16384"]);
+        assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn series_with_an_unreadable_slice_warns_and_strict_refuses_it() {
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/lidc-idri-0001");
+    if !src.is_dir() {
+        eprintln!("note: data/ is absent, test skipped (run scripts/fetch-sample-data.sh)");
+        return;
+    }
+    let dir = tmp("lost-slice");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut names: Vec<_> = std::fs::read_dir(&src)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".dcm"))
+        .collect();
+    names.sort();
+    for n in &names {
+        std::fs::copy(src.join(n), dir.join(n)).unwrap();
+    }
+    let mut junk = std::fs::read(dir.join(names.last().unwrap())).unwrap();
+    junk.extend([0x5a; 1001]);
+    std::fs::write(dir.join(names.last().unwrap()), junk).unwrap();
+    let d = dir.to_str().unwrap();
+    let o = brickcast(&["info", d]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning:") && stderr(&o).contains("missing slices"),
+        "{}",
+        stderr(&o)
+    );
+    assert_clean_error(&brickcast(&["info", d, "--strict"]), &["missing slices", "--strict"]);
+}

@@ -50,6 +50,18 @@ pub struct SourceInfo {
     pub notes: Vec<String>,
 }
 
+/// Start of a note that must not pass unseen (the CLI prints it on stderr,
+/// the viewer in /api/info, and `--strict` refuses the input): data that may
+/// be missing, such as DICOM files of the folder that could not be read.
+pub const WARNING: &str = "warning: ";
+
+impl SourceInfo {
+    /// The notes that are warnings ([`WARNING`]).
+    pub fn warnings(&self) -> impl Iterator<Item = &str> {
+        self.notes.iter().map(String::as_str).filter(|n| n.starts_with(WARNING))
+    }
+}
+
 /// A loaded volume and what was learnt on the way.
 #[derive(Clone, Debug)]
 pub struct Loaded {

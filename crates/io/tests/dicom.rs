@@ -1032,3 +1032,72 @@ fn compressed_frames_larger_than_their_coding_allows_are_truncated() {
     let e = load(&dir).unwrap_err().to_string();
     assert!(!e.contains("need at least"), "{e}");
 }
+
+/// Appends `bytes` to the file at `p`.
+fn append(p: &Path, bytes: &[u8]) {
+    use std::io::Write;
+    fs::OpenOptions::new().append(true).open(p).unwrap().write_all(bytes).unwrap();
+}
+
+#[test]
+fn trailing_padding_after_the_data_set_is_read_not_a_lost_slice() {
+    let Some(data) = data_dir() else { return };
+    let src = data.join("lidc-idri-0001");
+    let reference = load(&src).unwrap();
+    let dir = scratch("padded");
+    let mut names: Vec<_> = fs::read_dir(&src)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".dcm"))
+        .collect();
+    names.sort();
+    for n in &names {
+        fs::copy(src.join(n), dir.join(n)).unwrap();
+    }
+    // Zero bytes of odd length (dicom-rs read them as elements and failed at
+    // the end), a (FFFC,FFFC) padding element that lies about its length, and
+    // padding after a last slice, where a lost slice leaves no gap.
+    append(&dir.join(&names[0]), &vec![0u8; 2_400_003]);
+    let mut fffc = b"\xfc\xff\xfc\xffOB\x00\x00\x00\xca\x9a\x3b".to_vec();
+    fffc.extend([7u8; 301]);
+    append(&dir.join(&names[1]), &fffc);
+    append(&dir.join(names.last().unwrap()), &vec![0u8; 1001]);
+    let padded = load(&dir).unwrap();
+    assert_eq!(padded.volume.dims(), reference.volume.dims());
+    assert_eq!(value_sum(&padded), value_sum(&reference));
+    assert_eq!(padded.info.warnings().count(), 0, "{:?}", padded.info.notes);
+    // Pydicom's explicit-VR CT_small: the header pass no longer calls it malformed.
+    let ct = scratch("padded-ct");
+    fs::copy(data.join("pydicom-test-files/CT_small.dcm"), ct.join("a.dcm")).unwrap();
+    append(&ct.join("a.dcm"), &[0u8; 100_001]);
+    let err = load(&ct.join("a.dcm")).unwrap_err().to_string();
+    assert!(!err.contains("malformed") && err.contains("single"), "{err}");
+    fs::remove_dir_all(dir).unwrap();
+    fs::remove_dir_all(ct).unwrap();
+}
+
+#[test]
+fn unreadable_slice_file_is_a_warning_not_silence() {
+    let Some(data) = data_dir() else { return };
+    let src = data.join("lidc-idri-0001");
+    let dir = scratch("unreadable");
+    let mut names: Vec<_> = fs::read_dir(&src)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".dcm"))
+        .collect();
+    names.sort();
+    for n in &names {
+        fs::copy(src.join(n), dir.join(n)).unwrap();
+    }
+    // The last slice with junk after it: dropped, and the stack has no gap.
+    append(&dir.join(names.last().unwrap()), &[0x5a; 1001]);
+    let l = load(&dir).unwrap();
+    assert_eq!(l.volume.dims()[2], names.len() - 1);
+    let w: Vec<&str> = l.info.warnings().collect();
+    assert_eq!(w.len(), 1, "{:?}", l.info.notes);
+    assert!(w[0].contains("missing slices"), "{w:?}");
+    fs::remove_dir_all(dir).unwrap();
+}

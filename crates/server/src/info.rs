@@ -53,6 +53,8 @@ pub struct Info {
     pub name: String,
     pub modality: Option<String>,
     pub description: Option<String>,
+    /// Warnings of the load (e.g. DICOM files skipped): the page must show them.
+    pub warnings: Vec<String>,
     pub dims: [usize; 3],
     pub spacing: [f64; 3],
     pub origin: [f64; 3],
@@ -82,6 +84,7 @@ impl Info {
             name: source.name.clone(),
             modality: source.modality.clone(),
             description: source.description.clone(),
+            warnings: source.warnings.clone(),
             dims: vi.dims,
             spacing: vi.geometry.spacing,
             origin: vi.geometry.origin,

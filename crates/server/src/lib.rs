@@ -52,6 +52,8 @@ pub struct Source {
     /// "CT", "MR", … when known (picks the default preset).
     pub modality: Option<String>,
     pub description: Option<String>,
+    /// Warnings of the load (e.g. DICOM files skipped), shown in /api/info.
+    pub warnings: Vec<String>,
 }
 
 /// How the viewer renders and streams.
@@ -374,6 +376,7 @@ mod tests {
             name: "phantom".into(),
             modality: Some("CT".into()),
             description: None,
+            warnings: vec![],
         };
         let config = ViewerConfig::default();
         let copied = Viewer::new(&volume, source(), config).unwrap();

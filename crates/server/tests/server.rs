@@ -26,6 +26,7 @@ async fn start(target_fps: f64) -> SocketAddr {
         name: "phantom".into(),
         modality: Some("CT".into()),
         description: None,
+        warnings: vec![],
     };
     let config = ViewerConfig {
         target_fps,

@@ -45,8 +45,10 @@ impl From<String> for Overrun {
 
 /// Checks the claimed lengths of every element of the DICOM file at `path`.
 /// `Ok` also for files that are not DICOM at all: dicom-object rejects those
-/// without reading any value.
-pub(crate) fn check_lengths(path: &Path) -> Result<(), Overrun> {
+/// without reading any value. `Ok(Some(end))`: the data set ends at byte
+/// `end` and trailing padding follows (see [`padding_start`]); read the file
+/// only up to there ([`open`]).
+pub(crate) fn check_lengths(path: &Path) -> Result<Option<u64>, Overrun> {
     let mut f = File::open(path).map_err(|e| e.to_string())?;
     let file_len = f.metadata().map_err(|e| e.to_string())?.len();
     let mut head = [0u8; 132];
@@ -57,14 +59,14 @@ pub(crate) fn check_lengths(path: &Path) -> Result<(), Overrun> {
     } else if n >= 4 && &head[..4] == b"DICM" {
         4
     } else {
-        return Ok(());
+        return Ok(None);
     };
     let (ts_uid, data_start) = walk_meta(&mut f, meta_start, file_len)?;
     let Some(ts) = TransferSyntaxRegistry.get(&ts_uid) else {
-        return Ok(()); // dicom-object refuses unknown syntaxes before the data set
+        return Ok(None); // dicom-object refuses unknown syntaxes before the data set
     };
     if !ts.can_decode_dataset() {
-        return Ok(());
+        return Ok(None);
     }
     f.seek(SeekFrom::Start(data_start)).map_err(|e| e.to_string())?;
     if DEFLATED.contains(&ts_uid.as_str()) {
@@ -82,9 +84,104 @@ pub(crate) fn check_lengths(path: &Path) -> Result<(), Overrun> {
             .get("1.2.840.10008.1.2.1")
             .ok_or_else(|| "explicit VR little endian is not registered".to_string())?;
         let len = inflated.len() as u64;
-        return walk_tokens(std::io::Cursor::new(inflated), explicit_le, len);
+        return walk_tokens(std::io::Cursor::new(inflated), explicit_le, len, &mut End::default()).map(|()| None);
     }
-    walk_tokens(BufReader::new(f), ts, file_len)
+    let mut end = End {
+        last: data_start,
+        padding_seen: false,
+    };
+    let walked = walk_tokens(BufReader::new(f), ts, file_len, &mut end);
+    // Trailing padding (zeros or a (FFFC,FFFC) element) after the last
+    // element: scanners and PACS exports write it, pydicom and GDCM read
+    // such files; dicom-rs fails on it ("Could not read element header").
+    let tolerable = match &walked {
+        Ok(()) => end.padding_seen,
+        Err(o) => !o.in_pixel_data,
+    };
+    if tolerable && end.last < file_len {
+        if let Some(p) = padding_start(path, end.last, file_len) {
+            return Ok(Some(p));
+        }
+    }
+    walked.map(|()| None)
+}
+
+/// Where the walk got to: the end of the last value read, and whether it
+/// stopped at an element that starts padding.
+#[derive(Default)]
+struct End {
+    last: u64,
+    padding_seen: bool,
+}
+
+/// Data Set Trailing Padding (FFFC,FFFC), PS3.10 §7.2: everything from it on
+/// is padding. Group 0000 never occurs in a stored data set: dicom-rs reads
+/// zero bytes as such elements before failing.
+fn starts_padding(tag: dicom_core::Tag) -> bool {
+    tag == dicom_core::Tag(0xFFFC, 0xFFFC) || tag.group() == 0x0000
+}
+
+/// Where trailing padding starts if the bytes of `path` from `last` (the end
+/// of the last value) are only item/sequence delimiters (8 bytes each, which
+/// close the data set) followed by either zero bytes to the end of the file
+/// or a (FFFC,FFFC) element; `None` when anything else follows.
+fn padding_start(path: &Path, last: u64, file_len: u64) -> Option<u64> {
+    const DELIMITERS: [[u8; 4]; 4] = [
+        [0xFE, 0xFF, 0x0D, 0xE0],
+        [0xFE, 0xFF, 0xDD, 0xE0],
+        [0xFF, 0xFE, 0xE0, 0x0D],
+        [0xFF, 0xFE, 0xE0, 0xDD],
+    ];
+    const PADDING_TAG: [[u8; 4]; 2] = [[0xFC, 0xFF, 0xFC, 0xFF], [0xFF, 0xFC, 0xFF, 0xFC]];
+    let mut f = BufReader::new(File::open(path).ok()?);
+    f.seek(SeekFrom::Start(last)).ok()?;
+    let mut p = last;
+    let mut head = [0u8; 8];
+    loop {
+        let n = read_up_to(&mut f, &mut head).ok()?;
+        if n == 8 && DELIMITERS.iter().any(|d| head[..4] == d[..]) && head[4..] == [0; 4] {
+            p += 8;
+            continue;
+        }
+        if n >= 4 && PADDING_TAG.iter().any(|t| head[..4] == t[..]) {
+            return Some(p);
+        }
+        if head[..n].iter().any(|&b| b != 0) {
+            return None;
+        }
+        break;
+    }
+    // The rest must be zeros, to the end of the file.
+    let mut buf = vec![0u8; 64 << 10];
+    loop {
+        match f.read(&mut buf).ok()? {
+            0 => return (p < file_len).then_some(p),
+            n if buf[..n].iter().all(|&b| b == 0) => {}
+            _ => return None,
+        }
+    }
+}
+
+/// Opens the DICOM file at `path` with `options`, reading only its first
+/// `end` bytes when trailing padding follows the data set ([`check_lengths`]).
+pub(crate) fn open(
+    options: dicom_object::OpenFileOptions,
+    path: &Path,
+    end: Option<u64>,
+) -> Result<dicom_object::DefaultDicomObject, String> {
+    match end {
+        None => options.open_file(path).map_err(|e| e.to_string()),
+        Some(end) => {
+            let file = File::open(path).map_err(|e| e.to_string())?;
+            options.from_reader(file.take(end)).map_err(|e| e.to_string())
+        }
+    }
+}
+
+/// [`check_lengths`]'s end of the data set, for a second read of a file that
+/// passed it.
+pub(crate) fn data_end(path: &Path) -> Option<u64> {
+    check_lengths(path).ok().flatten()
 }
 
 /// Largest inflated data set of a deflated file that is checked (and read).
@@ -92,7 +189,7 @@ const MAX_INFLATED: u64 = 1 << 30;
 
 /// Walks every token from the source's current position; `file_len` is the
 /// length of the whole source.
-fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, file_len: u64) -> Result<(), Overrun> {
+fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, file_len: u64, end: &mut End) -> Result<(), Overrun> {
     let mut reader = LazyDataSetReader::new_with_ts(source, ts).map_err(|e| e.to_string())?;
     let too_long = |what: &str, len: u32, at: Option<u64>, pixels: bool| -> Result<(), Overrun> {
         let left = at.map_or(file_len, |at| file_len.saturating_sub(at));
@@ -112,7 +209,19 @@ fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, f
     let malformed = |e: &dyn std::fmt::Display| format!("malformed data set: {e}");
     let mut in_pixel_sequence = false;
     while let Some(token) = reader.advance() {
-        match token.map_err(|e| malformed(&e))? {
+        let token = token.map_err(|e| malformed(&e))?;
+        if let LazyDataToken::ElementHeader(dicom_core::DataElementHeader { tag, .. })
+        | LazyDataToken::LazyValue {
+            header: dicom_core::DataElementHeader { tag, .. },
+            ..
+        } = &token
+        {
+            if starts_padding(*tag) {
+                end.padding_seen = true;
+                break;
+            }
+        }
+        match token {
             LazyDataToken::ElementHeader(h) => too_long(&format!("element {}", h.tag), h.len.0, None, h.tag == tags::PIXEL_DATA)?,
             LazyDataToken::SequenceStart { tag, len } => too_long(&format!("sequence {tag}"), len.0, None, false)?,
             LazyDataToken::PixelSequenceStart => in_pixel_sequence = true,
@@ -125,6 +234,7 @@ fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, f
                     in_pixel_data: pixels,
                     message: malformed(&e),
                 })?;
+                end.last = decoder.position();
             }
             LazyDataToken::LazyItemValue { len, decoder } => {
                 too_long("pixel data fragment", len, Some(decoder.position()), true)?;
@@ -132,6 +242,7 @@ fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, f
                     in_pixel_data: true,
                     message: malformed(&e),
                 })?;
+                end.last = decoder.position();
             }
             _ => {}
         }

@@ -76,16 +76,17 @@ fn scan_file_unshielded(path: &Path) -> Scanned {
     // Pixel data running past the end of the file is a truncated slice (an
     // error if its series is loaded); any other overrun makes the header
     // itself untrustworthy.
-    let truncated = match super::guard::check_lengths(path) {
-        Ok(()) => None,
-        Err(o) if o.in_pixel_data => Some(o.message),
+    let (truncated, data_end) = match super::guard::check_lengths(path) {
+        Ok(end) => (None, end),
+        Err(o) if o.in_pixel_data => (Some(o.message), None),
         Err(o) => return Scanned::Skipped(SkipReason::Malformed(o.message)),
     };
     // Stop before ExtendedOffsetTable (7FE0,0001), so that neither PixelData
     // nor Float/DoubleFloatPixelData (7FE0,0008/9) is read in this pass.
-    let obj = match OpenFileOptions::new().read_until(tags::EXTENDED_OFFSET_TABLE).open_file(path) {
+    let options = OpenFileOptions::new().read_until(tags::EXTENDED_OFFSET_TABLE);
+    let obj = match super::guard::open(options, path, data_end) {
         Ok(o) => o,
-        Err(e) => return Scanned::Skipped(SkipReason::NotDicom(first_line(&e.to_string()))),
+        Err(e) => return Scanned::Skipped(SkipReason::NotDicom(first_line(&e))),
     };
     let meta = obj.meta();
     let sop_class = trim(meta.media_storage_sop_class_uid());

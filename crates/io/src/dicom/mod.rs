@@ -401,6 +401,17 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
         ));
     }
     notes.extend(skipped_notes);
+    // An unreadable DICOM file may be a slice of this series: never silent.
+    let unreadable = skipped.iter().filter(|(_, why)| matches!(why, SkipReason::Malformed(_))).count();
+    if unreadable > 0 {
+        notes.insert(
+            0,
+            format!(
+                "{}{unreadable} DICOM file(s) in the folder could not be read and were skipped: the series may be missing slices",
+                crate::WARNING
+            ),
+        );
+    }
 
     let p = &first.pixel;
     let dtype = format!(

@@ -55,8 +55,7 @@ pub(crate) fn check_transfer_syntax(path: &Path, uid: &str) -> Result<(), Error>
 pub(crate) fn decode_file(path: &Path, pixel: &PixelFormat, jobs: Vec<(u32, &mut [u16])>) -> Result<Vec<RawRange>, Error> {
     check_transfer_syntax(path, &pixel.transfer_syntax)?;
     let obj = super::shielded(path, "the DICOM parser", || {
-        OpenFileOptions::new()
-            .open_file(path)
+        super::guard::open(OpenFileOptions::new(), path, super::guard::data_end(path))
             .map_err(|e| Error::invalid(path, format!("cannot read the DICOM file: {e}")))
     })?;
     let ts = TransferSyntaxRegistry
@@ -116,8 +115,7 @@ pub(crate) fn decode_file_wide(
     use dicom_core::value::{PrimitiveValue, Value};
     check_transfer_syntax(path, &pixel.transfer_syntax)?;
     let obj = super::shielded(path, "the DICOM parser", || {
-        OpenFileOptions::new()
-            .open_file(path)
+        super::guard::open(OpenFileOptions::new(), path, super::guard::data_end(path))
             .map_err(|e| Error::invalid(path, format!("cannot read the DICOM file: {e}")))
     })?;
     let big_endian = TransferSyntaxRegistry
