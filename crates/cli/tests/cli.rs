@@ -541,3 +541,26 @@ fn series_with_an_unreadable_slice_warns_and_strict_refuses_it() {
     );
     assert_clean_error(&brickcast(&["info", d, "--strict"]), &["missing slices", "--strict"]);
 }
+
+#[test]
+fn origin_or_spacing_of_1e300_is_an_error_not_an_endless_ray() {
+    // Found by tests/reliability: both rendered with an overflow panic.
+    for (name, field) in [
+        ("far-origin.nrrd", "space origin: (0,1e300,0)\nspace: LPS\n"),
+        ("wide-voxel.nrrd", "spacings: 1 1e300 2\n"),
+    ] {
+        let p = tmp(name);
+        let mut bytes = format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n{field}encoding: raw\n\n").into_bytes();
+        bytes.extend([0u8, 1, 2, 3, 4, 5, 6, 7]);
+        std::fs::write(&p, bytes).unwrap();
+        let o = brickcast(&[
+            "render",
+            p.to_str().unwrap(),
+            "--size",
+            "8x8",
+            "-o",
+            tmp("far.png").to_str().unwrap(),
+        ]);
+        assert_clean_error(&o, &[name, "1e300"]);
+    }
+}

@@ -222,7 +222,8 @@ impl RayGenerator {
             };
             return (miss, f64::INFINITY);
         }
-        let count = ((n1 - n0) as u64 + 1).min(u32::MAX as u64) as u32;
+        // Saturating: a degenerate geometry must not overflow (n1 - n0 may be huge).
+        let count = ((n1 - n0) as u64).saturating_add(1).min(u32::MAX as u64) as u32;
         let t = n0 + j;
         let first = [o[0] + t * s[0], o[1] + t * s[1], o[2] + t * s[2]];
         let ray = Ray {

@@ -78,6 +78,9 @@ fn project(b: &OrthoBasis, x: [f64; 3]) -> Option<[f64; 3]> {
     solve3(m, [x[0] - b.origin[0], x[1] - b.origin[1], x[2] - b.origin[2]])
 }
 
+/// Largest brick template, in pixels (64 MiB of `f32`).
+const MAX_TEMPLATE_PIXELS: f64 = (1u64 << 24) as f64;
+
 fn template(b: &OrthoBasis, size: [f64; 3]) -> Option<Template> {
     // Dilation: one pixel footprint per axis, plus the margin.
     let dil: [f64; 3] = std::array::from_fn(|a| b.du[a].abs() + b.dv[a].abs() + MARGIN);
@@ -92,6 +95,14 @@ fn template(b: &OrthoBasis, size: [f64; 3]) -> Option<Template> {
         amax = amax.max(p[0]);
         bmin = bmin.min(p[1]);
         bmax = bmax.max(p[1]);
+    }
+    // A brick that covers more than this many pixels (an absurd zoom or
+    // spacing) gets no template: the frame renders without entry points,
+    // which gives the same image, rather than overflowing or allocating
+    // gigabytes here.
+    let span = (amax - amin + 4.0) * (bmax - bmin + 4.0);
+    if !(span.is_finite() && span <= MAX_TEMPLATE_PIXELS) {
+        return None;
     }
     let (a0, b0) = (amin.floor() as i64 - 1, bmin.floor() as i64 - 1);
     let (w, h) = ((amax.ceil() as i64 + 2 - a0) as usize, (bmax.ceil() as i64 + 2 - b0) as usize);

@@ -30,6 +30,9 @@ pub const MAX_DIM: usize = 1 << 15;
 /// Largest total voxel count accepted (8 Gi voxels = 16 GiB of `u16`).
 pub const MAX_VOXELS: usize = 1 << 33;
 
+/// Largest origin coordinate accepted, in mm (see `Geometry::validate`).
+pub const MAX_ORIGIN_MM: f64 = 1e12;
+
 /// Errors from building or validating a volume.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum VolumeError {
@@ -41,7 +44,7 @@ pub enum VolumeError {
     LengthMismatch { dims: [usize; 3], expected: usize, got: usize },
     #[error("spacing {0:?} is invalid: each value must be finite and > 0, and not so small or large that the voxel-to-world transform cannot be inverted")]
     BadSpacing([f64; 3]),
-    #[error("origin {0:?} is not finite")]
+    #[error("origin {0:?} is not finite or beyond ±1e12 mm")]
     BadOrigin([f64; 3]),
     #[error("direction matrix is singular or not finite")]
     BadDirection,
@@ -97,10 +100,14 @@ impl Default for Geometry {
 
 impl Geometry {
     pub fn validate(&self) -> Result<(), VolumeError> {
-        if self.spacing.iter().any(|s| !s.is_finite() || *s <= 0.0) {
+        // No voxel is a million km wide either (see MAX_ORIGIN_MM).
+        if self.spacing.iter().any(|s| !s.is_finite() || *s <= 0.0 || *s > MAX_ORIGIN_MM) {
             return Err(VolumeError::BadSpacing(self.spacing));
         }
-        if self.origin.iter().any(|s| !s.is_finite()) {
+        // Beyond 1e12 mm (a million km) nothing is a patient, and the
+        // world-to-voxel transform has no precision left (an origin of 1e300
+        // made every ray infinitely long).
+        if self.origin.iter().any(|s| !s.is_finite() || s.abs() > MAX_ORIGIN_MM) {
             return Err(VolumeError::BadOrigin(self.origin));
         }
         let d = self.direction.determinant();
