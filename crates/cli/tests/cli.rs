@@ -564,3 +564,26 @@ fn origin_or_spacing_of_1e300_is_an_error_not_an_endless_ray() {
         assert_clean_error(&o, &[name, "1e300"]);
     }
 }
+
+#[test]
+fn brick_too_large_for_a_block_gradient_cache_renders_the_same_image() {
+    // 128x128x256 bricks: a block cache per worker would be 50 MiB each.
+    let (big, small) = (tmp("cache-big-brick.png"), tmp("cache-small-brick.png"));
+    for (brick, out) in [("128x128x256", &big), ("32", &small)] {
+        let o = brickcast(&[
+            "render",
+            "--phantom-size",
+            "128,128,160",
+            "--size",
+            "24x24",
+            "--gradient-cache",
+            "block",
+            "--brick",
+            brick,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(big).unwrap(), std::fs::read(small).unwrap());
+}

@@ -382,8 +382,14 @@ impl Renderer {
         let brick = layout.shape().dims();
         match frame.accel.gradient_cache {
             GradientCache::None => self.render_blocks_with(layout, order, frame, stats, skip, setup, || NoGradientCache),
-            GradientCache::Cell => self.render_blocks_with(layout, order, frame, stats, skip, setup, CellGradientCache::default),
-            GradientCache::Block => self.render_blocks_with(layout, order, frame, stats, skip, setup, || BlockGradientCache::new(brick)),
+            GradientCache::Block if block_cache_fits(brick) => {
+                self.render_blocks_with(layout, order, frame, stats, skip, setup, || BlockGradientCache::new(brick))
+            }
+            // A brick too large for a per-worker block cache (issue 14: --brick
+            // 1024 took 2.3 GB) caches per cell: the same image, bounded memory.
+            GradientCache::Cell | GradientCache::Block => {
+                self.render_blocks_with(layout, order, frame, stats, skip, setup, CellGradientCache::default)
+            }
         }
     }
 
@@ -641,4 +647,12 @@ impl PixelSink {
         // SAFETY: in bounds (checked) and exclusive by the contract.
         unsafe { self.ptr.add(i).write(v) }
     }
+}
+
+/// Largest brick, in voxels, that gets a block gradient cache per worker
+/// (128³: 25 MiB of gradients each); larger bricks cache per cell.
+const MAX_BLOCK_CACHE_VOXELS: usize = 1 << 21;
+
+fn block_cache_fits(brick: [usize; 3]) -> bool {
+    brick.iter().product::<usize>() <= MAX_BLOCK_CACHE_VOXELS
 }
