@@ -209,7 +209,12 @@ impl Renderer {
                     node_visibility: c.as_ref().map_or(0, |c| c.nodes.size_bytes()),
                     opacity_sat: c.as_ref().map_or(0, |c| c.sat.size_bytes()),
                     invisibility_cache: accel.cells.size_bytes(),
-                    gradient_cache_per_worker: BlockGradientCache::new(b.shape().dims()).size_bytes(),
+                    // Built only when it is used (see `block_cache_fits`).
+                    gradient_cache_per_worker: if block_cache_fits(b.shape().dims()) {
+                        BlockGradientCache::new(b.shape().dims()).size_bytes()
+                    } else {
+                        0
+                    },
                     block_lists: lists.size_bytes(),
                 }
             }
