@@ -21,6 +21,7 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 fn render(a: RenderArgs) -> Result<()> {
+    crate::output::check_output(&a.output, a.input.input.as_deref(), "png", a.force)?;
     let t0 = Instant::now();
     let (volume, src) = load_input(&a.input)?;
     let tf = transfer_function(&a.view, &volume, &src)?;
@@ -39,8 +40,7 @@ fn render(a: RenderArgs) -> Result<()> {
     };
     let render_s = t1.elapsed().as_secs_f64();
     let bg = a.view.background.map(|c| c as f32);
-    let rgba = image.to_rgba8(bg);
-    let rgb: Vec<u8> = rgba.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+    let rgb = image.try_to_rgb8(bg)?;
     brickcast_io::png_out::write_png_rgb8(&a.output, image.width as u32, image.height as u32, &rgb)?;
     eprintln!(
         "wrote {} ({}x{}) — load {:.2} s, render {:.3} s",
@@ -60,7 +60,7 @@ fn debug_pixel(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings
     let frame = brickcast_core::render::Frame::new(&VolumeInfo::of(volume), tf, settings)?;
     let mut samples = Vec::new();
     let rgba = reference::render_pixel(volume, &frame, x, y, Some(&mut samples));
-    let shape = BrickShape::new(v.brick)?;
+    let shape = BrickShape::new(v.brick)?.clamped_to(volume.dims());
     let layout = brickcast_core::volume::BrickedLayout::new(volume, shape);
     println!("pixel {x},{y}: {} samples, final premultiplied RGBA {:?}", samples.len(), rgba);
     println!(
@@ -167,6 +167,7 @@ fn info(a: InfoArgs) -> Result<()> {
 }
 
 fn write_phantom(a: PhantomArgs) -> Result<()> {
+    crate::output::check_output(&a.output, None, "nrrd", a.force)?;
     let t = Instant::now();
     let v = phantom(a.size)?;
     brickcast_io::nrrd::write(&a.output, &v)?;
@@ -183,10 +184,12 @@ fn view(a: ViewerArgs) -> Result<()> {
         Some(p) => p.file_name().unwrap_or(p.as_os_str()).to_string_lossy().into_owned(),
         None => "phantom".into(),
     };
+    let warnings = info.warnings().map(str::to_string).collect();
     let source = brickcast_server::Source {
         name,
         modality: info.modality,
         description: info.description,
+        warnings,
     };
     let opts = brickcast_server::ServeOptions {
         host: a.host,

@@ -25,6 +25,12 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
         if a.raw_dims.is_some() || a.raw_type.is_some() {
             bail!("--raw-dims/--raw-type need an input file");
         }
+        if a.frame.is_some_and(|f| f > 0) {
+            bail!(
+                "--frame {}: the built-in phantom is a single volume (frame 0)",
+                a.frame.unwrap_or(0)
+            );
+        }
         let v = phantom(a.phantom_size).context("building the phantom")?;
         let info = SourceInfo {
             format: "phantom".into(),
@@ -47,6 +53,12 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
     let loaded = brickcast_io::load(path, &opts);
     spinner.finish_and_clear();
     let loaded = loaded?;
+    for w in loaded.info.warnings() {
+        if a.strict {
+            bail!("{}: {} (--strict)", path.display(), w.trim_start_matches(brickcast_io::WARNING));
+        }
+        eprintln!("{w}");
+    }
     Ok((loaded.volume, loaded.info))
 }
 
@@ -72,7 +84,7 @@ fn raw_options(a: &InputArgs) -> Result<Option<RawOptions>> {
 /// default for this volume and blend mode ([`presets::default_for`]).
 pub fn transfer_function(v: &ViewArgs, volume: &Volume, info: &SourceInfo) -> Result<TransferFunction> {
     if let Some(path) = &v.tf {
-        let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+        let text = brickcast_io::text::read_text_capped(path, brickcast_io::text::MAX_TF_BYTES)?;
         return TransferFunction::from_json(&text).with_context(|| format!("{}", path.display()));
     }
     let range = volume.value_range();

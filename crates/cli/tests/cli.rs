@@ -360,3 +360,301 @@ fn view_off_loopback_requires_a_token_printed_once_in_the_url() {
     stop(child);
     assert_clean_error(&brickcast(&["view", "--token", "a b", "--no-browser", "--port", "0"]), &["token"]);
 }
+
+// ---- issue 14: never lose a user's file, never abort ----
+
+/// A small phantom NRRD to use as an input.
+fn small_input(name: &str) -> PathBuf {
+    let p = tmp(name);
+    let o = brickcast(&["phantom", "--size", "8,8,8", "-o", p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    p
+}
+
+#[test]
+fn output_equal_to_the_input_is_refused_and_the_input_kept() {
+    let input = small_input("keep-me.nrrd");
+    let before = std::fs::read(&input).unwrap();
+    let i = input.to_str().unwrap();
+    for force in [false, true] {
+        let mut args = vec!["render", i, "--size", "8x8", "-o", i];
+        if force {
+            args.push("--force");
+        }
+        assert_clean_error(&brickcast(&args), &["would overwrite the input"]);
+    }
+    // The same file through a symlink and a hard link.
+    let (sym, hard) = (tmp("keep-me-sym.png"), tmp("keep-me-hard.png"));
+    let _ = std::fs::remove_file(&sym);
+    let _ = std::fs::remove_file(&hard);
+    std::os::unix::fs::symlink(&input, &sym).unwrap();
+    std::fs::hard_link(&input, &hard).unwrap();
+    for o in [&sym, &hard] {
+        assert_clean_error(
+            &brickcast(&["render", i, "--size", "8x8", "-o", o.to_str().unwrap()]),
+            &["would overwrite the input"],
+        );
+    }
+    assert_eq!(std::fs::read(&input).unwrap(), before);
+}
+
+#[test]
+fn output_over_a_detached_data_file_or_into_a_dicom_folder_is_refused() {
+    let raw = tmp("detached.raw");
+    std::fs::write(&raw, [0u8; 16]).unwrap();
+    let nhdr = tmp("detached.nhdr");
+    std::fs::write(
+        &nhdr,
+        "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 4\nencoding: raw\ndata file: detached.raw\n",
+    )
+    .unwrap();
+    let o = brickcast(&["render", nhdr.to_str().unwrap(), "-o", raw.to_str().unwrap(), "--force"]);
+    assert_clean_error(&o, &["would overwrite the input", "detached.raw"]);
+    assert_eq!(std::fs::read(&raw).unwrap(), [0u8; 16]);
+    let dir = tmp("dicom-folder");
+    std::fs::create_dir_all(&dir).unwrap();
+    let slice = dir.join("IM0001");
+    std::fs::write(&slice, b"not really DICOM").unwrap();
+    let o = brickcast(&["render", dir.to_str().unwrap(), "-o", slice.to_str().unwrap(), "--force"]);
+    assert_clean_error(&o, &["would overwrite the input"]);
+}
+
+#[test]
+fn output_whose_extension_is_not_png_needs_force() {
+    let out = tmp("not-an-image.nrrd");
+    let o = out.to_str().unwrap();
+    assert_clean_error(
+        &brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", o]),
+        &["--force", ".png"],
+    );
+    assert!(!out.exists());
+    let ok = brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", o, "--force"]);
+    assert!(ok.status.success(), "{}", stderr(&ok));
+    assert_eq!(&std::fs::read(&out).unwrap()[1..4], b"PNG");
+}
+
+#[test]
+fn output_symlink_is_followed_and_devices_are_written_through() {
+    let (real, link) = (tmp("real-target.png"), tmp("the-link.png"));
+    std::fs::write(&real, b"old").unwrap();
+    let _ = std::fs::remove_file(&link);
+    std::os::unix::fs::symlink(&real, &link).unwrap();
+    let o = brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", link.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+    assert_eq!(&std::fs::read(&real).unwrap()[1..4], b"PNG");
+    let o = brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", "/dev/null"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!std::fs::metadata("/dev/null").unwrap().is_file());
+    let o = brickcast(&["render", "--phantom-size", "8,8,8", "--size", "8x8", "-o", "/dev/full"]);
+    assert_clean_error(&o, &["/dev/full", "no space"]);
+}
+
+#[test]
+fn tf_from_dev_zero_is_refused_at_once() {
+    let t = std::time::Instant::now();
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "8,8,8",
+        "--size",
+        "8x8",
+        "--tf",
+        "/dev/zero",
+        "-o",
+        tmp("z.png").to_str().unwrap(),
+    ]);
+    assert_clean_error(&o, &["/dev/zero", "limit"]);
+    assert!(t.elapsed().as_secs() < 20, "took {:?}", t.elapsed());
+}
+
+#[test]
+fn info_into_a_closed_pipe_exits_quietly() {
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_brickcast"))
+        .args(["info", "--phantom-size", "64,64,64"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The reader goes away before the phantom is built and anything printed.
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert!(!e.contains("panicked") && !e.contains("Broken pipe"), "{e}");
+}
+
+#[test]
+fn frame_beyond_a_single_volume_is_an_error() {
+    let input = small_input("one-frame.nrrd");
+    assert_clean_error(
+        &brickcast(&["info", input.to_str().unwrap(), "--frame", "3"]),
+        &["frame 3", "single volume"],
+    );
+    assert_clean_error(&brickcast(&["info", "--phantom-size", "8,8,8", "--frame", "1"]), &["--frame 1"]);
+    assert!(brickcast(&["info", input.to_str().unwrap(), "--frame", "0"]).status.success());
+}
+
+#[test]
+fn errors_print_numbers_short_and_the_os_error_once() {
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "8,8,8",
+        "--zoom",
+        "1e300",
+        "-o",
+        tmp("n.png").to_str().unwrap(),
+    ]);
+    assert_clean_error(&o, &["1e300"]);
+    assert!(!stderr(&o).contains("000000000"), "{}", stderr(&o));
+    let o = brickcast(&["render", "/no/such/input.nrrd", "-o", tmp("m.png").to_str().unwrap()]);
+    assert_clean_error(&o, &["input.nrrd"]);
+    assert_eq!(stderr(&o).matches("os error 2").count(), 1, "{}", stderr(&o));
+}
+
+#[test]
+fn brick_4096_is_clamped_to_the_volume_not_aborted() {
+    let out = tmp("big-brick.png");
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "24,20,9",
+        "--size",
+        "16x16",
+        "--brick",
+        "4096",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let same = tmp("small-brick.png");
+    let o = brickcast(&[
+        "render",
+        "--phantom-size",
+        "24,20,9",
+        "--size",
+        "16x16",
+        "--brick",
+        "32",
+        "-o",
+        same.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(std::fs::read(out).unwrap(), std::fs::read(same).unwrap());
+}
+
+/// Runs brickcast with its address space limited to `mib` MiB (`ulimit -v`).
+fn brickcast_limited(mib: u64, args: &[&str]) -> Output {
+    let cmd = format!("ulimit -v {} && exec \"$0\" \"$@\"", mib << 10);
+    Command::new("sh")
+        .arg("-c")
+        .arg(cmd)
+        .arg(env!("CARGO_BIN_EXE_brickcast"))
+        .args(args)
+        .output()
+        .expect("run brickcast under ulimit")
+}
+
+#[test]
+fn image_too_large_for_memory_is_a_one_line_error_not_an_abort() {
+    let out = tmp("huge-image.png");
+    for renderer in ["fast", "reference"] {
+        let o = brickcast_limited(
+            1024,
+            &[
+                "render",
+                "--phantom-size",
+                "8,8,8",
+                "--size",
+                "16384x16384",
+                "--renderer",
+                renderer,
+                "-o",
+                out.to_str().unwrap(),
+            ],
+        );
+        assert_clean_error(&o, &["out of memory", "16384x16384"]);
+        assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn series_with_an_unreadable_slice_warns_and_strict_refuses_it() {
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/lidc-idri-0001");
+    if !src.is_dir() {
+        eprintln!("note: data/ is absent, test skipped (run scripts/fetch-sample-data.sh)");
+        return;
+    }
+    let dir = tmp("lost-slice");
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut names: Vec<_> = std::fs::read_dir(&src)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().ends_with(".dcm"))
+        .collect();
+    names.sort();
+    for n in &names {
+        std::fs::copy(src.join(n), dir.join(n)).unwrap();
+    }
+    let mut junk = std::fs::read(dir.join(names.last().unwrap())).unwrap();
+    junk.extend([0x5a; 1001]);
+    std::fs::write(dir.join(names.last().unwrap()), junk).unwrap();
+    let d = dir.to_str().unwrap();
+    let o = brickcast(&["info", d]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning:") && stderr(&o).contains("missing slices"),
+        "{}",
+        stderr(&o)
+    );
+    assert_clean_error(&brickcast(&["info", d, "--strict"]), &["missing slices", "--strict"]);
+}
+
+#[test]
+fn origin_or_spacing_of_1e300_is_an_error_not_an_endless_ray() {
+    // Found by tests/reliability: both rendered with an overflow panic.
+    for (name, field) in [
+        ("far-origin.nrrd", "space origin: (0,1e300,0)\nspace: LPS\n"),
+        ("wide-voxel.nrrd", "spacings: 1 1e300 2\n"),
+    ] {
+        let p = tmp(name);
+        let mut bytes = format!("NRRD0004\ntype: uint8\ndimension: 3\nsizes: 2 2 2\n{field}encoding: raw\n\n").into_bytes();
+        bytes.extend([0u8, 1, 2, 3, 4, 5, 6, 7]);
+        std::fs::write(&p, bytes).unwrap();
+        let o = brickcast(&[
+            "render",
+            p.to_str().unwrap(),
+            "--size",
+            "8x8",
+            "-o",
+            tmp("far.png").to_str().unwrap(),
+        ]);
+        assert_clean_error(&o, &[name, "1e300"]);
+    }
+}
+
+#[test]
+fn brick_too_large_for_a_block_gradient_cache_renders_the_same_image() {
+    // 128x128x256 bricks: a block cache per worker would be 50 MiB each.
+    let (big, small) = (tmp("cache-big-brick.png"), tmp("cache-small-brick.png"));
+    for (brick, out) in [("128x128x256", &big), ("32", &small)] {
+        let o = brickcast(&[
+            "render",
+            "--phantom-size",
+            "128,128,160",
+            "--size",
+            "24x24",
+            "--gradient-cache",
+            "block",
+            "--brick",
+            brick,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(big).unwrap(), std::fs::read(small).unwrap());
+}

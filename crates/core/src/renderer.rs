@@ -139,6 +139,8 @@ impl Renderer {
                 Source::Owned(v) => LinearLayout::from_volume(v),
             }),
             LayoutChoice::Bricked(shape) => {
+                // No brick larger than the padded volume (issue 14: --brick 4096 aborted).
+                let shape = shape.clamped_to(info.dims);
                 let b = match volume {
                     Source::Borrowed(v) => BrickedLayout::new(v, shape),
                     Source::Owned(v) => BrickedLayout::from_volume(v, shape),
@@ -207,7 +209,12 @@ impl Renderer {
                     node_visibility: c.as_ref().map_or(0, |c| c.nodes.size_bytes()),
                     opacity_sat: c.as_ref().map_or(0, |c| c.sat.size_bytes()),
                     invisibility_cache: accel.cells.size_bytes(),
-                    gradient_cache_per_worker: BlockGradientCache::new(b.shape().dims()).size_bytes(),
+                    // Built only when it is used (see `block_cache_fits`).
+                    gradient_cache_per_worker: if block_cache_fits(b.shape().dims()) {
+                        BlockGradientCache::new(b.shape().dims()).size_bytes()
+                    } else {
+                        0
+                    },
                     block_lists: lists.size_bytes(),
                 }
             }
@@ -274,6 +281,10 @@ impl Renderer {
     /// Renders one frame and counts its work.
     pub fn render_with_stats(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<(Image, FrameStats), RenderError> {
         let frame = Frame::new(&self.info, tf, settings)?;
+        // The image is allocated deep inside the traversal, infallibly; find
+        // out here, as an error, whether it can be had at all (issue 14:
+        // --size 16384x16384 aborted).
+        Image::check_allocation(settings.width, settings.height)?;
         // A poisoned lock only means another frame panicked; this one starts afresh.
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         let stats = FrameStats::default();
@@ -376,8 +387,14 @@ impl Renderer {
         let brick = layout.shape().dims();
         match frame.accel.gradient_cache {
             GradientCache::None => self.render_blocks_with(layout, order, frame, stats, skip, setup, || NoGradientCache),
-            GradientCache::Cell => self.render_blocks_with(layout, order, frame, stats, skip, setup, CellGradientCache::default),
-            GradientCache::Block => self.render_blocks_with(layout, order, frame, stats, skip, setup, || BlockGradientCache::new(brick)),
+            GradientCache::Block if block_cache_fits(brick) => {
+                self.render_blocks_with(layout, order, frame, stats, skip, setup, || BlockGradientCache::new(brick))
+            }
+            // A brick too large for a per-worker block cache (issue 14: --brick
+            // 1024 took 2.3 GB) caches per cell: the same image, bounded memory.
+            GradientCache::Cell | GradientCache::Block => {
+                self.render_blocks_with(layout, order, frame, stats, skip, setup, CellGradientCache::default)
+            }
         }
     }
 
@@ -635,4 +652,12 @@ impl PixelSink {
         // SAFETY: in bounds (checked) and exclusive by the contract.
         unsafe { self.ptr.add(i).write(v) }
     }
+}
+
+/// Largest brick, in voxels, that gets a block gradient cache per worker
+/// (128³: 25 MiB of gradients each); larger bricks cache per cell.
+const MAX_BLOCK_CACHE_VOXELS: usize = 1 << 21;
+
+fn block_cache_fits(brick: [usize; 3]) -> bool {
+    brick.iter().product::<usize>() <= MAX_BLOCK_CACHE_VOXELS
 }

@@ -19,6 +19,7 @@ pub mod atomic;
 mod compress;
 pub mod dicom;
 pub mod error;
+pub mod inputs;
 mod loaded;
 #[cfg(test)]
 mod loader_tests;
@@ -31,15 +32,17 @@ pub mod png_out;
 pub mod raw;
 mod sample;
 mod stream;
+pub mod text;
 
 pub use error::{Error, ErrorKind, SeriesChoice};
-pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo};
+pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo, WARNING};
 pub use sample::{DType, Endian, ParseDTypeError, ParseEndianError};
 
 /// Loads any supported input: a file (format from its extension or magic)
 /// or a directory (DICOM series).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     if let Some(raw) = &opts.raw {
+        single_volume(path, opts)?;
         return raw::load(path, raw);
     }
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
@@ -48,6 +51,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     }
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") || nrrd::has_magic(path) {
+        single_volume(path, opts)?;
         return nrrd::load(path);
     }
     if name.ends_with(".raw") {
@@ -66,4 +70,16 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         return dicom::load_file(path, opts);
     }
     Err(Error::new(path, ErrorKind::UnknownFormat { name }))
+}
+
+/// Formats that hold one 3D volume: `--frame` above 0 asks for what is not
+/// there, and is refused rather than ignored.
+fn single_volume(path: &Path, opts: &LoadOptions) -> Result<(), Error> {
+    match opts.frame {
+        Some(f) if f > 0 => Err(Error::invalid(
+            path,
+            format!("frame {f} requested, but the file holds a single volume (frame 0)"),
+        )),
+        _ => Ok(()),
+    }
 }

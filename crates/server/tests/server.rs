@@ -38,6 +38,7 @@ async fn start_with(config: ViewerConfig, access: Access) -> (SocketAddr, Viewer
         name: "phantom".into(),
         modality: Some("CT".into()),
         description: None,
+        warnings: vec![],
     };
     let viewer = Viewer::new(&volume, source, config).unwrap().with_access(access);
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();

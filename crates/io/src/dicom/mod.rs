@@ -321,6 +321,9 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
         ));
     }
     notes.extend(skipped_notes);
+    if let Some(w) = unreadable_warning(&skipped) {
+        notes.insert(0, w);
+    }
     let loaded = Loaded {
         volume,
         info: SourceInfo {
@@ -341,6 +344,18 @@ fn load_scanned(dir: &Path, scan: Scan, opts: &LoadOptions, mut notes: Vec<Strin
 }
 
 /// Skipped files, counted by reason, with one example each.
+/// A warning when files of the folder could not be read: each may be a
+/// slice of this series, so this is never silent (`--strict` refuses it).
+fn unreadable_warning(skipped: &[(PathBuf, SkipReason)]) -> Option<String> {
+    let unreadable = skipped.iter().filter(|(_, why)| matches!(why, SkipReason::Malformed(_))).count();
+    (unreadable > 0).then(|| {
+        format!(
+            "{}{unreadable} DICOM file(s) in the folder could not be read and were skipped: the series may be missing slices",
+            crate::WARNING
+        )
+    })
+}
+
 fn skipped_summary(skipped: &[(PathBuf, SkipReason)]) -> Vec<String> {
     let mut by_reason: BTreeMap<&'static str, (usize, String)> = BTreeMap::new();
     for (p, why) in skipped {
