@@ -294,8 +294,7 @@ impl Renderer {
                 let entry = match (frame.accel.entry_points, skip.nodes, frame.rays.ortho_basis()) {
                     (true, Some((nodes, lo, hi)), Some(basis)) => {
                         let (w, h) = (frame.rays.width(), frame.rays.height());
-                        self.pool
-                            .install(|| entry::build(&basis, w, h, b.shape().dims(), b.bricks(), nodes, (lo, hi)))
+                        self.pool.install(|| entry::build(&basis, w, h, b.grid(), nodes, (lo, hi)))
                     }
                     _ => None,
                 };
@@ -399,12 +398,8 @@ impl Renderer {
         let queues = RayQueues::new(layout.brick_count(), workers);
         let sync = PassSync::new(order.lists.len(), par);
         let dims = layout.dims();
-        let log2 = layout.shape().log2();
-        let blocks = layout.bricks();
-        let origin_of = |b: usize| {
-            let bc = [b % blocks[0], (b / blocks[0]) % blocks[1], b / (blocks[0] * blocks[1])];
-            [0, 1, 2].map(|a| bc[a] << log2[a])
-        };
+        let grid = *layout.grid();
+        let origin_of = |b: usize| grid.origin(b);
         let packet = match self.isa {
             Isa::Scalar => None,
             _ => Packet::new(layout, frame, skip),
@@ -416,7 +411,7 @@ impl Renderer {
             grads.start_ray();
             let mut current = start;
             loop {
-                let bound = InBlock { log2, blocks, current };
+                let bound = InBlock { grid, current };
                 match march(layout, frame, &mut s, &bound, skip, grads, samples) {
                     Exit::Done => {
                         // SAFETY: each pixel has one ray, finished once.
@@ -458,7 +453,7 @@ impl Renderer {
                         continue;
                     }
                     let p = s.ray.position(s.m);
-                    let b = layout.brick_of(locate(p[0], dims[0]).0, locate(p[1], dims[1]).0, locate(p[2], dims[2]).0);
+                    let b = grid.block_of(locate(p[0], dims[0]).0, locate(p[1], dims[1]).0, locate(p[2], dims[2]).0);
                     // SAFETY: setup pass; each worker pushes to its own lists only,
                     // nobody reads until the barrier below.
                     unsafe { queues.push(b, wk.index, s) };
@@ -565,8 +560,7 @@ fn skip_for<'a>(frame: &Frame, b: &BrickedLayout, octree: &MinMaxOctree, c: &'a 
         nodes: levels.map(|(lo, hi)| (&c.nodes, lo, hi)),
         cells: a.invisibility_cache.then_some(cells),
         sat: Some(&c.sat),
-        log2: b.shape().log2(),
-        blocks: b.bricks(),
+        grid: *b.grid(),
     }
 }
 

@@ -31,8 +31,8 @@ use crate::render::Frame;
 use crate::shading::lighting::shade;
 use crate::skip::{InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
-use crate::volume::minmax::{level_offset, node_index};
-use crate::volume::VoxelLayout;
+// The packet kernel reads the margin as `super::FACE_MARGIN`.
+use crate::volume::{BrickGrid, BrickShape, VoxelLayout, FACE_MARGIN};
 
 pub use gradients::{BlockGradientCache, CellGradientCache, Gradients, NoGradientCache};
 
@@ -75,16 +75,15 @@ impl BlockBound for Unbounded {
     }
 }
 
-/// Block-wise marching in a grid of blocks of `2^log2` voxels.
+/// Block-wise marching: stop on leaving block `current` of `grid`.
 pub struct InBlock {
-    pub log2: [u32; 3],
-    pub blocks: [usize; 3],
+    pub grid: BrickGrid,
     pub current: usize,
 }
 impl BlockBound for InBlock {
     #[inline(always)]
     fn left(&self, i: usize, j: usize, k: usize) -> Option<usize> {
-        let b = (i >> self.log2[0]) + self.blocks[0] * ((j >> self.log2[1]) + self.blocks[1] * (k >> self.log2[2]));
+        let b = self.grid.block_of(i, j, k);
         (b != self.current).then_some(b)
     }
 }
@@ -98,9 +97,8 @@ pub struct Skip<'a> {
     pub nodes: Option<(&'a NodeVisibility, u32, u32)>,
     pub cells: Option<&'a InvisibilityCache>,
     pub sat: Option<&'a OpacitySat>,
-    /// Brick grid: log2 of the brick edges and bricks per axis.
-    pub log2: [u32; 3],
-    pub blocks: [usize; 3],
+    /// The brick grid the node bits are indexed by.
+    pub grid: BrickGrid,
 }
 
 impl Skip<'_> {
@@ -109,8 +107,8 @@ impl Skip<'_> {
         nodes: None,
         cells: None,
         sat: None,
-        log2: [0; 3],
-        blocks: [0; 3],
+        // Unused without node skipping.
+        grid: BrickGrid::new([2; 3], BrickShape::DEFAULT),
     };
 
     /// The voxel box `[lo, hi]` of the coarsest invisible node holding cell
@@ -118,12 +116,12 @@ impl Skip<'_> {
     #[inline(always)]
     fn invisible_node(&self, i: usize, j: usize, k: usize) -> Option<([f32; 3], [f32; 3])> {
         let (nodes, coarse, fine) = self.nodes?;
-        let l2 = self.log2;
-        let block = (i >> l2[0]) + self.blocks[0] * ((j >> l2[1]) + self.blocks[1] * (k >> l2[2]));
-        let local = [i & ((1 << l2[0]) - 1), j & ((1 << l2[1]) - 1), k & ((1 << l2[2]) - 1)];
+        let g = &self.grid;
+        let block = g.block_of(i, j, k);
+        let local = g.local(i, j, k);
         let node_at = |l: u32| {
-            let c = [local[0] >> (l2[0] - l), local[1] >> (l2[1] - l), local[2] >> (l2[2] - l)];
-            (level_offset(l) + node_index(c, l), c)
+            let c = g.node_coords(local, l);
+            (BrickGrid::node(l, c), c)
         };
         if nodes.visible(block, node_at(fine).0) {
             return None;
@@ -137,17 +135,13 @@ impl Skip<'_> {
             }
         }
         let (_, c) = node_at(level);
-        let origin = [i - local[0], j - local[1], k - local[2]];
-        let lo: [f32; 3] = std::array::from_fn(|a| (origin[a] + (c[a] << (l2[a] - level))) as f32);
-        let hi: [f32; 3] = std::array::from_fn(|a| lo[a] + (1usize << (l2[a] - level)) as f32);
+        let node = g.node_origin([i - local[0], j - local[1], k - local[2]], level, c);
+        let edge = g.node_edge(level);
+        let lo: [f32; 3] = std::array::from_fn(|a| node[a] as f32);
+        let hi: [f32; 3] = std::array::from_fn(|a| lo[a] + edge[a] as f32);
         Some((lo, hi))
     }
 }
-
-/// Distance inside node faces within which a sample is not trusted to lie
-/// in the node (voxels): far above `f32` position error (~1e-4 voxel for a
-/// 4096-voxel axis), far below a cell.
-const FACE_MARGIN: f64 = 0.01;
 
 /// The next sample to process after sample `m`, whose cell lies in the
 /// invisible node `[lo, hi]`: past every sample that lies inside the node

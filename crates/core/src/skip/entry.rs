@@ -24,10 +24,7 @@ use rayon::prelude::*;
 
 use super::NodeVisibility;
 use crate::ray::{clip_to_box, OrthoBasis};
-use crate::volume::minmax::{level_offset, node_index};
-
-/// Safety margin around node boxes (voxels), as in the kernel.
-const MARGIN: f64 = 0.01;
+use crate::volume::{BrickGrid, FACE_MARGIN};
 
 /// Per-pixel ray parameter (samples from the image plane) of the first
 /// possibly visible point; `+inf` where the ray meets nothing visible.
@@ -80,7 +77,7 @@ fn project(b: &OrthoBasis, x: [f64; 3]) -> Option<[f64; 3]> {
 
 fn template(b: &OrthoBasis, size: [f64; 3]) -> Option<Template> {
     // Dilation: one pixel footprint per axis, plus the margin.
-    let dil: [f64; 3] = std::array::from_fn(|a| b.du[a].abs() + b.dv[a].abs() + MARGIN);
+    let dil: [f64; 3] = std::array::from_fn(|a| b.du[a].abs() + b.dv[a].abs() + FACE_MARGIN);
     let lo: [f64; 3] = std::array::from_fn(|a| -dil[a]);
     let hi: [f64; 3] = std::array::from_fn(|a| size[a] + dil[a]);
     let zero = OrthoBasis { origin: [0.0; 3], ..*b };
@@ -119,24 +116,25 @@ pub fn build(
     basis: &OrthoBasis,
     width: usize,
     height: usize,
-    brick: [usize; 3],
-    bricks: [usize; 3],
+    grid: &BrickGrid,
     nodes: &NodeVisibility,
     levels: (u32, u32),
 ) -> Option<EntryPoints> {
     let (coarse, fine) = levels;
     let templates: Vec<Template> = (0..=fine)
-        .map(|l| template(basis, brick.map(|b| (b >> l) as f64)))
+        .map(|l| template(basis, grid.node_edge(l).map(|e| e as f64)))
         .collect::<Option<Vec<_>>>()?;
     // Every visible node to project: (level, voxel origin).
-    let count = bricks[0] * bricks[1] * bricks[2];
-    let stamps: Vec<(u32, [usize; 3])> = (0..count)
+    let stamps: Vec<(u32, [usize; 3])> = (0..grid.count())
         .into_par_iter()
         .flat_map_iter(|block| {
-            let bc = [block % bricks[0], (block / bricks[0]) % bricks[1], block / (bricks[0] * bricks[1])];
-            let origin = [0, 1, 2].map(|a| bc[a] * brick[a]);
             let mut out = Vec::new();
-            collect(nodes, block, origin, brick, 0, [0; 3], coarse, fine, &mut out);
+            let node = Node {
+                block,
+                level: 0,
+                c: [0; 3],
+            };
+            collect(nodes, grid, node, (coarse, fine), &mut out);
             out
         })
         .collect();
@@ -172,35 +170,39 @@ pub fn build(
     Some(EntryPoints { width, height, t })
 }
 
+/// One octree node of one block.
+#[derive(Clone, Copy)]
+struct Node {
+    block: usize,
+    level: u32,
+    /// Node coordinates at `level`.
+    c: [usize; 3],
+}
+
 /// Recursively lists the nodes to project: a visible node at the finest
 /// level, or one whose children are all visible, is projected whole.
-#[allow(clippy::too_many_arguments)]
-fn collect(
-    nodes: &NodeVisibility,
-    block: usize,
-    block_origin: [usize; 3],
-    brick: [usize; 3],
-    level: u32,
-    c: [usize; 3],
-    coarse: u32,
-    fine: u32,
-    out: &mut Vec<(u32, [usize; 3])>,
-) {
-    if level >= coarse && !nodes.visible(block, level_offset(level) + node_index(c, level)) {
+fn collect(nodes: &NodeVisibility, grid: &BrickGrid, n: Node, (coarse, fine): (u32, u32), out: &mut Vec<(u32, [usize; 3])>) {
+    let Node { block, level, c } = n;
+    if level >= coarse && !nodes.visible(block, BrickGrid::node(level, c)) {
         return;
     }
-    let origin = |l: u32, c: [usize; 3]| [0, 1, 2].map(|a| block_origin[a] + c[a] * (brick[a] >> l));
+    let origin = || grid.node_origin(grid.origin(block), level, c);
     if level == fine {
-        out.push((level, origin(level, c)));
+        out.push((level, origin()));
         return;
     }
     let child = |o: usize| [2 * c[0] + (o & 1), 2 * c[1] + (o >> 1 & 1), 2 * c[2] + (o >> 2 & 1)];
-    let all_visible = level >= coarse && (0..8).all(|o| nodes.visible(block, level_offset(level + 1) + node_index(child(o), level + 1)));
+    let all_visible = level >= coarse && (0..8).all(|o| nodes.visible(block, BrickGrid::node(level + 1, child(o))));
     if all_visible {
-        out.push((level, origin(level, c)));
+        out.push((level, origin()));
         return;
     }
     for o in 0..8 {
-        collect(nodes, block, block_origin, brick, level + 1, child(o), coarse, fine, out);
+        let node = Node {
+            block,
+            level: level + 1,
+            c: child(o),
+        };
+        collect(nodes, grid, node, (coarse, fine), out);
     }
 }

@@ -20,7 +20,8 @@
 //! per axis is then 0 for a position inside the brick, 1 for the last
 //! position (B-1) and 2 for the first (0).
 
-use super::BrickShape;
+use super::brick::BrickShape;
+use super::grid::AddressSteps;
 
 /// Address offsets of the 7 trilinear neighbours for each of the 8 cases.
 /// Neighbour `n` (1..=7) is `(i + (n&1), j + (n>>1 & 1), k + (n>>2 & 1))`;
@@ -80,27 +81,9 @@ pub fn case27_naive(i: usize, j: usize, k: usize, shape: BrickShape) -> usize {
     9 * d(i, b[0]) + 3 * d(j, b[1]) + d(k, b[2])
 }
 
-/// Per-axis address steps in a bricked layout with `bricks` bricks per axis.
-struct Steps {
-    /// +1 along the axis, staying inside the brick.
-    inner: [isize; 3],
-    /// +1 along the axis from the last local position into the next brick.
-    cross: [isize; 3],
-}
-
-fn steps(shape: BrickShape, bricks: [usize; 3]) -> Steps {
-    let b = shape.dims().map(|v| v as isize);
-    let bv = shape.voxels() as isize;
-    let nb = bricks.map(|v| v as isize);
-    let inner = [1, b[0], b[0] * b[1]];
-    let brick_stride = [bv, bv * nb[0], bv * nb[0] * nb[1]];
-    let cross = [0, 1, 2].map(|a| brick_stride[a] - (b[a] - 1) * inner[a]);
-    Steps { inner, cross }
-}
-
-/// Builds the 8-case table for a layout of `bricks` bricks per axis.
-pub fn build_lut8(shape: BrickShape, bricks: [usize; 3]) -> Lut8 {
-    let s = steps(shape, bricks);
+/// Builds the 8-case table from a grid's address steps
+/// ([`BrickGrid::steps`](super::grid::BrickGrid::steps)).
+pub fn build_lut8(s: AddressSteps) -> Lut8 {
     let mut lut = [[0isize; 7]; 8];
     for case in 0..8 {
         for n in 1..8 {
@@ -116,9 +99,8 @@ pub fn build_lut8(shape: BrickShape, bricks: [usize; 3]) -> Lut8 {
     lut
 }
 
-/// Builds the 27-case table.
-pub fn build_lut27(shape: BrickShape, bricks: [usize; 3]) -> Lut27 {
-    let s = steps(shape, bricks);
+/// Builds the 27-case table from a grid's address steps.
+pub fn build_lut27(s: AddressSteps) -> Lut27 {
     let mut lut = [[0isize; 27]; 27];
     for case in 0..27 {
         let digits = [case / 9, (case / 3) % 3, case % 3];
@@ -164,7 +146,10 @@ mod tests {
     fn lut8_offsets_are_positive_and_the_last_is_largest() {
         for shape in [[2, 2, 2], [16, 32, 8], [4, 2, 64], [32, 32, 32], [4096, 2, 2]] {
             for bricks in [[1, 1, 1], [3, 5, 2], [40, 1, 7]] {
-                let lut = build_lut8(BrickShape::new(shape).unwrap(), bricks);
+                let dims = [0, 1, 2].map(|a| bricks[a] * shape[a]);
+                let grid = crate::volume::grid::BrickGrid::new(dims, BrickShape::new(shape).unwrap());
+                assert_eq!(grid.bricks(), bricks);
+                let lut = build_lut8(grid.steps());
                 for case in lut {
                     assert!(case.iter().all(|&o| o > 0 && o <= case[6]), "{shape:?} {bricks:?} {case:?}");
                 }

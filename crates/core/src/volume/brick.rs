@@ -44,7 +44,7 @@ impl BrickShape {
     }
 
     #[inline]
-    pub fn log2(&self) -> [u32; 3] {
+    pub const fn log2(&self) -> [u32; 3] {
         self.log2
     }
     #[inline]

@@ -14,7 +14,9 @@
 //! repeat the last slice; no cell of a ray inside `[0, dims-1]` reads them.
 
 use super::addressing::{build_lut27, build_lut8, case27, case8, Lut27, Lut8};
-use super::{BrickShape, Volume};
+use super::brick::BrickShape;
+use super::grid::BrickGrid;
+use super::Volume;
 
 /// One sampling interface over the layouts. Implementations are monomorphized
 /// into the kernel: no `dyn` on the per-sample path.
@@ -121,8 +123,7 @@ impl VoxelLayout for LinearLayout {
 #[derive(Clone, Debug)]
 pub struct BrickedLayout {
     dims: [usize; 3],
-    shape: BrickShape,
-    bricks: [usize; 3],
+    grid: BrickGrid,
     data: Vec<u16>,
     lut8: Lut8,
     lut27: Lut27,
@@ -132,7 +133,7 @@ impl BrickedLayout {
     /// Copies `volume` into bricks of `shape`, padding to whole bricks.
     pub fn new(volume: &Volume, shape: BrickShape) -> Self {
         let mut layout = Self::empty(volume.dims(), shape);
-        for bz in 0..layout.bricks[2] {
+        for bz in 0..layout.grid.bricks()[2] {
             layout.copy_slab(volume.data(), bz);
         }
         layout
@@ -148,7 +149,7 @@ impl BrickedLayout {
         let mut src = volume.into_data();
         let slice = dims[0] * dims[1];
         let bz_edge = shape.dims()[2];
-        for bz in (0..layout.bricks[2]).rev() {
+        for bz in (0..layout.grid.bricks()[2]).rev() {
             layout.copy_slab(&src, bz);
             // Slabs still to copy read slices below bz·Bz only.
             src.truncate(slice * (bz * bz_edge).min(dims[2]));
@@ -159,19 +160,17 @@ impl BrickedLayout {
 
     /// A layout with zeroed (not yet touched) storage.
     fn empty(dims: [usize; 3], shape: BrickShape) -> Self {
-        let b = shape.dims();
-        let bricks = [0, 1, 2].map(|a| dims[a].div_ceil(b[a]));
-        let total = bricks[0] * bricks[1] * bricks[2] * shape.voxels();
+        let grid = BrickGrid::new(dims, shape);
+        let total = grid.count() * shape.voxels();
         BrickedLayout {
             dims,
-            shape,
-            bricks,
+            grid,
             // Zeroed allocation: pages are only committed as slabs are written.
             // One sample of padding: the packet kernel's 32-bit gathers of
             // the last sample read it (see `padded_len`).
             data: vec![0u16; total + 1],
-            lut8: build_lut8(shape, bricks),
-            lut27: build_lut27(shape, bricks),
+            lut8: build_lut8(grid.steps()),
+            lut27: build_lut27(grid.steps()),
         }
     }
 
@@ -180,8 +179,9 @@ impl BrickedLayout {
     /// last voxel into the padding.
     fn copy_slab(&mut self, src: &[u16], bz: usize) {
         let dims = self.dims;
-        let b = self.shape.dims();
-        let pd = [self.bricks[0] * b[0], self.bricks[1] * b[1]];
+        let b = self.grid.shape().dims();
+        let bricks = self.grid.bricks();
+        let pd = [bricks[0] * b[0], bricks[1] * b[1]];
         let mut data = std::mem::take(&mut self.data);
         // Row by row along x: one address computation per row segment in a brick.
         for k in bz * b[2]..(bz + 1) * b[2] {
@@ -200,21 +200,25 @@ impl BrickedLayout {
         self.data = data;
     }
 
+    /// The brick grid: voxel → brick, brick → origin, octree nodes.
+    #[inline(always)]
+    pub fn grid(&self) -> &BrickGrid {
+        &self.grid
+    }
     pub fn shape(&self) -> BrickShape {
-        self.shape
+        self.grid.shape()
     }
     /// Bricks per axis.
     pub fn bricks(&self) -> [usize; 3] {
-        self.bricks
+        self.grid.bricks()
     }
     pub fn brick_count(&self) -> usize {
-        self.bricks[0] * self.bricks[1] * self.bricks[2]
+        self.grid.count()
     }
     /// Linear index of the brick holding voxel (i, j, k).
     #[inline(always)]
     pub fn brick_of(&self, i: usize, j: usize, k: usize) -> usize {
-        let l = self.shape.log2();
-        (i >> l[0]) + self.bricks[0] * ((j >> l[1]) + self.bricks[1] * (k >> l[2]))
+        self.grid.block_of(i, j, k)
     }
     /// Length of the sample storage including the padding sample after
     /// [`VoxelLayout::samples`] (readable, never part of a cell).
@@ -229,7 +233,7 @@ impl BrickedLayout {
     }
     /// The LUT case of cell (i, j, k) (for `--debug-pixel`).
     pub fn case_of(&self, i: usize, j: usize, k: usize) -> usize {
-        case8(i, j, k, self.shape.log2())
+        case8(i, j, k, self.grid.log2())
     }
 }
 
@@ -239,11 +243,7 @@ impl VoxelLayout for BrickedLayout {
     }
     #[inline(always)]
     fn address(&self, i: usize, j: usize, k: usize) -> usize {
-        let l = self.shape.log2();
-        let b = self.shape.dims();
-        let brick = (i >> l[0]) + self.bricks[0] * ((j >> l[1]) + self.bricks[1] * (k >> l[2]));
-        let local = (i & (b[0] - 1)) | (j & (b[1] - 1)) << l[0] | (k & (b[2] - 1)) << (l[0] + l[1]);
-        (brick << (l[0] + l[1] + l[2])) | local
+        self.grid.address(i, j, k)
     }
     fn samples(&self) -> &[u16] {
         &self.data[..self.data.len() - 1]
@@ -251,7 +251,7 @@ impl VoxelLayout for BrickedLayout {
     #[inline(always)]
     fn cell(&self, i: usize, j: usize, k: usize) -> [u16; 8] {
         let base = self.address(i, j, k);
-        let o = &self.lut8[case8(i, j, k, self.shape.log2())];
+        let o = &self.lut8[case8(i, j, k, self.grid.log2())];
         // Every LUT8 offset is positive and the (+1, +1, +1) neighbour's is the
         // largest: one bounds check covers all eight loads.
         let last = (base as isize + o[6]) as usize;
@@ -263,13 +263,13 @@ impl VoxelLayout for BrickedLayout {
     #[inline(always)]
     fn neighbourhood(&self, i: usize, j: usize, k: usize) -> [u16; 27] {
         let base = self.address(i, j, k) as isize;
-        let o = &self.lut27[case27(i, j, k, self.shape.log2())];
+        let o = &self.lut27[case27(i, j, k, self.grid.log2())];
         std::array::from_fn(|n| self.data[(base + o[n]) as usize])
     }
     #[inline(always)]
     fn neighbours6(&self, i: usize, j: usize, k: usize) -> [u16; 6] {
         let base = self.address(i, j, k) as isize;
-        let o = &self.lut27[case27(i, j, k, self.shape.log2())];
+        let o = &self.lut27[case27(i, j, k, self.grid.log2())];
         let at = |n: usize| self.data[(base + o[n]) as usize];
         [at(4), at(22), at(10), at(16), at(12), at(14)]
     }

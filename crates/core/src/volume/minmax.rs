@@ -12,11 +12,14 @@
 //! Nodes are stored per block level by level (1 + 8 + 64 + 512 = 585 for
 //! depth 3: 2340 bytes per block, as in the paper); inside a level, node
 //! `index = Σᵢ octantᵢ · 8^(l−i−1)` (eq. 3), `octantᵢ` being the child
-//! octant (`x | y<<1 | z<<2`) taken at depth i.
+//! octant (`x | y<<1 | z<<2`) taken at depth i. Both index rules live in
+//! [`super::grid`] with the rest of the brick grid.
 
 use rayon::prelude::*;
 
-use super::{BrickedLayout, VoxelLayout};
+use super::grid::BrickGrid;
+pub use super::grid::{level_offset, node_index};
+use super::layout::{BrickedLayout, VoxelLayout};
 
 /// Min-max octrees of all blocks of a bricked layout.
 #[derive(Clone, Debug)]
@@ -27,39 +30,17 @@ pub struct MinMaxOctree {
     ranges: Vec<[u16; 2]>,
 }
 
-/// First node of level `l` within a block (1 + 8 + … + 8^(l−1)).
-#[inline(always)]
-pub const fn level_offset(l: u32) -> usize {
-    ((1usize << (3 * l)) - 1) / 7
-}
-
-/// Eq. (3): the index inside level `l` of the node with per-axis node
-/// coordinates `c` (each in `0..2^l`): the octant digits of `c`, root first.
-#[inline(always)]
-pub fn node_index(c: [usize; 3], l: u32) -> usize {
-    let mut index = 0;
-    for i in 0..l {
-        let bit = l - 1 - i;
-        let octant = (c[0] >> bit & 1) | (c[1] >> bit & 1) << 1 | (c[2] >> bit & 1) << 2;
-        index = index * 8 + octant;
-    }
-    index
-}
-
 impl MinMaxOctree {
     /// Builds the octrees (blocks in parallel).
     pub fn build(layout: &BrickedLayout) -> Self {
-        let log2 = layout.shape().log2();
-        let depth = 3.min(*log2.iter().min().expect("3 axes"));
+        let grid = layout.grid();
+        let depth = 3.min(*grid.log2().iter().min().expect("3 axes"));
         let nodes_per_block = level_offset(depth + 1);
-        let bricks = layout.bricks();
         let dims = layout.dims();
-        let b = layout.shape().dims();
-        let leaf = b.map(|v| v >> depth);
-        let mut ranges = vec![[u16::MAX, 0u16]; nodes_per_block * layout.brick_count()];
+        let leaf = grid.node_edge(depth);
+        let mut ranges = vec![[u16::MAX, 0u16]; nodes_per_block * grid.count()];
         ranges.par_chunks_mut(nodes_per_block).enumerate().for_each(|(block, nodes)| {
-            let bc = [block % bricks[0], (block / bricks[0]) % bricks[1], block / (bricks[0] * bricks[1])];
-            let origin = [0, 1, 2].map(|a| bc[a] * b[a]);
+            let origin = grid.origin(block);
             let n = 1usize << depth;
             // Leaves first: voxels [o, o + leaf] clamped to the volume.
             for lz in 0..n {
@@ -78,7 +59,7 @@ impl MinMaxOctree {
                                 }
                             }
                         }
-                        nodes[level_offset(depth) + node_index([lx, ly, lz], depth)] = [mn, mx];
+                        nodes[BrickGrid::node(depth, [lx, ly, lz])] = [mn, mx];
                     }
                 }
             }
@@ -91,10 +72,10 @@ impl MinMaxOctree {
                             let mut r = [u16::MAX, 0u16];
                             for o in 0..8 {
                                 let c = [2 * cx + (o & 1), 2 * cy + (o >> 1 & 1), 2 * cz + (o >> 2 & 1)];
-                                let child = nodes[level_offset(l + 1) + node_index(c, l + 1)];
+                                let child = nodes[BrickGrid::node(l + 1, c)];
                                 r = [r[0].min(child[0]), r[1].max(child[1])];
                             }
-                            nodes[level_offset(l) + node_index([cx, cy, cz], l)] = r;
+                            nodes[BrickGrid::node(l, [cx, cy, cz])] = r;
                         }
                     }
                 }
@@ -130,16 +111,6 @@ mod tests {
     use super::*;
     use crate::volume::{BrickShape, Geometry, ValueMapping, Volume};
 
-    #[test]
-    fn node_index_follows_equation_3() {
-        assert_eq!(node_index([0, 0, 0], 3), 0);
-        // Root octant 1 (x), then 0, then 0: 1 · 8² = 64.
-        assert_eq!(node_index([4, 0, 0], 3), 64);
-        assert_eq!(node_index([7, 7, 7], 3), 511);
-        assert_eq!(level_offset(3), 73);
-        assert_eq!(level_offset(4), 585);
-    }
-
     /// Every node's range equals the brute-force range over its voxels.
     #[test]
     fn ranges_match_brute_force() {
@@ -151,14 +122,14 @@ mod tests {
             let layout = BrickedLayout::new(&v, BrickShape::new(shape).unwrap());
             let oct = MinMaxOctree::build(&layout);
             let d = oct.depth();
-            let bricks = layout.bricks();
-            for block in 0..layout.brick_count() {
-                let bc = [block % bricks[0], (block / bricks[0]) % bricks[1], block / (bricks[0] * bricks[1])];
+            let grid = layout.grid();
+            for block in 0..grid.count() {
+                let origin = grid.origin(block);
                 for l in 0..=d {
-                    let size = shape.map(|s| s >> l);
+                    let size = grid.node_edge(l);
                     for c in 0..1usize << (3 * l) {
                         let cc = [c % (1 << l), (c >> l) % (1 << l), c >> (2 * l)];
-                        let lo = [0, 1, 2].map(|a| bc[a] * shape[a] + cc[a] * size[a]);
+                        let lo = grid.node_origin(origin, l, cc);
                         let (mut mn, mut mx) = (u16::MAX, 0);
                         if (0..3).all(|a| lo[a] < dims[a]) {
                             for k in lo[2]..=(lo[2] + size[2]).min(dims[2] - 1) {
@@ -171,7 +142,7 @@ mod tests {
                             }
                         }
                         assert_eq!(
-                            oct.range(block, level_offset(l) + node_index(cc, l)),
+                            oct.range(block, BrickGrid::node(l, cc)),
                             [mn, mx],
                             "block {block} level {l} node {cc:?}"
                         );

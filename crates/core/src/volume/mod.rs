@@ -16,12 +16,14 @@
 
 pub mod addressing;
 pub mod brick;
+pub mod grid;
 pub mod layout;
 pub mod minmax;
 
 use crate::math::{Affine, Mat3, Point3, Vec3};
 
 pub use brick::BrickShape;
+pub use grid::{BrickGrid, FACE_MARGIN};
 pub use layout::{BrickedLayout, LinearLayout, VoxelLayout};
 
 /// Largest number of voxels accepted along one axis. Larger dims are an error
