@@ -20,13 +20,12 @@ use crate::kernel::{march, BlockGradientCache, CellGradientCache, Exit, Gradient
 use crate::math::Point3;
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
-use crate::scheduler::{ParallelError, Parallelism, PassSync, Pool};
+use crate::scheduler::{BlockMarcher, ParallelError, Parallelism, Pool};
 use crate::simd::Isa;
 use crate::skip::entry::{self, EntryPoints};
 use crate::skip::{GradientCache, InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
 use crate::transfer::TransferFunction;
-use crate::traversal::queues::RayQueues;
 use crate::traversal::{BlockLists, BlockOrder};
 use crate::volume::minmax::MinMaxOctree;
 use crate::volume::{BrickShape, BrickedLayout, LinearLayout, Volume, VoxelLayout};
@@ -53,9 +52,6 @@ enum Source<'a> {
     Borrowed(&'a Volume),
     Owned(Volume),
 }
-
-/// Rays handed to one SMT lane at a time within a block.
-const SMT_CHUNK: usize = 16;
 
 // One per renderer, never moved in a hot path: the variants' sizes don't matter.
 #[allow(clippy::large_enum_variant)]
@@ -380,6 +376,7 @@ impl Renderer {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn render_blocks_with<G: Gradients>(
         &self,
         layout: &BrickedLayout,
@@ -390,128 +387,23 @@ impl Renderer {
         setup: &Setup,
         make: impl Fn() -> G + Sync,
     ) -> Image {
-        let par = self.pool.parallelism();
-        let workers = par.workers();
         let (w, h) = (frame.rays.width(), frame.rays.height());
         let mut image = Image::new(w, h);
-        let sink = PixelSink::new(&mut image.pixels);
-        let queues = RayQueues::new(layout.brick_count(), workers);
-        let sync = PassSync::new(order.lists.len(), par);
-        let dims = layout.dims();
-        let grid = *layout.grid();
-        let origin_of = |b: usize| grid.origin(b);
         let packet = match self.isa {
             Isa::Scalar => None,
             _ => Packet::new(layout, frame, skip),
         };
-        // The scalar kernel on one ray from block `current` until it is done
-        // or queued for a later pass.
-        // The gradient cache is left on `start` (the block being processed).
-        let march_scalar = |mut s: RayState, start: usize, pass: usize, wk_index: usize, grads: &mut G, samples: &mut u64| {
-            grads.start_ray();
-            let mut current = start;
-            loop {
-                let bound = InBlock { grid, current };
-                match march(layout, frame, &mut s, &bound, skip, grads, samples) {
-                    Exit::Done => {
-                        // SAFETY: each pixel has one ray, finished once.
-                        unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) };
-                        break;
-                    }
-                    Exit::Left(next) if order.order[next] as usize > pass => {
-                        // SAFETY: `next` is in a later pass; own list.
-                        unsafe { queues.push(next, wk_index, s) };
-                        break;
-                    }
-                    // Rounding stepped against the order: keep marching here.
-                    Exit::Left(next) => {
-                        current = next;
-                        grads.enter_block(origin_of(next));
-                    }
-                }
-            }
-            if current != start {
-                // Later rays of `start` must not read another block's gradients.
-                grads.enter_block(origin_of(start));
-            }
+        let marcher = BlockWise {
+            layout,
+            frame,
+            skip,
+            setup,
+            packet,
+            isa: self.isa,
+            make,
+            stats,
         };
-        self.pool.run(|wk| {
-            let mut samples = 0u64;
-            let mut grads = make();
-            // Rays that stepped into an earlier pass's block (rounding): the
-            // scalar kernel finishes them after the block.
-            let mut strays: Vec<(RayState, usize)> = Vec::new();
-            // Ray setup: interleaved rows; each ray joins the list of the
-            // block holding its first sample.
-            for py in (wk.index..h).step_by(workers) {
-                for px in 0..w {
-                    if setup.misses(py * w + px) {
-                        continue; // nothing visible on this pixel: no ray to set up
-                    }
-                    let s = setup.state(frame, px, py, w);
-                    if s.m >= s.ray.count {
-                        continue;
-                    }
-                    let p = s.ray.position(s.m);
-                    let b = grid.block_of(locate(p[0], dims[0]).0, locate(p[1], dims[1]).0, locate(p[2], dims[2]).0);
-                    // SAFETY: setup pass; each worker pushes to its own lists only,
-                    // nobody reads until the barrier below.
-                    unsafe { queues.push(b, wk.index, s) };
-                }
-            }
-            sync.all.wait();
-            for (pass, list) in order.lists.iter().enumerate() {
-                loop {
-                    let idx = sync.next_block(pass, wk, par.smt);
-                    if idx >= list.len() {
-                        break;
-                    }
-                    let block = list[idx] as usize;
-                    grads.enter_block(origin_of(block));
-                    // This lane's share of the block's rays: chunks of SMT_CHUNK round robin.
-                    let mut r = 0usize;
-                    let mut mine = (0..workers)
-                        // SAFETY: `block` is in the current pass and was drawn
-                        // by this core only; pushes go to later passes.
-                        .flat_map(|src| unsafe { queues.list(block, src) }.iter())
-                        .filter(|_| {
-                            let take = (r / SMT_CHUNK) % par.smt == wk.lane;
-                            r += 1;
-                            take
-                        })
-                        .copied();
-                    match &packet {
-                        Some(pk) => {
-                            let mut out = |s: RayState, exit: Exit| match exit {
-                                // SAFETY: each pixel has one ray, finished once.
-                                Exit::Done => unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) },
-                                // SAFETY: `next` is in a later pass; own list.
-                                Exit::Left(next) if order.order[next] as usize > pass => unsafe { queues.push(next, wk.index, s) },
-                                Exit::Left(next) => strays.push((s, next)),
-                            };
-                            // SAFETY: `self.isa` is supported (checked by `set_isa` / `Isa::selected`).
-                            unsafe { packet::march_block_at(self.isa, pk, block, &mut mine, &mut grads, &mut samples, &mut out) };
-                            for (s, next) in strays.drain(..) {
-                                grads.enter_block(origin_of(next));
-                                march_scalar(s, next, pass, wk.index, &mut grads, &mut samples);
-                            }
-                        }
-                        None => {
-                            for s in mine {
-                                march_scalar(s, block, pass, wk.index, &mut grads, &mut samples);
-                            }
-                        }
-                    }
-                    sync.core_barriers[wk.core].wait();
-                    if wk.lane == 0 {
-                        // SAFETY: every lane of this core is past the block.
-                        unsafe { queues.clear(block) };
-                    }
-                }
-                sync.all.wait();
-            }
-            stats.add_samples(samples);
-        });
+        self.pool.march_blocks(order, w, &mut image.pixels, &marcher);
         image
     }
 }
@@ -603,30 +495,82 @@ impl Setup<'_> {
     }
 }
 
-/// Shared write access to the image, one pixel per ray.
-struct PixelSink {
-    ptr: *mut [f32; 4],
-    len: usize,
+/// Block-wise marching of one frame: the renderer's half of
+/// [`Pool::march_blocks`] (the scheduler does the rest).
+struct BlockWise<'a, F> {
+    layout: &'a BrickedLayout,
+    frame: &'a Frame,
+    skip: &'a Skip<'a>,
+    setup: &'a Setup<'a>,
+    /// `None`: the scalar kernel.
+    packet: Option<Packet<'a>>,
+    isa: Isa,
+    /// A worker's gradient cache.
+    make: F,
+    stats: &'a FrameStats,
 }
 
-// SAFETY: writes go to distinct pixels (one ray per pixel, finished once),
-// and the image outlives the frame's `Pool::run`.
-unsafe impl Sync for PixelSink {}
-unsafe impl Send for PixelSink {}
+/// One worker's state in a block-wise frame.
+struct Local<G> {
+    grads: G,
+    samples: u64,
+}
 
-impl PixelSink {
-    fn new(pixels: &mut [[f32; 4]]) -> Self {
-        PixelSink {
-            ptr: pixels.as_mut_ptr(),
-            len: pixels.len(),
+// SAFETY: `start` gives pixel (px, py) the index `py * width + px` (below
+// `width × height`, one ray per pixel), and both kernels hand every ray to
+// `out` once without touching its pixel.
+unsafe impl<G: Gradients, F: Fn() -> G + Sync> BlockMarcher for BlockWise<'_, F> {
+    type Local = Local<G>;
+
+    fn local(&self) -> Local<G> {
+        Local {
+            grads: (self.make)(),
+            samples: 0,
         }
     }
-    /// # Safety
-    /// No other thread writes pixel `i` during the frame.
+
     #[inline]
-    unsafe fn write(&self, i: usize, v: [f32; 4]) {
-        assert!(i < self.len);
-        // SAFETY: in bounds (checked) and exclusive by the contract.
-        unsafe { self.ptr.add(i).write(v) }
+    fn start(&self, px: usize, py: usize) -> Option<(usize, RayState)> {
+        let w = self.frame.rays.width();
+        if self.setup.misses(py * w + px) {
+            return None; // nothing visible on this pixel: no ray to set up
+        }
+        let s = self.setup.state(self.frame, px, py, w);
+        if s.m >= s.ray.count {
+            return None;
+        }
+        let (p, dims) = (s.ray.position(s.m), self.layout.dims());
+        let block = self
+            .layout
+            .grid()
+            .block_of(locate(p[0], dims[0]).0, locate(p[1], dims[1]).0, locate(p[2], dims[2]).0);
+        Some((block, s))
+    }
+
+    #[inline]
+    fn march<I: Iterator<Item = RayState>>(&self, l: &mut Local<G>, block: usize, rays: &mut I, out: &mut impl FnMut(RayState, Exit)) {
+        let grid = *self.layout.grid();
+        l.grads.enter_block(grid.origin(block));
+        match &self.packet {
+            // SAFETY: `self.isa` is supported (checked when the renderer was built).
+            Some(pk) => unsafe { packet::march_block_at(self.isa, pk, block, rays, &mut l.grads, &mut l.samples, out) },
+            None => {
+                let bound = InBlock { grid, current: block };
+                for mut s in rays {
+                    l.grads.start_ray();
+                    let exit = march(self.layout, self.frame, &mut s, &bound, self.skip, &mut l.grads, &mut l.samples);
+                    out(s, exit);
+                }
+            }
+        }
+    }
+
+    #[inline]
+    fn finish(&self, s: &RayState) -> [f32; 4] {
+        composite::finish(s.acc, self.frame.blend, &self.frame.table)
+    }
+
+    fn retire(&self, l: Local<G>) {
+        self.stats.add_samples(l.samples);
     }
 }

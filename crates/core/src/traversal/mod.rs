@@ -19,15 +19,14 @@
 //!   lists are rebuilt per frame by a counting sort ([`BlockLists::perspective`]).
 //!
 //! **Rounding.** Sample positions are `f32`; in rare cases rounding could
-//! make a ray step "backwards" across a block face relative to the eye. The
-//! kernel never moves a ray into a block whose list is not later than the
-//! current one: it keeps marching it where it is (samples come from the
-//! global layout, so the image is unchanged; only cache locality suffers).
+//! make a ray step "backwards" across a block face relative to the eye. A
+//! ray is never queued for a block whose list is not later than the current
+//! one: the scheduler keeps such a *stray* and marches it in that block
+//! right after the current block (samples come from the global layout, so
+//! the image is unchanged; only cache locality suffers).
 //! So the guarantee the image depends on — every sample of every ray is
 //! taken exactly once, in order — holds unconditionally; the ordering
 //! property is a performance property, tested in `tests/traversal.rs`.
-
-pub mod queues;
 
 use crate::math::Vec3;
 

@@ -6,7 +6,8 @@
 //! a block are read only while that block is processed, by the workers of
 //! the one core that took it. So no two threads ever touch one list at the
 //! same time and no lock is needed; the discipline is what makes the
-//! `unsafe` below sound, and [`crate::scheduler`] is its only user.
+//! `unsafe` below sound, and the scheduler's frame loop (`super::blocks`),
+//! which keeps it, is the only user.
 //!
 //! Memory is bounded by the image, not by the volume: every ray is in
 //! exactly one list, and a block's lists are freed once the block is done.
@@ -16,7 +17,7 @@ use std::cell::UnsafeCell;
 use crate::kernel::RayState;
 
 /// The ray lists of all blocks.
-pub struct RayQueues {
+pub(super) struct RayQueues {
     lists: Vec<UnsafeCell<Vec<RayState>>>,
     workers: usize,
 }
@@ -26,15 +27,11 @@ pub struct RayQueues {
 unsafe impl Sync for RayQueues {}
 
 impl RayQueues {
-    pub fn new(blocks: usize, workers: usize) -> Self {
+    pub(super) fn new(blocks: usize, workers: usize) -> Self {
         RayQueues {
             lists: (0..blocks * workers).map(|_| UnsafeCell::new(Vec::new())).collect(),
             workers,
         }
-    }
-
-    pub fn workers(&self) -> usize {
-        self.workers
     }
 
     /// Appends `ray` to worker `w`'s list of `block`.
@@ -43,7 +40,7 @@ impl RayQueues {
     /// Only worker `w` calls this with `w`, and no thread reads `block`'s
     /// lists concurrently (the block belongs to a later pass).
     #[inline]
-    pub unsafe fn push(&self, block: usize, w: usize, ray: RayState) {
+    pub(super) unsafe fn push(&self, block: usize, w: usize, ray: RayState) {
         // SAFETY: by the contract above this thread is the list's only user.
         unsafe { (*self.lists[block * self.workers + w].get()).push(ray) }
     }
@@ -54,7 +51,7 @@ impl RayQueues {
     /// Nobody pushes to `block` while the returned slice lives (the block is
     /// in the current pass) and nobody calls [`Self::clear`] on it.
     #[inline]
-    pub unsafe fn list(&self, block: usize, w: usize) -> &[RayState] {
+    pub(super) unsafe fn list(&self, block: usize, w: usize) -> &[RayState] {
         // SAFETY: by the contract above the list is not mutated meanwhile.
         unsafe { &*self.lists[block * self.workers + w].get() }
     }
@@ -63,7 +60,7 @@ impl RayQueues {
     ///
     /// # Safety
     /// No other thread reads or writes `block`'s lists meanwhile.
-    pub unsafe fn clear(&self, block: usize) {
+    pub(super) unsafe fn clear(&self, block: usize) {
         for w in 0..self.workers {
             // SAFETY: exclusive by the contract above.
             unsafe { *self.lists[block * self.workers + w].get() = Vec::new() }
