@@ -18,7 +18,7 @@ use brickcast_core::ray::Clipping;
 use brickcast_core::render::RenderSettings;
 use brickcast_core::shading::GradientEstimator;
 use brickcast_core::skip::AccelSettings;
-use brickcast_core::{BlendMode, BrickShape, LayoutChoice, Parallelism, TransferFunction as CoreTf, Traversal};
+use brickcast_core::{BlendMode, BrickShape, LayoutChoice, Parallelism, RendererOptions, TransferFunction as CoreTf, Traversal};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -162,7 +162,13 @@ impl Renderer {
         // Free the old bricks (unless a frame in flight still holds them) before making new ones.
         *cache = None;
         let t = Instant::now();
-        let r = brickcast_core::Renderer::with_parallelism(volume, self.layout, self.par, self.traversal).map_err(value_error)?;
+        let options = RendererOptions {
+            layout: self.layout,
+            parallelism: self.par,
+            traversal: self.traversal,
+            ..Default::default()
+        };
+        let r = brickcast_core::Renderer::with_options(volume, options).map_err(value_error)?;
         let r = Arc::new(r);
         *cache = Some(Cached {
             volume_id: id,
@@ -187,7 +193,7 @@ impl Renderer {
         traversal: &str,
     ) -> PyResult<Self> {
         let detected = Parallelism::detect();
-        let par = Parallelism::new(threads.unwrap_or(detected.cores), smt.unwrap_or(detected.smt)).map_err(value_error)?;
+        let par = Parallelism::new(threads.unwrap_or(detected.cores()), smt.unwrap_or(detected.smt())).map_err(value_error)?;
         let layout = match layout {
             "bricked" => LayoutChoice::Bricked(BrickShape::new(brick_shape(brick)?).map_err(value_error)?),
             "linear" => LayoutChoice::Linear,
@@ -347,12 +353,12 @@ impl Renderer {
 
     #[getter]
     fn threads(&self) -> usize {
-        self.par.cores
+        self.par.cores()
     }
 
     #[getter]
     fn smt(&self) -> usize {
-        self.par.smt
+        self.par.smt()
     }
 
     /// Cache and timing counters: brickings, frames, bytes held, last frame's times.
@@ -367,8 +373,8 @@ impl Renderer {
         d.set_item("frames", c.frames)?;
         d.set_item("cached_volume", held)?;
         d.set_item("layout_bytes", bytes)?;
-        d.set_item("threads", self.par.cores)?;
-        d.set_item("smt", self.par.smt)?;
+        d.set_item("threads", self.par.cores())?;
+        d.set_item("smt", self.par.smt())?;
         d.set_item("last_brick_ms", c.last_brick_ms)?;
         d.set_item("last_render_ms", c.last_render_ms)?;
         d.set_item("last_convert_ms", c.last_convert_ms)?;
@@ -381,6 +387,6 @@ impl Renderer {
             LayoutChoice::Linear => "linear".to_string(),
             LayoutChoice::Bricked(b) => format!("bricked {:?}", b.dims()),
         };
-        format!("Renderer(threads={}, smt={}, layout={layout})", self.par.cores, self.par.smt)
+        format!("Renderer(threads={}, smt={}, layout={layout})", self.par.cores(), self.par.smt())
     }
 }

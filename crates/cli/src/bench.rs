@@ -103,8 +103,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         "layout": format!("{:?}", a.view.layout).to_lowercase(),
         "brick": a.view.brick,
         "traversal": format!("{:?}", a.view.traversal).to_lowercase(),
-        "threads": par.map(|p| p.cores),
-        "smt": par.map(|p| p.smt),
+        "threads": par.map(|p| p.cores()),
+        "smt": par.map(|p| p.smt()),
         "isa": fast.as_ref().map(|r| r.isa().name()),
         "frames": a.frames,
         "zoom": base.view.zoom,
@@ -215,7 +215,7 @@ fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a
             n = samples;
             best = best.min(secs);
         }
-        fetch.push(n as f64 / best / r.parallelism().cores as f64);
+        fetch.push(n as f64 / best / r.parallelism().cores() as f64);
     }
     let scalar = median(&ms[0]);
     let rows: Vec<serde_json::Value> = levels
@@ -230,11 +230,11 @@ fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a
                 "median_ms": med,
                 "fps": 1e3 / med,
                 "samples_per_s": samples[l] as f64 / total_s,
-                "samples_per_s_per_core": samples[l] as f64 / total_s / r.parallelism().cores as f64,
+                "samples_per_s_per_core": samples[l] as f64 / total_s / r.parallelism().cores() as f64,
                 "speedup_vs_scalar": scalar / med,
                 "fetch_loop_samples_per_s_per_core": fetch[l],
                 // Cost of one processed sample of the full pipeline in bare fetch-loop samples.
-                "pipeline_cost_in_fetches": fetch[l] / (samples[l] as f64 / total_s / r.parallelism().cores as f64),
+                "pipeline_cost_in_fetches": fetch[l] / (samples[l] as f64 / total_s / r.parallelism().cores() as f64),
             })
         })
         .collect();
@@ -246,7 +246,7 @@ fn compare_isa(r: &mut Renderer, tf: &TransferFunction, base: &RenderSettings, a
             "isa_compare": rows,
             "images_identical": identical,
             "frames": a.frames,
-            "threads": r.parallelism().cores,
+            "threads": r.parallelism().cores(),
             "volume_mib": volume_mib,
             "peak_rss_mib": peak_rss_mib(),
             "preset": a.view.preset,

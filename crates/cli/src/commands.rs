@@ -9,8 +9,8 @@ use brickcast_core::shading::GradientEstimator;
 use brickcast_core::skip::{AccelSettings, GradientCache};
 use brickcast_core::transfer::presets;
 use brickcast_core::{
-    reference, BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, TransferFunction, Traversal,
-    ViewSettings, Volume,
+    reference, BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, RendererOptions, TransferFunction,
+    Traversal, ViewSettings, Volume,
 };
 use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
 
@@ -158,16 +158,17 @@ pub fn accel_settings(v: &ViewArgs) -> AccelSettings {
 /// Takes the volume: its samples move into the renderer's layout.
 pub fn fast_renderer(v: &ViewArgs, volume: Volume) -> Result<Renderer> {
     let detected = Parallelism::detect();
-    let par = Parallelism::new(v.threads.unwrap_or(detected.cores), v.smt.unwrap_or(detected.smt))?;
-    let traversal = match v.traversal {
-        TraversalArg::Block => Traversal::Auto,
-        TraversalArg::Ray => Traversal::RayByRay,
+    let defaults = RendererOptions::default();
+    let options = RendererOptions {
+        layout: layout_choice(v)?,
+        parallelism: Parallelism::new(v.threads.unwrap_or(detected.cores()), v.smt.unwrap_or(detected.smt()))?,
+        traversal: match v.traversal {
+            TraversalArg::Block => Traversal::Auto,
+            TraversalArg::Ray => Traversal::RayByRay,
+        },
+        isa: v.isa.unwrap_or(defaults.isa),
     };
-    let mut r = Renderer::from_volume(volume, layout_choice(v)?, par, traversal)?;
-    if let Some(isa) = v.isa {
-        r.set_isa(isa)?;
-    }
-    Ok(r)
+    Ok(Renderer::from_volume(volume, options)?)
 }
 
 pub fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {

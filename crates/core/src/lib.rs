@@ -35,7 +35,7 @@ pub mod volume;
 pub use camera::{Projection, ViewSettings};
 pub use composite::BlendMode;
 pub use render::{Image, RenderError, RenderSettings, VolumeInfo};
-pub use renderer::{LayoutChoice, Renderer, Traversal};
+pub use renderer::{LayoutChoice, Renderer, RendererError, RendererOptions, Traversal};
 pub use scheduler::Parallelism;
 pub use transfer::{TransferError, TransferFunction};
 pub use volume::{BrickShape, Geometry, ValueMapping, Volume, VolumeError};

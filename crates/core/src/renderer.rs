@@ -7,7 +7,9 @@
 //! * [`Traversal::RayByRay`]: each ray from entry to exit (rows shared among
 //!   the workers); on the linear layout it is the paper's "common raycaster".
 //! * [`Traversal::BlockWise`] (bricked layout only, the default): §3.3's
-//!   thrashless traversal with §4's per-(block, worker) ray lists.
+//!   thrashless traversal with §4's per-(block, worker) ray lists. The
+//!   scheduler ([`crate::scheduler`]) runs that frame; this file only says
+//!   how a ray starts and how one block's rays march (`BlockWise`).
 //!
 //! Every combination gives the reference image bit for bit: each ray takes
 //! the same samples in the same order with the same arithmetic, whichever
@@ -105,31 +107,64 @@ pub struct Renderer {
     frame_lock: std::sync::Mutex<()>,
 }
 
+/// How a renderer is built: one struct, so front ends fill it in one place.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RendererOptions {
+    pub layout: LayoutChoice,
+    pub parallelism: Parallelism,
+    pub traversal: Traversal,
+    /// Kernel level for block-wise marching (ray-by-ray is always scalar);
+    /// must be [`Isa::supported`].
+    pub isa: Isa,
+}
+
+impl Default for RendererOptions {
+    /// Bricked (32³), block-wise, threads as detected, the best kernel level.
+    fn default() -> Self {
+        RendererOptions {
+            layout: LayoutChoice::Bricked(BrickShape::DEFAULT),
+            parallelism: Parallelism::detect(),
+            traversal: Traversal::Auto,
+            isa: Isa::selected(),
+        }
+    }
+}
+
+/// Why a renderer could not be built.
+#[derive(Debug, PartialEq, thiserror::Error)]
+pub enum RendererError {
+    #[error(transparent)]
+    Parallelism(#[from] ParallelError),
+    #[error(transparent)]
+    Isa(#[from] UnsupportedIsa),
+}
+
 impl Renderer {
-    /// Copies `volume` into `layout`; threads as detected.
+    /// Copies `volume` into `layout`; every other option the default.
     pub fn new(volume: &Volume, layout: LayoutChoice) -> Self {
-        Self::with_parallelism(volume, layout, Parallelism::detect(), Traversal::Auto).expect("detected parallelism is valid")
+        let options = RendererOptions {
+            layout,
+            ..Default::default()
+        };
+        Self::with_options(volume, options).expect("detected parallelism and the selected kernel level are valid")
     }
 
-    /// Copies `volume` into `layout` with an explicit thread layout and traversal.
-    pub fn with_parallelism(volume: &Volume, layout: LayoutChoice, par: Parallelism, traversal: Traversal) -> Result<Self, ParallelError> {
-        Self::build(VolumeInfo::of(volume), Source::Borrowed(volume), layout, par, traversal)
+    /// Copies `volume` into the layout `options` ask for.
+    pub fn with_options(volume: &Volume, options: RendererOptions) -> Result<Self, RendererError> {
+        Self::build(VolumeInfo::of(volume), Source::Borrowed(volume), options)
     }
 
-    /// Like [`Self::with_parallelism`], but moves the volume's samples into
-    /// the layout (peak memory one volume plus one slab of bricks).
-    pub fn from_volume(volume: Volume, layout: LayoutChoice, par: Parallelism, traversal: Traversal) -> Result<Self, ParallelError> {
-        Self::build(VolumeInfo::of(&volume), Source::Owned(volume), layout, par, traversal)
+    /// Like [`Self::with_options`], but moves the volume's samples into the
+    /// layout (peak memory one volume plus one slab of bricks).
+    pub fn from_volume(volume: Volume, options: RendererOptions) -> Result<Self, RendererError> {
+        Self::build(VolumeInfo::of(&volume), Source::Owned(volume), options)
     }
 
-    fn build(
-        info: VolumeInfo,
-        volume: Source,
-        layout: LayoutChoice,
-        par: Parallelism,
-        traversal: Traversal,
-    ) -> Result<Self, ParallelError> {
-        let storage = match layout {
+    fn build(info: VolumeInfo, volume: Source, options: RendererOptions) -> Result<Self, RendererError> {
+        check_isa(options.isa)?;
+        // The threads first: a failure should not cost a bricking pass.
+        let pool = Pool::new(options.parallelism)?;
+        let storage = match options.layout {
             LayoutChoice::Linear => Storage::Linear(match volume {
                 Source::Borrowed(v) => LinearLayout::new(v),
                 Source::Owned(v) => LinearLayout::from_volume(v),
@@ -151,9 +186,9 @@ impl Renderer {
         Ok(Renderer {
             info,
             storage,
-            pool: Pool::new(par)?,
-            traversal,
-            isa: Isa::selected(),
+            pool,
+            traversal: options.traversal,
+            isa: options.isa,
             frame_lock: std::sync::Mutex::new(()),
         })
     }
@@ -171,13 +206,26 @@ impl Renderer {
         self.isa
     }
 
-    /// Chooses the kernel level; every level gives the same image.
+    /// Changes the kernel level (the one option that may change after
+    /// construction: benchmarks compare levels on one bricked volume);
+    /// every level gives the same image.
     pub fn set_isa(&mut self, isa: Isa) -> Result<(), UnsupportedIsa> {
-        if !isa.supported() {
-            return Err(UnsupportedIsa(isa));
-        }
+        check_isa(isa)?;
         self.isa = isa;
         Ok(())
+    }
+
+    /// The options this renderer was built with (with the current kernel level).
+    pub fn options(&self) -> RendererOptions {
+        RendererOptions {
+            layout: match &self.storage {
+                Storage::Linear(_) => LayoutChoice::Linear,
+                Storage::Bricked(b, ..) => LayoutChoice::Bricked(b.shape()),
+            },
+            parallelism: self.pool.parallelism(),
+            traversal: self.traversal,
+            isa: self.isa,
+        }
     }
 
     /// Bytes of sample storage (padding included).
@@ -232,8 +280,8 @@ impl Renderer {
     /// full pipeline's cost per sample is compared with.
     pub fn fetch_loop(&self, tf: &TransferFunction, settings: &RenderSettings, isa: Isa) -> Result<(u64, f64, f64), RenderError> {
         use rayon::prelude::*;
-        if !isa.supported() {
-            return Err(RenderError::Unsupported(UnsupportedIsa(isa).to_string()));
+        if let Err(e) = check_isa(isa) {
+            return Err(RenderError::Unsupported(e.to_string()));
         }
         let frame = Frame::new(&self.info, tf, settings)?;
         let Storage::Bricked(b, ..) = &self.storage else {
@@ -413,6 +461,14 @@ impl Renderer {
 #[error("this CPU does not support the {0} kernel (supported: {list})", list = supported_list())]
 pub struct UnsupportedIsa(pub Isa);
 
+fn check_isa(isa: Isa) -> Result<(), UnsupportedIsa> {
+    if isa.supported() {
+        Ok(())
+    } else {
+        Err(UnsupportedIsa(isa))
+    }
+}
+
 fn supported_list() -> String {
     Isa::available().iter().map(|i| i.name()).collect::<Vec<_>>().join(", ")
 }
@@ -552,7 +608,7 @@ unsafe impl<G: Gradients, F: Fn() -> G + Sync> BlockMarcher for BlockWise<'_, F>
         let grid = *self.layout.grid();
         l.grads.enter_block(grid.origin(block));
         match &self.packet {
-            // SAFETY: `self.isa` is supported (checked when the renderer was built).
+            // SAFETY: `self.isa` is supported (`check_isa` when built or set).
             Some(pk) => unsafe { packet::march_block_at(self.isa, pk, block, rays, &mut l.grads, &mut l.samples, out) },
             None => {
                 let bound = InBlock { grid, current: block };

@@ -128,15 +128,14 @@ fn every_switch_combination_equals_the_reference_on_thin_features() {
         // Two kernel levels per brick shape (first and second frame), so
         // that the three shapes cover every level this CPU has (up to 4).
         let (isa, isa2) = (levels[n % levels.len()], levels[(n + 3) % levels.len()]);
-        let mut r = Renderer::with_parallelism(
-            &v,
-            LayoutChoice::Bricked(BrickShape::new(shape).unwrap()),
-            par,
-            Traversal::BlockWise,
-        )
-        .unwrap();
-        r.set_isa(isa).unwrap();
-        let rr = Renderer::with_parallelism(&v, LayoutChoice::Bricked(BrickShape::new(shape).unwrap()), par, Traversal::RayByRay).unwrap();
+        let options = |traversal| RendererOptions {
+            layout: LayoutChoice::Bricked(BrickShape::new(shape).unwrap()),
+            parallelism: par,
+            traversal,
+            isa,
+        };
+        let mut r = Renderer::with_options(&v, options(Traversal::BlockWise)).unwrap();
+        let rr = Renderer::with_options(&v, options(Traversal::RayByRay)).unwrap();
         for tf in &tfs {
             for &(az, el, proj) in &views {
                 let want = reference::render(&v, tf, &settings(az, el, proj, AccelSettings::NONE)).unwrap();
@@ -189,8 +188,13 @@ proptest! {
         if sobel { base.gradient = brickcast_core::shading::GradientEstimator::Sobel26; }
         let want = reference::render(&v, &tf, &base).unwrap();
         let shape = BrickShape::new(brick.map(|l| 1usize << l)).unwrap();
-        let mut r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(shape), Parallelism::new(2, 1).unwrap(), Traversal::BlockWise).unwrap();
-        r.set_isa(isa).unwrap();
+        let options = RendererOptions {
+            layout: LayoutChoice::Bricked(shape),
+            parallelism: Parallelism::new(2, 1).unwrap(),
+            traversal: Traversal::BlockWise,
+            isa,
+        };
+        let r = Renderer::with_options(&v, options).unwrap();
         let s = RenderSettings { accel: AccelSettings::ALL, ..base };
         prop_assert_eq!(r.render(&tf, &s).unwrap(), want.clone());
         prop_assert_eq!(r.render(&tf, &s).unwrap(), want);
@@ -204,11 +208,14 @@ proptest! {
 fn transfer_function_change_resets_the_caches() {
     let v = thin_features([40, 40, 40], 300, 3);
     // 32³ bricks: leaf nodes of 4³ cells, so the cell cache has work inside visible leaves.
-    let mut r = Renderer::with_parallelism(
+    let mut r = Renderer::with_options(
         &v,
-        LayoutChoice::Bricked(BrickShape::cubic(32).unwrap()),
-        Parallelism::new(2, 1).unwrap(),
-        Traversal::BlockWise,
+        RendererOptions {
+            layout: LayoutChoice::Bricked(BrickShape::cubic(32).unwrap()),
+            parallelism: Parallelism::new(2, 1).unwrap(),
+            traversal: Traversal::BlockWise,
+            ..Default::default()
+        },
     )
     .unwrap();
     // The cell invisibility cache belongs to the scalar kernel (the packet kernel leaves it out).
@@ -236,11 +243,14 @@ fn transfer_function_change_resets_the_caches() {
 #[test]
 fn skipping_reduces_the_samples_processed() {
     let v = thin_features([64, 64, 64], 300, 5);
-    let r = Renderer::with_parallelism(
+    let r = Renderer::with_options(
         &v,
-        LayoutChoice::Bricked(BrickShape::cubic(16).unwrap()),
-        Parallelism::new(2, 1).unwrap(),
-        Traversal::BlockWise,
+        RendererOptions {
+            layout: LayoutChoice::Bricked(BrickShape::cubic(16).unwrap()),
+            parallelism: Parallelism::new(2, 1).unwrap(),
+            traversal: Traversal::BlockWise,
+            ..Default::default()
+        },
     )
     .unwrap();
     let tf = window(250.0, 350.0);

@@ -70,8 +70,13 @@ proptest! {
         };
         let want = reference::render(&v, &tf(), &settings).unwrap();
         let shape = BrickShape::new(brick.map(|l| 1usize << l)).unwrap();
-        let mut r = Renderer::with_parallelism(&v, LayoutChoice::Bricked(shape), Parallelism::new(cores, smt).unwrap(), Traversal::BlockWise).unwrap();
-        r.set_isa(isa).unwrap();
+        let options = RendererOptions {
+            layout: LayoutChoice::Bricked(shape),
+            parallelism: Parallelism::new(cores, smt).unwrap(),
+            traversal: Traversal::BlockWise,
+            isa,
+        };
+        let r = Renderer::with_options(&v, options).unwrap();
         prop_assert_eq!(r.render(&tf(), &settings).unwrap(), want);
     }
 }
@@ -92,11 +97,14 @@ fn image_is_independent_of_threads_and_smt() {
     };
     let want = reference::render(&v, &tf(), &s).unwrap();
     for (cores, smt) in [(1, 1), (2, 1), (4, 1), (1, 2), (2, 2)] {
-        let r = Renderer::with_parallelism(
+        let r = Renderer::with_options(
             &v,
-            LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
-            Parallelism::new(cores, smt).unwrap(),
-            Traversal::BlockWise,
+            RendererOptions {
+                layout: LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+                parallelism: Parallelism::new(cores, smt).unwrap(),
+                traversal: Traversal::BlockWise,
+                ..Default::default()
+            },
         )
         .unwrap();
         assert_eq!(r.render(&tf(), &s).unwrap(), want, "{cores} cores × {smt}");
@@ -132,11 +140,14 @@ fn grazing_views_along_axes_and_diagonals() {
                 ..Default::default()
             };
             let want = reference::render(&v, &tf(), &s).unwrap();
-            let r = Renderer::with_parallelism(
+            let r = Renderer::with_options(
                 &v,
-                LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
-                Parallelism::new(2, 1).unwrap(),
-                Traversal::BlockWise,
+                RendererOptions {
+                    layout: LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+                    parallelism: Parallelism::new(2, 1).unwrap(),
+                    traversal: Traversal::BlockWise,
+                    ..Default::default()
+                },
             )
             .unwrap();
             assert_eq!(r.render(&tf(), &s).unwrap(), want, "az {az} el {el} {projection:?}");
@@ -169,11 +180,14 @@ fn perspective_camera_inside_the_volume() {
         let eye = v.geometry().voxel_from_world().apply_point(frame.rays.camera().position);
         assert!(eye.to_array().iter().all(|&c| c > 0.0 && c < 39.0), "eye {eye:?} should be inside");
         let want = reference::render(&v, &tf(), &s).unwrap();
-        let r = Renderer::with_parallelism(
+        let r = Renderer::with_options(
             &v,
-            LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
-            Parallelism::new(2, 2).unwrap(),
-            Traversal::BlockWise,
+            RendererOptions {
+                layout: LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+                parallelism: Parallelism::new(2, 2).unwrap(),
+                traversal: Traversal::BlockWise,
+                ..Default::default()
+            },
         )
         .unwrap();
         assert_eq!(r.render(&tf(), &s).unwrap(), want, "az {az}");
@@ -283,11 +297,14 @@ fn crop_and_clip_equal_the_reference() {
         let want = reference::render(&v, &tf(), &s).unwrap();
         assert_ne!(want, full, "{c:?} should change the image");
         for (cores, smt) in [(1, 1), (2, 2)] {
-            let r = Renderer::with_parallelism(
+            let r = Renderer::with_options(
                 &v,
-                LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
-                Parallelism::new(cores, smt).unwrap(),
-                Traversal::BlockWise,
+                RendererOptions {
+                    layout: LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+                    parallelism: Parallelism::new(cores, smt).unwrap(),
+                    traversal: Traversal::BlockWise,
+                    ..Default::default()
+                },
             )
             .unwrap();
             assert_eq!(r.render(&tf(), &s).unwrap(), want, "{c:?}");
@@ -309,11 +326,14 @@ fn crop_and_clip_equal_the_reference() {
 #[test]
 fn concurrent_frames_from_several_threads() {
     let v = volume([24, 24, 24], 2, [1.0; 3], Mat3::IDENTITY);
-    let r = Renderer::with_parallelism(
+    let r = Renderer::with_options(
         &v,
-        LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
-        Parallelism::new(2, 1).unwrap(),
-        Traversal::BlockWise,
+        RendererOptions {
+            layout: LayoutChoice::Bricked(BrickShape::cubic(8).unwrap()),
+            parallelism: Parallelism::new(2, 1).unwrap(),
+            traversal: Traversal::BlockWise,
+            ..Default::default()
+        },
     )
     .unwrap();
     let s = RenderSettings {

@@ -42,7 +42,7 @@ use axum::routing::get;
 use axum::Router;
 use brickcast_core::scheduler::ParallelError;
 use brickcast_core::transfer::presets;
-use brickcast_core::{BrickShape, LayoutChoice, Parallelism, Renderer, TransferFunction, Traversal, Volume};
+use brickcast_core::{Parallelism, Renderer, RendererError, RendererOptions, TransferFunction, Volume};
 
 /// Where the volume came from, for the info panel.
 #[derive(Clone, Debug, Default)]
@@ -62,6 +62,16 @@ pub struct ViewerConfig {
     /// Frame rate that interactive frames are cut to hold.
     pub target_fps: f64,
     pub parallelism: Parallelism,
+}
+
+impl ViewerConfig {
+    /// The renderer every tab shares: bricked, block-wise, the best kernel level.
+    fn renderer_options(&self) -> RendererOptions {
+        RendererOptions {
+            parallelism: self.parallelism,
+            ..Default::default()
+        }
+    }
 }
 
 impl Default for ViewerConfig {
@@ -108,6 +118,8 @@ pub enum Error {
     #[error(transparent)]
     Parallelism(#[from] ParallelError),
     #[error(transparent)]
+    Renderer(#[from] RendererError),
+    #[error(transparent)]
     Io(#[from] std::io::Error),
 }
 
@@ -130,12 +142,7 @@ impl Viewer {
     /// copying the volume's samples (the caller keeps the volume).
     pub fn new(volume: &Volume, source: Source, config: ViewerConfig) -> Result<Viewer, Error> {
         let page = Page::of(volume, &source, config)?;
-        let renderer = Renderer::with_parallelism(
-            volume,
-            LayoutChoice::Bricked(BrickShape::DEFAULT),
-            config.parallelism,
-            Traversal::Auto,
-        )?;
+        let renderer = Renderer::with_options(volume, config.renderer_options())?;
         Ok(page.with(renderer, config))
     }
 
@@ -143,12 +150,7 @@ impl Viewer {
     /// bricks (peak memory one volume plus one slab of bricks, not two volumes).
     pub fn from_volume(volume: Volume, source: Source, config: ViewerConfig) -> Result<Viewer, Error> {
         let page = Page::of(&volume, &source, config)?;
-        let renderer = Renderer::from_volume(
-            volume,
-            LayoutChoice::Bricked(BrickShape::DEFAULT),
-            config.parallelism,
-            Traversal::Auto,
-        )?;
+        let renderer = Renderer::from_volume(volume, config.renderer_options())?;
         Ok(page.with(renderer, config))
     }
 

@@ -68,7 +68,7 @@ impl Pool {
             queues: RayQueues::new(order.order.len(), par.workers()),
             sync: PassSync::new(order.lists.len(), par),
             sink: PixelSink::new(pixels),
-            smt: par.smt,
+            smt: par.smt(),
             workers: par.workers(),
             width,
             height,

@@ -37,7 +37,7 @@ impl Pool {
     /// Runs `f` once on every worker, all at the same time (so `f` may use
     /// barriers sized to the worker count).
     pub(super) fn run<F: Fn(Worker) + Sync>(&self, f: F) {
-        let smt = self.par.smt;
+        let smt = self.par.smt();
         self.pool.broadcast(|ctx| {
             let index = ctx.index();
             f(Worker {

@@ -60,10 +60,10 @@ pub(super) struct PassSync {
 impl PassSync {
     pub(super) fn new(passes: usize, par: Parallelism) -> Self {
         PassSync {
-            smt: par.smt,
+            smt: par.smt(),
             counters: (0..passes).map(|_| AtomicUsize::new(0)).collect(),
-            published: (0..par.cores).map(|_| AtomicUsize::new(0)).collect(),
-            core_barriers: (0..par.cores).map(|_| SpinBarrier::new(par.smt)).collect(),
+            published: (0..par.cores()).map(|_| AtomicUsize::new(0)).collect(),
+            core_barriers: (0..par.cores()).map(|_| SpinBarrier::new(par.smt())).collect(),
             all: Barrier::new(par.workers()),
         }
     }
