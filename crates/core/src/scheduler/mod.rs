@@ -13,11 +13,11 @@
 //! takes the next block and publishes it to its siblings; no thread sleeps
 //! while there is work.
 //!
-//! The scheduler owns the whole block-wise frame loop ([`Pool::march_blocks`]):
+//! The scheduler owns the whole block-wise frame loop (`Pool::march_blocks`):
 //! the setup pass, the passes, SMT chunking, the per-(block, worker) ray
 //! lists and their disposal, strays, and the image writes. The renderer
 //! only says how one ray starts and how one block's rays march
-//! ([`BlockMarcher`]). Every `unsafe` access to the ray lists is in
+//! (`BlockMarcher`). Every `unsafe` access to the ray lists is in
 //! `blocks.rs`, next to the discipline that makes it sound.
 //!
 //! Files: `parallelism.rs` (thread counts), `pool.rs` (the threads),
