@@ -1,4 +1,4 @@
-//! brickcast-io: files → [`Volume`], images → files.
+//! brickcast-io: files → [`Volume`](brickcast_core::Volume), images → files.
 //!
 //! Every loader validates at the boundary: header fields are checked against
 //! each other and against the file's actual size *before* any allocation is
@@ -13,58 +13,28 @@
 //! All loaders produce one coordinate convention: patient LPS millimetres, as
 //! DICOM and ITK (see `brickcast_core::volume`).
 
-use std::path::{Path, PathBuf};
-
-use brickcast_core::Volume;
+use std::path::Path;
 
 pub mod atomic;
+mod compress;
 pub mod dicom;
 pub mod error;
+mod loaded;
+#[cfg(test)]
+mod loader_tests;
 pub mod metaimage;
 pub mod nifti;
-mod nifti2;
 pub mod nrrd;
+#[cfg(test)]
+mod oracle;
 pub mod png_out;
 pub mod raw;
+mod sample;
 mod stream;
 
-pub use error::{Error, ErrorKind};
-pub use raw::{DType, Endian, RawOptions};
-
-/// What a loader knew about the data besides the voxels (for `brickcast info`).
-#[derive(Clone, Debug, Default)]
-pub struct SourceInfo {
-    /// "nrrd", "raw", "dicom", "nifti", "metaimage".
-    pub format: String,
-    /// Element type in the file ("int16", "uint8", "float32", …).
-    pub dtype: String,
-    /// DICOM modality ("CT", "MR") when known.
-    pub modality: Option<String>,
-    /// Series description or file comment.
-    pub description: Option<String>,
-    /// The file carried a patient-space orientation (so the default view can face anterior).
-    pub has_patient_orientation: bool,
-    /// Human-readable notes: slices skipped and why, series chosen, conversions done.
-    pub notes: Vec<String>,
-}
-
-/// A loaded volume and what was learnt on the way.
-#[derive(Clone, Debug)]
-pub struct Loaded {
-    pub volume: Volume,
-    pub info: SourceInfo,
-}
-
-/// Options that apply to some formats.
-#[derive(Clone, Debug, Default)]
-pub struct LoadOptions {
-    /// Required for raw input (`.raw` or any file with `--raw-*` flags).
-    pub raw: Option<RawOptions>,
-    /// DICOM: SeriesInstanceUID to pick when a folder holds several series.
-    pub series: Option<String>,
-    /// 4D input: which volume (0-based).
-    pub frame: Option<usize>,
-}
+pub use error::{Error, ErrorKind, SeriesChoice};
+pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo};
+pub use sample::{DType, Endian, ParseDTypeError, ParseEndianError};
 
 /// Loads any supported input: a file (format from its extension or magic)
 /// or a directory (DICOM series).
@@ -81,10 +51,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         return nrrd::load(path);
     }
     if name.ends_with(".raw") {
-        return Err(Error::new(
-            path,
-            ErrorKind::Invalid("a raw file needs --raw-dims and --raw-type (it has no header)".into()),
-        ));
+        return Err(Error::new(path, ErrorKind::NeedsRawOptions));
     }
     if [".nii", ".nii.gz", ".hdr", ".img", ".hdr.gz", ".img.gz"]
         .iter()
@@ -98,12 +65,5 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     if name.ends_with(".dcm") || name.ends_with(".dicom") || !name.contains('.') || dicom::looks_like_dicom(path) {
         return dicom::load_file(path, opts);
     }
-    Err(Error::new(path, ErrorKind::Unsupported(format!("unknown file type '{name}'"))))
-}
-
-/// A path next to `path` for writing before the rename.
-pub(crate) fn temp_path_for(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
-    name.push(format!(".{}.tmp", std::process::id()));
-    path.with_file_name(name)
+    Err(Error::new(path, ErrorKind::UnknownFormat { name }))
 }

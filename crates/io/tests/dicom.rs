@@ -286,6 +286,21 @@ fn mixed_series_pick_the_largest_or_the_requested_one() {
     };
     let e = brickcast_io::load(&dir, &opts).unwrap_err();
     assert!(e.to_string().contains("no series 9.9.9"), "{e}");
+    // The kind carries the series to offer, without parsing the message.
+    let ErrorKind::NoSuchSeries { wanted, available } = &e.kind else {
+        panic!("{e:?}")
+    };
+    assert_eq!((wanted.as_str(), available.len()), ("9.9.9", 2));
+    assert!(available.iter().any(|s| s.uid == "1.2.826.0.1.3680043.9.7777.1"), "{available:?}");
+    let opts = LoadOptions {
+        series: Some("1.".into()),
+        ..Default::default()
+    };
+    let e = brickcast_io::load(&dir, &opts).unwrap_err();
+    let ErrorKind::AmbiguousSeries { prefix, matches } = &e.kind else {
+        panic!("{e:?}")
+    };
+    assert_eq!((prefix.as_str(), matches.len()), ("1.", 2), "{e}");
     let list = dicom::list_series(&dir).unwrap();
     assert_eq!(list.iter().map(|s| s.slices).collect::<Vec<_>>(), [6, 3]);
     fs::remove_dir_all(&dir).unwrap();
@@ -486,14 +501,36 @@ fn oblique_and_tilted_series_have_the_right_geometry() {
 
 // ------------------------------------------------------------------ bad input
 
-#[test]
-fn bad_series_are_clear_errors() {
+type Edit = Box<dyn Fn(&mut DefaultDicomObject, usize)>;
+type Position = Box<dyn Fn(usize) -> [f64; 3]>;
+/// A series of four slices that must fail: name, slice positions, an edit
+/// of slice `k`, and what the error must say.
+type BadSeries = (&'static str, Position, Edit, &'static str);
+
+/// Each case is an error (not a panic) that says `want` and names the folder.
+fn check_bad_series(cases: Vec<BadSeries>) {
     let Some(data) = data_dir() else { return };
     let mr = data.join("pydicom-test-files/MR_small.dcm");
     let uid = "1.2.826.0.1.3680043.9.7785";
-    type Edit = Box<dyn Fn(&mut DefaultDicomObject, usize)>;
-    type Position = Box<dyn Fn(usize) -> [f64; 3]>;
-    let cases: Vec<(&str, Position, Edit, &str)> = vec![
+    for (name, pos, edit, want) in cases {
+        let dir = scratch(&format!("bad-{}", name.replace(' ', "-")));
+        write_series(&mr, &dir, uid, 4, pos, edit);
+        let r = catch_unwind(AssertUnwindSafe(|| load(&dir)));
+        let e = match r {
+            Ok(Ok(_)) => panic!("{name}: loaded a bad series"),
+            Ok(Err(e)) => e,
+            Err(_) => panic!("{name}: panicked"),
+        };
+        let msg = e.to_string();
+        assert!(msg.contains(want), "{name}: {msg}");
+        assert!(msg.contains(dir.to_str().unwrap()), "{name}: the error names no file: {msg}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[test]
+fn bad_series_grids_are_clear_errors() {
+    check_bad_series(vec![
         (
             "sizes",
             Box::new(axial(1.0)),
@@ -527,6 +564,26 @@ fn bad_series_are_clear_errors() {
             "different ImageOrientationPatient",
         ),
         (
+            "same position",
+            Box::new(|_| [0.0; 3]),
+            Box::new(|_, _| {}),
+            "only one slice position",
+        ),
+        (
+            "not a slice",
+            Box::new(axial(1.0)),
+            Box::new(|o, _| {
+                o.remove_element(tags::IMAGE_POSITION_PATIENT);
+            }),
+            "no ImagePositionPatient",
+        ),
+    ]);
+}
+
+#[test]
+fn bad_series_header_values_are_clear_errors() {
+    check_bad_series(vec![
+        (
             "nan spacing",
             Box::new(axial(1.0)),
             Box::new(|o, _| set(o, tags::PIXEL_SPACING, VR::DS, "NaN\\0.5")),
@@ -551,12 +608,6 @@ fn bad_series_are_clear_errors() {
             "RescaleSlope",
         ),
         (
-            "same position",
-            Box::new(|_| [0.0; 3]),
-            Box::new(|_, _| {}),
-            "only one slice position",
-        ),
-        (
             "bits",
             Box::new(axial(1.0)),
             Box::new(|o, _| set(o, tags::BITS_STORED, VR::US, 17u16)),
@@ -574,29 +625,7 @@ fn bad_series_are_clear_errors() {
             Box::new(|o, _| set(o, tags::COLUMNS, VR::US, 65535u16)),
             "PixelData needs",
         ),
-        (
-            "not a slice",
-            Box::new(axial(1.0)),
-            Box::new(|o, _| {
-                o.remove_element(tags::IMAGE_POSITION_PATIENT);
-            }),
-            "no ImagePositionPatient",
-        ),
-    ];
-    for (name, pos, edit, want) in cases {
-        let dir = scratch(&format!("bad-{}", name.replace(' ', "-")));
-        write_series(&mr, &dir, uid, 4, pos, edit);
-        let r = catch_unwind(AssertUnwindSafe(|| load(&dir)));
-        let e = match r {
-            Ok(Ok(_)) => panic!("{name}: loaded a bad series"),
-            Ok(Err(e)) => e,
-            Err(_) => panic!("{name}: panicked"),
-        };
-        let msg = e.to_string();
-        assert!(msg.contains(want), "{name}: {msg}");
-        assert!(msg.contains(dir.to_str().unwrap()), "{name}: the error names no file: {msg}");
-        fs::remove_dir_all(&dir).unwrap();
-    }
+    ]);
 }
 
 #[test]
