@@ -175,7 +175,9 @@ struct Hand<'a, M> {
 }
 
 impl<M: BlockMarcher> Hand<'_, M> {
-    #[inline]
+    // Always: the kernels call it once per ray through `dyn FnMut`, and the
+    // closure should be this body, not a call to it.
+    #[inline(always)]
     fn take(&mut self, s: RayState, exit: Exit) {
         let f = self.frame;
         match exit {

@@ -117,10 +117,12 @@ impl BrickGrid {
     /// sample, then x fastest inside the brick.
     #[inline(always)]
     pub fn address(&self, i: usize, j: usize, k: usize) -> usize {
-        let l = self.log2();
-        let local = self.local(i, j, k);
-        let local = local[0] | local[1] << l[0] | local[2] << (l[0] + l[1]);
-        (self.block_of(i, j, k) << (l[0] + l[1] + l[2])) | local
+        // Spelt out (not via `block_of`/`local`): the hottest address
+        // computation, one load of the shape.
+        let (l, n) = (self.log2(), self.bricks);
+        let brick = (i >> l[0]) + n[0] * ((j >> l[1]) + n[1] * (k >> l[2]));
+        let local = (i & ((1 << l[0]) - 1)) | (j & ((1 << l[1]) - 1)) << l[0] | (k & ((1 << l[2]) - 1)) << (l[0] + l[1]);
+        (brick << (l[0] + l[1] + l[2])) | local
     }
     /// The address steps of the bricked layout.
     pub fn steps(&self) -> AddressSteps {
