@@ -13,15 +13,20 @@ use brickcast_core::settings::{AccelBase, AccelOptions};
 use brickcast_core::simd::Isa;
 use brickcast_core::skip::GradientCache;
 use brickcast_core::transfer::presets;
-use brickcast_core::{phantom::phantom, BrickShape, LayoutChoice, Parallelism, RenderSettings, Renderer, Traversal};
+use brickcast_core::{phantom::phantom, BrickShape, LayoutChoice, Parallelism, RenderSettings, Renderer, RendererOptions, Traversal};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let volume = phantom([96, 96, 96])?;
     let tf = presets::preset("ct-bone", volume.value_range())?;
     let par = Parallelism::detect();
-    println!("{} cores x {} threads per core", par.cores, par.smt);
-    let layout = LayoutChoice::Bricked(BrickShape::DEFAULT);
-    let mut renderer = Renderer::with_parallelism(&volume, layout, par, Traversal::Auto)?;
+    println!("{} cores x {} threads per core", par.cores(), par.smt());
+    let options = RendererOptions {
+        layout: LayoutChoice::Bricked(BrickShape::DEFAULT),
+        parallelism: par,
+        traversal: Traversal::Auto,
+        isa: Isa::selected(),
+    };
+    let mut renderer = Renderer::with_options(&volume, options)?;
     let base = RenderSettings {
         width: 128,
         height: 128,

@@ -7,7 +7,9 @@
 //! * [`Traversal::RayByRay`]: each ray from entry to exit (rows shared among
 //!   the workers); on the linear layout it is the paper's "common raycaster".
 //! * [`Traversal::BlockWise`] (bricked layout only, the default): §3.3's
-//!   thrashless traversal with §4's per-(block, worker) ray lists.
+//!   thrashless traversal with §4's per-(block, worker) ray lists. The
+//!   scheduler ([`crate::scheduler`]) runs that frame; this file only says
+//!   how a ray starts and how one block's rays march (`BlockWise`).
 //!
 //! Every combination gives the reference image bit for bit: each ray takes
 //! the same samples in the same order with the same arithmetic, whichever
@@ -20,13 +22,12 @@ use crate::kernel::{march, BlockGradientCache, CellGradientCache, Exit, Gradient
 use crate::math::Point3;
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
-use crate::scheduler::{ParallelError, Parallelism, PassSync, Pool};
+use crate::scheduler::{BlockMarcher, ParallelError, Parallelism, Pool};
 use crate::simd::Isa;
 use crate::skip::entry::{self, EntryPoints};
 use crate::skip::{GradientCache, InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
 use crate::transfer::TransferFunction;
-use crate::traversal::queues::RayQueues;
 use crate::traversal::{BlockLists, BlockOrder};
 use crate::volume::minmax::MinMaxOctree;
 use crate::volume::{BrickShape, BrickedLayout, LinearLayout, Volume, VoxelLayout};
@@ -53,9 +54,6 @@ enum Source<'a> {
     Borrowed(&'a Volume),
     Owned(Volume),
 }
-
-/// Rays handed to one SMT lane at a time within a block.
-const SMT_CHUNK: usize = 16;
 
 // One per renderer, never moved in a hot path: the variants' sizes don't matter.
 #[allow(clippy::large_enum_variant)]
@@ -109,31 +107,64 @@ pub struct Renderer {
     frame_lock: std::sync::Mutex<()>,
 }
 
+/// How a renderer is built: one struct, so front ends fill it in one place.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct RendererOptions {
+    pub layout: LayoutChoice,
+    pub parallelism: Parallelism,
+    pub traversal: Traversal,
+    /// Kernel level for block-wise marching (ray-by-ray is always scalar);
+    /// must be [`Isa::supported`].
+    pub isa: Isa,
+}
+
+impl Default for RendererOptions {
+    /// Bricked (32³), block-wise, threads as detected, the best kernel level.
+    fn default() -> Self {
+        RendererOptions {
+            layout: LayoutChoice::Bricked(BrickShape::DEFAULT),
+            parallelism: Parallelism::detect(),
+            traversal: Traversal::Auto,
+            isa: Isa::selected(),
+        }
+    }
+}
+
+/// Why a renderer could not be built.
+#[derive(Debug, PartialEq, thiserror::Error)]
+pub enum RendererError {
+    #[error(transparent)]
+    Parallelism(#[from] ParallelError),
+    #[error(transparent)]
+    Isa(#[from] UnsupportedIsa),
+}
+
 impl Renderer {
-    /// Copies `volume` into `layout`; threads as detected.
+    /// Copies `volume` into `layout`; every other option the default.
     pub fn new(volume: &Volume, layout: LayoutChoice) -> Self {
-        Self::with_parallelism(volume, layout, Parallelism::detect(), Traversal::Auto).expect("detected parallelism is valid")
+        let options = RendererOptions {
+            layout,
+            ..Default::default()
+        };
+        Self::with_options(volume, options).expect("detected parallelism and the selected kernel level are valid")
     }
 
-    /// Copies `volume` into `layout` with an explicit thread layout and traversal.
-    pub fn with_parallelism(volume: &Volume, layout: LayoutChoice, par: Parallelism, traversal: Traversal) -> Result<Self, ParallelError> {
-        Self::build(VolumeInfo::of(volume), Source::Borrowed(volume), layout, par, traversal)
+    /// Copies `volume` into the layout `options` ask for.
+    pub fn with_options(volume: &Volume, options: RendererOptions) -> Result<Self, RendererError> {
+        Self::build(VolumeInfo::of(volume), Source::Borrowed(volume), options)
     }
 
-    /// Like [`Self::with_parallelism`], but moves the volume's samples into
-    /// the layout (peak memory one volume plus one slab of bricks).
-    pub fn from_volume(volume: Volume, layout: LayoutChoice, par: Parallelism, traversal: Traversal) -> Result<Self, ParallelError> {
-        Self::build(VolumeInfo::of(&volume), Source::Owned(volume), layout, par, traversal)
+    /// Like [`Self::with_options`], but moves the volume's samples into the
+    /// layout (peak memory one volume plus one slab of bricks).
+    pub fn from_volume(volume: Volume, options: RendererOptions) -> Result<Self, RendererError> {
+        Self::build(VolumeInfo::of(&volume), Source::Owned(volume), options)
     }
 
-    fn build(
-        info: VolumeInfo,
-        volume: Source,
-        layout: LayoutChoice,
-        par: Parallelism,
-        traversal: Traversal,
-    ) -> Result<Self, ParallelError> {
-        let storage = match layout {
+    fn build(info: VolumeInfo, volume: Source, options: RendererOptions) -> Result<Self, RendererError> {
+        check_isa(options.isa)?;
+        // The threads first: a failure should not cost a bricking pass.
+        let pool = Pool::new(options.parallelism)?;
+        let storage = match options.layout {
             LayoutChoice::Linear => Storage::Linear(match volume {
                 Source::Borrowed(v) => LinearLayout::new(v),
                 Source::Owned(v) => LinearLayout::from_volume(v),
@@ -157,9 +188,9 @@ impl Renderer {
         Ok(Renderer {
             info,
             storage,
-            pool: Pool::new(par)?,
-            traversal,
-            isa: Isa::selected(),
+            pool,
+            traversal: options.traversal,
+            isa: options.isa,
             frame_lock: std::sync::Mutex::new(()),
         })
     }
@@ -177,13 +208,26 @@ impl Renderer {
         self.isa
     }
 
-    /// Chooses the kernel level; every level gives the same image.
+    /// Changes the kernel level (the one option that may change after
+    /// construction: benchmarks compare levels on one bricked volume);
+    /// every level gives the same image.
     pub fn set_isa(&mut self, isa: Isa) -> Result<(), UnsupportedIsa> {
-        if !isa.supported() {
-            return Err(UnsupportedIsa(isa));
-        }
+        check_isa(isa)?;
         self.isa = isa;
         Ok(())
+    }
+
+    /// The options this renderer was built with (with the current kernel level).
+    pub fn options(&self) -> RendererOptions {
+        RendererOptions {
+            layout: match &self.storage {
+                Storage::Linear(_) => LayoutChoice::Linear,
+                Storage::Bricked(b, ..) => LayoutChoice::Bricked(b.shape()),
+            },
+            parallelism: self.pool.parallelism(),
+            traversal: self.traversal,
+            isa: self.isa,
+        }
     }
 
     /// Bytes of sample storage (padding included).
@@ -243,8 +287,8 @@ impl Renderer {
     /// full pipeline's cost per sample is compared with.
     pub fn fetch_loop(&self, tf: &TransferFunction, settings: &RenderSettings, isa: Isa) -> Result<(u64, f64, f64), RenderError> {
         use rayon::prelude::*;
-        if !isa.supported() {
-            return Err(RenderError::Unsupported(UnsupportedIsa(isa).to_string()));
+        if let Err(e) = check_isa(isa) {
+            return Err(RenderError::Unsupported(e.to_string()));
         }
         let frame = Frame::new(&self.info, tf, settings)?;
         let Storage::Bricked(b, ..) = &self.storage else {
@@ -305,8 +349,7 @@ impl Renderer {
                 let entry = match (frame.accel.entry_points, skip.nodes, frame.rays.ortho_basis()) {
                     (true, Some((nodes, lo, hi)), Some(basis)) => {
                         let (w, h) = (frame.rays.width(), frame.rays.height());
-                        self.pool
-                            .install(|| entry::build(&basis, w, h, b.shape().dims(), b.bricks(), nodes, (lo, hi)))
+                        self.pool.install(|| entry::build(&basis, w, h, b.grid(), nodes, (lo, hi)))
                     }
                     _ => None,
                 };
@@ -398,6 +441,7 @@ impl Renderer {
         }
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn render_blocks_with<G: Gradients>(
         &self,
         layout: &BrickedLayout,
@@ -408,132 +452,23 @@ impl Renderer {
         setup: &Setup,
         make: impl Fn() -> G + Sync,
     ) -> Image {
-        let par = self.pool.parallelism();
-        let workers = par.workers();
         let (w, h) = (frame.rays.width(), frame.rays.height());
         let mut image = Image::new(w, h);
-        let sink = PixelSink::new(&mut image.pixels);
-        let queues = RayQueues::new(layout.brick_count(), workers);
-        let sync = PassSync::new(order.lists.len(), par);
-        let dims = layout.dims();
-        let log2 = layout.shape().log2();
-        let blocks = layout.bricks();
-        let origin_of = |b: usize| {
-            let bc = [b % blocks[0], (b / blocks[0]) % blocks[1], b / (blocks[0] * blocks[1])];
-            [0, 1, 2].map(|a| bc[a] << log2[a])
-        };
         let packet = match self.isa {
             Isa::Scalar => None,
             _ => Packet::new(layout, frame, skip),
         };
-        // The scalar kernel on one ray from block `current` until it is done
-        // or queued for a later pass.
-        // The gradient cache is left on `start` (the block being processed).
-        let march_scalar = |mut s: RayState, start: usize, pass: usize, wk_index: usize, grads: &mut G, samples: &mut u64| {
-            grads.start_ray();
-            let mut current = start;
-            loop {
-                let bound = InBlock { log2, blocks, current };
-                match march(layout, frame, &mut s, &bound, skip, grads, samples) {
-                    Exit::Done => {
-                        // SAFETY: each pixel has one ray, finished once.
-                        unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) };
-                        break;
-                    }
-                    Exit::Left(next) if order.order[next] as usize > pass => {
-                        // SAFETY: `next` is in a later pass; own list.
-                        unsafe { queues.push(next, wk_index, s) };
-                        break;
-                    }
-                    // Rounding stepped against the order: keep marching here.
-                    Exit::Left(next) => {
-                        current = next;
-                        grads.enter_block(origin_of(next));
-                    }
-                }
-            }
-            if current != start {
-                // Later rays of `start` must not read another block's gradients.
-                grads.enter_block(origin_of(start));
-            }
+        let marcher = BlockWise {
+            layout,
+            frame,
+            skip,
+            setup,
+            packet,
+            isa: self.isa,
+            make,
+            stats,
         };
-        self.pool.run(|wk| {
-            let mut samples = 0u64;
-            let mut grads = make();
-            // Rays that stepped into an earlier pass's block (rounding): the
-            // scalar kernel finishes them after the block.
-            let mut strays: Vec<(RayState, usize)> = Vec::new();
-            // Ray setup: interleaved rows; each ray joins the list of the
-            // block holding its first sample.
-            for py in (wk.index..h).step_by(workers) {
-                for px in 0..w {
-                    if setup.misses(py * w + px) {
-                        continue; // nothing visible on this pixel: no ray to set up
-                    }
-                    let s = setup.state(frame, px, py, w);
-                    if s.m >= s.ray.count {
-                        continue;
-                    }
-                    let p = s.ray.position(s.m);
-                    let b = layout.brick_of(locate(p[0], dims[0]).0, locate(p[1], dims[1]).0, locate(p[2], dims[2]).0);
-                    // SAFETY: setup pass; each worker pushes to its own lists only,
-                    // nobody reads until the barrier below.
-                    unsafe { queues.push(b, wk.index, s) };
-                }
-            }
-            sync.all.wait();
-            for (pass, list) in order.lists.iter().enumerate() {
-                loop {
-                    let idx = sync.next_block(pass, wk, par.smt);
-                    if idx >= list.len() {
-                        break;
-                    }
-                    let block = list[idx] as usize;
-                    grads.enter_block(origin_of(block));
-                    // This lane's share of the block's rays: chunks of SMT_CHUNK round robin.
-                    let mut r = 0usize;
-                    let mut mine = (0..workers)
-                        // SAFETY: `block` is in the current pass and was drawn
-                        // by this core only; pushes go to later passes.
-                        .flat_map(|src| unsafe { queues.list(block, src) }.iter())
-                        .filter(|_| {
-                            let take = (r / SMT_CHUNK) % par.smt == wk.lane;
-                            r += 1;
-                            take
-                        })
-                        .copied();
-                    match &packet {
-                        Some(pk) => {
-                            let mut out = |s: RayState, exit: Exit| match exit {
-                                // SAFETY: each pixel has one ray, finished once.
-                                Exit::Done => unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) },
-                                // SAFETY: `next` is in a later pass; own list.
-                                Exit::Left(next) if order.order[next] as usize > pass => unsafe { queues.push(next, wk.index, s) },
-                                Exit::Left(next) => strays.push((s, next)),
-                            };
-                            // SAFETY: `self.isa` is supported (checked by `set_isa` / `Isa::selected`).
-                            unsafe { packet::march_block_at(self.isa, pk, block, &mut mine, &mut grads, &mut samples, &mut out) };
-                            for (s, next) in strays.drain(..) {
-                                grads.enter_block(origin_of(next));
-                                march_scalar(s, next, pass, wk.index, &mut grads, &mut samples);
-                            }
-                        }
-                        None => {
-                            for s in mine {
-                                march_scalar(s, block, pass, wk.index, &mut grads, &mut samples);
-                            }
-                        }
-                    }
-                    sync.core_barriers[wk.core].wait();
-                    if wk.lane == 0 {
-                        // SAFETY: every lane of this core is past the block.
-                        unsafe { queues.clear(block) };
-                    }
-                }
-                sync.all.wait();
-            }
-            stats.add_samples(samples);
-        });
+        self.pool.march_blocks(order, w, &mut image.pixels, &marcher);
         image
     }
 }
@@ -542,6 +477,14 @@ impl Renderer {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 #[error("this CPU does not support the {0} kernel (supported: {list})", list = supported_list())]
 pub struct UnsupportedIsa(pub Isa);
+
+fn check_isa(isa: Isa) -> Result<(), UnsupportedIsa> {
+    if isa.supported() {
+        Ok(())
+    } else {
+        Err(UnsupportedIsa(isa))
+    }
+}
 
 fn supported_list() -> String {
     Isa::available().iter().map(|i| i.name()).collect::<Vec<_>>().join(", ")
@@ -582,8 +525,7 @@ fn skip_for<'a>(frame: &Frame, b: &BrickedLayout, octree: &MinMaxOctree, c: &'a 
         nodes: levels.map(|(lo, hi)| (&c.nodes, lo, hi)),
         cells: a.invisibility_cache.then_some(cells),
         sat: Some(&c.sat),
-        log2: b.shape().log2(),
-        blocks: b.bricks(),
+        grid: *b.grid(),
     }
 }
 
@@ -626,31 +568,83 @@ impl Setup<'_> {
     }
 }
 
-/// Shared write access to the image, one pixel per ray.
-struct PixelSink {
-    ptr: *mut [f32; 4],
-    len: usize,
+/// Block-wise marching of one frame: the renderer's half of
+/// [`Pool::march_blocks`] (the scheduler does the rest).
+struct BlockWise<'a, F> {
+    layout: &'a BrickedLayout,
+    frame: &'a Frame,
+    skip: &'a Skip<'a>,
+    setup: &'a Setup<'a>,
+    /// `None`: the scalar kernel.
+    packet: Option<Packet<'a>>,
+    isa: Isa,
+    /// A worker's gradient cache.
+    make: F,
+    stats: &'a FrameStats,
 }
 
-// SAFETY: writes go to distinct pixels (one ray per pixel, finished once),
-// and the image outlives the frame's `Pool::run`.
-unsafe impl Sync for PixelSink {}
-unsafe impl Send for PixelSink {}
+/// One worker's state in a block-wise frame.
+struct Local<G> {
+    grads: G,
+    samples: u64,
+}
 
-impl PixelSink {
-    fn new(pixels: &mut [[f32; 4]]) -> Self {
-        PixelSink {
-            ptr: pixels.as_mut_ptr(),
-            len: pixels.len(),
+// SAFETY: `start` gives pixel (px, py) the index `py * width + px` (below
+// `width × height`, one ray per pixel), and both kernels hand every ray to
+// `out` once without touching its pixel.
+unsafe impl<G: Gradients, F: Fn() -> G + Sync> BlockMarcher for BlockWise<'_, F> {
+    type Local = Local<G>;
+
+    fn local(&self) -> Local<G> {
+        Local {
+            grads: (self.make)(),
+            samples: 0,
         }
     }
-    /// # Safety
-    /// No other thread writes pixel `i` during the frame.
+
     #[inline]
-    unsafe fn write(&self, i: usize, v: [f32; 4]) {
-        assert!(i < self.len);
-        // SAFETY: in bounds (checked) and exclusive by the contract.
-        unsafe { self.ptr.add(i).write(v) }
+    fn start(&self, px: usize, py: usize) -> Option<(usize, RayState)> {
+        let w = self.frame.rays.width();
+        if self.setup.misses(py * w + px) {
+            return None; // nothing visible on this pixel: no ray to set up
+        }
+        let s = self.setup.state(self.frame, px, py, w);
+        if s.m >= s.ray.count {
+            return None;
+        }
+        let (p, dims) = (s.ray.position(s.m), self.layout.dims());
+        let block = self
+            .layout
+            .grid()
+            .block_of(locate(p[0], dims[0]).0, locate(p[1], dims[1]).0, locate(p[2], dims[2]).0);
+        Some((block, s))
+    }
+
+    #[inline]
+    fn march<I: Iterator<Item = RayState>>(&self, l: &mut Local<G>, block: usize, rays: &mut I, out: &mut impl FnMut(RayState, Exit)) {
+        let grid = *self.layout.grid();
+        l.grads.enter_block(grid.origin(block));
+        match &self.packet {
+            // SAFETY: `self.isa` is supported (`check_isa` when built or set).
+            Some(pk) => unsafe { packet::march_block_at(self.isa, pk, block, rays, &mut l.grads, &mut l.samples, out) },
+            None => {
+                let bound = InBlock { grid, current: block };
+                for mut s in rays {
+                    l.grads.start_ray();
+                    let exit = march(self.layout, self.frame, &mut s, &bound, self.skip, &mut l.grads, &mut l.samples);
+                    out(s, exit);
+                }
+            }
+        }
+    }
+
+    #[inline]
+    fn finish(&self, s: &RayState) -> [f32; 4] {
+        composite::finish(s.acc, self.frame.blend, &self.frame.table)
+    }
+
+    fn retire(&self, l: Local<G>) {
+        self.stats.add_samples(l.samples);
     }
 }
 

@@ -16,6 +16,7 @@
 
 pub mod addressing;
 pub mod brick;
+pub mod grid;
 pub mod layout;
 pub mod minmax;
 pub mod quantize;
@@ -23,6 +24,7 @@ pub mod quantize;
 use crate::math::{Affine, Mat3, Point3, Vec3};
 
 pub use brick::BrickShape;
+pub use grid::{BrickGrid, FACE_MARGIN};
 pub use layout::{BrickedLayout, LinearLayout, VoxelLayout};
 pub use quantize::{Quantizer, RangeScan, ValueMapping};
 
