@@ -247,6 +247,8 @@ impl Renderer {
         let Some(pk) = Packet::new(b, &frame, &skip) else {
             return Err(RenderError::Unsupported("volume too large for 32-bit lane addresses".into()));
         };
+        // The lane token (`None`: the scalar loop); `isa` is supported (checked above).
+        let level = isa.level();
         let (w, h) = (frame.rays.width(), frame.rays.height());
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         // Rays first (not timed), then the loop.
@@ -259,8 +261,7 @@ impl Renderer {
         let t = std::time::Instant::now();
         let (n, sum) = self.pool.install(|| {
             rays.par_iter()
-                // SAFETY: `isa` is supported (checked above).
-                .map(|row| unsafe { packet::fetch_loop_at(isa, &pk, &mut row.iter().copied()) })
+                .map(|row| packet::fetch_loop_at(level, &pk, &mut row.iter().copied()))
                 .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
         });
         Ok((n, t.elapsed().as_secs_f64(), sum))
@@ -405,10 +406,8 @@ impl Renderer {
             let bc = [b % blocks[0], (b / blocks[0]) % blocks[1], b / (blocks[0] * blocks[1])];
             [0, 1, 2].map(|a| bc[a] << log2[a])
         };
-        let packet = match self.isa {
-            Isa::Scalar => None,
-            _ => Packet::new(layout, frame, skip),
-        };
+        // The lane token, obtained once per frame (`None` for the scalar kernel).
+        let packet = self.isa.level().and_then(|level| Some((level, Packet::new(layout, frame, skip)?)));
         // The scalar kernel on one ray from block `current` until it is done
         // or queued for a later pass.
         // The gradient cache is left on `start` (the block being processed).
@@ -486,7 +485,7 @@ impl Renderer {
                         })
                         .copied();
                     match &packet {
-                        Some(pk) => {
+                        Some((level, pk)) => {
                             let mut out = |s: RayState, exit: Exit| match exit {
                                 // SAFETY: each pixel has one ray, finished once.
                                 Exit::Done => unsafe { sink.write(s.pixel as usize, composite::finish(s.acc, frame.blend, &frame.table)) },
@@ -494,8 +493,7 @@ impl Renderer {
                                 Exit::Left(next) if order.order[next] as usize > pass => unsafe { queues.push(next, wk.index, s) },
                                 Exit::Left(next) => strays.push((s, next)),
                             };
-                            // SAFETY: `self.isa` is supported (checked by `set_isa` / `Isa::selected`).
-                            unsafe { packet::march_block_at(self.isa, pk, block, &mut mine, &mut grads, &mut samples, &mut out) };
+                            packet::march_block_at(*level, pk, block, &mut mine, &mut grads, &mut samples, &mut out);
                             for (s, next) in strays.drain(..) {
                                 grads.enter_block(origin_of(next));
                                 march_scalar(s, next, pass, wk.index, &mut grads, &mut samples);

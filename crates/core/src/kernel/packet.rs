@@ -19,6 +19,15 @@
 //! (the per-block gradient cache is shared by the lanes). `dyn` appears only per
 //! ray (refill and hand-over), never per sample.
 //!
+//! One iteration is a chain of `#[inline(always)]` steps, each its own
+//! function: locate, node test / jump (§5.2), gather (§3.2), classify,
+//! shade, composite or project, hand-over. The frame's fixed choices —
+//! composite or projection, shading, early termination, node skipping —
+//! are const parameters of `march_block`, chosen once per block list by
+//! `march_block_frame`, so the loop branches on none of them. The entry
+//! points come from `simd::lane_dispatch`: they take a lane token
+//! (proof that the CPU has the level), so they are safe to call.
+//!
 //! The cell invisibility cache (§5.3) is left to the scalar kernel: here the
 //! eight voxels are gathered for all lanes at once before a cache bit could
 //! be consulted, and its bits are atomics, tested one lane at a time, which
@@ -41,8 +50,7 @@ use super::{Exit, Gradients, RayState, Skip};
 use crate::composite::BlendMode;
 use crate::render::Frame;
 use crate::shading::lighting::specular_term;
-use crate::simd::portable::Portable;
-use crate::simd::{f_clamp01, powi, Isa, Lanes, MAX_LANES};
+use crate::simd::{lane_dispatch, F32s, I32s, Lanes, Level, Mask, MAX_LANES};
 use crate::volume::minmax::level_offset;
 use crate::volume::{BrickedLayout, VoxelLayout};
 
@@ -154,201 +162,210 @@ impl LaneState {
     }
 }
 
-/// Cell location of each lane's current sample.
-struct Cells<V: Lanes> {
-    ijk: [V::I; 3],
-    f: [V::F; 3],
-    block: V::I,
+impl LaneState {
+    /// Fills lanes `0..n` from `rays`; returns the mask of filled lanes.
+    fn fill(&mut self, n: usize, rays: &mut dyn Iterator<Item = RayState>) -> u32 {
+        let mut active = 0u32;
+        for lane in 0..n {
+            match rays.next() {
+                Some(s) => {
+                    self.set(lane, s);
+                    active |= 1 << lane;
+                }
+                None => break,
+            }
+        }
+        active
+    }
 }
 
+/// Cell location of each lane's current sample.
+struct Cells<V: Lanes> {
+    ijk: [I32s<V>; 3],
+    f: [F32s<V>; 3],
+    block: I32s<V>,
+}
+
+/// Step 1, locate: each lane's sample position, cell and block.
 #[inline(always)]
-fn locate_lanes<V: Lanes>(p: &Packet, st: &LaneState) -> Cells<V> {
-    let mf = V::f_from_i(V::i_load(&st.m));
-    let mut ijk = [V::i_splat(0); 3];
-    let mut f = [V::f_splat(0.0); 3];
+fn locate<V: Lanes>(v: V, p: &Packet, st: &LaneState) -> Cells<V> {
+    let mf = v.load_i(&st.m).to_f32();
+    let mut ijk = [v.splat_i(0); 3];
+    let mut f = [v.splat(0.0); 3];
     for a in 0..3 {
         // Ray::position: o + m·d, then ray::locate.
-        let x = V::f_add(V::f_load(&st.o[a]), V::f_mul(mf, V::f_load(&st.d[a])));
-        let i = V::f_trunc(V::f_min(V::f_max(x, V::f_splat(0.0)), V::f_splat(p.dims_m2[a])));
+        let x = v.load(&st.o[a]) + mf * v.load(&st.d[a]);
+        let i = x.max(v.splat(0.0)).min(v.splat(p.dims_m2[a])).trunc();
         ijk[a] = i;
-        f[a] = f_clamp01::<V>(V::f_sub(x, V::f_from_i(i)));
+        f[a] = (x - i.to_f32()).clamp01();
     }
     let mut bc = ijk;
     for a in 0..3 {
-        bc[a] = V::i_shr(ijk[a], V::i_splat(p.log2[a]));
+        bc[a] = ijk[a] >> p.log2[a];
     }
-    let block = V::i_add(
-        bc[0],
-        V::i_mul(V::i_splat(p.bricks[0]), V::i_add(bc[1], V::i_mul(V::i_splat(p.bricks[1]), bc[2]))),
-    );
+    let block = bc[0] + (bc[1] + bc[2] * p.bricks[1]) * p.bricks[0];
     Cells { ijk, f, block }
-}
-
-/// Whether each lane's finest tested node is visible (all lanes when node
-/// skipping is off).
-#[inline(always)]
-fn node_visible<V: Lanes>(p: &Packet, c: &Cells<V>, live: V::M) -> V::M {
-    match p.skip.nodes {
-        Some((nodes, _, fine)) => node_bit::<V>(p, nodes, c, fine, live),
-        None => live,
-    }
 }
 
 /// Whether each lane's node at `level` (0 = the block) is visible.
 #[inline(always)]
-fn node_bit<V: Lanes>(p: &Packet, nodes: &crate::skip::NodeVisibility, c: &Cells<V>, level: u32, live: V::M) -> V::M {
-    let mut index = V::i_splat(0);
-    let one = V::i_splat(1);
+fn node_bit<V: Lanes>(v: V, p: &Packet, nodes: &crate::skip::NodeVisibility, c: &Cells<V>, level: u32, live: Mask<V>) -> Mask<V> {
+    let mut index = v.splat_i(0);
     for bit in (0..level).rev() {
-        let mut octant = V::i_splat(0);
+        let mut octant = v.splat_i(0);
         for a in 0..3 {
             // Node coordinate at `level` = local >> (log2 - level); its bit `bit`.
-            let local = V::i_and(c.ijk[a], V::i_splat((1 << p.log2[a]) - 1));
-            let shift = V::i_splat(p.log2[a] - level as i32 + bit as i32);
-            octant = V::i_or(octant, V::i_shl(V::i_and(V::i_shr(local, shift), one), V::i_splat(a as i32)));
+            let local = c.ijk[a] & ((1 << p.log2[a]) - 1);
+            let shift = p.log2[a] - level as i32 + bit as i32;
+            octant = octant | (((local >> shift) & 1) << a as i32);
         }
-        index = V::i_or(V::i_shl(index, V::i_splat(3)), octant);
+        index = (index << 3) | octant;
     }
     let npb = nodes.nodes_per_block() as i32;
-    let bitpos = V::i_add(V::i_mul(c.block, V::i_splat(npb)), V::i_splat(level_offset(level) as i32));
-    let bitpos = V::i_add(bitpos, index);
-    let word = V::i_shr(bitpos, V::i_splat(5));
+    let bitpos = c.block * npb + level_offset(level) as i32 + index;
     // SAFETY: block < brick count and the node index < nodes per block, so
     // the word lies in the node bits (u64 words read as little-endian u32 pairs).
-    let w = unsafe { V::gather_i32(nodes.words().as_ptr().cast(), word, live) };
-    let bit = V::i_and(V::i_shr(w, V::i_and(bitpos, V::i_splat(31))), one);
-    V::m_and(live, V::i_eq(bit, one))
+    let w = unsafe { v.gather_i32(nodes.words().as_ptr().cast(), bitpos >> 5, live) };
+    let bit = (w >> (bitpos & 31)) & 1;
+    live & bit.cmp_eq(v.splat_i(1))
 }
 
-/// The next sample of each lane in `jump` (whose finest node is invisible):
-/// past every sample inside the coarsest invisible node holding the cell,
-/// shrunk by the kernel's face margin — `skip_past` on lanes, in `f32`.
-/// Its decisions may differ from the scalar kernel's `f64` ones by a sample
-/// at a node face, which cannot change the image: every skipped sample's
-/// cell lies in an invisible node (the 0.01-voxel margin is ~20× the `f32`
-/// error of the slab parameters for a 4096-voxel axis), and not skipping is
-/// always exact.
+/// Step 2, node test: whether each lane's finest tested node is visible.
 #[inline(always)]
-fn jump_lanes<V: Lanes>(p: &Packet, c: &Cells<V>, st: &LaneState, m: V::I, jump: V::M) -> V::I {
-    let one = V::i_splat(1);
-    let m1 = V::i_add(m, one);
+fn node_visible<V: Lanes>(v: V, p: &Packet, c: &Cells<V>, live: Mask<V>) -> Mask<V> {
+    match p.skip.nodes {
+        Some((nodes, _, fine)) => node_bit(v, p, nodes, c, fine, live),
+        None => live,
+    }
+}
+
+/// Step 2, node jump: the next sample of each lane in `jump` (whose finest
+/// node is invisible): past every sample inside the coarsest invisible node
+/// holding the cell, shrunk by the kernel's face margin — `skip_past` on
+/// lanes, in `f32`. Its decisions may differ from the scalar kernel's `f64`
+/// ones by a sample at a node face, which cannot change the image: every
+/// skipped sample's cell lies in an invisible node (the 0.01-voxel margin is
+/// ~20× the `f32` error of the slab parameters for a 4096-voxel axis), and
+/// not skipping is always exact.
+#[inline(always)]
+fn jump_lanes<V: Lanes>(v: V, p: &Packet, c: &Cells<V>, st: &LaneState, m: I32s<V>, jump: Mask<V>) -> I32s<V> {
+    let m1 = m + 1;
     let Some((nodes, coarse, fine)) = p.skip.nodes else {
         return m1;
     };
     // The coarsest invisible level: the longest jump.
-    let mut level = V::i_splat(fine as i32);
-    let mut found = V::m_from_bits(0);
+    let mut level = v.splat_i(fine as i32);
+    let mut found = v.mask(0);
     for l in coarse..fine {
-        let visible = node_bit::<V>(p, nodes, c, l, jump);
-        let first = V::m_andnot(V::m_andnot(jump, visible), found);
-        level = V::i_select(first, V::i_splat(l as i32), level);
-        found = V::m_or(found, first);
+        let visible = node_bit(v, p, nodes, c, l, jump);
+        let first = jump.and_not(visible).and_not(found);
+        level = first.select(v.splat_i(l as i32), level);
+        found = found | first;
     }
-    let margin = V::f_splat(super::FACE_MARGIN as f32);
-    let (zero, inf) = (V::f_splat(0.0), V::f_splat(f32::INFINITY));
-    let mf = V::f_from_i(m);
-    let mut t_in = V::f_splat(f32::NEG_INFINITY);
-    let mut t_out = inf;
-    let mut outside = V::m_from_bits(0);
+    let margin = super::FACE_MARGIN as f32;
+    let (zero, inf, neg_inf) = (v.splat(0.0), v.splat(f32::INFINITY), v.splat(f32::NEG_INFINITY));
+    let mf = m.to_f32();
+    let (mut t_in, mut t_out, mut outside) = (neg_inf, inf, v.mask(0));
     for a in 0..3 {
-        let shift = V::i_sub(V::i_splat(p.log2[a]), level);
-        let local = V::i_and(c.ijk[a], V::i_splat((1 << p.log2[a]) - 1));
-        let lo_i = V::i_add(V::i_sub(c.ijk[a], local), V::i_shl(V::i_shr(local, shift), shift));
-        let hi_i = V::i_add(lo_i, V::i_shl(one, shift));
-        let lo = V::f_add(V::f_from_i(lo_i), margin);
-        let hi = V::f_sub(V::f_from_i(hi_i), margin);
-        let (o, d) = (V::f_load(&st.o[a]), V::f_load(&st.d[a]));
-        let flat = V::m_andnot(V::m_from_bits(u32::MAX), V::m_or(V::f_gt(d, zero), V::f_lt(d, zero)));
-        outside = V::m_or(outside, V::m_and(flat, V::m_or(V::f_lt(o, lo), V::f_gt(o, hi))));
-        let ta = V::f_div(V::f_sub(lo, o), d);
-        let tb = V::f_div(V::f_sub(hi, o), d);
+        let shift = v.splat_i(p.log2[a]) - level;
+        let local = c.ijk[a] & ((1 << p.log2[a]) - 1);
+        let lo_i = (c.ijk[a] - local) + ((local >> shift) << shift);
+        let hi_i = lo_i + (v.splat_i(1) << shift);
+        let lo = lo_i.to_f32() + margin;
+        let hi = hi_i.to_f32() - margin;
+        let (o, d) = (v.load(&st.o[a]), v.load(&st.d[a]));
+        let flat = v.mask(u32::MAX).and_not(d.cmp_gt(zero) | d.cmp_lt(zero));
+        outside = outside | (flat & (o.cmp_lt(lo) | o.cmp_gt(hi)));
+        let ta = (lo - o) / d;
+        let tb = (hi - o) / d;
         // Axes the ray does not move along constrain nothing (their 0/0 never reaches min/max).
-        t_in = V::f_max(t_in, V::f_select(flat, V::f_splat(f32::NEG_INFINITY), V::f_min(ta, tb)));
-        t_out = V::f_min(t_out, V::f_select(flat, inf, V::f_max(ta, tb)));
+        t_in = t_in.max(flat.select(neg_inf, ta.min(tb)));
+        t_out = t_out.min(flat.select(inf, ta.max(tb)));
     }
-    let count = V::i_load(&st.count);
-    let fail = V::m_or(outside, V::m_or(V::f_lt(mf, t_in), V::f_lt(t_out, mf)));
+    let count = v.load_i(&st.count);
+    let fail = outside | (mf.cmp_lt(t_in) | t_out.cmp_lt(mf));
     // t_out >= m >= 0 where not failed: truncation is floor.
-    let next = V::i_add(V::f_trunc(V::f_min(t_out, V::f_from_i(count))), one);
-    let next = V::i_max(V::i_min(next, count), m1);
-    V::i_select(fail, m1, next)
+    let next = t_out.min(count.to_f32()).trunc() + 1;
+    fail.select(m1, next.min(count).max(m1))
 }
 
-/// The stored values at each lane's cell corners 0..8 (lanes in `m`).
+/// Step 3, gather: the values at each lane's cell corners 0..8 (lanes in
+/// `m`) as `f32`, and the cell's base address.
 /// Corners 2n and 2n+1 are x neighbours: adjacent samples unless the cell
 /// is on the brick's x face, so one 32-bit gather reads both; lanes on the
 /// face (one cell in 2^log2x) get their odd corners from a second gather.
 #[inline(always)]
-fn gather_cell<V: Lanes>(p: &Packet, c: &Cells<V>, m: V::M) -> ([V::I; 8], V::I) {
-    let (addr, across_x) = corner_addresses::<V>(p, c);
+fn gather_cell<V: Lanes>(v: V, p: &Packet, c: &Cells<V>, m: Mask<V>) -> ([F32s<V>; 8], I32s<V>) {
+    let (addr, across_x) = corner_addresses(v, p, c);
     let samples = p.layout.samples().as_ptr();
-    let low = V::i_splat(0xFFFF);
-    let sixteen = V::i_splat(16);
-    let mut v = [V::i_splat(0); 8];
+    let mut s = [v.splat_i(0); 8];
     for pair in 0..4 {
         // SAFETY: cells of live lanes lie inside the volume (locate clamps to
         // dims - 2), so every corner address is a sample of the layout, and
         // the sample after it exists (at worst the layout's padding sample).
-        let both = unsafe { V::gather_u16x2(samples, addr[2 * pair], m) };
-        v[2 * pair] = V::i_and(both, low);
-        v[2 * pair + 1] = V::i_shr(both, sixteen);
+        let both = unsafe { v.gather_u16x2(samples, addr[2 * pair], m) };
+        s[2 * pair] = both & 0xFFFF;
+        s[2 * pair + 1] = both >> 16;
     }
-    let face = V::m_and(m, across_x);
-    if V::m_bits(face) != 0 {
+    let face = m & across_x;
+    if face.any() {
         for pair in 0..4 {
             // SAFETY: as above.
-            let odd = unsafe { V::gather_u16(samples, addr[2 * pair + 1], face) };
-            v[2 * pair + 1] = V::i_select(face, odd, v[2 * pair + 1]);
+            let odd = unsafe { v.gather_u16(samples, addr[2 * pair + 1], face) };
+            s[2 * pair + 1] = face.select(odd, s[2 * pair + 1]);
         }
     }
-    (v, addr[0])
+    let mut values = [v.splat(0.0); 8];
+    for n in 0..8 {
+        values[n] = s[n].to_f32();
+    }
+    (values, addr[0])
 }
 
 /// Bricked addresses of each lane's cell corners 0..8, and the lanes whose
 /// cell lies on the brick's +x face.
 #[inline(always)]
-fn corner_addresses<V: Lanes>(p: &Packet, c: &Cells<V>) -> ([V::I; 8], V::M) {
+fn corner_addresses<V: Lanes>(v: V, p: &Packet, c: &Cells<V>) -> ([I32s<V>; 8], Mask<V>) {
     let l = p.log2;
-    let mut local = V::i_splat(0);
-    let mut step = [V::i_splat(0); 3];
-    let mut across_x = V::m_from_bits(0);
+    let mut local = v.splat_i(0);
+    let mut step = [v.splat_i(0); 3];
+    let mut across_x = v.mask(0);
     for a in 0..3 {
-        let mask = V::i_splat((1 << l[a]) - 1);
-        let la = V::i_and(c.ijk[a], mask);
+        let mask = (1 << l[a]) - 1;
+        let la = c.ijk[a] & mask;
         let shift = [0, l[0], l[0] + l[1]][a];
-        local = V::i_or(local, V::i_shl(la, V::i_splat(shift)));
+        local = local | (la << shift);
         // The case bit of eq. (1) on this axis: the +1 neighbour crosses the face.
-        let across = V::i_eq(la, mask);
-        step[a] = V::i_select(across, V::i_splat(p.steps[a][1]), V::i_splat(p.steps[a][0]));
+        let across = la.cmp_eq(v.splat_i(mask));
+        step[a] = across.select(v.splat_i(p.steps[a][1]), v.splat_i(p.steps[a][0]));
         if a == 0 {
             across_x = across;
         }
     }
-    let base = V::i_or(V::i_shl(c.block, V::i_splat(l[0] + l[1] + l[2])), local);
-    let xy = V::i_add(step[0], step[1]);
+    let base = (c.block << (l[0] + l[1] + l[2])) | local;
+    let xy = step[0] + step[1];
     let addr = [
         base,
-        V::i_add(base, step[0]),
-        V::i_add(base, step[1]),
-        V::i_add(base, xy),
-        V::i_add(base, step[2]),
-        V::i_add(base, V::i_add(step[0], step[2])),
-        V::i_add(base, V::i_add(step[1], step[2])),
-        V::i_add(base, V::i_add(xy, step[2])),
+        base + step[0],
+        base + step[1],
+        base + xy,
+        base + step[2],
+        base + (step[0] + step[2]),
+        base + (step[1] + step[2]),
+        base + (xy + step[2]),
     ];
     (addr, across_x)
 }
 
 /// `a + (b − a)·t` on lanes.
 #[inline(always)]
-fn lerp<V: Lanes>(a: V::F, b: V::F, t: V::F) -> V::F {
-    V::f_add(a, V::f_mul(V::f_sub(b, a), t))
+fn lerp<V: Lanes>(a: F32s<V>, b: F32s<V>, t: F32s<V>) -> F32s<V> {
+    a + (b - a) * t
 }
 
 /// `interpolate::trilinear` on lanes (same operations, same order).
 #[inline(always)]
-fn trilinear_lanes<V: Lanes>(c: &[V::F; 8], f: &[V::F; 3]) -> V::F {
-    let lerp = lerp::<V>;
+fn trilinear_lanes<V: Lanes>(c: &[F32s<V>; 8], f: &[F32s<V>; 3]) -> F32s<V> {
     let x00 = lerp(c[0], c[1], f[0]);
     let x10 = lerp(c[2], c[3], f[0]);
     let x01 = lerp(c[4], c[5], f[0]);
@@ -370,256 +387,242 @@ fn lanes_of(mut bits: u32) -> impl Iterator<Item = usize> {
     })
 }
 
-/// Marches every ray of `rays` (all in block `current`) until it finishes
-/// or leaves the block, `V::N` at a time; each ray is handed to `out` with
-/// its exit, in an order that depends on the lanes (the image does not).
-/// `processed` counts resampled samples, as in the scalar kernel.
-#[inline(always)]
-pub fn march_block<V: Lanes, G: Gradients>(
-    p: &Packet,
-    current: usize,
-    rays: &mut dyn Iterator<Item = RayState>,
-    grads: &mut G,
-    processed: &mut u64,
-    out: &mut dyn FnMut(RayState, Exit),
-) {
-    let n = V::N;
-    let mut st = LaneState::new();
-    let mut active = 0u32;
-    for lane in 0..n {
-        match rays.next() {
-            Some(s) => {
-                st.set(lane, s);
-                active |= 1 << lane;
-            }
-            None => break,
+/// The transfer-function table on lanes (read once per block, not per sample).
+struct Table<V: Lanes> {
+    entries: *const f32,
+    last: I32s<V>,
+    lo: I32s<V>,
+}
+
+impl<V: Lanes> Table<V> {
+    fn new(v: V, p: &Packet) -> Self {
+        let t = &p.frame.table;
+        Table {
+            entries: t.entries().as_ptr().cast::<f32>(),
+            last: v.splat_i(t.entries().len() as i32 - 1),
+            lo: v.splat_i(t.lo()),
         }
     }
-    let composite = p.frame.blend == BlendMode::Composite;
-    let entries = p.frame.table.entries().as_ptr().cast::<f32>();
-    let table_last = V::i_splat(p.frame.table.entries().len() as i32 - 1);
-    let table_lo = V::i_splat(p.frame.table.lo());
-    let zero_i = V::i_splat(0);
-    let one_i = V::i_splat(1);
-    let mut ijk = [[0i32; MAX_LANES]; 3];
-    let mut blocks = [0i32; MAX_LANES];
-    // Per lane, the last shaded cell (its base address) and its corner
-    // gradients: consecutive samples of a ray often share a cell (two per
-    // cell at half-voxel sampling). A gradient depends only on its grid
-    // point, so the memo needs no invalidation.
-    let mut memo_key = [-1i32; MAX_LANES];
-    // Structure of arrays, `memo[axis][corner][lane]`, so that the trilinear
-    // interpolation of the gradients runs on lanes with plain loads.
-    let mut memo = [[[0f32; MAX_LANES]; 8]; 3];
-    while active != 0 {
-        let act = V::m_from_bits(active);
-        let m = V::i_load(&st.m);
-        let live = V::m_and(act, V::i_gt(V::i_load(&st.count), m));
-        let done = V::m_andnot(act, live);
-        let c = locate_lanes::<V>(p, &st);
-        // 1. Node skipping (composite only, as in the scalar kernel via Skip::OFF).
-        let visible_node = node_visible::<V>(p, &c, live);
-        let jump = V::m_andnot(live, visible_node);
-        // 2. Block bound.
-        let left = V::m_andnot(visible_node, V::i_eq(c.block, V::i_splat(current as i32)));
-        let sample = V::m_andnot(visible_node, left);
-        // 3. The eight voxels (two per 32-bit gather).
-        let (corners, base_addr) = gather_cell::<V>(p, &c, sample);
-        *processed += V::m_bits(sample).count_ones() as u64;
-        let mut cf = [V::f_splat(0.0); 8];
-        for n in 0..8 {
-            cf[n] = V::f_from_i(corners[n]);
+
+    /// Step 4, classify: each lane's RGBA (lanes in `m`; 0 elsewhere).
+    #[inline(always)]
+    fn classify(&self, v: V, value: F32s<V>, m: Mask<V>) -> [F32s<V>; 4] {
+        let idx = ((value + 0.5).trunc() - self.lo).max(v.splat_i(0)).min(self.last);
+        let i4 = idx << 2;
+        let mut rgba = [v.splat(0.0); 4];
+        for (k, c) in rgba.iter_mut().enumerate() {
+            // SAFETY: idx is clamped to the table; 4 floats per entry.
+            *c = unsafe { v.gather_f32(self.entries, i4 + k as i32, m) };
         }
-        let value = trilinear_lanes::<V>(&cf, &c.f);
-        let mut acc = [V::f_splat(0.0); 4];
-        for k in 0..4 {
-            acc[k] = V::f_load(&st.acc[k]);
-        }
-        let mut m_next = V::i_select(sample, V::i_add(m, one_i), m);
-        if composite {
-            let idx = V::i_min(
-                V::i_max(V::i_sub(V::f_trunc(V::f_add(value, V::f_splat(0.5))), table_lo), zero_i),
-                table_last,
-            );
-            let i4 = V::i_shl(idx, V::i_splat(2));
-            let mut rgba = [V::f_splat(0.0); 4];
-            for (k, v) in rgba.iter_mut().enumerate() {
-                // SAFETY: idx is clamped to the table; 4 floats per entry.
-                *v = unsafe { V::gather_f32(entries, V::i_add(i4, V::i_splat(k as i32)), sample) };
-            }
-            let vis = V::m_and(sample, V::f_gt(rgba[3], V::f_splat(0.0)));
-            let vis_bits = V::m_bits(vis);
-            if vis_bits != 0 {
-                let mut rgb = [rgba[0], rgba[1], rgba[2]];
-                if p.frame.shading {
-                    for a in 0..3 {
-                        V::i_store(c.ijk[a], &mut ijk[a]);
-                    }
-                    // Corner gradients of lanes whose memo misses, per lane from the
-                    // worker's gradient cache (gathering the cache's presence bits and
-                    // gradients on lanes measured no faster: BENCHMARKS.md).
-                    let miss = V::m_andnot(vis, V::i_eq(V::i_load(&memo_key), base_addr));
-                    if V::m_bits(miss) != 0 {
-                        for lane in lanes_of(V::m_bits(miss)) {
-                            let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
-                            let corners = grads.corners_unmemoized(p.layout, i, j, k, p.frame.gradient);
-                            for (n, gn) in corners.iter().enumerate() {
-                                for a in 0..3 {
-                                    memo[a][n][lane] = gn[a];
-                                }
-                            }
-                        }
-                        V::i_store(V::i_select(miss, base_addr, V::i_load(&memo_key)), &mut memo_key);
-                    }
-                    // interpolate::trilinear3 on lanes.
-                    // (Plain loops: closures of `array::map` may not inline into the
-                    // `#[target_feature]` entry points, and lane ops outside them are calls.)
-                    let mut gl = [V::f_splat(0.0); 3];
-                    let mut eye = [V::f_splat(0.0); 3];
-                    for a in 0..3 {
-                        let mut cg = [V::f_splat(0.0); 8];
-                        for n in 0..8 {
-                            cg[n] = V::f_load(&memo[a][n]);
-                        }
-                        gl[a] = trilinear_lanes::<V>(&cg, &c.f);
-                        eye[a] = V::f_load(&st.e[a]);
-                    }
-                    rgb = shade_lanes::<V>(p, rgb, gl, eye, vis_bits);
-                }
-                // composite::over
-                let w = V::f_mul(V::f_sub(V::f_splat(1.0), acc[3]), rgba[3]);
-                for k in 0..3 {
-                    acc[k] = V::f_select(vis, V::f_add(acc[k], V::f_mul(w, rgb[k])), acc[k]);
-                }
-                acc[3] = V::f_select(vis, V::f_add(acc[3], w), acc[3]);
-                let thr = p.frame.ert_threshold;
-                if thr < 1.0 {
-                    let term = V::m_and(vis, V::f_ge(acc[3], V::f_splat(thr)));
-                    m_next = V::i_select(term, V::i_load(&st.count), m_next);
-                }
-            }
-        } else {
-            // composite::project
-            let a0 = match p.frame.blend {
-                BlendMode::Mip => V::f_max(acc[0], value),
-                BlendMode::MinIp => V::f_min(acc[0], value),
-                _ => V::f_add(acc[0], value),
-            };
-            acc[0] = V::f_select(sample, a0, acc[0]);
-            acc[1] = V::f_select(sample, V::f_add(acc[1], V::f_splat(1.0)), acc[1]);
-        }
-        if V::m_bits(jump) != 0 {
-            m_next = V::i_select(jump, jump_lanes::<V>(p, &c, &st, m, jump), m_next);
-        }
-        V::i_store(m_next, &mut st.m);
-        for (k, a) in acc.iter().enumerate() {
-            V::f_store(*a, &mut st.acc[k]);
-        }
-        // Rays that finished or left the block: hand over, refill the lane.
-        let exit_bits = V::m_bits(V::m_or(done, left));
-        if exit_bits != 0 {
-            V::i_store(c.block, &mut blocks);
-            let left_bits = V::m_bits(left);
-            for lane in lanes_of(exit_bits) {
-                let exit = if left_bits >> lane & 1 == 1 {
-                    Exit::Left(blocks[lane] as usize)
-                } else {
-                    Exit::Done
-                };
-                out(st.get(lane), exit);
-                match rays.next() {
-                    Some(s) => st.set(lane, s),
-                    None => active &= !(1 << lane),
-                }
-            }
-        }
+        rgba
     }
 }
 
-/// `shading::lighting::shade` on lanes (same operations, same order).
+/// Per lane, the last shaded cell (its base address) and its corner
+/// gradients: consecutive samples of a ray often share a cell (two per
+/// cell at half-voxel sampling). A gradient depends only on its grid
+/// point, so the memo needs no invalidation.
+struct GradientMemo {
+    key: [i32; MAX_LANES],
+    /// `g[axis][corner][lane]`, so that the trilinear interpolation of the
+    /// gradients runs on lanes with plain loads.
+    g: [[[f32; MAX_LANES]; 8]; 3],
+}
+
+impl GradientMemo {
+    fn new() -> Self {
+        GradientMemo {
+            key: [-1; MAX_LANES],
+            g: [[[0.0; MAX_LANES]; 8]; 3],
+        }
+    }
+
+    /// Step 5a: `interpolate::trilinear3` of the corner gradients at each
+    /// lane's sample (lanes in `vis`). Lanes whose memo misses get their
+    /// corners one lane at a time from the worker's gradient cache
+    /// (gathering the cache's presence bits and gradients on lanes measured
+    /// no faster: BENCHMARKS.md).
+    #[inline(always)]
+    fn gradient<V: Lanes, G: Gradients>(
+        &mut self,
+        v: V,
+        p: &Packet,
+        c: &Cells<V>,
+        vis: Mask<V>,
+        base: I32s<V>,
+        grads: &mut G,
+    ) -> [F32s<V>; 3] {
+        let miss = vis.and_not(v.load_i(&self.key).cmp_eq(base));
+        if miss.any() {
+            let mut ijk = [[0i32; MAX_LANES]; 3];
+            for a in 0..3 {
+                c.ijk[a].store(&mut ijk[a]);
+            }
+            for lane in lanes_of(miss.bits()) {
+                let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
+                let corners = grads.corners_unmemoized(p.layout, i, j, k, p.frame.gradient);
+                for (n, gn) in corners.iter().enumerate() {
+                    for a in 0..3 {
+                        self.g[a][n][lane] = gn[a];
+                    }
+                }
+            }
+            miss.select(base, v.load_i(&self.key)).store(&mut self.key);
+        }
+        // Plain loops: closures of `array::map` may not inline into the
+        // `#[target_feature]` entry points, and lane ops outside them are calls.
+        let mut gl = [v.splat(0.0); 3];
+        for a in 0..3 {
+            let mut cg = [v.splat(0.0); 8];
+            for n in 0..8 {
+                cg[n] = v.load(&self.g[a][n]);
+            }
+            gl[a] = trilinear_lanes(&cg, &c.f);
+        }
+        gl
+    }
+}
+
+/// Step 5b, shade: `shading::lighting::shade` on lanes (same operations,
+/// same order).
 #[inline(always)]
-fn shade_lanes<V: Lanes>(p: &Packet, color: [V::F; 3], g: [V::F; 3], to_eye: [V::F; 3], lanes: u32) -> [V::F; 3] {
+fn shade_lanes<V: Lanes>(v: V, p: &Packet, color: [F32s<V>; 3], g: [F32s<V>; 3], to_eye: [F32s<V>; 3], lanes: u32) -> [F32s<V>; 3] {
     let m = &p.frame.rays.normal_from_gradient;
     let l = &p.frame.lighting;
-    let s = V::f_splat;
     let mut n = g;
     for (r, nr) in n.iter_mut().enumerate() {
-        *nr = V::f_add(
-            V::f_add(V::f_mul(s(m[r][0]), g[0]), V::f_mul(s(m[r][1]), g[1])),
-            V::f_mul(s(m[r][2]), g[2]),
-        );
+        *nr = v.splat(m[r][0]) * g[0] + v.splat(m[r][1]) * g[1] + v.splat(m[r][2]) * g[2];
     }
-    let len2 = V::f_add(V::f_add(V::f_mul(n[0], n[0]), V::f_mul(n[1], n[1])), V::f_mul(n[2], n[2]));
-    let dot = V::f_add(
-        V::f_add(V::f_mul(n[0], to_eye[0]), V::f_mul(n[1], to_eye[1])),
-        V::f_mul(n[2], to_eye[2]),
-    );
-    let cos = V::f_min(V::f_abs(V::f_div(dot, V::f_sqrt(len2))), s(1.0));
+    let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    let dot = n[0] * to_eye[0] + n[1] * to_eye[1] + n[2] * to_eye[2];
+    let cos = (dot / len2.sqrt()).abs().min(v.splat(1.0));
     let spec = match p.spec_power {
-        Some(k) => powi::<V>(cos, k),
+        Some(k) => cos.powi(k),
         None => {
             // Fractional powers: `powf` per lane (no lane pow here).
             let mut c = [0f32; MAX_LANES];
-            V::f_store(cos, &mut c);
+            cos.store(&mut c);
             for lane in lanes_of(lanes) {
                 c[lane] = specular_term(c[lane], l.specular_power);
             }
-            V::f_load(&c)
+            v.load(&c)
         }
     };
-    let lit = V::f_gt(len2, s(1e-12));
-    let diffuse = V::f_select(lit, cos, s(1.0));
-    let spec = V::f_select(lit, spec, s(0.0));
-    let k = V::f_add(s(l.ambient), V::f_mul(s(l.diffuse), diffuse));
-    let sp = V::f_mul(s(l.specular), spec);
+    let lit = len2.cmp_gt(v.splat(1e-12));
+    let diffuse = lit.select(cos, v.splat(1.0));
+    let spec = lit.select(spec, v.splat(0.0));
+    let k = v.splat(l.ambient) + v.splat(l.diffuse) * diffuse;
+    let sp = v.splat(l.specular) * spec;
     let mut out = color;
     for o in out.iter_mut() {
-        *o = V::f_add(V::f_mul(*o, k), sp);
+        *o = *o * k + sp;
     }
     out
 }
 
-/// Runs [`march_block`] at level `isa` (`Isa::Scalar` is not a packet level:
-/// it runs the portable lanes; the renderer calls the scalar kernel instead).
-///
-/// # Safety
-/// `isa` is supported by this CPU ([`Isa::supported`]).
-pub unsafe fn march_block_at<G: Gradients>(
-    isa: Isa,
+/// One sample of each lane in `sample`, as the compositing march does it.
+struct Composite<'s, V: Lanes> {
+    c: &'s Cells<V>,
+    st: &'s LaneState,
+    sample: Mask<V>,
+    value: F32s<V>,
+    base: I32s<V>,
+}
+
+/// Steps 4–6 for composite frames: classify, shade (when `SHADE`),
+/// composite front to back and terminate early (when `ERT`); `acc` and
+/// `m_next` are the lanes' accumulators and next sample indices.
+#[inline(always)]
+fn composite_sample<V: Lanes, G: Gradients, const SHADE: bool, const ERT: bool>(
+    v: V,
     p: &Packet,
-    current: usize,
-    rays: &mut dyn Iterator<Item = RayState>,
+    table: &Table<V>,
+    s: Composite<V>,
+    memo: &mut GradientMemo,
     grads: &mut G,
-    processed: &mut u64,
-    out: &mut dyn FnMut(RayState, Exit),
+    acc: &mut [F32s<V>; 4],
+    m_next: &mut I32s<V>,
 ) {
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: supported (the caller's contract).
-        Isa::Avx512 => unsafe { avx512_entry(p, current, rays, grads, processed, out) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: supported (the caller's contract).
-        Isa::Avx2 => unsafe { avx2_entry(p, current, rays, grads, processed, out) },
-        _ => march_block::<Portable, G>(p, current, rays, grads, processed, out),
+    let rgba = table.classify(v, s.value, s.sample);
+    let vis = s.sample & rgba[3].cmp_gt(v.splat(0.0));
+    if !vis.any() {
+        return;
+    }
+    let mut rgb = [rgba[0], rgba[1], rgba[2]];
+    if SHADE {
+        let g = memo.gradient(v, p, s.c, vis, s.base, grads);
+        let mut eye = [v.splat(0.0); 3];
+        for a in 0..3 {
+            eye[a] = v.load(&s.st.e[a]);
+        }
+        rgb = shade_lanes(v, p, rgb, g, eye, vis.bits());
+    }
+    // Step 6: composite::over.
+    let w = (v.splat(1.0) - acc[3]) * rgba[3];
+    for k in 0..3 {
+        acc[k] = vis.select(acc[k] + w * rgb[k], acc[k]);
+    }
+    acc[3] = vis.select(acc[3] + w, acc[3]);
+    if ERT {
+        let term = vis & acc[3].cmp_ge(v.splat(p.frame.ert_threshold));
+        *m_next = term.select(v.load_i(&s.st.count), *m_next);
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn avx512_entry<G: Gradients>(
-    p: &Packet,
-    current: usize,
-    rays: &mut dyn Iterator<Item = RayState>,
-    grads: &mut G,
-    processed: &mut u64,
-    out: &mut dyn FnMut(RayState, Exit),
-) {
-    march_block::<crate::simd::avx512::Avx512, G>(p, current, rays, grads, processed, out)
+/// Steps 4–6 for projection frames: `composite::project` of each lane in
+/// `sample` (`acc[1]` counts the samples, for the average).
+#[inline(always)]
+fn project_sample<V: Lanes>(p: &Packet, sample: Mask<V>, value: F32s<V>, acc: &mut [F32s<V>; 4]) {
+    let a0 = match p.frame.blend {
+        BlendMode::Mip => acc[0].max(value),
+        BlendMode::MinIp => acc[0].min(value),
+        _ => acc[0] + value,
+    };
+    acc[0] = sample.select(a0, acc[0]);
+    acc[1] = sample.select(acc[1] + 1.0, acc[1]);
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn avx2_entry<G: Gradients>(
+/// Step 7, hand-over: the rays of `exit` (finished, or left into the block
+/// in `block` when in `left`) go to `out`, and their lanes are refilled from
+/// `rays`. Returns the lanes still active.
+#[inline(always)]
+fn hand_over<V: Lanes>(
+    st: &mut LaneState,
+    block: I32s<V>,
+    (exit, left): (u32, u32),
+    mut active: u32,
+    rays: &mut dyn Iterator<Item = RayState>,
+    out: &mut dyn FnMut(RayState, Exit),
+) -> u32 {
+    let mut blocks = [0i32; MAX_LANES];
+    block.store(&mut blocks);
+    for lane in lanes_of(exit) {
+        let exit = if left >> lane & 1 == 1 {
+            Exit::Left(blocks[lane] as usize)
+        } else {
+            Exit::Done
+        };
+        out(st.get(lane), exit);
+        match rays.next() {
+            Some(s) => st.set(lane, s),
+            None => active &= !(1 << lane),
+        }
+    }
+    active
+}
+
+/// Marches every ray of `rays` (all in block `current`) until it finishes
+/// or leaves the block, `V::N` at a time; each ray is handed to `out` with
+/// its exit, in an order that depends on the lanes (the image does not).
+/// `processed` counts resampled samples, as in the scalar kernel.
+///
+/// The frame's choices are const parameters, fixed before the loop by
+/// [`march_block_frame`]: `COMPOSITE` (else a projection), `SHADE`, `ERT`
+/// (early ray termination) and `NODES` (octree node skipping). Each
+/// combination is its own instance, so the loop tests none of them.
+#[inline(always)]
+fn march_block<V: Lanes, G: Gradients, const COMPOSITE: bool, const SHADE: bool, const ERT: bool, const NODES: bool>(
+    v: V,
     p: &Packet,
     current: usize,
     rays: &mut dyn Iterator<Item = RayState>,
@@ -627,7 +630,99 @@ unsafe fn avx2_entry<G: Gradients>(
     processed: &mut u64,
     out: &mut dyn FnMut(RayState, Exit),
 ) {
-    march_block::<crate::simd::avx2::Avx2, G>(p, current, rays, grads, processed, out)
+    let mut st = LaneState::new();
+    let mut active = st.fill(V::N, rays);
+    let table = Table::new(v, p);
+    let mut memo = GradientMemo::new();
+    while active != 0 {
+        let act = v.mask(active);
+        let m = v.load_i(&st.m);
+        let live = act & v.load_i(&st.count).cmp_gt(m);
+        let done = act.and_not(live);
+        let c = locate(v, p, &st);
+        // Node skipping (composite only, as in the scalar kernel via Skip::OFF).
+        let visible_node = if NODES { node_visible(v, p, &c, live) } else { live };
+        let jump = live.and_not(visible_node);
+        // Block bound.
+        let left = visible_node.and_not(c.block.cmp_eq(v.splat_i(current as i32)));
+        let sample = visible_node.and_not(left);
+        let (corners, base) = gather_cell(v, p, &c, sample);
+        *processed += sample.bits().count_ones() as u64;
+        let value = trilinear_lanes(&corners, &c.f);
+        let mut acc = [v.splat(0.0); 4];
+        for k in 0..4 {
+            acc[k] = v.load(&st.acc[k]);
+        }
+        let mut m_next = sample.select(m + 1, m);
+        if COMPOSITE {
+            let s = Composite {
+                c: &c,
+                st: &st,
+                sample,
+                value,
+                base,
+            };
+            composite_sample::<V, G, SHADE, ERT>(v, p, &table, s, &mut memo, grads, &mut acc, &mut m_next);
+        } else {
+            project_sample(p, sample, value, &mut acc);
+        }
+        if NODES && jump.any() {
+            m_next = jump.select(jump_lanes(v, p, &c, &st, m, jump), m_next);
+        }
+        m_next.store(&mut st.m);
+        for (k, a) in acc.iter().enumerate() {
+            a.store(&mut st.acc[k]);
+        }
+        let exit = done | left;
+        if exit.any() {
+            active = hand_over(&mut st, c.block, (exit.bits(), left.bits()), active, rays, out);
+        }
+    }
+}
+
+/// Picks the [`march_block`] instance for the frame, once per block list.
+#[inline(always)]
+fn march_block_frame<V: Lanes, G: Gradients>(
+    v: V,
+    p: &Packet,
+    current: usize,
+    rays: &mut dyn Iterator<Item = RayState>,
+    grads: &mut G,
+    processed: &mut u64,
+    out: &mut dyn FnMut(RayState, Exit),
+) {
+    macro_rules! run {
+        ($composite:literal, $shade:literal, $ert:literal, $nodes:literal) => {
+            march_block::<V, G, $composite, $shade, $ert, $nodes>(v, p, current, rays, grads, processed, out)
+        };
+    }
+    let f = p.frame;
+    let ert = f.ert_threshold < 1.0;
+    match (f.blend == BlendMode::Composite, f.shading, ert, p.skip.nodes.is_some()) {
+        (false, _, _, false) => run!(false, false, false, false),
+        (false, _, _, true) => run!(false, false, false, true),
+        (true, false, false, false) => run!(true, false, false, false),
+        (true, false, false, true) => run!(true, false, false, true),
+        (true, false, true, false) => run!(true, false, true, false),
+        (true, false, true, true) => run!(true, false, true, true),
+        (true, true, false, false) => run!(true, true, false, false),
+        (true, true, false, true) => run!(true, true, false, true),
+        (true, true, true, false) => run!(true, true, true, false),
+        (true, true, true, true) => run!(true, true, true, true),
+    }
+}
+
+lane_dispatch! {
+    /// Runs the packet march of block `current` ([`march_block`]) at the
+    /// token's level.
+    pub(crate) fn march_block_at<G: Gradients>(
+        p: &Packet,
+        current: usize,
+        rays: &mut dyn Iterator<Item = RayState>,
+        grads: &mut G,
+        processed: &mut u64,
+        out: &mut dyn FnMut(RayState, Exit),
+    ) => march_block_frame
 }
 
 /// The bare trilinear-fetch loop on lanes: every sample of every ray
@@ -635,7 +730,7 @@ unsafe fn avx2_entry<G: Gradients>(
 /// nothing else — the cost floor the full pipeline is compared with in
 /// `brickcast bench --compare-isa`. Returns (samples, sum of the values).
 #[inline(always)]
-pub fn fetch_loop<V: Lanes>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
+fn fetch_loop<V: Lanes>(v: V, p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
     let mut st = LaneState::new();
     let mut next = || loop {
         match rays.next() {
@@ -651,23 +746,18 @@ pub fn fetch_loop<V: Lanes>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ra
             active |= 1 << lane;
         }
     }
-    let mut sum = V::f_splat(0.0);
+    let mut sum = v.splat(0.0);
     let mut total = 0f64;
     let mut n = 0u64;
-    let one = V::i_splat(1);
     while active != 0 {
-        let m = V::i_load(&st.m);
-        let live = V::m_and(V::m_from_bits(active), V::i_gt(V::i_load(&st.count), m));
-        let c = locate_lanes::<V>(p, &st);
-        let (cell, _) = gather_cell::<V>(p, &c, live);
-        let mut corners = [V::f_splat(0.0); 8];
-        for n in 0..8 {
-            corners[n] = V::f_from_i(cell[n]);
-        }
-        sum = V::f_select(live, V::f_add(sum, trilinear_lanes::<V>(&corners, &c.f)), sum);
-        n += V::m_bits(live).count_ones() as u64;
-        V::i_store(V::i_select(live, V::i_add(m, one), m), &mut st.m);
-        let done = V::m_bits(V::m_andnot(V::m_from_bits(active), live));
+        let m = v.load_i(&st.m);
+        let live = v.mask(active) & v.load_i(&st.count).cmp_gt(m);
+        let c = locate(v, p, &st);
+        let (corners, _) = gather_cell(v, p, &c, live);
+        sum = live.select(sum + trilinear_lanes(&corners, &c.f), sum);
+        n += live.bits().count_ones() as u64;
+        live.select(m + 1, m).store(&mut st.m);
+        let done = v.mask(active).and_not(live).bits();
         if done != 0 {
             for lane in lanes_of(done) {
                 match next() {
@@ -677,56 +767,41 @@ pub fn fetch_loop<V: Lanes>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ra
             }
             // Keep the partial sums in range of f32 precision.
             let mut a = [0f32; MAX_LANES];
-            V::f_store(sum, &mut a);
+            sum.store(&mut a);
             total += a[..V::N].iter().map(|&v| v as f64).sum::<f64>();
-            sum = V::f_splat(0.0);
+            sum = v.splat(0.0);
         }
     }
     (n, total)
 }
 
-/// [`fetch_loop`] at level `isa`; `Isa::Scalar` runs the scalar loop
-/// (`VoxelLayout::cell` + `trilinear`, one ray at a time).
-///
-/// # Safety
-/// `isa` is supported by this CPU.
-pub unsafe fn fetch_loop_at(isa: Isa, p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
-    match isa {
-        Isa::Scalar => {
-            let dims = p.layout.dims();
-            let (mut n, mut total) = (0u64, 0f64);
-            for ray in rays {
-                let mut sum = 0f32;
-                for m in 0..ray.count {
-                    let q = ray.position(m);
-                    let (i, fx) = crate::ray::locate(q[0], dims[0]);
-                    let (j, fy) = crate::ray::locate(q[1], dims[1]);
-                    let (k, fz) = crate::ray::locate(q[2], dims[2]);
-                    sum += crate::interpolate::trilinear(crate::interpolate::widen(p.layout.cell(i, j, k)), [fx, fy, fz]);
-                }
-                n += ray.count as u64;
-                total += sum as f64;
-            }
-            (n, total)
+lane_dispatch! {
+    fn fetch_lanes_at<>(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) => fetch_loop
+}
+
+/// The scalar fetch loop: `VoxelLayout::cell` + `trilinear`, one ray at a time.
+fn fetch_scalar(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
+    let dims = p.layout.dims();
+    let (mut n, mut total) = (0u64, 0f64);
+    for ray in rays {
+        let mut sum = 0f32;
+        for m in 0..ray.count {
+            let q = ray.position(m);
+            let (i, fx) = crate::ray::locate(q[0], dims[0]);
+            let (j, fy) = crate::ray::locate(q[1], dims[1]);
+            let (k, fz) = crate::ray::locate(q[2], dims[2]);
+            sum += crate::interpolate::trilinear(crate::interpolate::widen(p.layout.cell(i, j, k)), [fx, fy, fz]);
         }
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: supported (the caller's contract).
-        Isa::Avx512 => unsafe { fetch_avx512(p, rays) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: supported (the caller's contract).
-        Isa::Avx2 => unsafe { fetch_avx2(p, rays) },
-        _ => fetch_loop::<Portable>(p, rays),
+        n += ray.count as u64;
+        total += sum as f64;
     }
+    (n, total)
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn fetch_avx512(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
-    fetch_loop::<crate::simd::avx512::Avx512>(p, rays)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn fetch_avx2(p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
-    fetch_loop::<crate::simd::avx2::Avx2>(p, rays)
+/// [`fetch_loop`] at the token's level; `None` runs the scalar loop.
+pub(crate) fn fetch_loop_at(level: Option<Level>, p: &Packet, rays: &mut dyn Iterator<Item = crate::ray::Ray>) -> (u64, f64) {
+    match level {
+        Some(level) => fetch_lanes_at(level, p, rays),
+        None => fetch_scalar(p, rays),
+    }
 }

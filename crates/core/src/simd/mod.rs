@@ -1,13 +1,20 @@
 //! SIMD lanes: the one place with intrinsics (GUIDE habits 4–6).
 //!
-//! The packet kernel ([`crate::kernel::packet`]) is written once over the
-//! [`Lanes`] trait; each instruction-set level implements the trait:
+//! The packet kernel ([`crate::kernel::packet`]) is written once over lane
+//! vectors with operators (`lanes.rs`: `F32s`, `I32s`, `Mask`); each
+//! instruction-set level implements their raw operations:
 //!
-//! * [`portable`]: plain arrays of 8 lanes, every operation spelled out in
+//! * `portable.rs`: plain arrays of 8 lanes, every operation spelled out in
 //!   Rust. It is the lane semantics' specification and runs anywhere
 //!   (`BRICKCAST_ISA=portable`), but is never chosen automatically.
-//! * [`avx2`]: 8 lanes of `__m256` / `__m256i`, hardware gathers.
-//! * [`avx512`]: 16 lanes of `__m512` / `__m512i` with `__mmask16` masks.
+//! * `avx2.rs`: 8 lanes of `__m256` / `__m256i`, hardware gathers.
+//! * `avx512.rs`: 16 lanes of `__m512` / `__m512i` with `__mmask16` masks.
+//!
+//! **Soundness** (memchr's discipline): the levels, their vectors and the
+//! kernels over them are crate-private, and a level is a token that exists
+//! only after the CPU was checked (`Isa::level`), so no public item lets
+//! safe code run an instruction the CPU lacks. Users pick a level with the
+//! public [`Isa`]; renderers check it ([`Isa::supported`]) when it is set.
 //!
 //! The level is picked once ([`Isa::selected`]): the best the CPU supports,
 //! lowered (never raised) by `BRICKCAST_ISA=scalar|portable|avx2|avx512`.
@@ -15,22 +22,23 @@
 //! specification every level must reproduce bit for bit: the packet kernel
 //! performs the same IEEE operations in the same order (no FMA contraction,
 //! no reciprocal approximations), so its images are identical.
-//!
-//! Lane operations mirror Rust's scalar semantics where they differ from the
-//! raw instruction: `f_clamp01` is `f32::clamp` (signed zeros and NaN
-//! included), `f_max0_min` is `x.max(0.0)` then a float `min` before the
-//! truncation (equal to `(x as usize).min(d)` for the kernel's range).
 
 use std::sync::OnceLock;
 
 #[cfg(target_arch = "x86_64")]
-pub mod avx2;
+mod avx2;
 #[cfg(target_arch = "x86_64")]
-pub mod avx512;
-pub mod portable;
+mod avx512;
+mod lanes;
+mod portable;
 
-/// The most lanes any level has (state arrays are sized for it).
-pub const MAX_LANES: usize = 16;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use avx2::Avx2;
+#[cfg(target_arch = "x86_64")]
+pub(crate) use avx512::Avx512;
+pub(crate) use lanes::MAX_LANES;
+pub(crate) use lanes::{F32s, I32s, Lanes, Mask};
+pub(crate) use portable::Portable;
 
 /// An instruction-set level for the ray kernel, lowest first.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -69,14 +77,21 @@ impl Isa {
 
     /// Whether this CPU can run the level.
     pub fn supported(self) -> bool {
+        self == Isa::Scalar || self.level().is_some()
+    }
+
+    /// The packet level's token: `None` for `Scalar` (not a packet level)
+    /// and for a level this CPU lacks. The only way to a [`Level`].
+    pub(crate) fn level(self) -> Option<Level> {
         match self {
-            Isa::Scalar | Isa::Portable => true,
+            Isa::Scalar => None,
+            Isa::Portable => Portable::new().map(Level::Portable),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            Isa::Avx2 => Avx2::new().map(Level::Avx2),
             #[cfg(target_arch = "x86_64")]
-            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            Isa::Avx512 => Avx512::new().map(Level::Avx512),
             #[cfg(not(target_arch = "x86_64"))]
-            _ => false,
+            _ => None,
         }
     }
 
@@ -136,253 +151,261 @@ impl std::str::FromStr for Isa {
     }
 }
 
-/// A vector of `N` lanes: `F` holds `f32`, `I` holds `i32`, `M` a lane mask.
-///
-/// Implementations are zero-sized markers; every method is
-/// `#[inline(always)]` so that the generic kernel, instantiated inside a
-/// `#[target_feature]` entry point, compiles to straight-line vector code.
-///
-/// # Safety
-/// Implementors promise that the methods are sound to call whenever the
-/// CPU supports their level (the kernel only instantiates a level after
-/// checking [`Isa::supported`]).
-pub unsafe trait Lanes: Copy {
-    const N: usize;
-    type F: Copy;
-    type I: Copy;
-    type M: Copy;
-
-    // f32 lanes.
-    fn f_splat(x: f32) -> Self::F;
-    /// Loads lanes `0..N` of `a`.
-    fn f_load(a: &[f32; MAX_LANES]) -> Self::F;
-    fn f_store(v: Self::F, a: &mut [f32; MAX_LANES]);
-    fn f_add(a: Self::F, b: Self::F) -> Self::F;
-    fn f_sub(a: Self::F, b: Self::F) -> Self::F;
-    fn f_mul(a: Self::F, b: Self::F) -> Self::F;
-    fn f_div(a: Self::F, b: Self::F) -> Self::F;
-    fn f_sqrt(a: Self::F) -> Self::F;
-    fn f_abs(a: Self::F) -> Self::F;
-    /// `a.min(b)` for `b` not NaN (returns `b` when `a` is NaN, like Rust).
-    fn f_min(a: Self::F, b: Self::F) -> Self::F;
-    /// `a.max(b)` for `b` not NaN (returns `b` when `a` is NaN, like Rust).
-    fn f_max(a: Self::F, b: Self::F) -> Self::F;
-    fn f_gt(a: Self::F, b: Self::F) -> Self::M;
-    fn f_ge(a: Self::F, b: Self::F) -> Self::M;
-    fn f_lt(a: Self::F, b: Self::F) -> Self::M;
-    /// Lanes of `a` where `m`, of `b` elsewhere.
-    fn f_select(m: Self::M, a: Self::F, b: Self::F) -> Self::F;
-    /// `i32 as f32` (round to nearest).
-    fn f_from_i(a: Self::I) -> Self::F;
-    /// `f32 as i32` toward zero, for values in `[0, 2^31)`.
-    fn f_trunc(a: Self::F) -> Self::I;
-
-    // i32 lanes.
-    fn i_splat(x: i32) -> Self::I;
-    fn i_load(a: &[i32; MAX_LANES]) -> Self::I;
-    fn i_store(v: Self::I, a: &mut [i32; MAX_LANES]);
-    fn i_add(a: Self::I, b: Self::I) -> Self::I;
-    fn i_sub(a: Self::I, b: Self::I) -> Self::I;
-    /// Low 32 bits of the product.
-    fn i_mul(a: Self::I, b: Self::I) -> Self::I;
-    fn i_and(a: Self::I, b: Self::I) -> Self::I;
-    fn i_or(a: Self::I, b: Self::I) -> Self::I;
-    /// Logical shifts by per-lane counts in `0..32`.
-    fn i_shl(a: Self::I, n: Self::I) -> Self::I;
-    fn i_shr(a: Self::I, n: Self::I) -> Self::I;
-    fn i_min(a: Self::I, b: Self::I) -> Self::I;
-    fn i_max(a: Self::I, b: Self::I) -> Self::I;
-    fn i_eq(a: Self::I, b: Self::I) -> Self::M;
-    fn i_gt(a: Self::I, b: Self::I) -> Self::M;
-    fn i_select(m: Self::M, a: Self::I, b: Self::I) -> Self::I;
-
-    // Masks.
-    fn m_and(a: Self::M, b: Self::M) -> Self::M;
-    fn m_or(a: Self::M, b: Self::M) -> Self::M;
-    /// `a & !b`.
-    fn m_andnot(a: Self::M, b: Self::M) -> Self::M;
-    /// Bit `n` set when lane `n` is.
-    fn m_bits(m: Self::M) -> u32;
-    fn m_from_bits(b: u32) -> Self::M;
-
-    // Gathers: lanes outside `m` are 0 and read nothing.
-    /// `base[idx]` as `f32`.
-    ///
-    /// # Safety
-    /// `base + idx` is a valid `f32` for every lane in `m`.
-    unsafe fn gather_f32(base: *const f32, idx: Self::I, m: Self::M) -> Self::F;
-    /// `base[idx]`.
-    ///
-    /// # Safety
-    /// `base + idx` is a valid `i32` for every lane in `m`.
-    unsafe fn gather_i32(base: *const i32, idx: Self::I, m: Self::M) -> Self::I;
-    /// `base[idx]` zero-extended. Hardware levels load 32 bits, so
-    ///
-    /// # Safety
-    /// `base + idx` and `base + idx + 1` are valid `u16`s for every lane in `m`.
-    unsafe fn gather_u16(base: *const u16, idx: Self::I, m: Self::M) -> Self::I;
-    /// `base[idx] | base[idx + 1] << 16`: two neighbouring samples in one load.
-    ///
-    /// # Safety
-    /// As [`Lanes::gather_u16`].
-    unsafe fn gather_u16x2(base: *const u16, idx: Self::I, m: Self::M) -> Self::I;
+/// A packet level this CPU was checked to support, holding its token:
+/// obtained once ([`Isa::level`]), then passed to the kernel's entry points.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Level {
+    Portable(Portable),
+    #[cfg(target_arch = "x86_64")]
+    Avx2(Avx2),
+    #[cfg(target_arch = "x86_64")]
+    Avx512(Avx512),
 }
 
-/// `x.powi(n)` for `n >= 0` lane-wise, with the multiplications
-/// `f32::powi` performs (compiler-builtins' `__powisf2`: square-and-multiply
-/// from the low bit), so the result is the same bit for bit.
-#[inline(always)]
-pub fn powi<V: Lanes>(x: V::F, n: u32) -> V::F {
-    let mut a = x;
-    let mut r = V::f_splat(1.0);
-    let mut b = n;
-    loop {
-        if b & 1 != 0 {
-            r = V::f_mul(r, a);
+/// Defines `fn $name(level: Level, args…) -> R` running `$kernel(token,
+/// args…)` compiled for the token's level: one `#[target_feature]` entry
+/// point per level, so everything the generic kernel inlines is compiled
+/// with that level's instructions. The level is matched once per call,
+/// outside the kernel's loop (GUIDE habit 5).
+macro_rules! lane_dispatch {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident<$($g:ident: $bound:path),*>($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $kernel:ident) => {
+        $(#[$meta])*
+        $vis fn $name<$($g: $bound),*>(level: $crate::simd::Level, $($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            unsafe fn avx2<$($g: $bound),*>(v: $crate::simd::Avx2, $($arg: $ty),*) $(-> $ret)? {
+                $kernel(v, $($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx512f")]
+            unsafe fn avx512<$($g: $bound),*>(v: $crate::simd::Avx512, $($arg: $ty),*) $(-> $ret)? {
+                $kernel(v, $($arg),*)
+            }
+            match level {
+                $crate::simd::Level::Portable(v) => $kernel(v, $($arg),*),
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: the token proves the CPU has AVX2.
+                $crate::simd::Level::Avx2(v) => unsafe { avx2(v, $($arg),*) },
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: the token proves the CPU has AVX-512F.
+                $crate::simd::Level::Avx512(v) => unsafe { avx512(v, $($arg),*) },
+            }
         }
-        b >>= 1;
-        if b == 0 {
-            break;
-        }
-        a = V::f_mul(a, a);
-    }
-    r
+    };
 }
-
-/// `x.clamp(0.0, 1.0)` lane-wise with `f32::clamp`'s semantics.
-#[inline(always)]
-pub fn f_clamp01<V: Lanes>(x: V::F) -> V::F {
-    let (zero, one) = (V::f_splat(0.0), V::f_splat(1.0));
-    let x = V::f_select(V::f_lt(x, zero), zero, x);
-    V::f_select(V::f_gt(x, one), one, x)
-}
+pub(crate) use lane_dispatch;
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// Every supported level agrees with the scalar operations on random and
-    /// special inputs (exact: these are single IEEE operations).
-    fn check_level<V: Lanes>() {
-        let mut rng = 0x2545_F491_4F6C_DD1Du64;
-        let mut next = || {
-            rng ^= rng << 13;
-            rng ^= rng >> 7;
-            rng ^= rng << 17;
-            rng
-        };
-        let specials = [0.0f32, -0.0, 1.0, -1.0, 0.5, 1e-30, 3.0e38, f32::NAN, f32::INFINITY, 7.25];
-        for round in 0..2000 {
-            let mut a = [0f32; MAX_LANES];
-            let mut b = [0f32; MAX_LANES];
-            for n in 0..MAX_LANES {
-                a[n] = if round % 7 == 0 {
-                    specials[(next() % 10) as usize]
-                } else {
-                    (next() % 20000) as f32 / 997.0 - 5.0
-                };
-                b[n] = (next() % 20000) as f32 / 991.0 - 5.0;
-            }
-            let (va, vb) = (V::f_load(&a), V::f_load(&b));
-            let mut out = [0f32; MAX_LANES];
-            let mut check = |v: V::F, f: &dyn Fn(f32, f32) -> f32, what: &str| {
-                V::f_store(v, &mut out);
-                for n in 0..V::N {
-                    let want = f(a[n], b[n]);
-                    // min/max of zeros of either sign may return either zero (IEEE minNum).
-                    let same = want.to_bits() == out[n].to_bits() || (want == 0.0 && out[n] == 0.0 && what.starts_with("m"));
-                    assert!(
-                        same || (want.is_nan() && out[n].is_nan()),
-                        "{what}({}, {}) = {} want {want}",
-                        a[n],
-                        b[n],
-                        out[n]
-                    );
-                }
-            };
-            check(V::f_add(va, vb), &|x, y| x + y, "add");
-            check(V::f_sub(va, vb), &|x, y| x - y, "sub");
-            check(V::f_mul(va, vb), &|x, y| x * y, "mul");
-            check(V::f_div(va, vb), &|x, y| x / y, "div");
-            check(V::f_sqrt(V::f_abs(va)), &|x, _| x.abs().sqrt(), "sqrt");
-            check(V::f_min(va, vb), &|x, y| x.min(y), "min");
-            check(V::f_max(va, vb), &|x, y| x.max(y), "max");
-            check(f_clamp01::<V>(va), &|x, _| x.clamp(0.0, 1.0), "clamp01");
-            for p in [0u32, 1, 2, 3, 7, 10, 24, 64, 127, 128] {
-                check(powi::<V>(V::f_abs(va), p), &|x, _| x.abs().powi(p as i32), "powi");
-            }
-            let gt = V::m_bits(V::f_gt(va, vb));
-            for n in 0..V::N {
-                assert_eq!(gt >> n & 1 == 1, a[n] > b[n]);
-            }
-            let mut ia = [0i32; MAX_LANES];
-            for n in 0..MAX_LANES {
-                ia[n] = (next() % 100_000) as i32;
-            }
-            let vi = V::i_load(&ia);
-            let mut io = [0i32; MAX_LANES];
-            V::i_store(V::f_trunc(V::f_from_i(vi)), &mut io);
-            assert_eq!(io[..V::N], ia[..V::N]);
-            V::i_store(V::i_shr(V::i_mul(vi, V::i_splat(3)), V::i_splat(2)), &mut io);
-            for n in 0..V::N {
-                assert_eq!(io[n], ((ia[n] * 3) as u32 >> 2) as i32);
-            }
-            let bits = (next() as u32) & ((1u32 << V::N) - 1);
-            assert_eq!(V::m_bits(V::m_from_bits(bits)), bits);
+    struct Rng(u64);
+    impl Rng {
+        fn next(&mut self) -> u64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            self.0
         }
-        // Gathers, with masked-off lanes pointing nowhere valid.
+    }
+
+    /// Checks the `N` lanes of `got` against `want` on the inputs' lanes.
+    fn check_f<V: Lanes>(got: F32s<V>, a: &[f32; MAX_LANES], b: &[f32; MAX_LANES], want: impl Fn(f32, f32) -> f32, what: &str) {
+        let mut out = [0f32; MAX_LANES];
+        got.store(&mut out);
+        for n in 0..V::N {
+            let w = want(a[n], b[n]);
+            // min/max of zeros of either sign may return either zero (IEEE minNum).
+            let zeros = w == 0.0 && out[n] == 0.0 && what.starts_with('m');
+            assert!(
+                w.to_bits() == out[n].to_bits() || zeros || (w.is_nan() && out[n].is_nan()),
+                "{what}({}, {}) = {} want {w}",
+                a[n],
+                b[n],
+                out[n]
+            );
+        }
+    }
+
+    fn check_i<V: Lanes>(got: I32s<V>, a: &[i32; MAX_LANES], b: &[i32; MAX_LANES], want: impl Fn(i32, i32) -> i32, what: &str) {
+        let mut out = [0i32; MAX_LANES];
+        got.store(&mut out);
+        for n in 0..V::N {
+            assert_eq!(out[n], want(a[n], b[n]), "{what}({}, {})", a[n], b[n]);
+        }
+    }
+
+    fn check_m<V: Lanes>(got: Mask<V>, want: impl Fn(usize) -> bool, what: &str) {
+        let bits = got.bits();
+        assert_eq!(bits >> V::N, 0, "{what}: bits past lane N");
+        for n in 0..V::N {
+            assert_eq!(bits >> n & 1 == 1, want(n), "{what}: lane {n}");
+        }
+    }
+
+    /// Every float operator of a level against the scalar operation (exact:
+    /// each is one IEEE operation).
+    fn check_floats<V: Lanes>(v: V, rng: &mut Rng, round: usize) {
+        let specials = [0.0f32, -0.0, 1.0, -1.0, 0.5, 1e-30, 3.0e38, f32::NAN, f32::INFINITY, 7.25];
+        let mut a = [0f32; MAX_LANES];
+        let mut b = [0f32; MAX_LANES];
+        for n in 0..MAX_LANES {
+            a[n] = if round.is_multiple_of(7) {
+                specials[(rng.next() % 10) as usize]
+            } else {
+                (rng.next() % 20000) as f32 / 997.0 - 5.0
+            };
+            b[n] = (rng.next() % 20000) as f32 / 991.0 - 5.0;
+        }
+        let (va, vb) = (v.load(&a), v.load(&b));
+        check_f(va + vb, &a, &b, |x, y| x + y, "add");
+        check_f(va - vb, &a, &b, |x, y| x - y, "sub");
+        check_f(va * vb, &a, &b, |x, y| x * y, "mul");
+        check_f(va / vb, &a, &b, |x, y| x / y, "div");
+        check_f(va + 0.5, &a, &b, |x, _| x + 0.5, "add scalar");
+        check_f(va - 0.01, &a, &b, |x, _| x - 0.01, "sub scalar");
+        check_f(va * 3.0, &a, &b, |x, _| x * 3.0, "mul scalar");
+        check_f(va / 7.0, &a, &b, |x, _| x / 7.0, "div scalar");
+        check_f(va + vb * va, &a, &b, |x, y| x + y * x, "add mul (no fma)");
+        check_f(va.abs().sqrt(), &a, &b, |x, _| x.abs().sqrt(), "sqrt");
+        check_f(va.min(vb), &a, &b, f32::min, "min");
+        check_f(va.max(vb), &a, &b, f32::max, "max");
+        check_f(va.clamp01(), &a, &b, |x, _| x.clamp(0.0, 1.0), "clamp01");
+        for p in [0u32, 1, 2, 3, 7, 10, 24, 64, 127, 128] {
+            check_f(va.abs().powi(p), &a, &b, |x, _| x.abs().powi(p as i32), "powi");
+        }
+        check_m(va.cmp_gt(vb), |n| a[n] > b[n], "gt");
+        check_m(va.cmp_ge(vb), |n| a[n] >= b[n], "ge");
+        check_m(va.cmp_lt(vb), |n| a[n] < b[n], "lt");
+        let m = va.cmp_lt(vb);
+        check_f(m.select(va, vb), &a, &b, |x, y| if x < y { x } else { y }, "select");
+    }
+
+    /// Every integer and mask operator of a level against the scalar operation.
+    fn check_ints<V: Lanes>(v: V, rng: &mut Rng) {
+        let mut a = [0i32; MAX_LANES];
+        let mut b = [0i32; MAX_LANES];
+        let mut s = [0i32; MAX_LANES];
+        for n in 0..MAX_LANES {
+            a[n] = (rng.next() % 100_000) as i32 - 20_000;
+            b[n] = if n.is_multiple_of(5) {
+                a[n]
+            } else {
+                (rng.next() % 100_000) as i32 - 20_000
+            };
+            s[n] = (rng.next() % 32) as i32;
+        }
+        let (va, vb, vs) = (v.load_i(&a), v.load_i(&b), v.load_i(&s));
+        check_i(va + vb, &a, &b, i32::wrapping_add, "add");
+        check_i(va - vb, &a, &b, i32::wrapping_sub, "sub");
+        check_i(va * vb, &a, &b, i32::wrapping_mul, "mul");
+        check_i(va & vb, &a, &b, |x, y| x & y, "and");
+        check_i(va | vb, &a, &b, |x, y| x | y, "or");
+        check_i(va + 1, &a, &b, |x, _| x + 1, "add scalar");
+        check_i((va * 3) & 0xFFF, &a, &b, |x, _| (x * 3) & 0xFFF, "mul and scalar");
+        check_i(va << vs, &a, &s, |x, n| ((x as u32) << n) as i32, "shl");
+        check_i(va >> vs, &a, &s, |x, n| ((x as u32) >> n) as i32, "shr (logical)");
+        check_i(va >> 2, &a, &b, |x, _| ((x as u32) >> 2) as i32, "shr scalar");
+        check_i(va << 3, &a, &b, |x, _| ((x as u32) << 3) as i32, "shl scalar");
+        check_i(va.min(vb), &a, &b, i32::min, "min");
+        check_i(va.max(vb), &a, &b, i32::max, "max");
+        check_m(va.cmp_eq(vb), |n| a[n] == b[n], "eq");
+        check_m(va.cmp_gt(vb), |n| a[n] > b[n], "gt");
+        let m = va.cmp_gt(vb);
+        check_i(m.select(va, vb), &a, &b, i32::max, "select");
+        let pos = (va & 0xFFFF).to_f32();
+        let mut back = [0i32; MAX_LANES];
+        pos.trunc().store(&mut back);
+        for n in 0..V::N {
+            assert_eq!(back[n], a[n] & 0xFFFF, "to_f32 / trunc");
+        }
+        let all = (1u32 << V::N) - 1;
+        let (x, y) = ((rng.next() as u32) & all, (rng.next() as u32) & all);
+        assert_eq!(v.mask(x).bits(), x);
+        assert_eq!(v.mask(u32::MAX).bits(), all);
+        assert_eq!((v.mask(x) & v.mask(y)).bits(), x & y);
+        assert_eq!((v.mask(x) | v.mask(y)).bits(), x | y);
+        assert_eq!(v.mask(x).and_not(v.mask(y)).bits(), x & !y);
+        assert_eq!(v.mask(x).any(), x != 0);
+    }
+
+    /// Gathers, with masked-off lanes pointing nowhere valid.
+    fn check_gathers<V: Lanes>(v: V) {
         let table: Vec<u16> = (0..1000u32).map(|v| (v * 37 % 65536) as u16).collect();
         let ftable: Vec<f32> = (0..1000).map(|v| v as f32 * 0.5).collect();
+        let itable: Vec<i32> = (0..1000).map(|v| v * 7 - 3000).collect();
         let mut idx = [0i32; MAX_LANES];
         for n in 0..MAX_LANES {
             idx[n] = (n * 61 % 998) as i32;
         }
-        let m = V::m_from_bits(0b1011_0110_1101_0111 & ((1u32 << V::N) - 1));
-        let mut io = [0i32; MAX_LANES];
-        let mut fo = [0f32; MAX_LANES];
-        // SAFETY: every index + 1 < table.len().
-        unsafe {
-            V::i_store(V::gather_u16(table.as_ptr(), V::i_load(&idx), m), &mut io);
-            let mut pair = [0i32; MAX_LANES];
-            V::i_store(V::gather_u16x2(table.as_ptr(), V::i_load(&idx), m), &mut pair);
-            for n in 0..V::N {
-                let on = V::m_bits(m) >> n & 1 == 1;
-                let want = table[idx[n] as usize] as u32 | (table[idx[n] as usize + 1] as u32) << 16;
-                assert_eq!(pair[n] as u32, if on { want } else { 0 });
+        let m = v.mask(0b1011_0110_1101_0111);
+        let mut far = idx;
+        for n in 0..MAX_LANES {
+            if m.bits() >> n & 1 == 0 {
+                far[n] = i32::MAX / 4;
             }
-            V::f_store(V::gather_f32(ftable.as_ptr(), V::i_load(&idx), m), &mut fo);
         }
-        let bits = V::m_bits(m);
+        let vi = v.load_i(&far);
+        let (mut single, mut pair, mut ints, mut fo) = ([0i32; MAX_LANES], [0i32; MAX_LANES], [0i32; MAX_LANES], [0f32; MAX_LANES]);
+        // SAFETY: every index in the mask + 1 < the tables' length; the others are not read.
+        unsafe {
+            v.gather_u16(table.as_ptr(), vi, m).store(&mut single);
+            v.gather_u16x2(table.as_ptr(), vi, m).store(&mut pair);
+            v.gather_i32(itable.as_ptr(), vi, m).store(&mut ints);
+            v.gather_f32(ftable.as_ptr(), vi, m).store(&mut fo);
+        }
         for n in 0..V::N {
-            let on = bits >> n & 1 == 1;
-            assert_eq!(io[n], if on { table[idx[n] as usize] as i32 } else { 0 });
-            assert_eq!(fo[n], if on { ftable[idx[n] as usize] } else { 0.0 });
+            let on = m.bits() >> n & 1 == 1;
+            let i = idx[n] as usize;
+            let two = table[i] as u32 | (table[i + 1] as u32) << 16;
+            assert_eq!(single[n], if on { table[i] as i32 } else { 0 });
+            assert_eq!(pair[n] as u32, if on { two } else { 0 });
+            assert_eq!(ints[n], if on { itable[i] } else { 0 });
+            assert_eq!(fo[n], if on { ftable[i] } else { 0.0 });
         }
+    }
+
+    /// Every operator of a level the CPU has agrees with Rust's scalar one.
+    fn check_level<V: Lanes>() {
+        let Some(v) = V::new() else {
+            eprintln!("skipped: this CPU lacks the level");
+            return;
+        };
+        let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+        for round in 0..2000 {
+            check_floats(v, &mut rng, round);
+            check_ints(v, &mut rng);
+        }
+        check_gathers(v);
     }
 
     #[test]
     fn portable_lanes_match_scalar() {
-        check_level::<portable::Portable>();
+        check_level::<Portable>();
     }
 
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_lanes_match_scalar() {
-        if !Isa::Avx2.supported() {
-            eprintln!("skipped: no AVX2 on this CPU");
-            return;
-        }
-        check_level::<avx2::Avx2>();
+        check_level::<Avx2>();
     }
 
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx512_lanes_match_scalar() {
-        if !Isa::Avx512.supported() {
-            eprintln!("skipped: no AVX-512F on this CPU");
-            return;
+        check_level::<Avx512>();
+    }
+
+    #[test]
+    fn tokens_exactly_where_supported() {
+        for i in Isa::ALL {
+            assert_eq!(i.level().is_some(), i != Isa::Scalar && i.supported(), "{i}");
         }
-        check_level::<avx512::Avx512>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            assert_eq!(Isa::Avx2.supported(), std::arch::is_x86_feature_detected!("avx2"));
+            assert_eq!(Isa::Avx512.supported(), std::arch::is_x86_feature_detected!("avx512f"));
+        }
     }
 
     #[test]

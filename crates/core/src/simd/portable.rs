@@ -2,12 +2,13 @@
 //! Slow (the compiler vectorizes some of it), but runs anywhere and states
 //! what every hardware level must compute.
 
-use super::{Lanes, MAX_LANES};
+use super::lanes::{Lanes, MAX_LANES};
 
 const N: usize = 8;
 
+/// The portable token (every CPU has it; made by [`Lanes::new`] like the others).
 #[derive(Clone, Copy, Debug)]
-pub struct Portable;
+pub(crate) struct Portable(());
 
 #[inline(always)]
 fn map<T: Copy, U>(a: [T; N], f: impl Fn(T) -> U) -> [U; N] {
@@ -33,159 +34,164 @@ unsafe impl Lanes for Portable {
     type I = [i32; N];
     type M = u32;
 
+    #[inline]
+    fn new() -> Option<Self> {
+        Some(Portable(()))
+    }
+
     #[inline(always)]
-    fn f_splat(x: f32) -> Self::F {
+    unsafe fn f_splat(x: f32) -> Self::F {
         [x; N]
     }
     #[inline(always)]
-    fn f_load(a: &[f32; MAX_LANES]) -> Self::F {
+    unsafe fn f_load(a: &[f32; MAX_LANES]) -> Self::F {
         std::array::from_fn(|n| a[n])
     }
     #[inline(always)]
-    fn f_store(v: Self::F, a: &mut [f32; MAX_LANES]) {
+    unsafe fn f_store(v: Self::F, a: &mut [f32; MAX_LANES]) {
         a[..N].copy_from_slice(&v);
     }
     #[inline(always)]
-    fn f_add(a: Self::F, b: Self::F) -> Self::F {
+    unsafe fn f_add(a: Self::F, b: Self::F) -> Self::F {
         zip(a, b, |x, y| x + y)
     }
     #[inline(always)]
-    fn f_sub(a: Self::F, b: Self::F) -> Self::F {
+    unsafe fn f_sub(a: Self::F, b: Self::F) -> Self::F {
         zip(a, b, |x, y| x - y)
     }
     #[inline(always)]
-    fn f_mul(a: Self::F, b: Self::F) -> Self::F {
+    unsafe fn f_mul(a: Self::F, b: Self::F) -> Self::F {
         zip(a, b, |x, y| x * y)
     }
     #[inline(always)]
-    fn f_div(a: Self::F, b: Self::F) -> Self::F {
+    unsafe fn f_div(a: Self::F, b: Self::F) -> Self::F {
         zip(a, b, |x, y| x / y)
     }
     #[inline(always)]
-    fn f_sqrt(a: Self::F) -> Self::F {
+    unsafe fn f_sqrt(a: Self::F) -> Self::F {
         map(a, f32::sqrt)
     }
     #[inline(always)]
-    fn f_abs(a: Self::F) -> Self::F {
+    unsafe fn f_abs(a: Self::F) -> Self::F {
         map(a, f32::abs)
     }
     #[inline(always)]
-    fn f_min(a: Self::F, b: Self::F) -> Self::F {
+    unsafe fn f_min(a: Self::F, b: Self::F) -> Self::F {
         zip(a, b, f32::min)
     }
     #[inline(always)]
-    fn f_max(a: Self::F, b: Self::F) -> Self::F {
+    unsafe fn f_max(a: Self::F, b: Self::F) -> Self::F {
         zip(a, b, f32::max)
     }
     #[inline(always)]
-    fn f_gt(a: Self::F, b: Self::F) -> u32 {
+    unsafe fn f_gt(a: Self::F, b: Self::F) -> u32 {
         mask(a, b, |x, y| x > y)
     }
     #[inline(always)]
-    fn f_ge(a: Self::F, b: Self::F) -> u32 {
+    unsafe fn f_ge(a: Self::F, b: Self::F) -> u32 {
         mask(a, b, |x, y| x >= y)
     }
     #[inline(always)]
-    fn f_lt(a: Self::F, b: Self::F) -> u32 {
+    unsafe fn f_lt(a: Self::F, b: Self::F) -> u32 {
         mask(a, b, |x, y| x < y)
     }
     #[inline(always)]
-    fn f_select(m: u32, a: Self::F, b: Self::F) -> Self::F {
+    unsafe fn f_select(m: u32, a: Self::F, b: Self::F) -> Self::F {
         std::array::from_fn(|n| if m >> n & 1 == 1 { a[n] } else { b[n] })
     }
     #[inline(always)]
-    fn f_from_i(a: Self::I) -> Self::F {
+    unsafe fn f_from_i(a: Self::I) -> Self::F {
         map(a, |v| v as f32)
     }
     #[inline(always)]
-    fn f_trunc(a: Self::F) -> Self::I {
+    unsafe fn f_trunc(a: Self::F) -> Self::I {
         map(a, |v| v as i32)
     }
 
     #[inline(always)]
-    fn i_splat(x: i32) -> Self::I {
+    unsafe fn i_splat(x: i32) -> Self::I {
         [x; N]
     }
     #[inline(always)]
-    fn i_load(a: &[i32; MAX_LANES]) -> Self::I {
+    unsafe fn i_load(a: &[i32; MAX_LANES]) -> Self::I {
         std::array::from_fn(|n| a[n])
     }
     #[inline(always)]
-    fn i_store(v: Self::I, a: &mut [i32; MAX_LANES]) {
+    unsafe fn i_store(v: Self::I, a: &mut [i32; MAX_LANES]) {
         a[..N].copy_from_slice(&v);
     }
     #[inline(always)]
-    fn i_add(a: Self::I, b: Self::I) -> Self::I {
+    unsafe fn i_add(a: Self::I, b: Self::I) -> Self::I {
         zip(a, b, i32::wrapping_add)
     }
     #[inline(always)]
-    fn i_sub(a: Self::I, b: Self::I) -> Self::I {
+    unsafe fn i_sub(a: Self::I, b: Self::I) -> Self::I {
         zip(a, b, i32::wrapping_sub)
     }
     #[inline(always)]
-    fn i_mul(a: Self::I, b: Self::I) -> Self::I {
+    unsafe fn i_mul(a: Self::I, b: Self::I) -> Self::I {
         zip(a, b, i32::wrapping_mul)
     }
     #[inline(always)]
-    fn i_and(a: Self::I, b: Self::I) -> Self::I {
+    unsafe fn i_and(a: Self::I, b: Self::I) -> Self::I {
         zip(a, b, |x, y| x & y)
     }
     #[inline(always)]
-    fn i_or(a: Self::I, b: Self::I) -> Self::I {
+    unsafe fn i_or(a: Self::I, b: Self::I) -> Self::I {
         zip(a, b, |x, y| x | y)
     }
     #[inline(always)]
-    fn i_shl(a: Self::I, n: Self::I) -> Self::I {
+    unsafe fn i_shl(a: Self::I, n: Self::I) -> Self::I {
         zip(a, n, |x, s| ((x as u32) << s) as i32)
     }
     #[inline(always)]
-    fn i_shr(a: Self::I, n: Self::I) -> Self::I {
+    unsafe fn i_shr(a: Self::I, n: Self::I) -> Self::I {
         zip(a, n, |x, s| ((x as u32) >> s) as i32)
     }
     #[inline(always)]
-    fn i_min(a: Self::I, b: Self::I) -> Self::I {
+    unsafe fn i_min(a: Self::I, b: Self::I) -> Self::I {
         zip(a, b, i32::min)
     }
     #[inline(always)]
-    fn i_max(a: Self::I, b: Self::I) -> Self::I {
+    unsafe fn i_max(a: Self::I, b: Self::I) -> Self::I {
         zip(a, b, i32::max)
     }
     #[inline(always)]
-    fn i_eq(a: Self::I, b: Self::I) -> u32 {
+    unsafe fn i_eq(a: Self::I, b: Self::I) -> u32 {
         imask(a, b, |x, y| x == y)
     }
     #[inline(always)]
-    fn i_gt(a: Self::I, b: Self::I) -> u32 {
+    unsafe fn i_gt(a: Self::I, b: Self::I) -> u32 {
         imask(a, b, |x, y| x > y)
     }
     #[inline(always)]
-    fn i_select(m: u32, a: Self::I, b: Self::I) -> Self::I {
+    unsafe fn i_select(m: u32, a: Self::I, b: Self::I) -> Self::I {
         std::array::from_fn(|n| if m >> n & 1 == 1 { a[n] } else { b[n] })
     }
 
     #[inline(always)]
-    fn m_and(a: u32, b: u32) -> u32 {
+    unsafe fn m_and(a: u32, b: u32) -> u32 {
         a & b
     }
     #[inline(always)]
-    fn m_or(a: u32, b: u32) -> u32 {
+    unsafe fn m_or(a: u32, b: u32) -> u32 {
         a | b
     }
     #[inline(always)]
-    fn m_andnot(a: u32, b: u32) -> u32 {
+    unsafe fn m_andnot(a: u32, b: u32) -> u32 {
         a & !b
     }
     #[inline(always)]
-    fn m_bits(m: u32) -> u32 {
+    unsafe fn m_bits(m: u32) -> u32 {
         m
     }
     #[inline(always)]
-    fn m_from_bits(b: u32) -> u32 {
+    unsafe fn m_from_bits(b: u32) -> u32 {
         b & ((1 << N) - 1)
     }
 
     #[inline(always)]
-    unsafe fn gather_f32(base: *const f32, idx: Self::I, m: u32) -> Self::F {
+    unsafe fn f_gather(base: *const f32, idx: Self::I, m: u32) -> Self::F {
         // SAFETY: the caller guarantees every lane in `m` is valid.
         std::array::from_fn(|n| {
             if m >> n & 1 == 1 {
@@ -196,7 +202,7 @@ unsafe impl Lanes for Portable {
         })
     }
     #[inline(always)]
-    unsafe fn gather_i32(base: *const i32, idx: Self::I, m: u32) -> Self::I {
+    unsafe fn i_gather(base: *const i32, idx: Self::I, m: u32) -> Self::I {
         // SAFETY: as above.
         std::array::from_fn(|n| {
             if m >> n & 1 == 1 {
@@ -207,7 +213,7 @@ unsafe impl Lanes for Portable {
         })
     }
     #[inline(always)]
-    unsafe fn gather_u16(base: *const u16, idx: Self::I, m: u32) -> Self::I {
+    unsafe fn u16_gather(base: *const u16, idx: Self::I, m: u32) -> Self::I {
         // SAFETY: as above.
         std::array::from_fn(|n| {
             if m >> n & 1 == 1 {
@@ -218,7 +224,7 @@ unsafe impl Lanes for Portable {
         })
     }
     #[inline(always)]
-    unsafe fn gather_u16x2(base: *const u16, idx: Self::I, m: u32) -> Self::I {
+    unsafe fn u16x2_gather(base: *const u16, idx: Self::I, m: u32) -> Self::I {
         // SAFETY: as above, idx + 1 included.
         std::array::from_fn(|n| {
             if m >> n & 1 == 1 {
