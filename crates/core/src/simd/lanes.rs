@@ -237,50 +237,58 @@ impl<V: Lanes> BitOr for Mask<V> {
     }
 }
 
-// SAFETY (every block in the three impls below): `self` is a vector of
-// level `V`, so the CPU supports `V` (module doc).
 impl<V: Lanes> F32s<V> {
     #[inline(always)]
     fn like(self, x: f32) -> Self {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         F32s(unsafe { V::f_splat(x) })
     }
     #[inline(always)]
     pub(crate) fn store(self, a: &mut [f32; MAX_LANES]) {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         unsafe { V::f_store(self.0, a) }
     }
     #[inline(always)]
     pub(crate) fn sqrt(self) -> Self {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         F32s(unsafe { V::f_sqrt(self.0) })
     }
     #[inline(always)]
     pub(crate) fn abs(self) -> Self {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         F32s(unsafe { V::f_abs(self.0) })
     }
     /// `self.min(b)` lane-wise, for `b` not NaN.
     #[inline(always)]
     pub(crate) fn min(self, b: Self) -> Self {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         F32s(unsafe { V::f_min(self.0, b.0) })
     }
     /// `self.max(b)` lane-wise, for `b` not NaN.
     #[inline(always)]
     pub(crate) fn max(self, b: Self) -> Self {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         F32s(unsafe { V::f_max(self.0, b.0) })
     }
     #[inline(always)]
     pub(crate) fn cmp_gt(self, b: Self) -> Mask<V> {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         Mask(unsafe { V::f_gt(self.0, b.0) })
     }
     #[inline(always)]
     pub(crate) fn cmp_ge(self, b: Self) -> Mask<V> {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         Mask(unsafe { V::f_ge(self.0, b.0) })
     }
     #[inline(always)]
     pub(crate) fn cmp_lt(self, b: Self) -> Mask<V> {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         Mask(unsafe { V::f_lt(self.0, b.0) })
     }
     /// `x as i32` toward zero, for values in `[0, 2^31)`.
     #[inline(always)]
     pub(crate) fn trunc(self) -> I32s<V> {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         I32s(unsafe { V::f_trunc(self.0) })
     }
     /// `x.clamp(0.0, 1.0)` with `f32::clamp`'s semantics.
@@ -315,27 +323,33 @@ impl<V: Lanes> F32s<V> {
 impl<V: Lanes> I32s<V> {
     #[inline(always)]
     pub(crate) fn store(self, a: &mut [i32; MAX_LANES]) {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         unsafe { V::i_store(self.0, a) }
     }
     /// `i as f32` (round to nearest).
     #[inline(always)]
     pub(crate) fn to_f32(self) -> F32s<V> {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         F32s(unsafe { V::f_from_i(self.0) })
     }
     #[inline(always)]
     pub(crate) fn min(self, b: Self) -> Self {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         I32s(unsafe { V::i_min(self.0, b.0) })
     }
     #[inline(always)]
     pub(crate) fn max(self, b: Self) -> Self {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         I32s(unsafe { V::i_max(self.0, b.0) })
     }
     #[inline(always)]
     pub(crate) fn cmp_eq(self, b: Self) -> Mask<V> {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         Mask(unsafe { V::i_eq(self.0, b.0) })
     }
     #[inline(always)]
     pub(crate) fn cmp_gt(self, b: Self) -> Mask<V> {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         Mask(unsafe { V::i_gt(self.0, b.0) })
     }
 }
@@ -344,11 +358,13 @@ impl<V: Lanes> Mask<V> {
     /// `self & !b`.
     #[inline(always)]
     pub(crate) fn and_not(self, b: Self) -> Self {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         Mask(unsafe { V::m_andnot(self.0, b.0) })
     }
     /// Bit `n` set when lane `n` is.
     #[inline(always)]
     pub(crate) fn bits(self) -> u32 {
+        // SAFETY: a vector of level `V` exists, so the CPU has it (module doc).
         unsafe { V::m_bits(self.0) }
     }
     #[inline(always)]
