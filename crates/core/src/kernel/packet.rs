@@ -24,7 +24,7 @@
 //! shade, composite or project, hand-over. The frame's fixed choices —
 //! composite or projection, shading, early termination, node skipping —
 //! are const parameters of `march_block`, chosen once per block list by
-//! `march_block_frame`, so the loop branches on none of them. The entry
+//! `march_block_at`, so the loop branches on none of them. The entry
 //! points come from `simd::lane_dispatch`: they take a lane token
 //! (proof that the CPU has the level), so they are safe to call.
 //!
@@ -617,7 +617,7 @@ fn hand_over<V: Lanes>(
 /// `processed` counts resampled samples, as in the scalar kernel.
 ///
 /// The frame's choices are const parameters, fixed before the loop by
-/// [`march_block_frame`]: `COMPOSITE` (else a projection), `SHADE`, `ERT`
+/// [`march_block_at`]: `COMPOSITE` (else a projection), `SHADE`, `ERT`
 /// (early ray termination) and `NODES` (octree node skipping). Each
 /// combination is its own instance, so the loop tests none of them.
 #[inline(always)]
@@ -680,10 +680,24 @@ fn march_block<V: Lanes, G: Gradients, const COMPOSITE: bool, const SHADE: bool,
     }
 }
 
-/// Picks the [`march_block`] instance for the frame, once per block list.
-#[inline(always)]
-fn march_block_frame<V: Lanes, G: Gradients>(
-    v: V,
+lane_dispatch! {
+    /// One instance of [`march_block`] at the token's level.
+    fn march_instance_at<G: Gradients; const COMPOSITE: bool, const SHADE: bool, const ERT: bool, const NODES: bool>(
+        p: &Packet,
+        current: usize,
+        rays: &mut dyn Iterator<Item = RayState>,
+        grads: &mut G,
+        processed: &mut u64,
+        out: &mut dyn FnMut(RayState, Exit),
+    ) => march_block
+}
+
+/// Runs the packet march of block `current` at the token's level: picks
+/// the [`march_block`] instance for the frame's choices, once per block
+/// list. (Each instance is its own entry point: ten kernel loops inlined
+/// into one function made the portable level 15 % slower.)
+pub(crate) fn march_block_at<G: Gradients>(
+    level: Level,
     p: &Packet,
     current: usize,
     rays: &mut dyn Iterator<Item = RayState>,
@@ -693,7 +707,7 @@ fn march_block_frame<V: Lanes, G: Gradients>(
 ) {
     macro_rules! run {
         ($composite:literal, $shade:literal, $ert:literal, $nodes:literal) => {
-            march_block::<V, G, $composite, $shade, $ert, $nodes>(v, p, current, rays, grads, processed, out)
+            march_instance_at::<G, $composite, $shade, $ert, $nodes>(level, p, current, rays, grads, processed, out)
         };
     }
     let f = p.frame;
@@ -710,19 +724,6 @@ fn march_block_frame<V: Lanes, G: Gradients>(
         (true, true, true, false) => run!(true, true, true, false),
         (true, true, true, true) => run!(true, true, true, true),
     }
-}
-
-lane_dispatch! {
-    /// Runs the packet march of block `current` ([`march_block`]) at the
-    /// token's level.
-    pub(crate) fn march_block_at<G: Gradients>(
-        p: &Packet,
-        current: usize,
-        rays: &mut dyn Iterator<Item = RayState>,
-        grads: &mut G,
-        processed: &mut u64,
-        out: &mut dyn FnMut(RayState, Exit),
-    ) => march_block_frame
 }
 
 /// The bare trilinear-fetch loop on lanes: every sample of every ray

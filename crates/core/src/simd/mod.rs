@@ -162,33 +162,34 @@ pub(crate) enum Level {
     Avx512(Avx512),
 }
 
-/// Defines `fn $name(level: Level, args…) -> R` running `$kernel(token,
-/// args…)` compiled for the token's level: one `#[target_feature]` entry
-/// point per level, so everything the generic kernel inlines is compiled
-/// with that level's instructions. The level is matched once per call,
-/// outside the kernel's loop (GUIDE habit 5).
+/// Defines `fn $name<G…; const C…>(level: Level, args…) -> R` running
+/// `$kernel::<token, G…, C…>(token, args…)` compiled for the token's level:
+/// one `#[target_feature]` entry point per level (and per instance of the
+/// generics, so each holds one kernel loop), and everything the generic
+/// kernel inlines is compiled with that level's instructions. The level is
+/// matched once per call, outside the kernel's loop (GUIDE habit 5).
 macro_rules! lane_dispatch {
-    ($(#[$meta:meta])* $vis:vis fn $name:ident<$($g:ident: $bound:path),*>($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $kernel:ident) => {
+    ($(#[$meta:meta])* $vis:vis fn $name:ident<$($g:ident: $bound:path),* $(; $(const $c:ident: $cty:ty),*)?>($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? => $kernel:ident) => {
         $(#[$meta])*
-        $vis fn $name<$($g: $bound),*>(level: $crate::simd::Level, $($arg: $ty),*) $(-> $ret)? {
+        $vis fn $name<$($g: $bound,)* $($(const $c: $cty),*)?>(level: $crate::simd::Level, $($arg: $ty),*) $(-> $ret)? {
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx2")]
-            unsafe fn avx2<$($g: $bound),*>(v: $crate::simd::Avx2, $($arg: $ty),*) $(-> $ret)? {
-                $kernel(v, $($arg),*)
+            unsafe fn avx2<$($g: $bound,)* $($(const $c: $cty),*)?>(v: $crate::simd::Avx2, $($arg: $ty),*) $(-> $ret)? {
+                $kernel::<_, $($g,)* $($($c),*)?>(v, $($arg),*)
             }
             #[cfg(target_arch = "x86_64")]
             #[target_feature(enable = "avx512f")]
-            unsafe fn avx512<$($g: $bound),*>(v: $crate::simd::Avx512, $($arg: $ty),*) $(-> $ret)? {
-                $kernel(v, $($arg),*)
+            unsafe fn avx512<$($g: $bound,)* $($(const $c: $cty),*)?>(v: $crate::simd::Avx512, $($arg: $ty),*) $(-> $ret)? {
+                $kernel::<_, $($g,)* $($($c),*)?>(v, $($arg),*)
             }
             match level {
-                $crate::simd::Level::Portable(v) => $kernel(v, $($arg),*),
+                $crate::simd::Level::Portable(v) => $kernel::<_, $($g,)* $($($c),*)?>(v, $($arg),*),
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: the token proves the CPU has AVX2.
-                $crate::simd::Level::Avx2(v) => unsafe { avx2(v, $($arg),*) },
+                $crate::simd::Level::Avx2(v) => unsafe { avx2::<$($g,)* $($($c),*)?>(v, $($arg),*) },
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: the token proves the CPU has AVX-512F.
-                $crate::simd::Level::Avx512(v) => unsafe { avx512(v, $($arg),*) },
+                $crate::simd::Level::Avx512(v) => unsafe { avx512::<$($g,)* $($($c),*)?>(v, $($arg),*) },
             }
         }
     };
