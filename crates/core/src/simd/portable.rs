@@ -10,21 +10,34 @@ const N: usize = 8;
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Portable(());
 
+// Plain loops, not `array::map`/`from_fn`/`fold`: those are ordinary
+// functions that LLVM inlines by cost, and the kernel has one entry point
+// per frame mode (many call sites, no single-caller bonus), so some could
+// stay calls. `lanes` states the lane-wise rule once; `f` is a small
+// closure of an `#[inline(always)]` function.
 #[inline(always)]
-fn map<T: Copy, U>(a: [T; N], f: impl Fn(T) -> U) -> [U; N] {
-    a.map(f)
+fn lanes<U: Copy + Default>(f: impl Fn(usize) -> U) -> [U; N] {
+    let mut r = [U::default(); N];
+    for (n, v) in r.iter_mut().enumerate() {
+        *v = f(n);
+    }
+    r
 }
 #[inline(always)]
-fn zip<T: Copy, U>(a: [T; N], b: [T; N], f: impl Fn(T, T) -> U) -> [U; N] {
-    std::array::from_fn(|n| f(a[n], b[n]))
+fn map<T: Copy, U: Copy + Default>(a: [T; N], f: impl Fn(T) -> U) -> [U; N] {
+    lanes(|n| f(a[n]))
 }
 #[inline(always)]
-fn mask(a: [f32; N], b: [f32; N], f: impl Fn(f32, f32) -> bool) -> u32 {
-    (0..N).fold(0, |m, n| m | (f(a[n], b[n]) as u32) << n)
+fn zip<T: Copy, U: Copy + Default>(a: [T; N], b: [T; N], f: impl Fn(T, T) -> U) -> [U; N] {
+    lanes(|n| f(a[n], b[n]))
 }
 #[inline(always)]
-fn imask(a: [i32; N], b: [i32; N], f: impl Fn(i32, i32) -> bool) -> u32 {
-    (0..N).fold(0, |m, n| m | (f(a[n], b[n]) as u32) << n)
+fn mask<T: Copy>(a: [T; N], b: [T; N], f: impl Fn(T, T) -> bool) -> u32 {
+    let mut m = 0;
+    for n in 0..N {
+        m |= (f(a[n], b[n]) as u32) << n;
+    }
+    m
 }
 
 // SAFETY: plain Rust; gathers read only the lanes in the mask.
@@ -45,7 +58,7 @@ unsafe impl Lanes for Portable {
     }
     #[inline(always)]
     unsafe fn f_load(a: &[f32; MAX_LANES]) -> Self::F {
-        std::array::from_fn(|n| a[n])
+        lanes(|n| a[n])
     }
     #[inline(always)]
     unsafe fn f_store(v: Self::F, a: &mut [f32; MAX_LANES]) {
@@ -97,7 +110,7 @@ unsafe impl Lanes for Portable {
     }
     #[inline(always)]
     unsafe fn f_select(m: u32, a: Self::F, b: Self::F) -> Self::F {
-        std::array::from_fn(|n| if m >> n & 1 == 1 { a[n] } else { b[n] })
+        lanes(|n| if m >> n & 1 == 1 { a[n] } else { b[n] })
     }
     #[inline(always)]
     unsafe fn f_from_i(a: Self::I) -> Self::F {
@@ -114,7 +127,7 @@ unsafe impl Lanes for Portable {
     }
     #[inline(always)]
     unsafe fn i_load(a: &[i32; MAX_LANES]) -> Self::I {
-        std::array::from_fn(|n| a[n])
+        lanes(|n| a[n])
     }
     #[inline(always)]
     unsafe fn i_store(v: Self::I, a: &mut [i32; MAX_LANES]) {
@@ -158,15 +171,15 @@ unsafe impl Lanes for Portable {
     }
     #[inline(always)]
     unsafe fn i_eq(a: Self::I, b: Self::I) -> u32 {
-        imask(a, b, |x, y| x == y)
+        mask(a, b, |x, y| x == y)
     }
     #[inline(always)]
     unsafe fn i_gt(a: Self::I, b: Self::I) -> u32 {
-        imask(a, b, |x, y| x > y)
+        mask(a, b, |x, y| x > y)
     }
     #[inline(always)]
     unsafe fn i_select(m: u32, a: Self::I, b: Self::I) -> Self::I {
-        std::array::from_fn(|n| if m >> n & 1 == 1 { a[n] } else { b[n] })
+        lanes(|n| if m >> n & 1 == 1 { a[n] } else { b[n] })
     }
 
     #[inline(always)]
@@ -193,7 +206,7 @@ unsafe impl Lanes for Portable {
     #[inline(always)]
     unsafe fn f_gather(base: *const f32, idx: Self::I, m: u32) -> Self::F {
         // SAFETY: the caller guarantees every lane in `m` is valid.
-        std::array::from_fn(|n| {
+        lanes(|n| {
             if m >> n & 1 == 1 {
                 unsafe { *base.offset(idx[n] as isize) }
             } else {
@@ -204,7 +217,7 @@ unsafe impl Lanes for Portable {
     #[inline(always)]
     unsafe fn i_gather(base: *const i32, idx: Self::I, m: u32) -> Self::I {
         // SAFETY: as above.
-        std::array::from_fn(|n| {
+        lanes(|n| {
             if m >> n & 1 == 1 {
                 unsafe { *base.offset(idx[n] as isize) }
             } else {
@@ -215,7 +228,7 @@ unsafe impl Lanes for Portable {
     #[inline(always)]
     unsafe fn u16_gather(base: *const u16, idx: Self::I, m: u32) -> Self::I {
         // SAFETY: as above.
-        std::array::from_fn(|n| {
+        lanes(|n| {
             if m >> n & 1 == 1 {
                 unsafe { *base.offset(idx[n] as isize) as i32 }
             } else {
@@ -226,7 +239,7 @@ unsafe impl Lanes for Portable {
     #[inline(always)]
     unsafe fn u16x2_gather(base: *const u16, idx: Self::I, m: u32) -> Self::I {
         // SAFETY: as above, idx + 1 included.
-        std::array::from_fn(|n| {
+        lanes(|n| {
             if m >> n & 1 == 1 {
                 unsafe { (*base.offset(idx[n] as isize) as u32 | (*base.offset(idx[n] as isize + 1) as u32) << 16) as i32 }
             } else {
