@@ -23,7 +23,7 @@ use crate::math::Point3;
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::scheduler::{BlockMarcher, ParallelError, Parallelism, Pool};
-use crate::simd::Isa;
+use crate::simd::{Isa, Level};
 use crate::skip::entry::{self, EntryPoints};
 use crate::skip::{GradientCache, InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
@@ -298,6 +298,8 @@ impl Renderer {
         let Some(pk) = Packet::new(b, &frame, &skip) else {
             return Err(RenderError::Unsupported("volume too large for 32-bit lane addresses".into()));
         };
+        // The lane token (`None`: the scalar loop); `isa` is supported (checked above).
+        let level = isa.level();
         let (w, h) = (frame.rays.width(), frame.rays.height());
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         // Rays first (not timed), then the loop.
@@ -310,8 +312,7 @@ impl Renderer {
         let t = std::time::Instant::now();
         let (n, sum) = self.pool.install(|| {
             rays.par_iter()
-                // SAFETY: `isa` is supported (checked above).
-                .map(|row| unsafe { packet::fetch_loop_at(isa, &pk, &mut row.iter().copied()) })
+                .map(|row| packet::fetch_loop_at(level, &pk, &mut row.iter().copied()))
                 .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
         });
         Ok((n, t.elapsed().as_secs_f64(), sum))
@@ -454,17 +455,14 @@ impl Renderer {
     ) -> Image {
         let (w, h) = (frame.rays.width(), frame.rays.height());
         let mut image = Image::new(w, h);
-        let packet = match self.isa {
-            Isa::Scalar => None,
-            _ => Packet::new(layout, frame, skip),
-        };
+        // The lane token, obtained once per frame (`None` for the scalar kernel).
+        let packet = self.isa.level().and_then(|level| Some((level, Packet::new(layout, frame, skip)?)));
         let marcher = BlockWise {
             layout,
             frame,
             skip,
             setup,
             packet,
-            isa: self.isa,
             make,
             stats,
         };
@@ -575,9 +573,8 @@ struct BlockWise<'a, F> {
     frame: &'a Frame,
     skip: &'a Skip<'a>,
     setup: &'a Setup<'a>,
-    /// `None`: the scalar kernel.
-    packet: Option<Packet<'a>>,
-    isa: Isa,
+    /// The lane level and the packet kernel's frame constants (`None`: the scalar kernel).
+    packet: Option<(Level, Packet<'a>)>,
     /// A worker's gradient cache.
     make: F,
     stats: &'a FrameStats,
@@ -625,8 +622,7 @@ unsafe impl<G: Gradients, F: Fn() -> G + Sync> BlockMarcher for BlockWise<'_, F>
         let grid = *self.layout.grid();
         l.grads.enter_block(grid.origin(block));
         match &self.packet {
-            // SAFETY: `self.isa` is supported (`check_isa` when built or set).
-            Some(pk) => unsafe { packet::march_block_at(self.isa, pk, block, rays, &mut l.grads, &mut l.samples, out) },
+            Some((level, pk)) => packet::march_block_at(*level, pk, block, rays, &mut l.grads, &mut l.samples, out),
             None => {
                 let bound = InBlock { grid, current: block };
                 for mut s in rays {

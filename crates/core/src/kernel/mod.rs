@@ -31,7 +31,6 @@ use crate::render::Frame;
 use crate::shading::lighting::shade;
 use crate::skip::{InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
-// The packet kernel reads the margin as `super::FACE_MARGIN`.
 use crate::volume::{BrickGrid, BrickShape, VoxelLayout, FACE_MARGIN};
 
 pub use gradients::{BlockGradientCache, CellGradientCache, Gradients, NoGradientCache};
