@@ -133,7 +133,7 @@ pub struct ViewArgs {
     /// Transfer-function preset: ct-bone, ct-skin, ct-vessels, ct-soft-tissue, ct-lung, mr-default.
     #[arg(long, value_name = "NAME", conflicts_with = "tf")]
     pub preset: Option<String>,
-    /// Transfer function from a JSON file {"colors": [[v,r,g,b],...], "opacities": [[v,a],...], "unit_distance": 1.0}.
+    /// Transfer function from a JSON file: `{"colors": [[v,r,g,b],...], "opacities": [[v,a],...], "unit_distance": 1.0}`.
     #[arg(long, value_name = "FILE.json")]
     pub tf: Option<PathBuf>,
     /// How samples combine along a ray.

@@ -2,18 +2,18 @@
 //!
 //! Three passes, each with its own invariant:
 //!
-//! 1. **Headers** ([`header`]): every file under the folder is parsed up to,
+//! 1. **Headers** (`header`): every file under the folder is parsed up to,
 //!    not including, its pixel data, in parallel. Non-DICOM files, DICOMDIRs,
 //!    reports and other non-image objects are skipped with a note and can
 //!    never become slices.
-//! 2. **Assembly** ([`series`]): slices are grouped by SeriesInstanceUID, one
+//! 2. **Assembly** (`series`): slices are grouped by SeriesInstanceUID, one
 //!    series is picked (`LoadOptions::series`, else the largest), and its
 //!    slices are sorted along the slice normal and checked to lie on a
 //!    regular grid; missing slices, uneven spacing, mixed sizes and mixed
 //!    orientations are errors naming the files.
-//! 3. **Pixels** ([`pixels`]): each file is decoded once, in parallel, straight
+//! 3. **Pixels** (`pixels`): each file is decoded once, in parallel, straight
 //!    into its slices of the volume's sample buffer; the modality LUT is then
-//!    applied in place ([`finish`]), so peak memory is the volume plus one
+//!    applied in place (`finish`), so peak memory is the volume plus one
 //!    file per worker thread.
 //!
 //! Values: `value = stored · RescaleSlope + RescaleIntercept` (the modality
