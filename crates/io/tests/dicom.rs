@@ -1028,8 +1028,10 @@ fn rle_header_with_an_absurd_segment_count_is_an_error() {
     };
     write_tiny_series(&dir, "1.2.840.10008.1.2.5", 3, 4, fragment);
     let msg = load(&dir).unwrap_err().to_string();
+    // Files decode in parallel and the first error stops the rest, so the
+    // file named is whichever failed first: either of the two is right.
     assert!(
-        msg.contains("IM0") && msg.contains("RLE header declares 536870914 segments"),
+        ["IM0", "IM1"].iter().any(|f| msg.contains(f)) && msg.contains("RLE header declares 536870914 segments"),
         "{msg}"
     );
 }
