@@ -902,6 +902,39 @@ fn binary_value_whose_length_is_not_a_multiple_of_its_size_is_malformed() {
     );
 }
 
+/// Regression (fuzz/corpus/dicom_series/oom-group-0000-not-padding): the
+/// length guard took any group-0000 element for the start of trailing
+/// padding (dicom-rs reads zero bytes as such elements) and stopped its walk
+/// there; when no padding followed, dicom-object read on and trusted the
+/// next length (775 MB reserved). An element of group 0000 that is not
+/// followed by padding now makes the file malformed.
+#[test]
+fn group_0000_element_not_followed_by_padding_is_malformed() {
+    let dir = scratch("group-0000");
+    let short = |g: u16, e: u16, vr: &[u8; 2], v: &[u8]| -> Vec<u8> {
+        let mut b = [g.to_le_bytes(), e.to_le_bytes()].concat();
+        b.extend(vr);
+        b.extend((v.len() as u16).to_le_bytes());
+        b.extend(v);
+        b
+    };
+    let ts = short(2, 0x10, b"UI", b"1.2.840.10008.1.2.1\0");
+    let mut f = vec![0u8; 128];
+    f.extend(b"DICM");
+    f.extend(short(2, 0, b"UL", &(ts.len() as u32).to_le_bytes()));
+    f.extend(ts);
+    f.extend(short(8, 0x60, b"CS", b"CT"));
+    f.extend(short(0, 0, b"UL", &7u32.to_le_bytes()));
+    // (0009,1010) OB claiming 775 MB, which the walk never reached.
+    f.extend([9, 0, 0x10, 0x10, b'O', b'B', 0, 0]);
+    f.extend(775_040_560u32.to_le_bytes());
+    f.extend([1, 2, 3, 4]);
+    let p = dir.join("IM0");
+    fs::write(&p, &f).unwrap();
+    let msg = load(&p).unwrap_err().to_string();
+    assert!(msg.contains("IM0") && msg.contains("neither data nor trailing padding"), "{msg}");
+}
+
 /// Regression (fuzz/corpus/dicom_series/timeout-number-of-frames*, made by
 /// hand while writing the fuzz targets, which had not reached it): a
 /// 700-byte enhanced file claiming NumberOfFrames 2000000000, with its one

@@ -103,6 +103,16 @@ pub(crate) fn check_lengths(path: &Path) -> Result<Option<u64>, Overrun> {
             return Ok(Some(p));
         }
     }
+    if walked.is_ok() && end.padding_seen {
+        // The walk stopped at an element that looked like padding but is not
+        // followed by padding, so nothing after it was checked; dicom-object
+        // would read on and trust those lengths (fuzzing: a 775 MB reserve).
+        return Err(format!(
+            "malformed data set: the element after byte {} is neither data nor trailing padding",
+            end.last
+        )
+        .into());
+    }
     walked.map(|()| None)
 }
 
