@@ -409,6 +409,8 @@ def verdict(rows, stats):
         "rounds": dict(sorted(stats.counts.items())),
     }
     problems = []
+    if fps(first) < 1 or fps(last) < 1:
+        problems.append("the good tab got less than a frame a second")
     if fps(last) < 0.5 * fps(first):
         problems.append("the good tab lost more than half its frame rate")
     if floor(last) > 1.25 * floor(first) + 64:

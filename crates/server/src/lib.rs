@@ -131,6 +131,9 @@ pub(crate) struct Shared {
     pub(crate) default_tf: Arc<TransferFunction>,
     pub(crate) config: ViewerConfig,
     pub(crate) buffers: Buffers,
+    /// Frames wait their turn here rather than in the renderer, so that a
+    /// frame whose tab is gone can be dropped when its turn comes.
+    pub(crate) turn: std::sync::Mutex<()>,
     /// One permit per open tab ([`Limits::max_tabs`]).
     pub(crate) tabs: Arc<Semaphore>,
     info_json: String,
@@ -239,6 +242,7 @@ impl Page {
                 default_tf: Arc::new(self.default_tf),
                 config,
                 buffers: Buffers::default(),
+                turn: std::sync::Mutex::new(()),
                 tabs: Arc::new(Semaphore::new(config.limits.max_tabs)),
                 info_json: self.info_json,
                 presets_json: self.presets_json,

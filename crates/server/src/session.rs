@@ -376,6 +376,13 @@ impl Job {
     /// Renders on tokio's blocking pool and reports to `tx`.
     fn spawn(self, shared: Arc<Shared>, tx: mpsc::Sender<Done>) {
         tokio::task::spawn_blocking(move || {
+            // Frames of all tabs queue here; a tab that left meanwhile (a
+            // client gone mid-frame) wants nothing, and its frame must not
+            // hold up the others (the soak starved a good tab that way).
+            let _turn = shared.turn.lock().unwrap_or_else(|e| e.into_inner());
+            if tx.is_closed() {
+                return;
+            }
             let failed = self.done(Err("internal error: rendering this frame failed".into()));
             // A panic must not leave the tab waiting for this frame forever.
             let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run(&shared))).unwrap_or(failed);
