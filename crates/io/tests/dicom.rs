@@ -935,6 +935,41 @@ fn group_0000_element_not_followed_by_padding_is_malformed() {
     assert!(msg.contains("IM0") && msg.contains("neither data nor trailing padding"), "{msg}");
 }
 
+/// Regression (fuzz/corpus/dicom_series/oom-deflated-group-0000): the same
+/// hole inside a Deflated Explicit VR Little Endian data set, where the
+/// guard walks the inflated stream: it stopped at the group-0000 element
+/// and let the file through, and dicom-object reserved 800 MiB for the
+/// element after it. Such a deflated data set is now malformed.
+#[test]
+fn group_0000_element_inside_a_deflated_data_set_is_malformed() {
+    use std::io::Write;
+    let dir = scratch("deflated-group-0000");
+    let short = |g: u16, e: u16, vr: &[u8; 2], v: &[u8]| -> Vec<u8> {
+        let mut b = [g.to_le_bytes(), e.to_le_bytes()].concat();
+        b.extend(vr);
+        b.extend((v.len() as u16).to_le_bytes());
+        b.extend(v);
+        b
+    };
+    let ts = short(2, 0x10, b"UI", b"1.2.840.10008.1.2.1.99");
+    let mut data = short(8, 0x60, b"CS", b"CT");
+    data.extend(short(0, 0, b"UL", &7u32.to_le_bytes()));
+    data.extend([9, 0, 0x10, 0x10, b'O', b'B', 0, 0]);
+    data.extend(838_860_800u32.to_le_bytes());
+    data.extend([1, 2, 3, 4]);
+    let mut z = flate2::write::DeflateEncoder::new(Vec::new(), flate2::Compression::default());
+    z.write_all(&data).unwrap();
+    let mut f = vec![0u8; 128];
+    f.extend(b"DICM");
+    f.extend(short(2, 0, b"UL", &(ts.len() as u32).to_le_bytes()));
+    f.extend(ts);
+    f.extend(z.finish().unwrap());
+    let p = dir.join("IM0");
+    fs::write(&p, &f).unwrap();
+    let msg = load(&p).unwrap_err().to_string();
+    assert!(msg.contains("IM0") && msg.contains("malformed deflated data set"), "{msg}");
+}
+
 /// Regression (fuzz/corpus/dicom_series/timeout-number-of-frames*, made by
 /// hand while writing the fuzz targets, which had not reached it): a
 /// 700-byte enhanced file claiming NumberOfFrames 2000000000, with its one

@@ -9,8 +9,9 @@
 //! so it sees the lengths exactly as the full read will; values are skipped,
 //! never loaded, so the guard allocates nothing sized by the file.
 //!
-//! Not covered: the Deflated Explicit VR Little Endian syntax, whose data set
-//! is compressed (its lengths bound the inflated stream, not the file).
+//! The Deflated Explicit VR Little Endian syntax's data set is inflated
+//! (bounded) and walked as dicom-object will see it: its lengths bound the
+//! inflated stream, not the file.
 
 use std::fs::File;
 use std::io::{BufReader, Read, Seek, SeekFrom};
@@ -84,7 +85,19 @@ pub(crate) fn check_lengths(path: &Path) -> Result<Option<u64>, Overrun> {
             .get("1.2.840.10008.1.2.1")
             .ok_or_else(|| "explicit VR little endian is not registered".to_string())?;
         let len = inflated.len() as u64;
-        return walk_tokens(std::io::Cursor::new(inflated), explicit_le, len, &mut End::default()).map(|()| None);
+        let mut end = End::default();
+        walk_tokens(std::io::Cursor::new(inflated), explicit_le, len, &mut end)?;
+        if end.padding_seen {
+            // The walk stopped there and checked nothing after it, but the
+            // inflated stream cannot be cut short for dicom-object as a file
+            // can (fuzzing: an 800 MiB reserve after a group-0000 element).
+            return Err(format!(
+                "malformed deflated data set: the element after inflated byte {} is padding or group 0000",
+                end.last
+            )
+            .into());
+        }
+        return Ok(None);
     }
     let mut end = End {
         last: data_start,
