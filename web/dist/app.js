@@ -1196,6 +1196,20 @@ var StillControls = class {
   }
 };
 
+// src/viewer/warnings.ts
+var PREFIX = /^warning:\s*/i;
+function warningBanner(warnings) {
+  if (warnings.length === 0) return null;
+  const title = warnings.length === 1 ? "Warning: this volume may be incomplete" : `${warnings.length} warnings: this volume may be incomplete`;
+  const banner = el(
+    "div",
+    { class: "warnings", id: "warnings", role: "alert" },
+    el("div", { class: "warnings-text" }, el("strong", { text: title }), el("ul", {}, ...warnings.map((w) => el("li", { text: w.replace(PREFIX, "") }))))
+  );
+  banner.append(button("×", "hide these warnings", () => banner.remove(), { class: "warnings-close" }));
+  return banner;
+}
+
 // src/main.ts
 var BACKGROUND = [0.043, 0.047, 0.059];
 function buildControls(info, presets, viewport, conn) {
@@ -1266,7 +1280,7 @@ async function main() {
   const [info, presets] = await Promise.all([fetchJson("/api/info"), fetchJson("/api/presets")]);
   const viewport = el("div", { class: "viewport", id: "viewport" });
   const help = helpPanel();
-  const stage = el("div", { class: "stage" }, viewport, status.toast, help);
+  const stage = el("div", { class: "stage" }, warningBanner(info.warnings), viewport, status.toast, help);
   const panel = el("aside", { class: "panel" });
   document.body.append(el("main", { class: "app" }, stage, panel));
   let conn;

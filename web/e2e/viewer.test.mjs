@@ -2,7 +2,9 @@
 // /usr/bin/chromium, driven by playwright-core): the page loads, the first
 // frame arrives and is not blank, dragging rotates, presets and an opacity
 // point change the image, crop and keyboard work, "Save PNG" downloads a PNG,
-// and the console stays clean. Screenshots and the measured figures go to
+// and the console stays clean. Then a DICOM series with an unreadable file
+// (written by e2e/dicom.mjs) shows the load's warning in a banner, and the
+// intact series none. Screenshots and the measured figures go to
 // e2e/screenshots/ (git-ignored).
 //
 //   npm run e2e                     # needs a built brickcast (cargo build --release -p brickcast-cli)
@@ -13,10 +15,12 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { spawn } from "node:child_process";
-import { existsSync, mkdirSync, writeFileSync, readFileSync } from "node:fs";
+import { existsSync, mkdirSync, mkdtempSync, rmSync, writeFileSync, readFileSync } from "node:fs";
+import { tmpdir } from "node:os";
 import { dirname, join, resolve } from "node:path";
 import { fileURLToPath } from "node:url";
 import { chromium } from "playwright-core";
+import { corrupt, writeSeries } from "./dicom.mjs";
 
 const here = dirname(fileURLToPath(import.meta.url));
 const repo = resolve(here, "../..");
@@ -38,11 +42,11 @@ function findBinary() {
   return found;
 }
 
-/** Starts `brickcast view` on a free port; resolves with its URL and process. */
-function startServer() {
+/** Starts `brickcast view ARGS` on a free port (the phantom unless ARGS name
+ * an input); resolves with the URL it prints and the process. */
+function startServer(args = ["--phantom-size", `${PHANTOM},${PHANTOM},${PHANTOM}`]) {
   const bin = findBinary();
-  const args = ["view", "--no-browser", "--port", "0", "--phantom-size", `${PHANTOM},${PHANTOM},${PHANTOM}`];
-  const proc = spawn(bin, args, { stdio: ["ignore", "pipe", "pipe"] });
+  const proc = spawn(bin, ["view", "--no-browser", "--port", "0", ...args], { stdio: ["ignore", "pipe", "pipe"] });
   let err = "";
   proc.stderr.on("data", (d) => (err += d));
   return new Promise((resolve, reject) => {
@@ -50,7 +54,7 @@ function startServer() {
     const timer = setTimeout(() => reject(new Error(`no URL from brickcast view within 120 s; stderr: ${err}`)), 120_000);
     proc.stdout.on("data", (d) => {
       out += d;
-      const m = out.match(/http:\/\/[^\s]+\//);
+      const m = out.match(/http:\/\/\S+\/(\?token=\S+)?/);
       if (m) {
         clearTimeout(timer);
         resolve({ url: m[0], proc });
@@ -58,6 +62,28 @@ function startServer() {
     });
     proc.on("exit", (code) => reject(new Error(`brickcast view exited with ${code}: ${err}`)));
   });
+}
+
+/** Headless Chromium (Debian's, or $CHROMIUM). */
+function launchBrowser() {
+  return chromium.launch({
+    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
+    args: [
+      "--headless",
+      "--no-sandbox",
+      "--disable-gpu",
+      "--disable-quic",
+      "--no-first-run",
+      "--disable-background-networking",
+      "--disable-component-update",
+      "--disable-sync",
+    ],
+  });
+}
+
+/** Waits until `page` has drawn a frame that came over its WebSocket. */
+async function firstFrame(page) {
+  await page.waitForFunction(() => window.brickcast && window.brickcast.drawn > 0, null, { timeout: 60_000 });
 }
 
 /** A 64×64 grey thumbnail of the image canvas, and the fraction of pixels that are not background. */
@@ -103,19 +129,7 @@ const now = (page) => page.evaluate(() => performance.now());
 
 test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
   const { url, proc } = await startServer();
-  const browser = await chromium.launch({
-    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
-    args: [
-      "--headless",
-      "--no-sandbox",
-      "--disable-gpu",
-      "--disable-quic",
-      "--no-first-run",
-      "--disable-background-networking",
-      "--disable-component-update",
-      "--disable-sync",
-    ],
-  });
+  const browser = await launchBrowser();
   const metrics = { phantom: PHANTOM, canvas: CANVAS };
   const consoleErrors = [];
   try {
@@ -126,13 +140,15 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
 
     await t.test("the page loads and the first frame is not blank", async () => {
       await page.goto(url);
-      await page.waitForFunction(() => window.brickcast && window.brickcast.drawn > 0, null, { timeout: 60_000 });
+      await firstFrame(page);
       metrics.first_frame_ms = Math.round(await page.evaluate(() => window.brickcast.firstFrameMs));
       const size = await page.evaluate(() => [document.querySelector(".view-canvas").width, document.querySelector(".view-canvas").height]);
       assert.deepEqual(size, [CANVAS, CANVAS]);
       const s = await snapshot(page);
       assert.ok(s.lit > 0.05, `only ${(100 * s.lit).toFixed(1)} % of the first frame is lit`);
       assert.match(await page.textContent("#info-dims"), new RegExp(`${PHANTOM} × ${PHANTOM} × ${PHANTOM}`));
+      // The phantom loads without warnings: no banner.
+      assert.equal(await page.locator("#warnings").count(), 0);
       await page.screenshot({ path: join(shots, "1-first-frame.png") });
     });
 
@@ -284,5 +300,53 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
     console.log("metrics:", JSON.stringify(metrics));
     await browser.close();
     proc.kill("SIGINT");
+  }
+});
+
+test("a series with an unreadable file shows the load's warning in a banner; the intact series shows none", { timeout: 300_000 }, async (t) => {
+  const dir = mkdtempSync(join(tmpdir(), "brickcast-e2e-series-"));
+  const files = writeSeries(dir, 32, 64);
+  const browser = await launchBrowser();
+  const servers = [];
+  /** A page on a fresh `brickcast view DIR`, its first frame drawn. */
+  const open = async () => {
+    const { url, proc } = await startServer([dir]);
+    servers.push(proc);
+    const page = await browser.newPage({ viewport: { width: CANVAS + PANEL, height: CANVAS } });
+    await page.goto(url);
+    await firstFrame(page);
+    const info = await page.evaluate(() => fetch("/api/info").then((r) => r.json()));
+    return { page, info };
+  };
+  try {
+    await t.test("the intact series: no warning, no banner", async () => {
+      const { page, info } = await open();
+      assert.deepEqual(info.warnings, []);
+      assert.match(await page.textContent("#info-dims"), /64 × 64 × 32/);
+      assert.equal(await page.locator("#warnings").count(), 0);
+    });
+    await t.test("its last file corrupted: the banner above the image names the warning", async () => {
+      corrupt(files.at(-1));
+      const { page, info } = await open();
+      assert.equal(info.warnings.length, 1, JSON.stringify(info.warnings));
+      assert.match(await page.textContent("#info-dims"), /64 × 64 × 31/);
+      const banner = page.locator("#warnings");
+      assert.ok(await banner.isVisible(), "the banner is visible");
+      assert.equal(await banner.getAttribute("role"), "alert");
+      const items = await banner.locator("li").allTextContents();
+      assert.equal(items.length, 1);
+      assert.match(items[0], /^1 DICOM file\(s\) in the folder could not be read and were skipped: the series may be missing slices$/);
+      assert.equal(`warning: ${items[0]}`, info.warnings[0]);
+      // Above the image, not over it.
+      const [b, c] = [await banner.boundingBox(), await page.locator(".view-canvas").boundingBox()];
+      assert.ok(b.y < c.y && b.y + b.height <= c.y + 0.5, `banner ${JSON.stringify(b)}, canvas ${JSON.stringify(c)}`);
+      await page.screenshot({ path: join(shots, "10-warning-banner.png") });
+      await page.click(".warnings-close");
+      assert.equal(await banner.count(), 0, "the banner can be dismissed");
+    });
+  } finally {
+    await browser.close();
+    for (const p of servers) p.kill("SIGINT");
+    rmSync(dir, { recursive: true, force: true });
   }
 });

@@ -14,6 +14,7 @@ import { KeyActions, bindKeys, helpPanel } from "./viewer/keyboard";
 import { RenderingControls } from "./viewer/rendering";
 import { StatusView, volumeInfo } from "./viewer/status";
 import { StillControls } from "./viewer/still";
+import { warningBanner } from "./viewer/warnings";
 
 /** Page background, also the colour behind the volume in frames. */
 const BACKGROUND: Vec3 = [0.043, 0.047, 0.059];
@@ -103,10 +104,10 @@ async function main(): Promise<void> {
   const status = new StatusView();
   const [info, presets] = await Promise.all([fetchJson<Info>("/api/info"), fetchJson<Preset[]>("/api/presets")]);
 
-  // Layout: the image on the left, the panel on the right.
+  // Layout: the image on the left (the load's warnings above it), the panel on the right.
   const viewport = el("div", { class: "viewport", id: "viewport" });
   const help = helpPanel();
-  const stage = el("div", { class: "stage" }, viewport, status.toast, help);
+  const stage = el("div", { class: "stage" }, warningBanner(info.warnings), viewport, status.toast, help);
   const panel = el("aside", { class: "panel" });
   document.body.append(el("main", { class: "app" }, stage, panel));
 

@@ -15,6 +15,8 @@ export interface Info {
   name: string;
   modality: string | null;
   description: string | null;
+  /** Warnings of the load (e.g. DICOM files skipped): shown in a banner above the image. */
+  warnings: string[];
   dims: Vec3;
   spacing: Vec3;
   origin: Vec3;
