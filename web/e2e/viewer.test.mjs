@@ -4,7 +4,9 @@
 // point change the image, crop and keyboard work, "Save PNG" downloads a PNG,
 // and the console stays clean. Then a DICOM series with an unreadable file
 // (written by e2e/dicom.mjs) shows the load's warning in a banner, and the
-// intact series none. Screenshots and the measured figures go to
+// intact series none. And with `--token` the page is refused without it,
+// served (frames over the WebSocket) after `?token=`, and the cookie carries
+// it on a reload. Screenshots and the measured figures go to
 // e2e/screenshots/ (git-ignored).
 //
 //   npm run e2e                     # needs a built brickcast (cargo build --release -p brickcast-cli)
@@ -15,6 +17,7 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { spawn } from "node:child_process";
+import { randomBytes } from "node:crypto";
 import { existsSync, mkdirSync, mkdtempSync, rmSync, writeFileSync, readFileSync } from "node:fs";
 import { tmpdir } from "node:os";
 import { dirname, join, resolve } from "node:path";
@@ -348,5 +351,72 @@ test("a series with an unreadable file shows the load's warning in a banner; the
     await browser.close();
     for (const p of servers) p.kill("SIGINT");
     rmSync(dir, { recursive: true, force: true });
+  }
+});
+
+test("with --token: refused without it, served after ?token=, the cookie carries it on reload", { timeout: 300_000 }, async (t) => {
+  const token = `e2e-${randomBytes(12).toString("hex")}`;
+  const { url, proc } = await startServer(["--token", token, "--phantom-size", "64,64,64"]);
+  assert.ok(url.endsWith(`/?token=${token}`), url);
+  const base = url.slice(0, url.indexOf("?"));
+  const browser = await launchBrowser();
+  try {
+    const context = await browser.newContext({ viewport: { width: CANVAS + PANEL, height: CANVAS } });
+    const page = await context.newPage();
+    const consoleErrors = [];
+    page.on("console", (m) => m.type() === "error" && consoleErrors.push(m.text()));
+    page.on("pageerror", (e) => consoleErrors.push(String(e)));
+
+    await t.test("without the token the page is refused and no cookie is set", async () => {
+      const r = await page.goto(base);
+      assert.equal(r.status(), 403);
+      assert.match(await page.textContent("body"), /token/);
+      assert.ok(!(await page.content()).includes(token), "the refusal does not echo the token");
+      assert.deepEqual(await context.cookies(), []);
+    });
+
+    await t.test("with ?token=: the cookie is set, the token leaves the address bar, a frame comes over the WebSocket", async () => {
+      consoleErrors.length = 0; // the 403 above may have logged one
+      const r = await page.goto(url);
+      assert.equal(r.status(), 200);
+      assert.equal(page.url(), base);
+      const cookies = await context.cookies();
+      assert.equal(cookies.length, 1, JSON.stringify(cookies));
+      assert.equal(cookies[0].value, token);
+      assert.ok(cookies[0].httpOnly && cookies[0].sameSite === "Strict", JSON.stringify(cookies[0]));
+      await firstFrame(page);
+      assert.equal(await page.evaluate(() => window.brickcast.status), "open");
+      const s = await snapshot(page);
+      assert.ok(s.lit > 0.05, `only ${(100 * s.lit).toFixed(1)} % of the frame is lit`);
+    });
+
+    await t.test("a reload without the query is served on the cookie, WebSocket included", async () => {
+      const r = await page.reload();
+      assert.equal(r.status(), 200);
+      assert.equal(page.url(), base);
+      await firstFrame(page);
+      assert.equal(await page.evaluate(() => window.brickcast.status), "open");
+      assert.deepEqual(consoleErrors, []);
+    });
+
+    await t.test("a browser without the cookie is refused, its WebSocket too", async () => {
+      const other = await browser.newContext();
+      const p = await other.newPage();
+      assert.equal((await p.goto(base)).status(), 403);
+      const ws = await p.evaluate(
+        (u) =>
+          new Promise((done) => {
+            const w = new WebSocket(u);
+            w.onopen = () => done("open");
+            w.onerror = () => done("refused");
+          }),
+        `${base.replace(/^http/, "ws")}ws`,
+      );
+      assert.equal(ws, "refused");
+      await other.close();
+    });
+  } finally {
+    await browser.close();
+    proc.kill("SIGINT");
   }
 });
