@@ -418,3 +418,96 @@ impl Job {
         self.done(result)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The frame rules with measured costs chosen by the test, not by the
+    //! clock (the socket tests in tests/server.rs check them over the wire).
+    use super::*;
+    use brickcast_core::phantom::phantom;
+
+    fn tab() -> (Tab, VolumeInfo) {
+        let v = phantom([16, 16, 16]).unwrap();
+        let tf = brickcast_core::transfer::presets::preset("ct-bone", v.value_range()).unwrap();
+        let tab = Tab {
+            state: TabState::new(Arc::new(tf), 85),
+            pacer: Pacer::new(20.0),
+            dirty: false,
+            full_next: false,
+            still: None,
+            busy: false,
+            refine_at: None,
+            frames: 0,
+            sent: VecDeque::new(),
+        };
+        (tab, VolumeInfo::of(&v))
+    }
+
+    /// Applies an update, as [`Tab::receive`] does.
+    fn update(tab: &mut Tab, info: &VolumeInfo, json: &str) {
+        let ClientMessage::Update(u) = protocol::parse(json).unwrap() else {
+            panic!("not an update: {json}")
+        };
+        tab.state = tab.state.apply(*u, info).unwrap();
+        tab.dirty = true;
+        tab.full_next = false;
+    }
+
+    /// Finishes `job` as if rendering and encoding it took `ms`.
+    fn took(tab: &mut Tab, info: &VolumeInfo, job: &Job, ms: f64) {
+        let done = job.done(Ok(Encoded {
+            bytes: Vec::new(),
+            width: job.settings.width,
+            height: job.settings.height,
+            sample_distance: job.settings.sample_distance_mm(info),
+            render_ms: ms,
+            encode_ms: 0.0,
+        }));
+        tab.finish(done, Instant::now(), &Buffers::default());
+    }
+
+    #[test]
+    fn a_preview_precedes_a_full_frame_unmeasured_or_predicted_slow_and_only_then() {
+        let (mut tab, info) = tab();
+        update(
+            &mut tab,
+            &info,
+            r#"{"type":"update","seq":1,"size":[200,120],"render":{"blend":"average"}}"#,
+        );
+        // Not measured yet: a cut preview, then the full frame without more input.
+        let preview = tab.next_job(&info).unwrap();
+        assert_eq!((preview.preview, preview.settings.width), (true, 50), "{:?}", preview.kind);
+        took(&mut tab, &info, &preview, 1.0);
+        let full = tab.next_job(&info).unwrap();
+        assert_eq!(
+            (full.kind, full.preview, full.settings.width),
+            (Kind::Frame(Plan::FULL), false, 200)
+        );
+        took(&mut tab, &info, &full, 10.0);
+        assert!(tab.next_job(&info).is_none(), "nothing more without input");
+        // Measured and cheap (predicted well under PREVIEW_ABOVE frame times): full at once.
+        update(&mut tab, &info, r#"{"type":"update","seq":2,"view":{"azimuth":45}}"#);
+        let job = tab.next_job(&info).unwrap();
+        assert_eq!((job.kind, job.preview, job.seq), (Kind::Frame(Plan::FULL), false, 2));
+        // Measured slow (a full frame took 40 target frame times): a preview again.
+        took(&mut tab, &info, &job, 40.0 * 50.0);
+        update(&mut tab, &info, r#"{"type":"update","seq":3,"view":{"azimuth":90}}"#);
+        let job = tab.next_job(&info).unwrap();
+        assert!(job.preview && job.settings.width < 200, "{:?}", job.kind);
+        // Just under the limit: full at once; just over: a preview.
+        for (predicted, preview) in [(0.99, false), (1.01, true)] {
+            let (mut tab, info) = self::tab();
+            let ms = predicted * PREVIEW_ABOVE * tab.pacer.target_ms();
+            update(&mut tab, &info, r#"{"type":"update","seq":1,"size":[200,120]}"#);
+            // The preview and the full frame after it, at the same cost per pixel.
+            let first = tab.next_job(&info).unwrap();
+            let (w, h) = (first.settings.width as f64, first.settings.height as f64);
+            took(&mut tab, &info, &first, ms * w / 200.0 * h / 120.0);
+            let full = tab.next_job(&info).unwrap();
+            took(&mut tab, &info, &full, ms);
+            update(&mut tab, &info, r#"{"type":"update","seq":2,"view":{"azimuth":45}}"#);
+            let job = tab.next_job(&info).unwrap();
+            assert_eq!(job.preview, preview, "predicted {predicted} × the limit");
+        }
+    }
+}

@@ -7,7 +7,10 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use brickcast_core::phantom::phantom;
+use brickcast_core::BlendMode;
 use brickcast_server::encode::Buffers;
+use brickcast_server::pacing::{CostClass, Pacer};
+use brickcast_server::session::PREVIEW_ABOVE;
 use brickcast_server::{Access, Limits, Source, Token, Viewer, ViewerConfig};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
@@ -356,6 +359,18 @@ async fn interactive_frames_are_cut_then_refined_when_input_stops() {
     assert_eq!((h["seq"].as_u64(), h["width"].as_u64()), (Some(4), Some(256)));
 }
 
+/// What the server's pacer made of the frames in `headers` (their reported
+/// sizes, sample distances and times, as `Tab::finish` feeds them).
+fn pacer_after(class: CostClass, headers: &[&Value]) -> Pacer {
+    let mut pacer = Pacer::new(20.0);
+    for h in headers {
+        let n = |k: &str| h[k].as_f64().unwrap();
+        let ms = n("render_ms") + n("encode_ms");
+        pacer.observe(class, n("width") as usize, n("height") as usize, n("sample_distance"), ms);
+    }
+    pacer
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_slow_full_frame_is_preceded_by_a_preview() {
     let addr = start(20.0).await;
@@ -366,19 +381,50 @@ async fn a_slow_full_frame_is_preceded_by_a_preview() {
         json!({"type": "update", "seq": 1, "size": [200, 120], "render": {"blend": "average"}}),
     )
     .await;
-    let (h, jpeg) = image(&mut ws).await;
+    let (preview, jpeg) = image(&mut ws).await;
+    let h = &preview;
     assert_eq!((h["interactive"].as_bool(), h["seq"].as_u64()), (Some(true), Some(1)), "{h}");
     assert!(h["width"].as_u64().unwrap() < 200 && is_jpeg(&jpeg));
     // And the full frame follows at once, without more input.
-    let (h, _) = image(&mut ws).await;
+    let (full, _) = image(&mut ws).await;
+    let h = &full;
     assert_eq!(
         (h["interactive"].as_bool(), h["width"].as_u64(), h["seq"].as_u64()),
         (Some(false), Some(200), Some(1))
     );
-    // Now the cost is known and small: the next change renders in full directly.
-    send(&mut ws, json!({"type": "update", "seq": 2, "view": {"azimuth": 45}})).await;
-    let (h, _) = image(&mut ws).await;
-    assert_eq!((h["interactive"].as_bool(), h["seq"].as_u64()), (Some(false), Some(2)));
+    // Now the cost is known: the next change renders in full directly,
+    // unless the frames so far predict a full one over PREVIEW_ABOVE frame
+    // times. That prediction is made from wall time (the preview's, on a
+    // loaded machine, made it slow and this test flaky), so each answer is
+    // checked against what the rule gives for the times the server reported,
+    // until a change is rendered in full directly (at once, on an idle machine).
+    // The rule itself is tested with chosen costs in session.rs.
+    let class = CostClass {
+        blend: BlendMode::Average,
+        shading: true,
+    };
+    let mut seen = vec![preview, full];
+    for seq in 2..12u64 {
+        let pacer = pacer_after(class, &seen.iter().collect::<Vec<_>>());
+        let predicted = pacer
+            .full_ms(class, 200, 120, seen[1]["sample_distance"].as_f64().unwrap())
+            .unwrap();
+        let slow = predicted > PREVIEW_ABOVE * pacer.target_ms();
+        send(&mut ws, json!({"type": "update", "seq": seq, "view": {"azimuth": 45 * seq}})).await;
+        let (h, _) = image(&mut ws).await;
+        assert_eq!(
+            (h["interactive"].as_bool(), h["seq"].as_u64()),
+            (Some(slow), Some(seq)),
+            "a full frame predicted to take {predicted:.1} ms: {h}"
+        );
+        if !slow {
+            return;
+        }
+        let (f, _) = image(&mut ws).await;
+        assert_eq!((f["interactive"].as_bool(), f["seq"].as_u64()), (Some(false), Some(seq)), "{f}");
+        seen.extend([h, f]);
+    }
+    panic!("every full frame was predicted slow: {seen:?}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
