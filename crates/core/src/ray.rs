@@ -122,7 +122,11 @@ pub struct RayGenerator {
     bounds: VoxelBox,
     sample_distance: f64,
     width: usize,
+    /// The frame's height (the camera's image plane).
     height: usize,
+    /// The frame's rows that this generator's image covers: all of them
+    /// unless [`RayGenerator::with_rows`] picked a strip.
+    rows: std::ops::Range<usize>,
     jitter: bool,
     clipping: Clipping,
     /// Transposed inverse of world_from_voxel's linear part: maps a voxel-space
@@ -151,6 +155,7 @@ impl RayGenerator {
             sample_distance,
             width,
             height,
+            rows: 0..height,
             jitter,
             clipping,
             normal_from_gradient: nfg.to_f32(),
@@ -160,20 +165,39 @@ impl RayGenerator {
     pub fn width(&self) -> usize {
         self.width
     }
+    /// The image's height: the rows covered (the frame's height unless
+    /// [`Self::with_rows`] picked a strip).
     pub fn height(&self) -> usize {
-        self.height
+        self.rows.len()
+    }
+    /// The frame's row that is the image's row 0.
+    pub fn first_row(&self) -> usize {
+        self.rows.start
+    }
+
+    /// Only the frame's rows `rows`: the image's row `y` is the frame's row
+    /// `rows.start + y`, with exactly the rays (and jitter) of the whole
+    /// frame. `None` when `rows` is empty or not within the frame.
+    pub fn with_rows(mut self, rows: std::ops::Range<usize>) -> Option<Self> {
+        if rows.is_empty() || rows.end > self.height {
+            return None;
+        }
+        self.rows = rows;
+        Some(self)
     }
     pub fn camera(&self) -> &Camera {
         &self.camera
     }
 
-    /// The ray through pixel (px, py).
+    /// The ray through pixel (px, py) of the image.
     pub fn ray(&self, px: usize, py: usize) -> Ray {
         self.ray_with_t0(px, py).0
     }
 
-    /// The orthographic pixel grid in voxel space: pixel (px, py)'s ray is
-    /// `origin + px·du + py·dv + t·step` (t in samples). `None` for perspective.
+    /// The orthographic pixel grid in voxel space: the ray of the frame's
+    /// pixel (px, py) is `origin + px·du + py·dv + t·step` (t in samples;
+    /// `py` counts the frame's rows, from 0 whatever [`Self::first_row`] is).
+    /// `None` for perspective.
     pub fn ortho_basis(&self) -> Option<OrthoBasis> {
         if self.camera.projection != crate::camera::Projection::Orthographic {
             return None;
@@ -194,9 +218,11 @@ impl RayGenerator {
         })
     }
 
-    /// The ray through pixel (px, py) and the ray parameter (in samples from
-    /// the world-space origin) of its sample 0.
+    /// The ray through pixel (px, py) of the image and the ray parameter (in
+    /// samples from the world-space origin) of its sample 0.
     pub fn ray_with_t0(&self, px: usize, py: usize) -> (Ray, f64) {
+        // The frame's row: a strip's rays are those of the whole frame.
+        let py = self.rows.start + py;
         let (ow, dw) = self.camera.ray(px, py, self.width, self.height);
         let o: Point3 = self.voxel_from_world.apply_point(ow);
         let step: Vec3 = self.voxel_from_world.apply_vec(dw * self.sample_distance);

@@ -36,6 +36,9 @@ pub enum RenderError {
     Camera(#[from] CameraError),
     #[error("{0}")]
     Unsupported(String),
+    /// [`crate::Renderer::render_rows`] was asked for rows outside the frame.
+    #[error("rows {0:?} are not a non-empty range within the frame's 0..{1}")]
+    BadRows(std::ops::Range<usize>, usize),
     /// A buffer sized by the settings could not be allocated (names it and its size).
     #[error("out of memory: {0}")]
     OutOfMemory(String),

@@ -20,11 +20,11 @@ use crate::composite;
 use crate::kernel::packet::{self, Packet};
 use crate::kernel::{march, BlockGradientCache, CellGradientCache, Exit, Gradients, InBlock, NoGradientCache, RayState, Skip, Unbounded};
 use crate::math::Point3;
-use crate::ray::locate;
+use crate::ray::{locate, OrthoBasis};
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::scheduler::{BlockMarcher, ParallelError, Parallelism, Pool};
 use crate::simd::{Isa, Level};
-use crate::skip::entry::{self, EntryPoints};
+use crate::skip::entry::{self, EntryPoints, Templates};
 use crate::skip::{GradientCache, InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
 use crate::transfer::TransferFunction;
@@ -105,7 +105,18 @@ pub struct Renderer {
     /// barriers sized to the pool, so two concurrent frames would deadlock.
     /// Callers on several threads (the server) simply queue here.
     frame_lock: std::sync::Mutex<()>,
+    /// Entry-point templates of the latest views, most recent first
+    /// ([`TEMPLATE_SETS`] at most): the strips of one frame and the frames
+    /// of a view that does not move reuse them.
+    templates: std::sync::Mutex<Vec<std::sync::Arc<Templates>>>,
 }
+
+/// Template sets kept (a still rendered in strips, and the frames of other
+/// tabs' views between its strips).
+const TEMPLATE_SETS: usize = 4;
+/// Bytes of the sets kept, at most (the templates grow with the pixels a
+/// brick covers: a view zoomed far in may need more, and is not kept).
+const MAX_KEPT_TEMPLATE_BYTES: usize = 32 << 20;
 
 /// How a renderer is built: one struct, so front ends fill it in one place.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -192,6 +203,7 @@ impl Renderer {
             traversal: options.traversal,
             isa: options.isa,
             frame_lock: std::sync::Mutex::new(()),
+            templates: std::sync::Mutex::new(Vec::new()),
         })
     }
 
@@ -325,11 +337,35 @@ impl Renderer {
 
     /// Renders one frame and counts its work.
     pub fn render_with_stats(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<(Image, FrameStats), RenderError> {
-        let frame = Frame::new(&self.info, tf, settings)?;
+        self.render_rows_with_stats(tf, settings, 0..settings.height)
+    }
+
+    /// Renders rows `rows` of the frame: a `settings.width` × `rows.len()`
+    /// image, bit for bit those rows of [`Self::render`]'s (every ray is the
+    /// same ray). A large frame rendered in strips lets other frames take
+    /// the renderer between them (the viewer's stills).
+    pub fn render_rows(
+        &self,
+        tf: &TransferFunction,
+        settings: &RenderSettings,
+        rows: std::ops::Range<usize>,
+    ) -> Result<Image, RenderError> {
+        Ok(self.render_rows_with_stats(tf, settings, rows)?.0)
+    }
+
+    fn render_rows_with_stats(
+        &self,
+        tf: &TransferFunction,
+        settings: &RenderSettings,
+        rows: std::ops::Range<usize>,
+    ) -> Result<(Image, FrameStats), RenderError> {
+        let mut frame = Frame::new(&self.info, tf, settings)?;
+        let h = settings.height;
+        frame.rays = frame.rays.with_rows(rows.clone()).ok_or(RenderError::BadRows(rows, h))?;
         // The image is allocated deep inside the traversal, infallibly; find
         // out here, as an error, whether it can be had at all (issue 14:
         // --size 16384x16384 aborted).
-        Image::check_allocation(settings.width, settings.height)?;
+        Image::check_allocation(settings.width, frame.rays.height())?;
         // A poisoned lock only means another frame panicked; this one starts afresh.
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         let stats = FrameStats::default();
@@ -348,10 +384,10 @@ impl Renderer {
                 let c = classified.as_ref().expect("just set");
                 let skip = skip_for(&frame, b, &accel.octree, c, &accel.cells);
                 let entry = match (frame.accel.entry_points, skip.nodes, frame.rays.ortho_basis()) {
-                    (true, Some((nodes, lo, hi)), Some(basis)) => {
-                        let (w, h) = (frame.rays.width(), frame.rays.height());
-                        self.pool.install(|| entry::build(&basis, w, h, b.grid(), nodes, (lo, hi)))
-                    }
+                    (true, Some((nodes, lo, hi)), Some(basis)) => self.templates(&basis, b, hi).map(|t| {
+                        let (w, rows) = (frame.rays.width(), (frame.rays.first_row(), frame.rays.height()));
+                        self.pool.install(|| entry::build(&t, &basis, w, rows, b.grid(), nodes, (lo, hi)))
+                    }),
                     _ => None,
                 };
                 let setup = Setup { entry: entry.as_ref() };
@@ -365,6 +401,26 @@ impl Renderer {
             }
         };
         Ok((image, stats))
+    }
+
+    /// The entry-point templates of `basis` down to level `fine`: kept ones,
+    /// or made (and kept, within [`MAX_KEPT_TEMPLATE_BYTES`]). `None`: the
+    /// view has none (a node would cover too many pixels).
+    fn templates(&self, basis: &OrthoBasis, b: &BrickedLayout, fine: u32) -> Option<std::sync::Arc<Templates>> {
+        let mut kept = self.templates.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(i) = kept.iter().position(|t| t.fit(basis, fine)) {
+            let t = kept.remove(i);
+            kept.insert(0, t.clone());
+            return Some(t);
+        }
+        let t = std::sync::Arc::new(Templates::new(basis, b.grid(), fine)?);
+        kept.insert(0, t.clone());
+        kept.truncate(TEMPLATE_SETS);
+        // The oldest go first, the newest too when it is larger by itself.
+        while kept.iter().map(|t| t.bytes()).sum::<usize>() > MAX_KEPT_TEMPLATE_BYTES {
+            kept.pop();
+        }
+        Some(t)
     }
 
     /// The block lists of this frame's view.

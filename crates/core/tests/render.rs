@@ -323,3 +323,86 @@ fn fetch_loop_reads_the_same_samples_at_every_level() {
         assert!((sum - sum0).abs() <= 1e-5 * sum0.abs(), "{isa}: {sum} vs {sum0}");
     }
 }
+
+/// `render_rows` over the strips between `cuts` (and 0, `height`), stacked.
+fn in_strips(r: &Renderer, tf: &TransferFunction, s: &RenderSettings, cuts: &[usize]) -> Image {
+    let mut bounds: Vec<usize> = cuts.iter().copied().filter(|&c| 0 < c && c < s.height).collect();
+    bounds.extend([0, s.height]);
+    bounds.sort_unstable();
+    bounds.dedup();
+    let mut pixels = Vec::new();
+    for w in bounds.windows(2) {
+        let strip = r.render_rows(tf, s, w[0]..w[1]).unwrap();
+        assert_eq!((strip.width, strip.height), (s.width, w[1] - w[0]));
+        pixels.extend(strip.pixels);
+    }
+    Image {
+        width: s.width,
+        height: s.height,
+        pixels,
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 16, .. ProptestConfig::default() })]
+
+    /// A frame rendered in strips of rows is the whole frame, bit for bit,
+    /// on both layouts (the viewer renders its stills so).
+    #[test]
+    fn strips_of_rows_equal_the_whole_frame(
+        seed in 0u64..1_000_000,
+        dims in prop::array::uniform3(5usize..40),
+        az in -180.0f64..180.0, el in -89.0f64..89.0,
+        zoom in 0.5f64..3.0,
+        persp in any::<bool>(),
+        mode in 0usize..4,
+        cuts in prop::collection::vec(1usize..37, 0..5),
+        isa in prop::sample::select(brickcast_core::simd::Isa::available()),
+    ) {
+        let volume = random_volume(dims, seed, [1.0, 0.8, 1.3]);
+        let tf = random_tf(seed ^ 0x5a5a);
+        let settings = RenderSettings {
+            // 37 rows: strips that do not line up with anything.
+            width: 23, height: 37,
+            blend: [BlendMode::Composite, BlendMode::Mip, BlendMode::MinIp, BlendMode::Average][mode],
+            view: ViewSettings { azimuth: az, elevation: el, zoom, projection: if persp { Projection::Perspective } else { Projection::Orthographic }, ..Default::default() },
+            ..Default::default()
+        };
+        let mut bricked = Renderer::new(&volume, LayoutChoice::Bricked(BrickShape::new([8, 8, 8]).unwrap()));
+        bricked.set_isa(isa).unwrap();
+        for r in [&bricked, &Renderer::new(&volume, LayoutChoice::Linear)] {
+            let whole = r.render(&tf, &settings).unwrap();
+            prop_assert_eq!(&in_strips(r, &tf, &settings, &cuts), &whole, "cuts {:?}", &cuts);
+        }
+    }
+}
+
+#[test]
+fn strips_of_the_phantom_equal_the_whole_frame_and_bad_rows_are_errors() {
+    // The phantom with ct-bone: empty space, so skipping and (orthographic)
+    // entry points do work; one row per strip at the edges.
+    let v = phantom::phantom([48, 40, 44]).unwrap();
+    let tf = transfer::presets::preset("ct-bone", v.value_range()).unwrap();
+    let r = Renderer::new(&v, LayoutChoice::Bricked(BrickShape::DEFAULT));
+    for projection in [Projection::Orthographic, Projection::Perspective] {
+        let s = RenderSettings {
+            width: 64,
+            height: 61,
+            view: ViewSettings {
+                azimuth: 30.0,
+                elevation: 20.0,
+                projection,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let whole = r.render(&tf, &s).unwrap();
+        assert!(whole.pixels.iter().any(|p| p[3] > 0.5), "the phantom is visible");
+        for cuts in [&[1, 17, 32, 60][..], &[7, 14, 21, 28, 35, 42, 49, 56]] {
+            assert!(in_strips(&r, &tf, &s, cuts) == whole, "{projection:?}, cuts {cuts:?}");
+        }
+        for bad in [0..0, 5..5, 60..62, 61..70] {
+            assert_eq!(r.render_rows(&tf, &s, bad.clone()), Err(RenderError::BadRows(bad, 61)));
+        }
+    }
+}

@@ -119,22 +119,65 @@ fn template(b: &OrthoBasis, size: [f64; 3]) -> Option<Template> {
     Some(Template { a0, b0, w, h, t })
 }
 
-/// Projects the visible nodes of every block.
+/// The templates of one pixel grid, one per octree level: what depends on
+/// the view and the image size only, so the strips of one frame (a still
+/// rendered in strips of rows) share them. Rasterizing them is most of the
+/// cost of the entry points of a large image.
+pub struct Templates {
+    /// `du`, `dv`, `step` (bits) and the finest level: what they were made for.
+    key: ([u64; 9], u32),
+    levels: Vec<Template>,
+}
+
+impl Templates {
+    /// The templates of `basis`'s grid for the node sizes of levels
+    /// `0..=fine`; `None` when a node would cover too many pixels.
+    pub fn new(basis: &OrthoBasis, grid: &BrickGrid, fine: u32) -> Option<Templates> {
+        let levels = (0..=fine)
+            .map(|l| template(basis, grid.node_edge(l).map(|e| e as f64)))
+            .collect::<Option<Vec<_>>>()?;
+        Some(Templates {
+            key: Self::key(basis, fine),
+            levels,
+        })
+    }
+
+    fn key(b: &OrthoBasis, fine: u32) -> ([u64; 9], u32) {
+        let v = [b.du, b.dv, b.step];
+        (std::array::from_fn(|i| v[i / 3][i % 3].to_bits()), fine)
+    }
+
+    /// Whether these are the templates of `basis` down to level `fine` (of
+    /// the same renderer's grid).
+    pub fn fit(&self, basis: &OrthoBasis, fine: u32) -> bool {
+        self.key == Self::key(basis, fine)
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.levels.iter().map(|t| t.t.len() * 4).sum()
+    }
+}
+
+/// Projects the visible nodes of every block onto the image: `height` rows
+/// from the frame's row `first_row` (`basis` is the frame's; a strip's entry
+/// points are those of the same rows of the whole frame), with `templates`
+/// made for `basis` and `levels.1`.
 ///
 /// `levels = (coarsest, finest)` octree levels whose visibility is used
 /// (`(0, 0)`: block granularity, the paper's first variant).
 pub fn build(
+    templates: &Templates,
     basis: &OrthoBasis,
     width: usize,
-    height: usize,
+    (first_row, height): (usize, usize),
     grid: &BrickGrid,
     nodes: &NodeVisibility,
     levels: (u32, u32),
-) -> Option<EntryPoints> {
+) -> EntryPoints {
     let (coarse, fine) = levels;
-    let templates: Vec<Template> = (0..=fine)
-        .map(|l| template(basis, grid.node_edge(l).map(|e| e as f64)))
-        .collect::<Option<Vec<_>>>()?;
+    debug_assert!(templates.fit(basis, fine));
+    let templates = &templates.levels;
     // Every visible node to project: (level, voxel origin).
     let stamps: Vec<(u32, [usize; 3])> = (0..grid.count())
         .into_par_iter()
@@ -153,7 +196,8 @@ pub fn build(
     // Rows in bands: every band stamps all nodes, clipped to its rows.
     let band = 16usize;
     t.par_chunks_mut(width * band).enumerate().for_each(|(bi, rows)| {
-        let y0 = (bi * band) as i64;
+        // The frame's rows (those the stamps are projected in).
+        let y0 = (first_row + bi * band) as i64;
         let y1 = y0 + (rows.len() / width) as i64;
         for (l, origin) in &stamps {
             let tp = &templates[*l as usize];
@@ -178,7 +222,7 @@ pub fn build(
             }
         }
     });
-    Some(EntryPoints { width, height, t })
+    EntryPoints { width, height, t }
 }
 
 /// One octree node of one block.
