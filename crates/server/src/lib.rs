@@ -17,13 +17,16 @@
 //! origins, the token off loopback), how long and how many by [`net`].
 //!
 //! Tabs share one [`Renderer`]: frames run on tokio's blocking pool, one at
-//! a time (the renderer serializes them), so the I/O threads keep serving.
-//! Each tab coalesces its updates and refines progressively ([`session`]).
+//! a time, so the I/O threads keep serving. Stills are rendered in strips
+//! and tabs' frames go before the next strip ([`lanes`]), so a 4096² still
+//! does not stall the other tabs. Each tab coalesces its updates and
+//! refines progressively ([`session`]).
 
 pub mod access;
 pub mod assets;
 pub mod encode;
 pub mod info;
+pub mod lanes;
 pub mod net;
 pub mod pacing;
 pub mod protocol;
@@ -145,6 +148,8 @@ pub(crate) struct Shared {
     pub(crate) default_tf: Arc<TransferFunction>,
     pub(crate) config: ViewerConfig,
     pub(crate) buffers: Buffers,
+    /// Whose turn it is at the renderer.
+    pub(crate) lanes: lanes::Lanes,
     /// One permit per open tab ([`Limits::max_tabs`]).
     pub(crate) tabs: Arc<Semaphore>,
     info_json: String,
@@ -243,6 +248,7 @@ impl Page {
                 default_tf: Arc::new(self.default_tf),
                 config,
                 buffers: Buffers::default(),
+                lanes: lanes::Lanes::default(),
                 tabs: Arc::new(Semaphore::new(config.limits.max_tabs)),
                 info_json: self.info_json,
                 presets_json: self.presets_json,

@@ -15,9 +15,10 @@
 //!    that never send `interactive: false`).
 //!
 //! A frame in flight is not interrupted (the renderer has no cancellation);
-//! the preview rule keeps the frames that follow input short.
-//! Rendering runs on tokio's blocking pool; the renderer itself serializes
-//! frames of all tabs, so a tab waits there, never on an I/O thread.
+//! the preview rule keeps the frames that follow input short, and stills
+//! are rendered in strips that let other tabs' frames go first ([`lanes`]).
+//! Rendering runs on tokio's blocking pool, where the frames of all tabs
+//! take turns at the one renderer: a tab never waits on an I/O thread.
 //!
 //! A tab is pinged every third of [`Limits::idle_timeout`] and dropped when
 //! nothing (not even a pong) came for that long, or when a message takes
@@ -33,6 +34,7 @@ use brickcast_core::{RenderSettings, TransferFunction};
 use tokio::sync::{mpsc, OwnedSemaphorePermit};
 
 use crate::encode::{self, Buffers};
+use crate::lanes;
 #[cfg(doc)]
 use crate::net::Limits;
 use crate::pacing::{CostClass, Pacer, Plan};
@@ -397,8 +399,17 @@ impl Job {
 
     fn run(&self, shared: &Shared) -> Done {
         let info = shared.renderer.info();
+        // From before the turn: a frame that waited for a strip (or another
+        // tab's frame) was slow for the user, and the pacer hears so.
         let t0 = Instant::now();
-        let result = shared.renderer.render(&self.tf, &self.settings).map_err(|e| e.to_string());
+        let result = match self.kind {
+            Kind::Frame(_) => {
+                let _turn = shared.lanes.frame();
+                shared.renderer.render(&self.tf, &self.settings)
+            }
+            Kind::Still => lanes::still(&shared.renderer, &shared.lanes, &self.tf, &self.settings),
+        };
+        let result = result.map_err(|e| e.to_string());
         let render_ms = t0.elapsed().as_secs_f64() * 1e3;
         let result = result.and_then(|image| {
             let t1 = Instant::now();

@@ -4,7 +4,7 @@
 //! access token, on raw sockets where a client must misbehave.
 
 use std::net::SocketAddr;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use brickcast_core::phantom::phantom;
 use brickcast_core::BlendMode;
@@ -454,6 +454,55 @@ async fn a_still_is_a_full_size_png() {
     // PNG IHDR: width and height, big-endian, at bytes 16..24.
     assert_eq!(u32::from_be_bytes(png[16..20].try_into().unwrap()), 300);
     assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 200);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_4096_still_of_one_tab_does_not_stall_another_tabs_frames() {
+    let addr = start(20.0).await;
+    let (mut a, mut b) = (connect(addr).await, connect(addr).await);
+    send(&mut a, json!({"type": "update", "size": [64, 64]})).await;
+    full_image(&mut a).await;
+    send(&mut b, json!({"type": "update", "size": [256, 256]})).await;
+    full_image(&mut b).await;
+    // Tab a asks for a 4096² still; tab b drags meanwhile: one update per
+    // frame, each answered by a frame of that update.
+    let t0 = Instant::now();
+    send(&mut a, json!({"type": "still", "seq": 1, "size": [4096, 4096]})).await;
+    let still = tokio::spawn(async move {
+        let (h, png) = image(&mut a).await;
+        (h, png, t0.elapsed())
+    });
+    let mut latencies = Vec::new();
+    for seq in 1u64.. {
+        if still.is_finished() {
+            break;
+        }
+        let sent = Instant::now();
+        let view = json!({"azimuth": seq as f64, "elevation": 10});
+        send(&mut b, json!({"type": "update", "seq": seq, "interactive": true, "view": view})).await;
+        while image(&mut b).await.0["seq"] != seq {}
+        latencies.push(sent.elapsed());
+    }
+    let (h, png, took) = still.await.unwrap();
+    assert_eq!(
+        (h["type"].as_str(), h["width"].as_u64(), h["height"].as_u64()),
+        (Some("still"), Some(4096), Some(4096))
+    );
+    assert!(png.starts_with(b"\x89PNG"));
+    let mut sorted = latencies.clone();
+    sorted.sort();
+    let worst = sorted.last().copied().unwrap_or(took);
+    let median = sorted.get(sorted.len() / 2).copied().unwrap_or(took);
+    eprintln!(
+        "4096² still: {took:?}; meanwhile the other tab got {} frames, worst {worst:?}, median {median:?}",
+        latencies.len()
+    );
+    // Rendered whole, the still held the renderer throughout: the other tab
+    // got one frame at most, after waiting nearly all of it. In strips, its
+    // frames wait for one strip at a time (the bound is generous: two slow,
+    // shared cores).
+    assert!(latencies.len() >= 8, "{} frames during a {took:?} still", latencies.len());
+    assert!(worst < took / 4, "a frame waited {worst:?} during a {took:?} still");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
