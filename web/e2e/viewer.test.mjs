@@ -2,7 +2,11 @@
 // /usr/bin/chromium, driven by playwright-core): the page loads, the first
 // frame arrives and is not blank, dragging rotates, presets and an opacity
 // point change the image, crop and keyboard work, "Save PNG" downloads a PNG,
-// and the console stays clean. Screenshots and the measured figures go to
+// and the console stays clean. Then a DICOM series with an unreadable file
+// (written by e2e/dicom.mjs) shows the load's warning in a banner, and the
+// intact series none. And with `--token` the page is refused without it,
+// served (frames over the WebSocket) after `?token=`, and the cookie carries
+// it on a reload. Screenshots and the measured figures go to
 // e2e/screenshots/ (git-ignored).
 //
 //   npm run e2e                     # needs a built brickcast (cargo build --release -p brickcast-cli)
@@ -13,10 +17,13 @@
 import { test } from "node:test";
 import assert from "node:assert/strict";
 import { spawn } from "node:child_process";
-import { existsSync, mkdirSync, writeFileSync, readFileSync } from "node:fs";
+import { randomBytes } from "node:crypto";
+import { existsSync, mkdirSync, mkdtempSync, rmSync, writeFileSync, readFileSync } from "node:fs";
+import { tmpdir } from "node:os";
 import { dirname, join, resolve } from "node:path";
 import { fileURLToPath } from "node:url";
 import { chromium } from "playwright-core";
+import { corrupt, writeSeries } from "./dicom.mjs";
 
 const here = dirname(fileURLToPath(import.meta.url));
 const repo = resolve(here, "../..");
@@ -38,11 +45,11 @@ function findBinary() {
   return found;
 }
 
-/** Starts `brickcast view` on a free port; resolves with its URL and process. */
-function startServer() {
+/** Starts `brickcast view ARGS` on a free port (the phantom unless ARGS name
+ * an input); resolves with the URL it prints and the process. */
+function startServer(args = ["--phantom-size", `${PHANTOM},${PHANTOM},${PHANTOM}`]) {
   const bin = findBinary();
-  const args = ["view", "--no-browser", "--port", "0", "--phantom-size", `${PHANTOM},${PHANTOM},${PHANTOM}`];
-  const proc = spawn(bin, args, { stdio: ["ignore", "pipe", "pipe"] });
+  const proc = spawn(bin, ["view", "--no-browser", "--port", "0", ...args], { stdio: ["ignore", "pipe", "pipe"] });
   let err = "";
   proc.stderr.on("data", (d) => (err += d));
   return new Promise((resolve, reject) => {
@@ -50,7 +57,7 @@ function startServer() {
     const timer = setTimeout(() => reject(new Error(`no URL from brickcast view within 120 s; stderr: ${err}`)), 120_000);
     proc.stdout.on("data", (d) => {
       out += d;
-      const m = out.match(/http:\/\/[^\s]+\//);
+      const m = out.match(/http:\/\/\S+\/(\?token=\S+)?/);
       if (m) {
         clearTimeout(timer);
         resolve({ url: m[0], proc });
@@ -58,6 +65,28 @@ function startServer() {
     });
     proc.on("exit", (code) => reject(new Error(`brickcast view exited with ${code}: ${err}`)));
   });
+}
+
+/** Headless Chromium (Debian's, or $CHROMIUM). */
+function launchBrowser() {
+  return chromium.launch({
+    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
+    args: [
+      "--headless",
+      "--no-sandbox",
+      "--disable-gpu",
+      "--disable-quic",
+      "--no-first-run",
+      "--disable-background-networking",
+      "--disable-component-update",
+      "--disable-sync",
+    ],
+  });
+}
+
+/** Waits until `page` has drawn a frame that came over its WebSocket. */
+async function firstFrame(page) {
+  await page.waitForFunction(() => window.brickcast && window.brickcast.drawn > 0, null, { timeout: 60_000 });
 }
 
 /** A 64×64 grey thumbnail of the image canvas, and the fraction of pixels that are not background. */
@@ -103,19 +132,7 @@ const now = (page) => page.evaluate(() => performance.now());
 
 test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
   const { url, proc } = await startServer();
-  const browser = await chromium.launch({
-    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
-    args: [
-      "--headless",
-      "--no-sandbox",
-      "--disable-gpu",
-      "--disable-quic",
-      "--no-first-run",
-      "--disable-background-networking",
-      "--disable-component-update",
-      "--disable-sync",
-    ],
-  });
+  const browser = await launchBrowser();
   const metrics = { phantom: PHANTOM, canvas: CANVAS };
   const consoleErrors = [];
   try {
@@ -126,13 +143,15 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
 
     await t.test("the page loads and the first frame is not blank", async () => {
       await page.goto(url);
-      await page.waitForFunction(() => window.brickcast && window.brickcast.drawn > 0, null, { timeout: 60_000 });
+      await firstFrame(page);
       metrics.first_frame_ms = Math.round(await page.evaluate(() => window.brickcast.firstFrameMs));
       const size = await page.evaluate(() => [document.querySelector(".view-canvas").width, document.querySelector(".view-canvas").height]);
       assert.deepEqual(size, [CANVAS, CANVAS]);
       const s = await snapshot(page);
       assert.ok(s.lit > 0.05, `only ${(100 * s.lit).toFixed(1)} % of the first frame is lit`);
       assert.match(await page.textContent("#info-dims"), new RegExp(`${PHANTOM} × ${PHANTOM} × ${PHANTOM}`));
+      // The phantom loads without warnings: no banner.
+      assert.equal(await page.locator("#warnings").count(), 0);
       await page.screenshot({ path: join(shots, "1-first-frame.png") });
     });
 
@@ -282,6 +301,121 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
   } finally {
     writeFileSync(join(shots, "metrics.json"), JSON.stringify(metrics, null, 2) + "\n");
     console.log("metrics:", JSON.stringify(metrics));
+    await browser.close();
+    proc.kill("SIGINT");
+  }
+});
+
+test("a series with an unreadable file shows the load's warning in a banner; the intact series shows none", { timeout: 300_000 }, async (t) => {
+  const dir = mkdtempSync(join(tmpdir(), "brickcast-e2e-series-"));
+  const files = writeSeries(dir, 32, 64);
+  const browser = await launchBrowser();
+  const servers = [];
+  /** A page on a fresh `brickcast view DIR`, its first frame drawn. */
+  const open = async () => {
+    const { url, proc } = await startServer([dir]);
+    servers.push(proc);
+    const page = await browser.newPage({ viewport: { width: CANVAS + PANEL, height: CANVAS } });
+    await page.goto(url);
+    await firstFrame(page);
+    const info = await page.evaluate(() => fetch("/api/info").then((r) => r.json()));
+    return { page, info };
+  };
+  try {
+    await t.test("the intact series: no warning, no banner", async () => {
+      const { page, info } = await open();
+      assert.deepEqual(info.warnings, []);
+      assert.match(await page.textContent("#info-dims"), /64 × 64 × 32/);
+      assert.equal(await page.locator("#warnings").count(), 0);
+    });
+    await t.test("its last file corrupted: the banner above the image names the warning", async () => {
+      corrupt(files.at(-1));
+      const { page, info } = await open();
+      assert.equal(info.warnings.length, 1, JSON.stringify(info.warnings));
+      assert.match(await page.textContent("#info-dims"), /64 × 64 × 31/);
+      const banner = page.locator("#warnings");
+      assert.ok(await banner.isVisible(), "the banner is visible");
+      assert.equal(await banner.getAttribute("role"), "alert");
+      const items = await banner.locator("li").allTextContents();
+      assert.equal(items.length, 1);
+      assert.match(items[0], /^1 DICOM file\(s\) in the folder could not be read and were skipped: the series may be missing slices$/);
+      assert.equal(`warning: ${items[0]}`, info.warnings[0]);
+      // Above the image, not over it.
+      const [b, c] = [await banner.boundingBox(), await page.locator(".view-canvas").boundingBox()];
+      assert.ok(b.y < c.y && b.y + b.height <= c.y + 0.5, `banner ${JSON.stringify(b)}, canvas ${JSON.stringify(c)}`);
+      await page.screenshot({ path: join(shots, "10-warning-banner.png") });
+      await page.click(".warnings-close");
+      assert.equal(await banner.count(), 0, "the banner can be dismissed");
+    });
+  } finally {
+    await browser.close();
+    for (const p of servers) p.kill("SIGINT");
+    rmSync(dir, { recursive: true, force: true });
+  }
+});
+
+test("with --token: refused without it, served after ?token=, the cookie carries it on reload", { timeout: 300_000 }, async (t) => {
+  const token = `e2e-${randomBytes(12).toString("hex")}`;
+  const { url, proc } = await startServer(["--token", token, "--phantom-size", "64,64,64"]);
+  assert.ok(url.endsWith(`/?token=${token}`), url);
+  const base = url.slice(0, url.indexOf("?"));
+  const browser = await launchBrowser();
+  try {
+    const context = await browser.newContext({ viewport: { width: CANVAS + PANEL, height: CANVAS } });
+    const page = await context.newPage();
+    const consoleErrors = [];
+    page.on("console", (m) => m.type() === "error" && consoleErrors.push(m.text()));
+    page.on("pageerror", (e) => consoleErrors.push(String(e)));
+
+    await t.test("without the token the page is refused and no cookie is set", async () => {
+      const r = await page.goto(base);
+      assert.equal(r.status(), 403);
+      assert.match(await page.textContent("body"), /token/);
+      assert.ok(!(await page.content()).includes(token), "the refusal does not echo the token");
+      assert.deepEqual(await context.cookies(), []);
+    });
+
+    await t.test("with ?token=: the cookie is set, the token leaves the address bar, a frame comes over the WebSocket", async () => {
+      consoleErrors.length = 0; // the 403 above may have logged one
+      const r = await page.goto(url);
+      assert.equal(r.status(), 200);
+      assert.equal(page.url(), base);
+      const cookies = await context.cookies();
+      assert.equal(cookies.length, 1, JSON.stringify(cookies));
+      assert.equal(cookies[0].value, token);
+      assert.ok(cookies[0].httpOnly && cookies[0].sameSite === "Strict", JSON.stringify(cookies[0]));
+      await firstFrame(page);
+      assert.equal(await page.evaluate(() => window.brickcast.status), "open");
+      const s = await snapshot(page);
+      assert.ok(s.lit > 0.05, `only ${(100 * s.lit).toFixed(1)} % of the frame is lit`);
+    });
+
+    await t.test("a reload without the query is served on the cookie, WebSocket included", async () => {
+      const r = await page.reload();
+      assert.equal(r.status(), 200);
+      assert.equal(page.url(), base);
+      await firstFrame(page);
+      assert.equal(await page.evaluate(() => window.brickcast.status), "open");
+      assert.deepEqual(consoleErrors, []);
+    });
+
+    await t.test("a browser without the cookie is refused, its WebSocket too", async () => {
+      const other = await browser.newContext();
+      const p = await other.newPage();
+      assert.equal((await p.goto(base)).status(), 403);
+      const ws = await p.evaluate(
+        (u) =>
+          new Promise((done) => {
+            const w = new WebSocket(u);
+            w.onopen = () => done("open");
+            w.onerror = () => done("refused");
+          }),
+        `${base.replace(/^http/, "ws")}ws`,
+      );
+      assert.equal(ws, "refused");
+      await other.close();
+    });
+  } finally {
     await browser.close();
     proc.kill("SIGINT");
   }

@@ -15,9 +15,10 @@
 //!    that never send `interactive: false`).
 //!
 //! A frame in flight is not interrupted (the renderer has no cancellation);
-//! the preview rule keeps the frames that follow input short.
-//! Rendering runs on tokio's blocking pool; the renderer itself serializes
-//! frames of all tabs, so a tab waits there, never on an I/O thread.
+//! the preview rule keeps the frames that follow input short, and stills
+//! are rendered in strips that let other tabs' frames go first ([`lanes`]).
+//! Rendering runs on tokio's blocking pool, where the frames of all tabs
+//! take turns at the one renderer: a tab never waits on an I/O thread.
 //!
 //! A tab is pinged every third of [`Limits::idle_timeout`] and dropped when
 //! nothing (not even a pong) came for that long, or when a message takes
@@ -33,6 +34,7 @@ use brickcast_core::{RenderSettings, TransferFunction};
 use tokio::sync::{mpsc, OwnedSemaphorePermit};
 
 use crate::encode::{self, Buffers};
+use crate::lanes;
 #[cfg(doc)]
 use crate::net::Limits;
 use crate::pacing::{CostClass, Pacer, Plan};
@@ -376,18 +378,17 @@ impl Job {
     /// Renders on tokio's blocking pool and reports to `tx`.
     fn spawn(self, shared: Arc<Shared>, tx: mpsc::Sender<Done>) {
         tokio::task::spawn_blocking(move || {
-            // Frames of all tabs queue here; a tab that left meanwhile (a
-            // client gone mid-frame) wants nothing, and its frame must not
-            // hold up the others (the soak starved a good tab that way).
-            let _turn = shared.turn.lock().unwrap_or_else(|e| e.into_inner());
-            if tx.is_closed() {
-                return;
-            }
-            let failed = self.done(Err("internal error: rendering this frame failed".into()));
+            // A tab that left while its frame waited for its turn (a client
+            // gone mid-frame) wants nothing, and its frame must not hold up
+            // the others (the soak starved a good tab that way).
+            let gone = || tx.is_closed();
+            let failed = Some(self.done(Err("internal error: rendering this frame failed".into())));
             // A panic must not leave the tab waiting for this frame forever.
-            let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run(&shared))).unwrap_or(failed);
+            let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run(&shared, &gone))).unwrap_or(failed);
             // The tab may be gone; then nobody wants the frame.
-            let _ = tx.blocking_send(done);
+            if let Some(done) = done {
+                let _ = tx.blocking_send(done);
+            }
         });
     }
 
@@ -402,10 +403,24 @@ impl Job {
         }
     }
 
-    fn run(&self, shared: &Shared) -> Done {
+    /// Renders on its turn; `None` when `gone` says the tab left before its
+    /// turn came (or, for a still, before its next strip).
+    fn run(&self, shared: &Shared, gone: &dyn Fn() -> bool) -> Option<Done> {
         let info = shared.renderer.info();
+        // From before the turn: a frame that waited for a strip (or another
+        // tab's frame) was slow for the user, and the pacer hears so.
         let t0 = Instant::now();
-        let result = shared.renderer.render(&self.tf, &self.settings).map_err(|e| e.to_string());
+        let result = match self.kind {
+            Kind::Frame(_) => {
+                let _turn = shared.lanes.frame();
+                if gone() {
+                    return None;
+                }
+                shared.renderer.render(&self.tf, &self.settings)
+            }
+            Kind::Still => lanes::still(&shared.renderer, &shared.lanes, &self.tf, &self.settings, gone).transpose()?,
+        };
+        let result = result.map_err(|e| e.to_string());
         let render_ms = t0.elapsed().as_secs_f64() * 1e3;
         let result = result.and_then(|image| {
             let t1 = Instant::now();
@@ -422,6 +437,99 @@ impl Job {
                 encode_ms: t1.elapsed().as_secs_f64() * 1e3,
             })
         });
-        self.done(result)
+        Some(self.done(result))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The frame rules with measured costs chosen by the test, not by the
+    //! clock (the socket tests in tests/server.rs check them over the wire).
+    use super::*;
+    use brickcast_core::phantom::phantom;
+
+    fn tab() -> (Tab, VolumeInfo) {
+        let v = phantom([16, 16, 16]).unwrap();
+        let tf = brickcast_core::transfer::presets::preset("ct-bone", v.value_range()).unwrap();
+        let tab = Tab {
+            state: TabState::new(Arc::new(tf), 85),
+            pacer: Pacer::new(20.0),
+            dirty: false,
+            full_next: false,
+            still: None,
+            busy: false,
+            refine_at: None,
+            frames: 0,
+            sent: VecDeque::new(),
+        };
+        (tab, VolumeInfo::of(&v))
+    }
+
+    /// Applies an update, as [`Tab::receive`] does.
+    fn update(tab: &mut Tab, info: &VolumeInfo, json: &str) {
+        let ClientMessage::Update(u) = protocol::parse(json).unwrap() else {
+            panic!("not an update: {json}")
+        };
+        tab.state = tab.state.apply(*u, info).unwrap();
+        tab.dirty = true;
+        tab.full_next = false;
+    }
+
+    /// Finishes `job` as if rendering and encoding it took `ms`.
+    fn took(tab: &mut Tab, info: &VolumeInfo, job: &Job, ms: f64) {
+        let done = job.done(Ok(Encoded {
+            bytes: Vec::new(),
+            width: job.settings.width,
+            height: job.settings.height,
+            sample_distance: job.settings.sample_distance_mm(info),
+            render_ms: ms,
+            encode_ms: 0.0,
+        }));
+        tab.finish(done, Instant::now(), &Buffers::default());
+    }
+
+    #[test]
+    fn a_preview_precedes_a_full_frame_unmeasured_or_predicted_slow_and_only_then() {
+        let (mut tab, info) = tab();
+        update(
+            &mut tab,
+            &info,
+            r#"{"type":"update","seq":1,"size":[200,120],"render":{"blend":"average"}}"#,
+        );
+        // Not measured yet: a cut preview, then the full frame without more input.
+        let preview = tab.next_job(&info).unwrap();
+        assert_eq!((preview.preview, preview.settings.width), (true, 50), "{:?}", preview.kind);
+        took(&mut tab, &info, &preview, 1.0);
+        let full = tab.next_job(&info).unwrap();
+        assert_eq!(
+            (full.kind, full.preview, full.settings.width),
+            (Kind::Frame(Plan::FULL), false, 200)
+        );
+        took(&mut tab, &info, &full, 10.0);
+        assert!(tab.next_job(&info).is_none(), "nothing more without input");
+        // Measured and cheap (predicted well under PREVIEW_ABOVE frame times): full at once.
+        update(&mut tab, &info, r#"{"type":"update","seq":2,"view":{"azimuth":45}}"#);
+        let job = tab.next_job(&info).unwrap();
+        assert_eq!((job.kind, job.preview, job.seq), (Kind::Frame(Plan::FULL), false, 2));
+        // Measured slow (a full frame took 40 target frame times): a preview again.
+        took(&mut tab, &info, &job, 40.0 * 50.0);
+        update(&mut tab, &info, r#"{"type":"update","seq":3,"view":{"azimuth":90}}"#);
+        let job = tab.next_job(&info).unwrap();
+        assert!(job.preview && job.settings.width < 200, "{:?}", job.kind);
+        // Just under the limit: full at once; just over: a preview.
+        for (predicted, preview) in [(0.99, false), (1.01, true)] {
+            let (mut tab, info) = self::tab();
+            let ms = predicted * PREVIEW_ABOVE * tab.pacer.target_ms();
+            update(&mut tab, &info, r#"{"type":"update","seq":1,"size":[200,120]}"#);
+            // The preview and the full frame after it, at the same cost per pixel.
+            let first = tab.next_job(&info).unwrap();
+            let (w, h) = (first.settings.width as f64, first.settings.height as f64);
+            took(&mut tab, &info, &first, ms * w / 200.0 * h / 120.0);
+            let full = tab.next_job(&info).unwrap();
+            took(&mut tab, &info, &full, ms);
+            update(&mut tab, &info, r#"{"type":"update","seq":2,"view":{"azimuth":45}}"#);
+            let job = tab.next_job(&info).unwrap();
+            assert_eq!(job.preview, preview, "predicted {predicted} × the limit");
+        }
     }
 }
