@@ -24,7 +24,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::camera::Camera;
-use crate::errors::value_error;
+use crate::errors::{render_error, renderer_error, value_error};
 use crate::transfer::{preset_for, TransferFunction};
 use crate::volume::{vec3, Volume};
 
@@ -63,7 +63,7 @@ pub struct Renderer {
 }
 
 fn brick_shape(obj: Option<&Bound<'_, PyAny>>) -> PyResult<[usize; 3]> {
-    let Some(obj) = obj else { return Ok([32; 3]) };
+    let Some(obj) = obj else { return Ok(BrickShape::DEFAULT.dims()) };
     if let Ok(n) = obj.extract::<usize>() {
         return Ok([n; 3]);
     }
@@ -158,7 +158,7 @@ impl Renderer {
             traversal: self.traversal,
             ..Default::default()
         };
-        let r = brickcast_core::Renderer::with_options(volume, options).map_err(value_error)?;
+        let r = brickcast_core::Renderer::with_options(volume, options).map_err(renderer_error)?;
         let r = Arc::new(r);
         *cache = Some(Cached {
             volume_id: id,
@@ -301,7 +301,7 @@ impl Renderer {
         let (pixels, w, h) = py.detach(|| -> PyResult<_> {
             let core = self.core_for(&vol, id)?;
             let t = Instant::now();
-            let (image, stats) = core.render_with_stats(&tf, &settings).map_err(value_error)?;
+            let (image, stats) = core.render_with_stats(&tf, &settings).map_err(render_error)?;
             let render_ms = t.elapsed().as_secs_f64() * 1e3;
             let t = Instant::now();
             let (w, h) = (image.width, image.height);

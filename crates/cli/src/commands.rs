@@ -61,7 +61,7 @@ fn debug_pixel(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings
     let mut samples = Vec::new();
     let rgba = reference::render_pixel(volume, &frame, x, y, Some(&mut samples));
     let shape = BrickShape::new(v.brick)?.clamped_to(volume.dims());
-    let layout = brickcast_core::volume::BrickedLayout::new(volume, shape);
+    let layout = brickcast_core::volume::BrickedLayout::new(volume, shape)?;
     println!("pixel {x},{y}: {} samples, final premultiplied RGBA {:?}", samples.len(), rgba);
     println!(
         "{:>6} {:>28} {:>18} {:>6} {:>4} {:>9} {:>32} {:>8}",

@@ -580,6 +580,32 @@ fn image_too_large_for_memory_is_a_one_line_error_not_an_abort() {
     }
 }
 
+/// Issue 14, item 5: the bricked copy of the volume (and its §5 structures)
+/// is allocated fallibly. A 257³ volume (34 MB) in 256³ bricks pads to 512³
+/// (256 MiB of bricks): under a 320 MiB address space (the process itself
+/// reserves ~100 MiB: thread stacks and malloc arenas) the bricks cannot be
+/// had, which is a one-line error naming them, not an abort.
+#[test]
+fn bricks_too_large_for_memory_are_a_one_line_error_not_an_abort() {
+    let out = tmp("huge-bricks.png");
+    let args = [
+        "render",
+        "--phantom-size",
+        "257,257,257",
+        "--size",
+        "16x16",
+        "-o",
+        out.to_str().unwrap(),
+    ];
+    let o = brickcast_limited(320, &[&args[..], &["--brick", "256"]].concat());
+    assert_clean_error(&o, &["out of memory", "257x257x257 volume's 256x256x256 bricks needs 257 MiB"]);
+    assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
+    assert!(!out.exists());
+    // The same volume in the default 32³ bricks (288³, 46 MiB) fits.
+    let o = brickcast_limited(320, &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
 #[test]
 fn series_with_an_unreadable_slice_warns_and_strict_refuses_it() {
     let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/lidc-idri-0001");

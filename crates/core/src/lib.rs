@@ -19,6 +19,7 @@ pub mod composite;
 pub mod interpolate;
 pub mod kernel;
 pub mod math;
+pub mod memory;
 pub mod phantom;
 pub mod ray;
 pub mod reference;
@@ -35,6 +36,7 @@ pub mod volume;
 
 pub use camera::{Projection, ViewSettings};
 pub use composite::BlendMode;
+pub use memory::OutOfMemory;
 pub use render::{Image, RenderError, RenderSettings, VolumeInfo};
 pub use renderer::{LayoutChoice, Renderer, RendererError, RendererOptions, Traversal};
 pub use scheduler::Parallelism;

@@ -8,6 +8,7 @@
 use crate::camera::{Camera, CameraError, ViewSettings};
 use crate::composite::BlendMode;
 use crate::math::Point3;
+use crate::memory::{self, OutOfMemory};
 use crate::ray::{Clipping, RayGenerator, VoxelBox};
 use crate::shading::{GradientEstimator, Lighting};
 use crate::skip::AccelSettings;
@@ -37,8 +38,8 @@ pub enum RenderError {
     #[error("{0}")]
     Unsupported(String),
     /// A buffer sized by the settings could not be allocated (names it and its size).
-    #[error("out of memory: {0}")]
-    OutOfMemory(String),
+    #[error(transparent)]
+    OutOfMemory(#[from] OutOfMemory),
 }
 
 /// Everything a user can set about one rendering.
@@ -227,25 +228,17 @@ impl Image {
     /// cannot be allocated (a 16384² image is 4 GiB).
     pub fn try_new(width: usize, height: usize) -> Result<Self, RenderError> {
         let n = width.checked_mul(height).ok_or(RenderError::BadSize(width, height))?;
-        let pixels = try_zeroed(n, || format!("{width}x{height} image"))?;
+        let pixels = memory::zeroed(n, || format!("the {width}x{height} image"))?;
         Ok(Image { width, height, pixels })
-    }
-    /// Whether the buffer of a `width`×`height` image can be allocated:
-    /// reserves it (untouched, so no memory is committed) and frees it.
-    pub fn check_allocation(width: usize, height: usize) -> Result<(), RenderError> {
-        let n = width.checked_mul(height).ok_or(RenderError::BadSize(width, height))?;
-        let mut probe: Vec<[f32; 4]> = Vec::new();
-        probe
-            .try_reserve_exact(n)
-            .map_err(|_| RenderError::OutOfMemory(format!("{width}x{height} image needs {} MiB", (n * 16) >> 20)))
     }
     /// 8-bit RGB composited over an opaque `background`, as [`Image::to_rgba8`]
     /// without alpha; [`RenderError::OutOfMemory`] when the buffer cannot be had.
     pub fn try_to_rgb8(&self, background: [f32; 3]) -> Result<Vec<u8>, RenderError> {
         let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
         let mut out = Vec::new();
-        out.try_reserve_exact(self.pixels.len() * 3)
-            .map_err(|_| RenderError::OutOfMemory(format!("{}x{} RGB output image", self.width, self.height)))?;
+        out.try_reserve_exact(self.pixels.len() * 3).map_err(|_| {
+            OutOfMemory::new::<[u8; 3]>(self.pixels.len(), || format!("the {}x{} RGB output image", self.width, self.height))
+        })?;
         for p in &self.pixels {
             let t = 1.0 - p[3].clamp(0.0, 1.0);
             out.extend_from_slice(&[
@@ -283,15 +276,4 @@ impl Image {
         }
         out
     }
-}
-
-/// `n` default (zero) values, or [`RenderError::OutOfMemory`] naming `what`.
-/// `vec![zero; n]` would abort the process instead.
-pub(crate) fn try_zeroed<T: Clone + Default>(n: usize, what: impl Fn() -> String) -> Result<Vec<T>, RenderError> {
-    let bytes = n.saturating_mul(std::mem::size_of::<T>());
-    let mut v = Vec::new();
-    v.try_reserve_exact(n)
-        .map_err(|_| RenderError::OutOfMemory(format!("{} needs {} MiB", what(), bytes >> 20)))?;
-    v.resize(n, T::default());
-    Ok(v)
 }

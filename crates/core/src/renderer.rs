@@ -20,6 +20,7 @@ use crate::composite;
 use crate::kernel::packet::{self, Packet};
 use crate::kernel::{march, BlockGradientCache, CellGradientCache, Exit, Gradients, InBlock, NoGradientCache, RayState, Skip, Unbounded};
 use crate::math::Point3;
+use crate::memory::OutOfMemory;
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::scheduler::{BlockMarcher, ParallelError, Parallelism, Pool};
@@ -137,6 +138,9 @@ pub enum RendererError {
     Parallelism(#[from] ParallelError),
     #[error(transparent)]
     Isa(#[from] UnsupportedIsa),
+    /// The bricks or their §5 structures could not be allocated.
+    #[error(transparent)]
+    OutOfMemory(#[from] OutOfMemory),
 }
 
 impl Renderer {
@@ -173,13 +177,13 @@ impl Renderer {
                 // No brick larger than the padded volume (issue 14: --brick 4096 aborted).
                 let shape = shape.clamped_to(info.dims);
                 let b = match volume {
-                    Source::Borrowed(v) => BrickedLayout::new(v, shape),
-                    Source::Owned(v) => BrickedLayout::from_volume(v, shape),
+                    Source::Borrowed(v) => BrickedLayout::new(v, shape)?,
+                    Source::Owned(v) => BrickedLayout::from_volume(v, shape)?,
                 };
                 let lists = BlockLists::new(b.bricks());
                 let accel = Accel {
-                    octree: MinMaxOctree::build(&b),
-                    cells: InvisibilityCache::new(b.samples().len()),
+                    octree: MinMaxOctree::build(&b)?,
+                    cells: InvisibilityCache::new(b.samples().len())?,
                     classified: std::sync::Mutex::new(None),
                 };
                 Storage::Bricked(b, lists, accel)
@@ -326,22 +330,20 @@ impl Renderer {
     /// Renders one frame and counts its work.
     pub fn render_with_stats(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<(Image, FrameStats), RenderError> {
         let frame = Frame::new(&self.info, tf, settings)?;
-        // The image is allocated deep inside the traversal, infallibly; find
-        // out here, as an error, whether it can be had at all (issue 14:
-        // --size 16384x16384 aborted).
-        Image::check_allocation(settings.width, settings.height)?;
+        // Fallible, before any work (issue 14: --size 16384x16384 aborted).
+        let mut image = Image::try_new(frame.rays.width(), frame.rays.height())?;
         // A poisoned lock only means another frame panicked; this one starts afresh.
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         let stats = FrameStats::default();
-        let image = match &self.storage {
-            Storage::Linear(l) => self.render_rays(l, &frame, &stats, &Skip::OFF, &Setup { entry: None }),
+        match &self.storage {
+            Storage::Linear(l) => self.render_rays(l, &frame, &stats, &Skip::OFF, &Setup { entry: None }, &mut image),
             Storage::Bricked(b, lists, accel) => {
                 let mut classified = accel.classified.lock().unwrap_or_else(|e| e.into_inner());
                 let key = (tf.revision(), frame.sample_distance_mm.to_bits());
                 if classified.as_ref().map(|c| c.key) != Some(key) {
                     // The classification changed: reclassify nodes, forget invisible cells (§5.3).
                     let sat = OpacitySat::new(&frame.table);
-                    let nodes = NodeVisibility::classify(&accel.octree, &sat, b.brick_count());
+                    let nodes = NodeVisibility::classify(&accel.octree, &sat, b.brick_count())?;
                     accel.cells.clear();
                     *classified = Some(Classified { key, sat, nodes });
                 }
@@ -356,14 +358,14 @@ impl Renderer {
                 };
                 let setup = Setup { entry: entry.as_ref() };
                 match self.traversal {
-                    Traversal::RayByRay => self.render_rays(b, &frame, &stats, &skip, &setup),
+                    Traversal::RayByRay => self.render_rays(b, &frame, &stats, &skip, &setup, &mut image),
                     Traversal::Auto | Traversal::BlockWise => {
                         let order = self.block_order(b, lists, &frame);
-                        self.render_blocks(b, &order, &frame, &stats, &skip, &setup)
+                        self.render_blocks(b, &order, &frame, &stats, &skip, &setup, &mut image)?;
                     }
                 }
             }
-        };
+        }
         Ok((image, stats))
     }
 
@@ -383,11 +385,11 @@ impl Renderer {
         }
     }
 
-    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame, stats: &FrameStats, skip: &Skip, setup: &Setup) -> Image {
+    fn render_rays<L: VoxelLayout>(&self, layout: &L, frame: &Frame, stats: &FrameStats, skip: &Skip, setup: &Setup, image: &mut Image) {
         match frame.accel.gradient_cache {
-            GradientCache::None => self.render_rays_with(layout, frame, stats, skip, setup, || NoGradientCache),
+            GradientCache::None => self.render_rays_with(layout, frame, stats, skip, setup, || NoGradientCache, image),
             // Without blocks there is no block cache: per cell is the best.
-            _ => self.render_rays_with(layout, frame, stats, skip, setup, CellGradientCache::default),
+            _ => self.render_rays_with(layout, frame, stats, skip, setup, CellGradientCache::default, image),
         }
     }
 
@@ -399,10 +401,10 @@ impl Renderer {
         skip: &Skip,
         setup: &Setup,
         make: impl Fn() -> G + Sync,
-    ) -> Image {
+        image: &mut Image,
+    ) {
         use rayon::prelude::*;
-        let (w, h) = (frame.rays.width(), frame.rays.height());
-        let mut image = Image::new(w, h);
+        let w = image.width;
         self.pool.install(|| {
             image.pixels.par_chunks_mut(w).enumerate().for_each(|(py, row)| {
                 let mut samples = 0u64;
@@ -416,7 +418,6 @@ impl Renderer {
                 stats.add_samples(samples);
             })
         });
-        image
     }
 
     fn render_blocks(
@@ -427,17 +428,18 @@ impl Renderer {
         stats: &FrameStats,
         skip: &Skip,
         setup: &Setup,
-    ) -> Image {
+        image: &mut Image,
+    ) -> Result<(), OutOfMemory> {
         let brick = layout.shape().dims();
         match frame.accel.gradient_cache {
-            GradientCache::None => self.render_blocks_with(layout, order, frame, stats, skip, setup, || NoGradientCache),
+            GradientCache::None => self.render_blocks_with(layout, order, frame, stats, skip, setup, || NoGradientCache, image),
             GradientCache::Block if block_cache_fits(brick) => {
-                self.render_blocks_with(layout, order, frame, stats, skip, setup, || BlockGradientCache::new(brick))
+                self.render_blocks_with(layout, order, frame, stats, skip, setup, || BlockGradientCache::new(brick), image)
             }
             // A brick too large for a per-worker block cache (issue 14: --brick
             // 1024 took 2.3 GB) caches per cell: the same image, bounded memory.
             GradientCache::Cell | GradientCache::Block => {
-                self.render_blocks_with(layout, order, frame, stats, skip, setup, CellGradientCache::default)
+                self.render_blocks_with(layout, order, frame, stats, skip, setup, CellGradientCache::default, image)
             }
         }
     }
@@ -452,9 +454,8 @@ impl Renderer {
         skip: &Skip,
         setup: &Setup,
         make: impl Fn() -> G + Sync,
-    ) -> Image {
-        let (w, h) = (frame.rays.width(), frame.rays.height());
-        let mut image = Image::new(w, h);
+        image: &mut Image,
+    ) -> Result<(), OutOfMemory> {
         // The lane token, obtained once per frame (`None` for the scalar kernel).
         let packet = self.isa.level().and_then(|level| Some((level, Packet::new(layout, frame, skip)?)));
         let marcher = BlockWise {
@@ -466,8 +467,7 @@ impl Renderer {
             make,
             stats,
         };
-        self.pool.march_blocks(order, w, &mut image.pixels, &marcher);
-        image
+        self.pool.march_blocks(order, image.width, &mut image.pixels, &marcher)
     }
 }
 

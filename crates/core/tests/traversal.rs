@@ -206,7 +206,7 @@ fn block_lists_are_front_to_back_along_every_ray() {
         Mat3::rotation(brickcast_core::math::Vec3::new(1.0, 0.5, 0.2), 23.0),
     );
     let shape = BrickShape::new([8, 4, 16]).unwrap();
-    let layout = BrickedLayout::new(&v, shape);
+    let layout = BrickedLayout::new(&v, shape).unwrap();
     let lists = BlockLists::new(layout.bricks());
     let info = VolumeInfo::of(&v);
     let dims = v.dims();

@@ -21,6 +21,7 @@ use super::pool::{Pool, Worker};
 use super::queues::RayQueues;
 use super::sync::PassSync;
 use crate::kernel::{Exit, RayState};
+use crate::memory::OutOfMemory;
 use crate::traversal::BlockOrder;
 
 /// Rays handed to one SMT lane at a time within a block.
@@ -59,8 +60,16 @@ pub(crate) unsafe trait BlockMarcher: Sync {
 
 impl Pool {
     /// Renders one block-wise frame of `width` × `pixels.len() / width`
-    /// pixels in the block lists `order`; pixels without a ray keep their value.
-    pub(crate) fn march_blocks<M: BlockMarcher>(&self, order: &BlockOrder, width: usize, pixels: &mut [[f32; 4]], marcher: &M) {
+    /// pixels in the block lists `order`; pixels without a ray keep their
+    /// value. [`OutOfMemory`] when a ray list could not grow (the pixels are
+    /// then incomplete).
+    pub(crate) fn march_blocks<M: BlockMarcher>(
+        &self,
+        order: &BlockOrder,
+        width: usize,
+        pixels: &mut [[f32; 4]],
+        marcher: &M,
+    ) -> Result<(), OutOfMemory> {
         let par = self.parallelism();
         let height = pixels.len().checked_div(width).unwrap_or(0);
         let frame = Frame {
@@ -74,6 +83,13 @@ impl Pool {
             height,
         };
         self.run(|wk| frame.work(wk, marcher));
+        if frame.queues.ran_out_of_memory() {
+            let rays = width.saturating_mul(height);
+            return Err(OutOfMemory::new::<RayState>(rays, || {
+                format!("the ray lists of a {width}x{height} frame")
+            }));
+        }
+        Ok(())
     }
 }
 

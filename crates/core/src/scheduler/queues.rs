@@ -11,15 +11,22 @@
 //!
 //! Memory is bounded by the image, not by the volume: every ray is in
 //! exactly one list, and a block's lists are freed once the block is done.
+//! A list that cannot grow drops the ray and raises a flag, which turns the
+//! frame into an [`OutOfMemory`](crate::memory::OutOfMemory) error rather
+//! than aborting the process (issue 14).
 
 use std::cell::UnsafeCell;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use crate::kernel::RayState;
+use crate::memory;
 
 /// The ray lists of all blocks.
 pub(super) struct RayQueues {
     lists: Vec<UnsafeCell<Vec<RayState>>>,
     workers: usize,
+    /// A push found no memory: the frame is lost.
+    out_of_memory: AtomicBool,
 }
 
 // SAFETY: access follows the discipline in the module doc; every accessor is
@@ -31,7 +38,13 @@ impl RayQueues {
         RayQueues {
             lists: (0..blocks * workers).map(|_| UnsafeCell::new(Vec::new())).collect(),
             workers,
+            out_of_memory: AtomicBool::new(false),
         }
+    }
+
+    /// Whether some push found no memory (its ray was dropped).
+    pub(super) fn ran_out_of_memory(&self) -> bool {
+        self.out_of_memory.load(Ordering::Relaxed)
     }
 
     /// Appends `ray` to worker `w`'s list of `block`.
@@ -42,7 +55,12 @@ impl RayQueues {
     #[inline]
     pub(super) unsafe fn push(&self, block: usize, w: usize, ray: RayState) {
         // SAFETY: by the contract above this thread is the list's only user.
-        unsafe { (*self.lists[block * self.workers + w].get()).push(ray) }
+        let list = unsafe { &mut *self.lists[block * self.workers + w].get() };
+        if memory::try_grow(list) {
+            list.push(ray);
+        } else {
+            self.out_of_memory.store(true, Ordering::Relaxed);
+        }
     }
 
     /// The list of worker `w` for `block`, to read.

@@ -122,7 +122,9 @@ fn template(b: &OrthoBasis, size: [f64; 3]) -> Option<Template> {
 /// Projects the visible nodes of every block.
 ///
 /// `levels = (coarsest, finest)` octree levels whose visibility is used
-/// (`(0, 0)`: block granularity, the paper's first variant).
+/// (`(0, 0)`: block granularity, the paper's first variant). `None` when
+/// the frame is better rendered without: an absurd zoom, or no memory for
+/// the buffer (entry points only skip empty space; the image is the same).
 pub fn build(
     basis: &OrthoBasis,
     width: usize,
@@ -149,7 +151,8 @@ pub fn build(
             out
         })
         .collect();
-    let mut t = vec![f32::INFINITY; width * height];
+    // Memory short: no entry points, the same image (they only skip empty space).
+    let mut t = crate::memory::filled(width * height, f32::INFINITY, String::new).ok()?;
     // Rows in bands: every band stamps all nodes, clipped to its rows.
     let band = 16usize;
     t.par_chunks_mut(width * band).enumerate().for_each(|(bi, rows)| {

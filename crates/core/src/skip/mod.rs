@@ -23,6 +23,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use rayon::prelude::*;
 
+use crate::memory::{self, OutOfMemory};
 use crate::transfer::visibility::OpacitySat;
 use crate::volume::minmax::MinMaxOctree;
 
@@ -88,11 +89,12 @@ pub struct NodeVisibility {
 }
 
 impl NodeVisibility {
-    /// Classifies every node of `octree` with `sat`.
-    pub fn classify(octree: &MinMaxOctree, sat: &OpacitySat, blocks: usize) -> Self {
+    /// Classifies every node of `octree` with `sat`; [`OutOfMemory`] when
+    /// the bits cannot be allocated.
+    pub fn classify(octree: &MinMaxOctree, sat: &OpacitySat, blocks: usize) -> Result<Self, OutOfMemory> {
         let npb = octree.nodes_per_block();
         let words_per_block = npb.div_ceil(64);
-        let mut bits = vec![0u64; words_per_block * blocks];
+        let mut bits = memory::zeroed(words_per_block * blocks, || format!("the node visibility of {blocks} bricks"))?;
         bits.par_chunks_mut(words_per_block).enumerate().for_each(|(b, w)| {
             for n in 0..npb {
                 let [lo, hi] = octree.range(b, n);
@@ -101,10 +103,10 @@ impl NodeVisibility {
                 }
             }
         });
-        NodeVisibility {
+        Ok(NodeVisibility {
             nodes_per_block: words_per_block * 64,
             bits,
-        }
+        })
     }
 
     /// Whether node `node` (level-major index) of `block` may hold a visible sample.
@@ -137,11 +139,12 @@ pub struct InvisibilityCache {
 }
 
 impl InvisibilityCache {
-    /// A cache for `cells` cell addresses, all unknown.
-    pub fn new(cells: usize) -> Self {
-        InvisibilityCache {
-            bits: (0..cells.div_ceil(64)).map(|_| AtomicU64::new(0)).collect(),
-        }
+    /// A cache for `cells` cell addresses, all unknown; [`OutOfMemory`]
+    /// when its bits cannot be allocated.
+    pub fn new(cells: usize) -> Result<Self, OutOfMemory> {
+        Ok(InvisibilityCache {
+            bits: memory::zeroed(cells.div_ceil(64), || format!("the invisibility cache of {cells} cells"))?,
+        })
     }
     #[inline(always)]
     pub fn is_invisible(&self, address: usize) -> bool {

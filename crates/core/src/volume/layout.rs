@@ -17,6 +17,7 @@ use super::addressing::{build_lut27, build_lut8, case27, case8, Lut27, Lut8};
 use super::brick::BrickShape;
 use super::grid::BrickGrid;
 use super::Volume;
+use crate::memory::{self, OutOfMemory};
 
 /// One sampling interface over the layouts. Implementations are monomorphized
 /// into the kernel: no `dyn` on the per-sample path.
@@ -130,22 +131,23 @@ pub struct BrickedLayout {
 }
 
 impl BrickedLayout {
-    /// Copies `volume` into bricks of `shape`, padding to whole bricks.
-    pub fn new(volume: &Volume, shape: BrickShape) -> Self {
-        let mut layout = Self::empty(volume.dims(), shape);
+    /// Copies `volume` into bricks of `shape`, padding to whole bricks;
+    /// [`OutOfMemory`] when the bricks cannot be allocated.
+    pub fn new(volume: &Volume, shape: BrickShape) -> Result<Self, OutOfMemory> {
+        let mut layout = Self::empty(volume.dims(), shape)?;
         for bz in 0..layout.grid.bricks()[2] {
             layout.copy_slab(volume.data(), bz);
         }
-        layout
+        Ok(layout)
     }
 
     /// Moves `volume` into bricks of `shape`, freeing the source slab by
     /// slab (last slabs first, shrinking the source allocation after each),
     /// so the peak memory is one volume plus one slab of bricks rather than
     /// two volumes.
-    pub fn from_volume(volume: Volume, shape: BrickShape) -> Self {
+    pub fn from_volume(volume: Volume, shape: BrickShape) -> Result<Self, OutOfMemory> {
         let dims = volume.dims();
-        let mut layout = Self::empty(dims, shape);
+        let mut layout = Self::empty(dims, shape)?;
         let mut src = volume.into_data();
         let slice = dims[0] * dims[1];
         let bz_edge = shape.dims()[2];
@@ -155,23 +157,27 @@ impl BrickedLayout {
             src.truncate(slice * (bz * bz_edge).min(dims[2]));
             src.shrink_to_fit();
         }
-        layout
+        Ok(layout)
     }
 
     /// A layout with zeroed (not yet touched) storage.
-    fn empty(dims: [usize; 3], shape: BrickShape) -> Self {
+    fn empty(dims: [usize; 3], shape: BrickShape) -> Result<Self, OutOfMemory> {
         let grid = BrickGrid::new(dims, shape);
         let total = grid.count() * shape.voxels();
-        BrickedLayout {
+        // Zeroed allocation: pages are only committed as slabs are written.
+        // One sample of padding: the packet kernel's 32-bit gathers of
+        // the last sample read it (see `padded_len`).
+        let data = memory::zeroed(total + 1, || {
+            let b = shape.dims();
+            format!("the {}x{}x{} volume's {}x{}x{} bricks", dims[0], dims[1], dims[2], b[0], b[1], b[2])
+        })?;
+        Ok(BrickedLayout {
             dims,
             grid,
-            // Zeroed allocation: pages are only committed as slabs are written.
-            // One sample of padding: the packet kernel's 32-bit gathers of
-            // the last sample read it (see `padded_len`).
-            data: vec![0u16; total + 1],
+            data,
             lut8: build_lut8(grid.steps()),
             lut27: build_lut27(grid.steps()),
-        }
+        })
     }
 
     /// Copies brick slab `bz` (all bricks with that z index) from linear
@@ -302,7 +308,7 @@ mod tests {
             let v = numbered(dims);
             for s in shapes {
                 let s = BrickShape::new(s).unwrap();
-                let b = BrickedLayout::new(&v, s);
+                let b = BrickedLayout::new(&v, s).unwrap();
                 let lin = LinearLayout::new(&v);
                 for k in 0..dims[2] - 1 {
                     for j in 0..dims[1] - 1 {
@@ -332,8 +338,8 @@ mod tests {
             let v = numbered(dims);
             for s in [[4, 4, 4], [8, 2, 16], [64, 64, 64]] {
                 let s = BrickShape::new(s).unwrap();
-                let a = BrickedLayout::new(&v, s);
-                let b = BrickedLayout::from_volume(v.clone(), s);
+                let a = BrickedLayout::new(&v, s).unwrap();
+                let b = BrickedLayout::from_volume(v.clone(), s).unwrap();
                 assert_eq!(a.samples(), b.samples(), "{dims:?} {s}");
             }
         }
@@ -342,7 +348,7 @@ mod tests {
     #[test]
     fn whole_volume_brick_is_one_brick() {
         let v = numbered([9, 7, 11]);
-        let b = BrickedLayout::new(&v, BrickShape::whole_volume(v.dims()).unwrap());
+        let b = BrickedLayout::new(&v, BrickShape::whole_volume(v.dims()).unwrap()).unwrap();
         assert_eq!(b.brick_count(), 1);
     }
 }

@@ -20,6 +20,7 @@ use rayon::prelude::*;
 use super::grid::BrickGrid;
 pub use super::grid::{level_offset, node_index};
 use super::layout::{BrickedLayout, VoxelLayout};
+use crate::memory::{self, OutOfMemory};
 
 /// Min-max octrees of all blocks of a bricked layout.
 #[derive(Clone, Debug)]
@@ -31,14 +32,17 @@ pub struct MinMaxOctree {
 }
 
 impl MinMaxOctree {
-    /// Builds the octrees (blocks in parallel).
-    pub fn build(layout: &BrickedLayout) -> Self {
+    /// Builds the octrees (blocks in parallel); [`OutOfMemory`] when their
+    /// ranges cannot be allocated.
+    pub fn build(layout: &BrickedLayout) -> Result<Self, OutOfMemory> {
         let grid = layout.grid();
         let depth = 3.min(*grid.log2().iter().min().expect("3 axes"));
         let nodes_per_block = level_offset(depth + 1);
         let dims = layout.dims();
         let leaf = grid.node_edge(depth);
-        let mut ranges = vec![[u16::MAX, 0u16]; nodes_per_block * grid.count()];
+        let mut ranges = memory::filled(nodes_per_block * grid.count(), [u16::MAX, 0u16], || {
+            format!("the min-max octree of {} bricks", grid.count())
+        })?;
         ranges.par_chunks_mut(nodes_per_block).enumerate().for_each(|(block, nodes)| {
             let origin = grid.origin(block);
             let n = 1usize << depth;
@@ -81,11 +85,11 @@ impl MinMaxOctree {
                 }
             }
         });
-        MinMaxOctree {
+        Ok(MinMaxOctree {
             depth,
             nodes_per_block,
             ranges,
-        }
+        })
     }
 
     pub fn depth(&self) -> u32 {
@@ -119,8 +123,8 @@ mod tests {
         let data: Vec<u16> = (0..n).map(|i| ((i * 7919) % 65521) as u16).collect();
         let v = Volume::new(dims, data, ValueMapping::IDENTITY, Geometry::default()).unwrap();
         for shape in [[16, 16, 16], [8, 32, 4], [2, 4, 8]] {
-            let layout = BrickedLayout::new(&v, BrickShape::new(shape).unwrap());
-            let oct = MinMaxOctree::build(&layout);
+            let layout = BrickedLayout::new(&v, BrickShape::new(shape).unwrap()).unwrap();
+            let oct = MinMaxOctree::build(&layout).unwrap();
             let d = oct.depth();
             let grid = layout.grid();
             for block in 0..grid.count() {
