@@ -111,19 +111,38 @@ impl Gradients for BlockGradientCache {
     #[inline(always)]
     fn corners_unmemoized<L: VoxelLayout>(&mut self, layout: &L, i: usize, j: usize, k: usize, est: GradientEstimator) -> [[f32; 3]; 8] {
         let e = self.extent;
-        let (li, lj, lk) = (i - self.origin[0], j - self.origin[1], k - self.origin[2]);
+        let (li, lj, lk) = (
+            i.wrapping_sub(self.origin[0]),
+            j.wrapping_sub(self.origin[1]),
+            k.wrapping_sub(self.origin[2]),
+        );
+        // The cell lies in the current block, so its +1 corners are inside
+        // the (B+1)³ extent: checked once here instead of 16 bounds checks
+        // below (BENCHMARKS.md, "instruction counts"). A cell outside the
+        // block panics, as before.
+        assert!(
+            li + 1 < e[0] && lj + 1 < e[1] && lk + 1 < e[2],
+            "cell {i},{j},{k} outside the cached block"
+        );
+        let base = li + e[0] * (lj + e[1] * lk);
         let mut out = [[0f32; 3]; 8];
         // A plain loop (not `array::from_fn` with a stateful closure, which
         // does not inline here).
         for (n, g) in out.iter_mut().enumerate() {
             let (di, dj, dk) = (n & 1, n >> 1 & 1, n >> 2 & 1);
-            let idx = (li + di) + e[0] * ((lj + dj) + e[1] * (lk + dk));
+            let idx = base + di + e[0] * (dj + e[1] * dk);
+            debug_assert!(idx < self.grads.len());
             let (word, bit) = (idx / 64, 1u64 << (idx % 64));
-            if self.present[word] & bit == 0 {
-                self.grads[idx] = gradient_at(layout, i + di, j + dj, k + dk, est);
-                self.present[word] |= bit;
+            // SAFETY: idx ≤ (e0 − 1) + e0·((e1 − 1) + e1·(e2 − 1)) = e0·e1·e2 − 1
+            // by the assert above, and `grads` has e0·e1·e2 entries, `present`
+            // one bit for each.
+            unsafe {
+                if *self.present.get_unchecked(word) & bit == 0 {
+                    *self.grads.get_unchecked_mut(idx) = gradient_at(layout, i + di, j + dj, k + dk, est);
+                    *self.present.get_unchecked_mut(word) |= bit;
+                }
+                *g = *self.grads.get_unchecked(idx);
             }
-            *g = self.grads[idx];
         }
         out
     }
