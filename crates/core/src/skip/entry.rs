@@ -165,7 +165,9 @@ impl Templates {
 /// made for `basis` and `levels.1`.
 ///
 /// `levels = (coarsest, finest)` octree levels whose visibility is used
-/// (`(0, 0)`: block granularity, the paper's first variant).
+/// (`(0, 0)`: block granularity, the paper's first variant). `None` when
+/// there is no memory for the buffer: the frame renders without entry
+/// points, which only skip empty space (the image is the same).
 pub fn build(
     templates: &Templates,
     basis: &OrthoBasis,
@@ -174,7 +176,7 @@ pub fn build(
     grid: &BrickGrid,
     nodes: &NodeVisibility,
     levels: (u32, u32),
-) -> EntryPoints {
+) -> Option<EntryPoints> {
     let (coarse, fine) = levels;
     debug_assert!(templates.fit(basis, fine));
     let templates = &templates.levels;
@@ -192,7 +194,8 @@ pub fn build(
             out
         })
         .collect();
-    let mut t = vec![f32::INFINITY; width * height];
+    // Memory short: no entry points, the same image (they only skip empty space).
+    let mut t = crate::memory::filled(width * height, f32::INFINITY, String::new).ok()?;
     // Rows in bands: every band stamps all nodes, clipped to its rows.
     let band = 16usize;
     t.par_chunks_mut(width * band).enumerate().for_each(|(bi, rows)| {
@@ -222,7 +225,7 @@ pub fn build(
             }
         }
     });
-    EntryPoints { width, height, t }
+    Some(EntryPoints { width, height, t })
 }
 
 /// One octree node of one block.
