@@ -841,6 +841,25 @@ fn rt_dose_32_bit_multiframe_matches_pydicom() {
     }
 }
 
+/// One explicit-VR little-endian element with a 2-byte length (hand-built files).
+fn element(group: u16, elem: u16, vr: &[u8; 2], value: &[u8]) -> Vec<u8> {
+    let mut b = [group.to_le_bytes(), elem.to_le_bytes()].concat();
+    b.extend(vr);
+    b.extend((value.len() as u16).to_le_bytes());
+    b.extend(value);
+    b
+}
+
+/// The 128-byte preamble, "DICM" and a file meta group naming `transfer_syntax`.
+fn preamble_and_meta(transfer_syntax: &[u8]) -> Vec<u8> {
+    let ts = element(2, 0x10, b"UI", transfer_syntax);
+    let mut f = vec![0u8; 128];
+    f.extend(b"DICM");
+    f.extend(element(2, 0, b"UL", &(ts.len() as u32).to_le_bytes()));
+    f.extend(ts);
+    f
+}
+
 /// Regression (fuzz/corpus/dicom_series/oom-meta-unknown-vr-length): in the
 /// file meta group, an element with an unknown VR (dicom-rs reads it as UN,
 /// with a 4-byte length) claimed 775 MB. The length guard stopped at an
@@ -878,21 +897,10 @@ fn meta_element_with_unknown_vr_cannot_claim_more_than_the_file() {
 #[test]
 fn binary_value_whose_length_is_not_a_multiple_of_its_size_is_malformed() {
     let dir = scratch("fl-misaligned");
-    let explicit = |g: u16, e: u16, vr: &[u8; 2], v: &[u8]| -> Vec<u8> {
-        let mut b = [g.to_le_bytes(), e.to_le_bytes()].concat();
-        b.extend(vr);
-        b.extend((v.len() as u16).to_le_bytes());
-        b.extend(v);
-        b
-    };
-    let ts = explicit(2, 0x10, b"UI", b"1.2.840.10008.1.2.1\0");
-    let mut f = vec![0u8; 128];
-    f.extend(b"DICM");
-    f.extend(explicit(2, 0, b"UL", &(ts.len() as u32).to_le_bytes()));
-    f.extend(ts);
-    f.extend(explicit(8, 0x103E, b"FL", b"fuzz seed "));
+    let mut f = preamble_and_meta(b"1.2.840.10008.1.2.1\0");
+    f.extend(element(8, 0x103E, b"FL", b"fuzz seed "));
     // What dicom-parser reads next, two bytes into the value: "d " + this header.
-    f.extend(explicit(0x20, 0x0D, b"UI", b"1.2.826.0.1.3680043.10.1083.2\0"));
+    f.extend(element(0x20, 0x0D, b"UI", b"1.2.826.0.1.3680043.10.1083.2\0"));
     let p = dir.join("IM0");
     fs::write(&p, &f).unwrap();
     let msg = load(&p).unwrap_err().to_string();
@@ -911,20 +919,9 @@ fn binary_value_whose_length_is_not_a_multiple_of_its_size_is_malformed() {
 #[test]
 fn group_0000_element_not_followed_by_padding_is_malformed() {
     let dir = scratch("group-0000");
-    let short = |g: u16, e: u16, vr: &[u8; 2], v: &[u8]| -> Vec<u8> {
-        let mut b = [g.to_le_bytes(), e.to_le_bytes()].concat();
-        b.extend(vr);
-        b.extend((v.len() as u16).to_le_bytes());
-        b.extend(v);
-        b
-    };
-    let ts = short(2, 0x10, b"UI", b"1.2.840.10008.1.2.1\0");
-    let mut f = vec![0u8; 128];
-    f.extend(b"DICM");
-    f.extend(short(2, 0, b"UL", &(ts.len() as u32).to_le_bytes()));
-    f.extend(ts);
-    f.extend(short(8, 0x60, b"CS", b"CT"));
-    f.extend(short(0, 0, b"UL", &7u32.to_le_bytes()));
+    let mut f = preamble_and_meta(b"1.2.840.10008.1.2.1\0");
+    f.extend(element(8, 0x60, b"CS", b"CT"));
+    f.extend(element(0, 0, b"UL", &7u32.to_le_bytes()));
     // (0009,1010) OB claiming 775 MB, which the walk never reached.
     f.extend([9, 0, 0x10, 0x10, b'O', b'B', 0, 0]);
     f.extend(775_040_560u32.to_le_bytes());
@@ -944,25 +941,14 @@ fn group_0000_element_not_followed_by_padding_is_malformed() {
 fn group_0000_element_inside_a_deflated_data_set_is_malformed() {
     use std::io::Write;
     let dir = scratch("deflated-group-0000");
-    let short = |g: u16, e: u16, vr: &[u8; 2], v: &[u8]| -> Vec<u8> {
-        let mut b = [g.to_le_bytes(), e.to_le_bytes()].concat();
-        b.extend(vr);
-        b.extend((v.len() as u16).to_le_bytes());
-        b.extend(v);
-        b
-    };
-    let ts = short(2, 0x10, b"UI", b"1.2.840.10008.1.2.1.99");
-    let mut data = short(8, 0x60, b"CS", b"CT");
-    data.extend(short(0, 0, b"UL", &7u32.to_le_bytes()));
+    let mut data = element(8, 0x60, b"CS", b"CT");
+    data.extend(element(0, 0, b"UL", &7u32.to_le_bytes()));
     data.extend([9, 0, 0x10, 0x10, b'O', b'B', 0, 0]);
     data.extend(838_860_800u32.to_le_bytes());
     data.extend([1, 2, 3, 4]);
     let mut z = flate2::write::DeflateEncoder::new(Vec::new(), flate2::Compression::default());
     z.write_all(&data).unwrap();
-    let mut f = vec![0u8; 128];
-    f.extend(b"DICM");
-    f.extend(short(2, 0, b"UL", &(ts.len() as u32).to_le_bytes()));
-    f.extend(ts);
+    let mut f = preamble_and_meta(b"1.2.840.10008.1.2.1.99");
     f.extend(z.finish().unwrap());
     let p = dir.join("IM0");
     fs::write(&p, &f).unwrap();

@@ -85,17 +85,7 @@ pub(crate) async fn run(socket: WebSocket, shared: Arc<Shared>, _place: OwnedSem
         timeout: limits.idle_timeout,
         heard: Instant::now(),
     };
-    let mut tab = Tab {
-        state: TabState::new(shared.default_tf.clone(), shared.config.jpeg_quality),
-        pacer: Pacer::new(shared.config.target_fps),
-        dirty: false,
-        full_next: false,
-        still: None,
-        busy: false,
-        refine_at: None,
-        frames: 0,
-        sent: VecDeque::new(),
-    };
+    let mut tab = Tab::new(shared.default_tf.clone(), shared.config.jpeg_quality, shared.config.target_fps);
     let (done_tx, mut done_rx) = mpsc::channel::<Done>(1);
     let mut ping = tokio::time::interval(limits.idle_timeout / 3);
     ping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
@@ -239,6 +229,21 @@ struct Job {
 }
 
 impl Tab {
+    /// A new tab's state: the default transfer function, nothing asked yet.
+    fn new(tf: Arc<TransferFunction>, jpeg_quality: u8, target_fps: f64) -> Tab {
+        Tab {
+            state: TabState::new(tf, jpeg_quality),
+            pacer: Pacer::new(target_fps),
+            dirty: false,
+            full_next: false,
+            still: None,
+            busy: false,
+            refine_at: None,
+            frames: 0,
+            sent: VecDeque::new(),
+        }
+    }
+
     /// Applies one client message; on error, the seq (if known) and why.
     fn receive(&mut self, text: &str, shared: &Shared) -> Result<(), (Option<u64>, String)> {
         match protocol::parse(text).map_err(|e| (None, e))? {
@@ -451,17 +456,7 @@ mod tests {
     fn tab() -> (Tab, VolumeInfo) {
         let v = phantom([16, 16, 16]).unwrap();
         let tf = brickcast_core::transfer::presets::preset("ct-bone", v.value_range()).unwrap();
-        let tab = Tab {
-            state: TabState::new(Arc::new(tf), 85),
-            pacer: Pacer::new(20.0),
-            dirty: false,
-            full_next: false,
-            still: None,
-            busy: false,
-            refine_at: None,
-            frames: 0,
-            sent: VecDeque::new(),
-        };
+        let tab = Tab::new(Arc::new(tf), 85, 20.0);
         (tab, VolumeInfo::of(&v))
     }
 
