@@ -156,12 +156,15 @@ pub enum RendererError {
 
 impl Renderer {
     /// Copies `volume` into `layout`; every other option the default.
+    /// Panics when the bricks cannot be allocated (the detected parallelism
+    /// and the selected kernel level are always valid): for volumes a user
+    /// chooses, [`Self::with_options`] returns that as an error.
     pub fn new(volume: &Volume, layout: LayoutChoice) -> Self {
         let options = RendererOptions {
             layout,
             ..Default::default()
         };
-        Self::with_options(volume, options).expect("detected parallelism and the selected kernel level are valid")
+        Self::with_options(volume, options).unwrap_or_else(|e| panic!("{e}"))
     }
 
     /// Copies `volume` into the layout `options` ask for.

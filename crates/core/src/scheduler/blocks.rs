@@ -21,7 +21,7 @@ use super::pool::{Pool, Worker};
 use super::queues::RayQueues;
 use super::sync::PassSync;
 use crate::kernel::{Exit, RayState};
-use crate::memory::OutOfMemory;
+use crate::memory::{self, OutOfMemory};
 use crate::traversal::BlockOrder;
 
 /// Rays handed to one SMT lane at a time within a block.
@@ -202,7 +202,8 @@ impl<M: BlockMarcher> Hand<'_, M> {
             Exit::Done => unsafe { f.sink.write(s.pixel as usize, self.m.finish(&s)) },
             // SAFETY: `next` is in a later pass (checked); own list.
             Exit::Left(next) if f.order.order[next] as usize > self.pass => unsafe { f.queues.push(next, self.worker, s) },
-            Exit::Left(next) => self.strays.push((next, s)),
+            Exit::Left(next) if memory::try_grow(self.strays) => self.strays.push((next, s)),
+            Exit::Left(_) => f.queues.lost_a_ray(),
         }
     }
 }

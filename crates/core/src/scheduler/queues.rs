@@ -47,6 +47,12 @@ impl RayQueues {
         self.out_of_memory.load(Ordering::Relaxed)
     }
 
+    /// A ray was dropped for lack of memory elsewhere in the frame (a
+    /// worker's strays): the frame is lost, as for a failed push.
+    pub(super) fn lost_a_ray(&self) {
+        self.out_of_memory.store(true, Ordering::Relaxed);
+    }
+
     /// Appends `ray` to worker `w`'s list of `block`.
     ///
     /// # Safety
@@ -59,7 +65,7 @@ impl RayQueues {
         if memory::try_grow(list) {
             list.push(ray);
         } else {
-            self.out_of_memory.store(true, Ordering::Relaxed);
+            self.lost_a_ray();
         }
     }
 
