@@ -9,7 +9,7 @@ old=$1; new=$2; out=${3:-target/ab-instructions}
 mkdir -p "$out"
 vol="$out/ph128.nrrd"
 [ -s "$vol" ] || "$new" phantom --size 128,128,128 -o "$vol" >/dev/null
-for preset in ct-bone ct-soft-tissue; do
+for preset in bone soft-tissue; do
   for isa in avx2 portable scalar; do
     for which in old new; do
       bin=$old; [ "$which" = new ] && bin=$new

@@ -26,7 +26,7 @@ Usage:
   cargo build --release -p brickcast-cli            # or CARGO_TARGET_DIR=... BRICKCAST=...
   python3 bench/compare_vtk.py                      # the full race (~10 min on 2 cores, more when loaded)
   python3 bench/compare_vtk.py --quick              # smoke run (~30 s)
-  python3 bench/compare_vtk.py --cases 512:ct-bone --rounds 3
+  python3 bench/compare_vtk.py --cases 512:bone --rounds 3
 Environment: BRICKCAST (binary, default target/release/brickcast).
 """
 import argparse
@@ -48,8 +48,8 @@ VENV = ROOT / "bench" / ".venv-vtk"
 PINS = ["vtk==9.7.1", "numpy==2.4.6", "matplotlib==3.11.2", "pillow==13.0.0"]
 # Debian 12 packages for offscreen OpenGL without a GPU or X server (EGL + llvmpipe).
 APT_PACKAGES = ["libegl1", "libegl-mesa0", "libgl1-mesa-dri"]
-DEFAULT_CASES = "512:ct-bone,512:ct-soft-tissue,512x512x1024:ct-bone"
-QUICK_CASES = "128:ct-bone,128:ct-soft-tissue"
+DEFAULT_CASES = "512:bone,512:soft-tissue,512x512x1024:bone"
+QUICK_CASES = "128:bone,128:soft-tissue"
 # VTK's fixed-point compositing stops a ray when the remaining transparency
 # drops below 0xff / 0x8000 (vtkFixedPointVolumeRayCastHelper.h,
 # VTKKWRCHelper_CompositeColorAndCheckEarlyTermination): brickcast gets the same

@@ -90,7 +90,7 @@ def fig4():
     inp = phantom([512, 512, 512])
     # Elevation 30°: the orbit's rays cross all three axes (a level orbit
     # marches along x/y rows, which the linear layout caches well anyway).
-    common = ["--preset", "ct-soft-tissue", "--accel", "none", "--ert", "1", "--shading", "off", "--elevation", "30"]
+    common = ["--preset", "soft-tissue", "--accel", "none", "--ert", "1", "--shading", "off", "--elevation", "30"]
     f = int(os.environ.get("FRAMES", 3))
     base = bench(inp, *common, "--layout", "linear", "--traversal", "ray", frames=f)
     rows, table = [base], [["linear, ray by ray", "-", f"{base['median_ms']:.0f}", "1.00"]]
@@ -100,7 +100,7 @@ def fig4():
         kib = b**3 * 2 // 1024
         table.append([f"{b}³ block-wise", f"{kib} KiB", f"{r['median_ms']:.0f}", f"{base['median_ms'] / r['median_ms']:.2f}"])
     save("fig4", rows, ["layout / traversal", "brick", "ms/frame", "speedup"], table,
-         "512³ phantom, 512×512, ct-soft-tissue, no skipping, no ERT, shading off, orbit at elevation 30°, 2 threads.")
+         "512³ phantom, 512×512, soft-tissue, no skipping, no ERT, shading off, orbit at elevation 30°, 2 threads.")
     p = plt()
     xs = [t[0].split()[0] for t in table[1:]]
     p.figure(figsize=(6, 3.5))
@@ -117,7 +117,7 @@ def fig4():
 def fig5():
     """SMP and SMT: 1 and 2 cores, SMT forced to 2 lanes per core."""
     inp = phantom([512, 512, 512])
-    common = ["--preset", "ct-soft-tissue", "--accel", "none", "--ert", "1", "--shading", "off", "--elevation", "30"]
+    common = ["--preset", "soft-tissue", "--accel", "none", "--ert", "1", "--shading", "off", "--elevation", "30"]
     f = int(os.environ.get("FRAMES", 3))
     rows, table = [], []
     configs = [(1, 1), (1, 2), (2, 1), (2, 2)]
@@ -130,7 +130,7 @@ def fig5():
             label += " (SMT forced; this CPU has no SMT)"
         table.append([label, t * s, f"{r['median_ms']:.0f}", f"{one / r['median_ms']:.2f}"])
     save("fig5", rows, ["configuration", "threads", "ms/frame", "speedup"], table,
-         "512³ phantom, 512×512, ct-soft-tissue, no skipping, no ERT, shading off, orbit at elevation 30°, 32³ bricks.")
+         "512³ phantom, 512×512, soft-tissue, no skipping, no ERT, shading off, orbit at elevation 30°, 32³ bricks.")
     p = plt()
     p.figure(figsize=(6, 3.5))
     p.bar([t[0].split(" (")[0] for t in table], [float(t[3]) for t in table], color="#5a8ac8")
@@ -144,7 +144,7 @@ def fig6():
     """Gradient caching none / cell / block over sample distances and zooms."""
     inp = phantom([256, 256, 256])  # 1 mm voxels: sample distances in mm are in voxels
     f = int(os.environ.get("FRAMES", 2))
-    common = ["--preset", "ct-soft-tissue", "--accel", "none", "--ert", "1", "--size", "384x384"]
+    common = ["--preset", "soft-tissue", "--accel", "none", "--ert", "1", "--size", "384x384"]
     rows, table = [], []
     for zoom in [0.5, 1.0, 2.0]:
         for sd in [1.0, 0.5, 0.25, 0.125]:
@@ -157,7 +157,7 @@ def fig6():
             line.append(f"{float(line[2]) / float(line[4]):.2f}")
             table.append(line)
     save("fig6", rows, ["zoom", "sample distance (voxels)", "none ms", "cell ms", "block ms", "none/block"], table,
-         "256³ phantom (1 mm voxels), 384×384, ct-soft-tissue, no skipping, no ERT, shading on (central differences), 2 threads.")
+         "256³ phantom (1 mm voxels), 384×384, soft-tissue, no skipping, no ERT, shading on (central differences), 2 threads.")
     p = plt()
     fig, axes = p.subplots(1, 3, figsize=(11, 3.4), sharey=False)
     for ax, zoom in zip(axes, [0.5, 1.0, 2.0]):
@@ -186,7 +186,7 @@ def fig7():
         ("octree + invisibility cache", ["--isa", "scalar", "--accel", "all"]),
     ]
     rows, table = [], []
-    for preset in ["ct-bone", "ct-skin"]:
+    for preset in ["bone", "skin"]:
         line = [preset]
         for name, flags in configs:
             r = bench(inp, "--preset", preset, *flags, frames=f)
@@ -201,7 +201,7 @@ def fig7():
     import numpy as np
 
     x = np.arange(len(configs))
-    for i, (preset, c) in enumerate([("ct-bone", "#c8a15a"), ("ct-skin", "#d08a7a")]):
+    for i, (preset, c) in enumerate([("bone", "#c8a15a"), ("skin", "#d08a7a")]):
         ys = [r["median_ms"] for r in rows if r["preset"] == preset]
         p.bar(x + (i - 0.5) * 0.38, ys, 0.38, label=preset, color=c)
     p.xticks(x, [c[0] for c in configs])
@@ -213,10 +213,10 @@ def fig7():
 
 
 def accel():
-    """--accel all vs none for ct-bone on the 512³ phantom, side by side."""
+    """--accel all vs none for bone on the 512³ phantom, side by side."""
     inp = phantom([512, 512, 512])
     f = int(os.environ.get("FRAMES", 6))
-    rows = [bench(inp, "--preset", p, "--accel", a, frames=f) for p in ["ct-bone", "ct-soft-tissue"] for a in ["none", "all"]]
+    rows = [bench(inp, "--preset", p, "--accel", a, frames=f) for p in ["bone", "soft-tissue"] for a in ["none", "all"]]
     table = []
     for i in range(0, 4, 2):
         n, a = rows[i], rows[i + 1]
@@ -228,16 +228,16 @@ def accel():
 def tfchange():
     """Frame time right after a transfer-function change vs an unchanged one."""
     inp = phantom([512, 512, 512])
-    r = bench(inp, "--preset", "ct-bone", "--tf-change", frames=int(os.environ.get("FRAMES", 10)))
+    r = bench(inp, "--preset", "bone", "--tf-change", frames=int(os.environ.get("FRAMES", 10)))
     t = r["tf_change"]
     save("tfchange", [r], ["frames with a new transfer function", "frames with the same"], [[f"{t['changed_median_ms']:.0f} ms", f"{t['unchanged_median_ms']:.0f} ms"]],
-         "512³ phantom, ct-bone, --accel all, 512×512; every other frame gets a new transfer function (reclassification of all octree nodes, invisibility cache cleared).")
+         "512³ phantom, bone, --accel all, 512×512; every other frame gets a new transfer function (reclassification of all octree nodes, invisibility cache cleared).")
 
 
 def isa():
     """Every kernel level side by side (`bench --compare-isa`), with the bare fetch loop as the floor."""
     f = int(os.environ.get("FRAMES", 24))
-    cases = [([512, 512, 512], "ct-bone"), ([512, 512, 512], "ct-soft-tissue"), ([512, 512, 1024], "ct-bone")]
+    cases = [([512, 512, 512], "bone"), ([512, 512, 512], "soft-tissue"), ([512, 512, 1024], "bone")]
     rows, table = [], []
     for dims, preset in cases:
         out = sh([BIN, "bench", phantom(dims), "--json", "--frames", f, "--preset", preset, "--compare-isa"], capture_output=True, text=True)

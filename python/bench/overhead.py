@@ -2,7 +2,7 @@
 
     python bench/overhead.py [--cli PATH] [--frames 24] [--size 512] [--phantom 256]
 
-Both render the built-in CT phantom (default preset ct-bone) in an orbit of
+Both render the built-in CT phantom (default preset bone) in an orbit of
 N frames at azimuth steps of 360°/N after one warm-up frame, with the
 detected threads. The CLI reports the median time of `Renderer::render`;
 here each `Renderer.render` call is timed from Python (argument parsing,
@@ -59,7 +59,7 @@ def main():
     over = [w - c for w, c in zip(wall, core)]
     med = statistics.median
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} logical CPUs, load {os.getloadavg()[0]:.2f}")
-    print(f"settings: phantom {n}^3, {s}x{s}, ct-bone, {a.frames} frames orbit, threads {r.threads} x smt {r.smt}")
+    print(f"settings: phantom {n}^3, {s}x{s}, bone, {a.frames} frames orbit, threads {r.threads} x smt {r.smt}")
     print(f"CLI bench median            {cli['median_ms']:8.2f} ms/frame")
     print(f"Python render() median      {med(wall):8.2f} ms/frame (core frame {med(core):.2f} ms)")
     print(f"bindings overhead median    {med(over):8.3f} ms/frame (of which 8-bit conversion {med(convert):.3f} ms); max {max(over):.3f}")

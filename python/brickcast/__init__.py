@@ -4,7 +4,7 @@ Quick start::
 
     import numpy as np, brickcast
     ct = brickcast.Volume(hu_array_zyx, spacing=(0.7, 0.7, 1.25))   # int16 HU, indexed [z, y, x]
-    rgba = brickcast.render(ct, "ct-bone", brickcast.Camera(azimuth=30), size=(512, 512))
+    rgba = brickcast.render(ct, "bone", brickcast.Camera(azimuth=30), size=(512, 512))
     rgba.shape, rgba.dtype                                          # (512, 512, 4) uint8
 
 Conventions (the same as the ``brickcast`` command line, ITK and DICOM):

@@ -102,7 +102,7 @@ class TransferFunction:
     def preset(
         name: str, *, volume: Optional[Volume] = None, value_range: Optional[Tuple[float, float]] = None
     ) -> TransferFunction:
-        """A named preset (``brickcast.presets()``). ``gray`` and ``mr-default`` are relative
+        """A named preset (``brickcast.presets()``). ``gray`` and ``mr-ramp`` are relative
         to a value range: pass ``volume=`` or ``value_range=``. Unknown names raise ``ValueError``."""
     @staticmethod
     def from_json(text: str) -> TransferFunction:
@@ -183,7 +183,7 @@ class Renderer:
         *,
         size: Tuple[int, int] = (512, 512),
         mode: str = "composite",
-        shading: bool = True,
+        shading: Optional[bool] = None,
         background: Optional[_Vec3] = None,
         transparent: bool = False,
         dtype: str = "uint8",
@@ -194,12 +194,19 @@ class Renderer:
         crop: Optional[Sequence[float]] = None,
         clip: Optional[Sequence[float]] = None,
         accel: Union[str, Dict[str, Any], None] = None,
+        ambient: Optional[float] = None,
+        diffuse: Optional[float] = None,
+        specular: Optional[float] = None,
+        specular_power: Optional[float] = None,
     ) -> np.ndarray:
         """Renders one frame, with the GIL released; returns (height, width, 4).
 
         * ``tf``: a TransferFunction, a preset name (over this volume's range), or
-          None for the CLI's default (ct-bone / ct-gray for CT-like data, mr-default / gray otherwise).
+          None for the CLI's default (bone / ct-gray for CT-like data, mr-ramp / gray otherwise).
         * ``size``: (width, height), each 1..16384.
+        * ``shading``, ``ambient``, ``diffuse``, ``specular``, ``specular_power``: None takes the
+          transfer function's (Slicer's presets carry shading and lighting), else on and
+          brickcast's lighting (0.25, 0.75, 0.3, 24); as the CLI's ``--shading --ambient …``.
         * ``mode``: "composite", "mip", "minip" or "average".
         * ``background``: RGB in [0, 1] (default black) under an opaque uint8 image: then
           ``image[..., :3]`` is exactly what ``brickcast render`` writes to PNG.

@@ -37,7 +37,7 @@ def main(argv=None):
     print(ct)
     renderer = brickcast.Renderer()  # keeps the bricks between the three renders
 
-    bone = renderer.render(ct, "ct-bone", brickcast.Camera(azimuth=30, elevation=10), size=size)
+    bone = renderer.render(ct, "bone", brickcast.Camera(azimuth=30, elevation=10), size=size)
     mip = renderer.render(ct, "ct-gray", size=size, mode="mip")
     lung_tf = brickcast.TransferFunction(
         colors=[(-1000, 0, 0, 0), (-850, 0.3, 0.5, 0.9), (0, 0.9, 0.7, 0.6), (1100, 1, 1, 1)],

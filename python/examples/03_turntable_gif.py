@@ -14,7 +14,7 @@ import imageio.v3 as iio
 import brickcast
 
 
-def turntable(volume, frames, size, tf="ct-bone", elevation=15.0):
+def turntable(volume, frames, size, tf="bone", elevation=15.0):
     renderer = brickcast.Renderer()
     cam = brickcast.Camera(elevation=elevation)
     for i in range(frames):

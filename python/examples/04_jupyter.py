@@ -26,7 +26,7 @@ renderer = brickcast.Renderer()
 size = (48, 48) if small else (400, 400)
 
 # %%
-img = show(renderer.render(vol, "ct-bone", brickcast.Camera(azimuth=30, elevation=15), size=size))
+img = show(renderer.render(vol, "bone", brickcast.Camera(azimuth=30, elevation=15), size=size))
 img  # noqa: B018 (a notebook cell's value is displayed)
 
 # %%
@@ -34,7 +34,7 @@ def interactive(volume, size=(400, 400)):
     """Azimuth/elevation sliders and a preset menu (needs ipywidgets)."""
     import ipywidgets as w
 
-    def draw(azimuth=0.0, elevation=15.0, preset="ct-bone"):
+    def draw(azimuth=0.0, elevation=15.0, preset="bone"):
         cam = brickcast.Camera(azimuth=azimuth, elevation=elevation)
         return show(renderer.render(volume, preset, cam, size=size))
 

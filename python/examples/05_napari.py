@@ -1,6 +1,6 @@
 """A napari image layer fed by brickcast renderings: drag on it to orbit the camera.
 
-    python 05_napari.py [VOLUME] [--preset ct-bone] [--size 512]
+    python 05_napari.py [VOLUME] [--preset bone] [--size 512]
 
 Possible, with one limit: napari's own 3D canvas draws its layers with its
 OpenGL renderer, so brickcast cannot plug into it as a 3D layer. What works
@@ -25,7 +25,7 @@ class OrbitFeeder:
 
     degrees_per_pixel = 0.5
 
-    def __init__(self, volume, tf="ct-bone", size=(512, 512)):
+    def __init__(self, volume, tf="bone", size=(512, 512)):
         self.volume, self.tf, self.size = volume, tf, size
         self.renderer = brickcast.Renderer()
         self.camera = brickcast.Camera(elevation=15)
@@ -63,7 +63,7 @@ def attach(viewer, feeder, name="brickcast"):
         from magicgui import magicgui
 
         @magicgui(preset={"choices": list(brickcast.presets())}, auto_call=True)
-        def transfer_function(preset: str = "ct-bone"):
+        def transfer_function(preset: str = "bone"):
             feeder.tf = preset
             refresh()
 
@@ -76,7 +76,7 @@ def attach(viewer, feeder, name="brickcast"):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("volume", nargs="?", type=Path)
-    ap.add_argument("--preset", default="ct-bone")
+    ap.add_argument("--preset", default="bone")
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--small", action="store_true", help="tiny phantom, hidden viewer, one simulated drag, then exit")
     ap.add_argument("--screenshot", type=Path, help="with --small: save a screenshot of the viewer window")

@@ -62,6 +62,20 @@ pub struct Renderer {
     counters: Mutex<Counters>,
 }
 
+/// `background=`: RGB in [0, 1], default black.
+fn background_rgb(background: Option<&Bound<'_, PyAny>>) -> PyResult<[f32; 3]> {
+    match background {
+        Some(b) if !b.is_none() => {
+            let c = vec3(b, "background")?;
+            if c.iter().any(|x| !(0.0..=1.0).contains(x)) {
+                return Err(PyValueError::new_err(format!("background components must be in [0, 1], got {c:?}")));
+            }
+            Ok(c.map(|x| x as f32))
+        }
+        _ => Ok([0.0; 3]),
+    }
+}
+
 fn brick_shape(obj: Option<&Bound<'_, PyAny>>) -> PyResult<[usize; 3]> {
     let Some(obj) = obj else { return Ok(BrickShape::DEFAULT.dims()) };
     if let Ok(n) = obj.extract::<usize>() {
@@ -76,8 +90,8 @@ fn brick_shape(obj: Option<&Bound<'_, PyAny>>) -> PyResult<[usize; 3]> {
 
 /// The transfer function the CLI would choose: `tf` as given, a preset by
 /// name over the volume's range, or (None) core's default for this volume
-/// and blend mode (`presets::default_for`: `ct-bone`/`ct-gray` for CT-like
-/// data, `mr-default`/`gray` otherwise).
+/// and blend mode (`presets::default_for`: `bone`/`ct-gray` for CT-like
+/// data, `mr-ramp`/`gray` otherwise).
 fn resolve_tf(tf: Option<&Bound<'_, PyAny>>, volume: &Volume, blend: BlendMode) -> PyResult<CoreTf> {
     let range = volume.inner.value_range();
     match tf {
@@ -214,9 +228,11 @@ impl Renderer {
     /// Renders one frame of `volume` with the GIL released; returns (height, width, 4).
     ///
     /// tf: a TransferFunction, a preset name (over this volume's value range), or
-    ///     None for the CLI's default (ct-bone / ct-gray for CT-like data, mr-default / gray otherwise).
+    ///     None for the CLI's default (bone / ct-gray for CT-like data, mr-ramp / gray otherwise).
     /// camera: a Camera (default: anterior view, head up).
     /// size: (width, height), each 1..16384. mode: composite, mip, minip or average.
+    /// shading, ambient, diffuse, specular, specular_power: None takes the transfer
+    ///     function's (Slicer's presets carry them), else on and brickcast's lighting.
     /// background: RGB in [0, 1] under an opaque uint8 image (default black): then
     ///     image[..., :3] is exactly what `brickcast render` writes to PNG.
     /// transparent=True: uint8 RGBA with the opacity as alpha (straight colour).
@@ -228,9 +244,9 @@ impl Renderer {
     ///     (skip_blocks, skip_octree, invisibility_cache, entry_points, gradient_cache); the
     ///     image is the same either way.
     /// Bad values raise ValueError, wrong argument types TypeError.
-    #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode="composite", shading=true, background=None,
-        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel=None),
-        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=True, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', ert=0.99, jitter=True, crop=None, clip=None, accel=None)")]
+    #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode="composite", shading=None, background=None,
+        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel=None, ambient=None, diffuse=None, specular=None, specular_power=None),
+        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=None, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', ert=0.99, jitter=True, crop=None, clip=None, accel=None, ambient=None, diffuse=None, specular=None, specular_power=None)")]
     fn render<'py>(
         &self,
         py: Python<'py>,
@@ -239,7 +255,7 @@ impl Renderer {
         camera: Option<PyRef<'py, Camera>>,
         size: (usize, usize),
         mode: &str,
-        shading: bool,
+        shading: Option<bool>,
         background: Option<&Bound<'py, PyAny>>,
         transparent: bool,
         dtype: &str,
@@ -250,21 +266,16 @@ impl Renderer {
         crop: Option<&Bound<'py, PyAny>>,
         clip: Option<&Bound<'py, PyAny>>,
         accel: Option<&Bound<'py, PyAny>>,
+        ambient: Option<f32>,
+        diffuse: Option<f32>,
+        specular: Option<f32>,
+        specular_power: Option<f32>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let accel = accel_options(py, accel)?;
         let blend: BlendMode = mode.parse().map_err(value_error)?;
         let tf = resolve_tf(tf, &volume, blend)?;
         let gradient = gradient.parse().map_err(value_error)?;
-        let bg = match background {
-            Some(b) if !b.is_none() => {
-                let c = vec3(b, "background")?;
-                if c.iter().any(|x| !(0.0..=1.0).contains(x)) {
-                    return Err(PyValueError::new_err(format!("background components must be in [0, 1], got {c:?}")));
-                }
-                c.map(|x| x as f32)
-            }
-            _ => [0.0; 3],
-        };
+        let bg = background_rgb(background)?;
         let output = match (dtype, transparent) {
             ("uint8", false) => Output::Opaque(bg),
             ("uint8", true) => Output::Transparent,
@@ -283,6 +294,12 @@ impl Renderer {
             blend,
             sample_distance,
             shading,
+            lighting: brickcast_core::transfer::LightingOptions {
+                ambient,
+                diffuse,
+                specular,
+                specular_power,
+            },
             gradient,
             ert,
             jitter,
@@ -290,7 +307,7 @@ impl Renderer {
             accel,
             view: camera.map(|c| c.view).unwrap_or_default(),
         }
-        .settings(&brickcast_core::render::VolumeInfo::of(&volume.inner))
+        .settings(&brickcast_core::render::VolumeInfo::of(&volume.inner), &tf)
         .map_err(value_error)?;
         let (vol, id) = (volume.inner.clone(), volume.id);
         drop(volume);

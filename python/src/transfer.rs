@@ -41,9 +41,9 @@ fn rows(obj: &Bound<'_, PyAny>, k: usize, what: &str) -> PyResult<Vec<Vec<f64>>>
     Ok(out)
 }
 
-/// The preset `name` over `value_range` (used by the range-relative `gray` and `mr-default`).
+/// The preset `name` over `value_range` (used by the range-relative `gray` and `mr-ramp`).
 pub fn preset_for(name: &str, value_range: Option<(f64, f64)>) -> PyResult<CoreTf> {
-    let relative = matches!(name, "gray" | "mr-default");
+    let relative = matches!(name, "gray" | "mr-ramp");
     let range = match value_range {
         Some(r) => r,
         None if relative => {
@@ -59,16 +59,79 @@ pub fn preset_for(name: &str, value_range: Option<(f64, f64)>) -> PyResult<CoreT
 #[pymethods]
 impl TransferFunction {
     #[new]
-    #[pyo3(signature = (colors, opacities, unit_distance=1.0))]
-    fn py_new(colors: &Bound<'_, PyAny>, opacities: &Bound<'_, PyAny>, unit_distance: f64) -> PyResult<Self> {
+    /// colors [(value, r, g, b)], opacities [(value, alpha)], unit_distance (mm over which
+    /// alpha holds); optional gradient_opacities [(magnitude in value units per mm, factor)]
+    /// (VTK's gradient opacity, multiplied into the opacity), shading (bool) and lighting
+    /// ({"ambient", "diffuse", "specular", "specular_power"}), used when render() leaves them open.
+    #[pyo3(signature = (colors, opacities, unit_distance=1.0, *, gradient_opacities=None, shading=None, lighting=None))]
+    fn py_new(
+        colors: &Bound<'_, PyAny>,
+        opacities: &Bound<'_, PyAny>,
+        unit_distance: f64,
+        gradient_opacities: Option<&Bound<'_, PyAny>>,
+        shading: Option<bool>,
+        lighting: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         let c = rows(colors, 4, "colors")?
             .into_iter()
             .map(|r| (r[0], [r[1] as f32, r[2] as f32, r[3] as f32]))
             .collect();
-        let o = rows(opacities, 2, "opacities")?.into_iter().map(|r| (r[0], r[1] as f32)).collect();
-        Ok(TransferFunction {
-            inner: CoreTf::new(c, o, unit_distance).map_err(value_error)?,
-        })
+        let pairs = |obj: &Bound<'_, PyAny>, what: &str| -> PyResult<Vec<(f64, f32)>> {
+            Ok(rows(obj, 2, what)?.into_iter().map(|r| (r[0], r[1] as f32)).collect())
+        };
+        let o = pairs(opacities, "opacities")?;
+        let g = gradient_opacities.map(|g| pairs(g, "gradient_opacities")).transpose()?.unwrap_or_default();
+        let lighting = lighting
+            .map(|l| {
+                let json = l.py().import("json")?.call_method1("dumps", (l,))?.extract::<String>()?;
+                serde_json::from_str::<brickcast_core::shading::Lighting>(&json).map_err(|e| value_error(format!("lighting: {e}")))
+            })
+            .transpose()?;
+        let inner = CoreTf::new(c, o, unit_distance)
+            .and_then(|t| t.with_gradient_opacity(g))
+            .and_then(|t| t.with_material(brickcast_core::transfer::Material { shading, lighting }))
+            .map_err(value_error)?;
+        Ok(TransferFunction { inner })
+    }
+
+    /// A Slicer volume property: a `.vp.json` document, a `.vp` file's text, or an MRML
+    /// document of presets (`name` picks one of several). Raises ValueError otherwise.
+    #[staticmethod]
+    #[pyo3(signature = (text, *, name=None, vp=false))]
+    fn from_slicer(text: &str, name: Option<&str>, vp: bool) -> PyResult<Self> {
+        let file = if vp { "file.vp" } else { "file" };
+        let inner = brickcast_core::transfer::slicer::parse_any(text, file, name).map_err(value_error)?;
+        Ok(TransferFunction { inner })
+    }
+
+    /// This transfer function as a Slicer `.vp.json` document.
+    #[pyo3(signature = (name="brickcast"))]
+    fn to_slicer_json(&self, name: &str) -> String {
+        brickcast_core::transfer::slicer::to_json(&self.inner, name)
+    }
+
+    /// [(gradient magnitude, factor), ...]; empty when there is none.
+    #[getter]
+    fn gradient_opacities(&self) -> Vec<(f64, f32)> {
+        self.inner.gradient_opacities().to_vec()
+    }
+
+    /// The shading this function asks for (None: the renderer's default, on).
+    #[getter]
+    fn shading(&self) -> Option<bool> {
+        self.inner.material().shading
+    }
+
+    /// The lighting this function asks for, as a dict, or None.
+    #[getter]
+    fn lighting<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(l) = self.inner.material().lighting else { return Ok(None) };
+        let d = PyDict::new(py);
+        d.set_item("ambient", l.ambient)?;
+        d.set_item("diffuse", l.diffuse)?;
+        d.set_item("specular", l.specular)?;
+        d.set_item("specular_power", l.specular_power)?;
+        Ok(Some(d))
     }
 
     /// A named preset (see `brickcast.presets()`).
@@ -130,8 +193,8 @@ impl TransferFunction {
 #[pyfunction]
 pub fn presets_dict(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
-    for p in presets::PRESETS {
-        d.set_item(p.name, p.description)?;
+    for p in presets::all() {
+        d.set_item(p.name, p.description.as_ref())?;
     }
     Ok(d)
 }

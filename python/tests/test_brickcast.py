@@ -102,7 +102,7 @@ def test_c_fortran_and_strided_arrays_give_the_same_volume(renderer):
     for a in (c, f, strided, reversed_view):
         v = ct_volume(a)
         np.testing.assert_array_equal(v.array, c)
-        images.append(renderer.render(v, "ct-bone", size=(40, 32)))
+        images.append(renderer.render(v, "bone", size=(40, 32)))
     for im in images[1:]:
         np.testing.assert_array_equal(im, images[0])
 
@@ -177,7 +177,7 @@ def test_volume_is_immutable():
 
 def test_presets_match_the_cli():
     names = list(brickcast.presets())
-    assert names[:2] == ["ct-bone", "ct-skin"] and "mr-default" in names
+    assert names[:2] == ["bone", "skin"] and "mr-ramp" in names
     for n in names:
         tf = brickcast.TransferFunction.preset(n, value_range=(0.0, 1000.0))
         assert tf.unit_distance > 0 and tf.colors and tf.opacities
@@ -235,10 +235,10 @@ def test_cli_identity_numpy_volume_with_geometry(tmp_path, renderer):
     a = ct_array()
     nrrd = tmp_path / "ct.nrrd"
     write_nrrd(nrrd, a, SPACING, ORIGIN, DIRECTION)
-    args = ["--size", "48x40", "--preset", "ct-skin", "--azimuth", "30", "--elevation", "-15", "--background", "0.1,0.2,0.3"]
+    args = ["--size", "48x40", "--preset", "skin", "--azimuth", "30", "--elevation", "-15", "--background", "0.1,0.2,0.3"]
     cli = _cli_png(tmp_path, nrrd, *args)
     cam = brickcast.Camera(azimuth=30, elevation=-15)
-    tf = brickcast.TransferFunction.preset("ct-skin")
+    tf = brickcast.TransferFunction.preset("skin")
     _assert_same(renderer.render(ct_volume(a), tf, cam, size=(48, 40), background=(0.1, 0.2, 0.3)), cli)
     # Fortran order, and the file through brickcast.load, give the same pixels.
     _assert_same(renderer.render(ct_volume(np.asfortranarray(a)), tf, cam, size=(48, 40), background=(0.1, 0.2, 0.3)), cli)
@@ -326,12 +326,12 @@ def test_cli_identity_float32_raw(tmp_path, renderer):
 
 def test_output_kinds(renderer):
     v = ct_volume()
-    f = renderer.render(v, "ct-bone", size=(30, 20), dtype="float32")
+    f = renderer.render(v, "bone", size=(30, 20), dtype="float32")
     assert f.dtype == np.float32 and f.shape == (20, 30, 4)
-    u = renderer.render(v, "ct-bone", size=(30, 20))
+    u = renderer.render(v, "bone", size=(30, 20))
     want = (np.clip(f[..., :3] + (1 - np.clip(f[..., 3:], 0, 1)) * 0.0, 0, 1) * 255 + 0.5).astype(np.uint8)
     np.testing.assert_array_equal(u[..., :3], want)
-    t = renderer.render(v, "ct-bone", size=(30, 20), transparent=True)
+    t = renderer.render(v, "bone", size=(30, 20), transparent=True)
     np.testing.assert_array_equal(t[..., 3], (np.clip(f[..., 3], 0, 1) * 255 + 0.5).astype(np.uint8))
     png = brickcast.encode_png(u)
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
@@ -352,19 +352,19 @@ def test_encode_png_round_trip(tmp_path):
 def test_same_volume_is_bricked_once():
     r = brickcast.Renderer()
     v = ct_volume()
-    a = r.render(v, "ct-bone", size=(24, 24))
-    r.render(v, "ct-skin", brickcast.Camera(azimuth=50), size=(24, 24))
-    r.render(v, brickcast.TransferFunction.preset("ct-soft-tissue"), size=(32, 16), mode="mip")
+    a = r.render(v, "bone", size=(24, 24))
+    r.render(v, "skin", brickcast.Camera(azimuth=50), size=(24, 24))
+    r.render(v, brickcast.TransferFunction.preset("soft-tissue"), size=(32, 16), mode="mip")
     s = r.stats()
     assert s["brickings"] == 1 and s["frames"] == 3 and s["layout_bytes"] >= v.nbytes
     # A changed transfer function and back: same pixels as the first frame.
-    np.testing.assert_array_equal(r.render(v, "ct-bone", size=(24, 24)), a)
+    np.testing.assert_array_equal(r.render(v, "bone", size=(24, 24)), a)
     w = ct_volume()  # equal contents, but a new object: new bricks
-    np.testing.assert_array_equal(r.render(w, "ct-bone", size=(24, 24)), a)
+    np.testing.assert_array_equal(r.render(w, "bone", size=(24, 24)), a)
     assert r.stats()["brickings"] == 2
     r.clear()
     assert r.stats()["layout_bytes"] == 0
-    np.testing.assert_array_equal(r.render(w, "ct-bone", size=(24, 24)), a)
+    np.testing.assert_array_equal(r.render(w, "bone", size=(24, 24)), a)
 
 
 @pytest.mark.parametrize("kw", [dict(threads=1, smt=1), dict(threads=2, smt=2), dict(layout="linear"), dict(brick=(8, 16, 4))])
@@ -380,8 +380,8 @@ def test_every_engine_gives_the_same_image(kw):
 def test_acceleration_switches_do_not_change_the_image(renderer, accel):
     v = ct_volume()
     cam = brickcast.Camera(azimuth=35, elevation=20)
-    want = renderer.render(v, "ct-bone", cam, size=(32, 28), accel="none")
-    np.testing.assert_array_equal(renderer.render(v, "ct-bone", cam, size=(32, 28), accel=accel), want)
+    want = renderer.render(v, "bone", cam, size=(32, 28), accel="none")
+    np.testing.assert_array_equal(renderer.render(v, "bone", cam, size=(32, 28), accel=accel), want)
 
 
 # --- errors -------------------------------------------------------------------------------------------
@@ -458,7 +458,7 @@ def test_bad_constructor_arguments():
     with pytest.raises(ValueError, match="unknown preset"):
         brickcast.TransferFunction.preset("ct-bones")
     with pytest.raises(ValueError, match="value range"):
-        brickcast.TransferFunction.preset("mr-default")
+        brickcast.TransferFunction.preset("mr-ramp")
     with pytest.raises(ValueError, match="alpha"):
         brickcast.TransferFunction(colors=[(0, 1, 1, 1)], opacities=[(0, 1.5)])
     with pytest.raises(ValueError, match="4 numbers"):
@@ -541,8 +541,8 @@ def test_no_leak_over_100_renders():
         r.render(v, size=(64, 64))
     before = rss_mib()
     for i in range(100):
-        r.render(v, "ct-bone", brickcast.Camera(azimuth=i), size=(64, 64))
-        brickcast.TransferFunction.preset("ct-skin")
+        r.render(v, "bone", brickcast.Camera(azimuth=i), size=(64, 64))
+        brickcast.TransferFunction.preset("skin")
     grown = rss_mib() - before
     assert grown < 4.0, f"RSS grew {grown:.1f} MiB over 100 renders"
 

@@ -57,8 +57,8 @@ def test_simpleitk_geometry_carries_over(tmp_path):
         assert w.spacing == pytest.approx(SPACING, abs=1e-5) and w.origin == pytest.approx(ORIGIN, abs=1e-4), ext
         np.testing.assert_allclose(w.direction, DIRECTION, atol=1e-5, err_msg=ext)
         if ext == ".nrrd":
-            a = brickcast.render(v, "ct-bone", brickcast.Camera(azimuth=25), size=(32, 32))
-            b = brickcast.render(w, "ct-bone", brickcast.Camera(azimuth=25), size=(32, 32))
+            a = brickcast.render(v, "bone", brickcast.Camera(azimuth=25), size=(32, 32))
+            b = brickcast.render(w, "bone", brickcast.Camera(azimuth=25), size=(32, 32))
             np.testing.assert_array_equal(a, b)
 
 

@@ -186,7 +186,7 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
 
     await t.test("choosing presets changes the image", async () => {
       let prev = await snapshot(page);
-      for (const name of ["ct-skin", "ct-bone"]) {
+      for (const name of ["skin", "bone"]) {
         const t0 = await now(page);
         await page.selectOption("#preset", name);
         await fullFrameAfter(page, t0);
@@ -200,8 +200,8 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
     await t.test("moving an opacity point changes the image, and the full-quality frame follows fast", async () => {
       const info = await page.evaluate(() => fetch("/api/info").then((r) => r.json()));
       const presets = await page.evaluate(() => fetch("/api/presets").then((r) => r.json()));
-      const bone = presets.find((p) => p.name === "ct-bone").tf;
-      // The point of ct-bone at 300 HU (α 0.35): where the editor draws it (editor.ts geometry).
+      const bone = presets.find((p) => p.name === "bone").tf;
+      // The point of bone at 300 HU (α 0.35): where the editor draws it (editor.ts geometry).
       const [v, a] = bone.opacities.find((o) => o[0] === 300);
       const box = await page.locator(".tf-canvas").boundingBox();
       const { lo, hi } = info.histogram;
@@ -240,7 +240,7 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
 
     await t.test("MIP switches a preset to the grey ramp, composite switches back", async () => {
       let t0 = await now(page);
-      await page.selectOption("#preset", "ct-bone");
+      await page.selectOption("#preset", "bone");
       await fullFrameAfter(page, t0);
       const bone = await snapshot(page);
       t0 = await now(page);
@@ -253,7 +253,7 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
       t0 = await now(page);
       await page.selectOption("#blend", "composite");
       await fullFrameAfter(page, t0);
-      assert.equal(await page.inputValue("#preset"), "ct-bone");
+      assert.equal(await page.inputValue("#preset"), "bone");
     });
 
     await t.test("crop slider and clip plane cut the volume", async () => {

@@ -20,6 +20,8 @@ pub enum Command {
     Info(InfoArgs),
     /// Write the procedural CT phantom to a NRRD file.
     Phantom(PhantomArgs),
+    /// List the transfer-function presets (brickcast's and 3D Slicer's), or export one.
+    Presets(PresetsArgs),
     /// Render an orbit of frames and report timings (accepts every `render` option).
     Bench(BenchArgs),
     /// Interactive viewer in the browser: serves the volume on http://127.0.0.1:8432/.
@@ -130,11 +132,11 @@ pub struct ViewArgs {
     /// Image size, each side up to 16384 (the viewer allows 4096: it renders for several clients at once).
     #[arg(long, value_name = "WxH", default_value = "512x512", value_parser = parse_size)]
     pub size: (usize, usize),
-    /// Transfer-function preset: ct-bone, ct-skin, ct-vessels, ct-soft-tissue, ct-lung, mr-default.
-    #[arg(long, value_name = "NAME", conflicts_with = "tf")]
+    /// Transfer-function preset, any case: brickcast's (bone, skin, vessels, soft-tissue, lung, ct-gray, gray, mr-ramp) or 3D Slicer's 25 (CT-AAA, CT-Bone, CT-Cardiac3, MR-Default, …); `brickcast presets` lists them. With an MRML --tf file: which of its volume properties.
+    #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
-    /// Transfer function from a JSON file: `{"colors": [[v,r,g,b],...], "opacities": [[v,a],...], "unit_distance": 1.0}`.
-    #[arg(long, value_name = "FILE.json")]
+    /// Transfer function from a file: brickcast's JSON (`{"colors": [[v,r,g,b],...], "opacities": [[v,a],...]}`, optionally `gradient_opacities`, `shading`, `lighting`), a Slicer `.vp.json` or `.vp`, or an MRML file of Slicer presets (`presets.xml`; pick one with --preset).
+    #[arg(long, value_name = "FILE")]
     pub tf: Option<PathBuf>,
     /// How samples combine along a ray.
     #[arg(long, value_enum, default_value_t = ModeArg::Composite)]
@@ -156,8 +158,21 @@ pub struct ViewArgs {
     /// Distance between samples along a ray, mm (default: half the smallest voxel spacing).
     #[arg(long, value_name = "MM", allow_hyphen_values = true)]
     pub sample_distance: Option<f64>,
-    #[arg(long, value_enum, default_value_t = OnOff::On)]
-    pub shading: OnOff,
+    /// Gradient shading (default: as the transfer function says, e.g. off for Slicer's CT-Soft-Tissue; else on).
+    #[arg(long, value_enum)]
+    pub shading: Option<OnOff>,
+    /// Ambient lighting coefficient (default: the transfer function's, else 0.25).
+    #[arg(long, value_name = "K")]
+    pub ambient: Option<f32>,
+    /// Diffuse lighting coefficient (default: the transfer function's, else 0.75).
+    #[arg(long, value_name = "K")]
+    pub diffuse: Option<f32>,
+    /// Specular lighting coefficient (default: the transfer function's, else 0.3).
+    #[arg(long, value_name = "K")]
+    pub specular: Option<f32>,
+    /// Specular power (default: the transfer function's, else 24).
+    #[arg(long, value_name = "P")]
+    pub specular_power: Option<f32>,
     /// Per-pixel jitter of the sample positions (against wood-grain rings).
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     pub jitter: OnOff,
@@ -292,6 +307,19 @@ pub struct ViewerArgs {
     /// JPEG quality of the streamed frames (stills are PNG).
     #[arg(long, value_name = "1-100", default_value_t = 85, value_parser = clap::value_parser!(u8).range(1..=100))]
     pub jpeg_quality: u8,
+}
+
+#[derive(Args, Debug)]
+pub struct PresetsArgs {
+    /// Print them as JSON: name, origin, description and the transfer function (with shading and lighting).
+    #[arg(long)]
+    pub json: bool,
+    /// Write this preset as a transfer-function file instead (`--tf` reads it back): brickcast JSON, or Slicer `.vp.json` when OUTPUT ends in .vp.json.
+    #[arg(long, value_name = "NAME", requires = "output")]
+    pub export: Option<String>,
+    /// Output file of --export.
+    #[arg(short, long, value_name = "FILE")]
+    pub output: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]

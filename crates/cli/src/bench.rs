@@ -65,7 +65,7 @@ fn prepare(a: &BenchArgs) -> Result<Prepared> {
     let t_load = Instant::now();
     let (volume, src) = load_input(&a.input)?;
     let tf = transfer_function(&a.view, &volume, &src)?;
-    let base = settings(&a.view, &volume)?;
+    let base = settings(&a.view, &volume, &tf)?;
     let info = VolumeInfo::of(&volume);
     let volume_mib = volume.size_bytes() as f64 / (1 << 20) as f64;
     let load_s = t_load.elapsed().as_secs_f64();

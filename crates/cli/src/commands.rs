@@ -15,6 +15,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(a) => render(a),
         Command::Info(a) => info(a),
         Command::Phantom(a) => write_phantom(a),
+        Command::Presets(a) => list_presets(a),
         Command::Bench(a) => crate::bench::bench(a),
         Command::View(a) => view(a),
     }
@@ -25,7 +26,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
     let (volume, src) = load_input(&a.input)?;
     let tf = transfer_function(&a.view, &volume, &src)?;
-    let settings = settings(&a.view, &volume)?;
+    let settings = settings(&a.view, &volume, &tf)?;
     let load_s = t0.elapsed().as_secs_f64();
     if let Some((x, y)) = a.debug_pixel {
         debug_pixel(&volume, &tf, &settings, &a.view, x, y)?;
@@ -232,4 +233,46 @@ fn view_access(a: &ViewerArgs) -> Result<brickcast_server::Access> {
         None if a.host.is_loopback() => Access::Open,
         None => Access::Token(Token::generate()?),
     })
+}
+
+/// `brickcast presets`: one line per preset (name, origin, description),
+/// or JSON with each transfer function, or `--export NAME -o FILE`.
+fn list_presets(a: PresetsArgs) -> Result<()> {
+    use brickcast_core::transfer::{presets, slicer, TransferJson};
+    // The range-relative presets (gray, mr-ramp) are shown over 0..1000.
+    let range = (0.0, 1000.0);
+    if let (Some(name), Some(out)) = (&a.export, &a.output) {
+        let tf = presets::preset(name, range)?;
+        let lower = out.to_string_lossy().to_ascii_lowercase();
+        let text = if lower.ends_with(".vp.json") {
+            slicer::to_json(&tf, name)
+        } else {
+            tf.to_json()
+        };
+        brickcast_io::atomic::write_atomic(out, |w| std::io::Write::write_all(w, text.as_bytes()))
+            .with_context(|| format!("{}", out.display()))?;
+        eprintln!("wrote {} ({name})", out.display());
+        return Ok(());
+    }
+    let all = presets::all();
+    if a.json {
+        let list: Vec<serde_json::Value> = all
+            .iter()
+            .map(|p| {
+                let tf = presets::preset(p.name, range).expect("listed presets build");
+                serde_json::json!({"name": p.name, "origin": p.origin, "description": p.description, "tf": TransferJson::of(&tf)})
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&list)?);
+        return Ok(());
+    }
+    let width = all.iter().map(|p| p.name.len()).max().unwrap_or(0);
+    for p in &all {
+        let origin = match p.origin {
+            presets::Origin::Brickcast => "brickcast",
+            presets::Origin::Slicer => "slicer",
+        };
+        println!("{:width$}  {origin:9}  {}", p.name, p.description);
+    }
+    Ok(())
 }

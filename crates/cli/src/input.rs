@@ -10,7 +10,7 @@ use brickcast_core::render::VolumeInfo;
 use brickcast_core::settings::{AccelBase, AccelOptions, RenderOptions};
 use brickcast_core::shading::GradientEstimator;
 use brickcast_core::skip::GradientCache;
-use brickcast_core::transfer::presets;
+use brickcast_core::transfer::{presets, slicer};
 use brickcast_core::{
     BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, RendererOptions, TransferFunction, Traversal,
     ViewSettings, Volume,
@@ -80,12 +80,15 @@ fn raw_options(a: &InputArgs) -> Result<Option<RawOptions>> {
     })
 }
 
-/// The transfer function the flags ask for: `--tf`, `--preset`, or core's
-/// default for this volume and blend mode ([`presets::default_for`]).
+/// The transfer function the flags ask for: `--tf` (any format
+/// [`slicer::parse_any`] reads; `--preset` picks from an MRML file),
+/// `--preset`, or core's default for this volume and blend mode
+/// ([`presets::default_for`]).
 pub fn transfer_function(v: &ViewArgs, volume: &Volume, info: &SourceInfo) -> Result<TransferFunction> {
     if let Some(path) = &v.tf {
         let text = brickcast_io::text::read_text_capped(path, brickcast_io::text::MAX_TF_BYTES)?;
-        return TransferFunction::from_json(&text).with_context(|| format!("{}", path.display()));
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        return slicer::parse_any(&text, &name, v.preset.as_deref()).with_context(|| format!("{}", path.display()));
     }
     let range = volume.value_range();
     let name = match &v.preset {
@@ -111,7 +114,13 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
         size: [v.size.0, v.size.1],
         blend: blend(v.mode),
         sample_distance: v.sample_distance,
-        shading: v.shading == OnOff::On,
+        shading: on(v.shading),
+        lighting: brickcast_core::transfer::LightingOptions {
+            ambient: v.ambient,
+            diffuse: v.diffuse,
+            specular: v.specular,
+            specular_power: v.specular_power,
+        },
         gradient: match v.gradient {
             GradientArg::Central => GradientEstimator::CentralDifference,
             GradientArg::Sobel => GradientEstimator::Sobel26,
@@ -152,9 +161,10 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
     }
 }
 
-/// The render settings the flags ask for, checked against the volume.
-pub fn settings(v: &ViewArgs, volume: &Volume) -> Result<RenderSettings> {
-    Ok(render_options(v).settings(&VolumeInfo::of(volume))?)
+/// The render settings the flags ask for with `tf` (whose material fills
+/// in what the flags leave open), checked against the volume.
+pub fn settings(v: &ViewArgs, volume: &Volume, tf: &TransferFunction) -> Result<RenderSettings> {
+    Ok(render_options(v).settings(&VolumeInfo::of(volume), tf)?)
 }
 
 /// The fast renderer the flags ask for.

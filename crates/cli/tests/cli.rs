@@ -206,7 +206,7 @@ fn bad_flags_are_clear_errors() {
         &["zoom"],
     );
     assert_clean_error(
-        &brickcast(&["render", "--preset", "ct-bones", "-o", o, "--phantom-size", "8,8,8"]),
+        &brickcast(&["render", "--preset", "ct-bonez", "-o", o, "--phantom-size", "8,8,8"]),
         &["unknown preset"],
     );
     assert_clean_error(
@@ -683,4 +683,58 @@ fn brick_too_large_for_a_block_gradient_cache_renders_the_same_image() {
         assert!(o.status.success(), "{}", stderr(&o));
     }
     assert_eq!(std::fs::read(big).unwrap(), std::fs::read(small).unwrap());
+}
+
+#[test]
+fn slicer_presets_are_listed_exported_and_read_back() {
+    let list = brickcast(&["presets"]);
+    assert!(list.status.success(), "{}", stderr(&list));
+    let text = String::from_utf8_lossy(&list.stdout);
+    assert_eq!(text.lines().count(), 8 + 25, "{text}");
+    assert!(text.contains("CT-Coronary-Arteries-3") && text.lines().any(|l| l.starts_with("bone ")));
+    let json = brickcast(&["presets", "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    assert_eq!(v.as_array().unwrap().len(), 33);
+    // Export Slicer's CT-Bone as .vp.json; rendering it through --tf gives
+    // the very image of --preset (any case), shading and lighting included.
+    let vp = tmp("bone.vp.json");
+    let e = brickcast(&["presets", "--export", "ct-bone", "-o", vp.to_str().unwrap()]);
+    assert!(e.status.success(), "{}", stderr(&e));
+    let render = |extra: &[&str], name: &str| {
+        let out = tmp(name);
+        let mut args = vec![
+            "render",
+            "-o",
+            out.to_str().unwrap(),
+            "--phantom-size",
+            "48,48,48",
+            "--size",
+            "64x64",
+        ];
+        args.extend_from_slice(extra);
+        let o = brickcast(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out).unwrap()
+    };
+    let by_name = render(&["--preset", "CT-BONE"], "by-name.png");
+    assert_eq!(render(&["--tf", vp.to_str().unwrap()], "by-file.png"), by_name);
+    assert_ne!(render(&["--preset", "CT-Bone", "--shading", "off"], "flat.png"), by_name);
+    assert_ne!(render(&["--preset", "CT-Bone", "--specular", "1"], "shiny.png"), by_name);
+    // An MRML file of several presets needs --preset to pick one.
+    let xml = tmp("presets.xml");
+    std::fs::write(&xml, include_str!("../../core/presets/slicer-presets.xml")).unwrap();
+    assert_clean_error(
+        &brickcast(&["render", "--tf", xml.to_str().unwrap(), "-o", "x.png"]),
+        &["pick one with --preset"],
+    );
+    assert_eq!(
+        render(&["--tf", xml.to_str().unwrap(), "--preset", "CT-Bone"], "from-xml.png"),
+        by_name
+    );
+    let bad = tmp("bad.vp");
+    std::fs::write(&bad, "1\n1\n0.9\n0.1\n0.2\n10\n6 0 0 100 1\n4 0 1 255 1\n8 0 0 0 0 100 1 1 1\n").unwrap();
+    assert_clean_error(
+        &brickcast(&["render", "--tf", bad.to_str().unwrap(), "-o", "x.png"]),
+        &["bad.vp", "count says 6"],
+    );
 }

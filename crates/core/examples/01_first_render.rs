@@ -21,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         volume.geometry().spacing
     );
 
-    let tf = presets::preset("ct-bone", volume.value_range())?;
+    let tf = presets::preset("bone", volume.value_range())?;
     let settings = RenderSettings {
         width: 160,
         height: 160,

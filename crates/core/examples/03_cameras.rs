@@ -14,7 +14,7 @@ use brickcast_core::{phantom::phantom, BrickShape, LayoutChoice, Projection, Ren
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let volume = phantom([80, 80, 80])?;
-    let tf = presets::preset("ct-skin", volume.value_range())?;
+    let tf = presets::preset("skin", volume.value_range())?;
     let renderer = Renderer::new(&volume, LayoutChoice::Bricked(BrickShape::DEFAULT));
     let views = [
         ("anterior", ViewSettings::default()),

@@ -17,7 +17,7 @@ use brickcast_core::{phantom::phantom, BrickShape, LayoutChoice, Parallelism, Re
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let volume = phantom([96, 96, 96])?;
-    let tf = presets::preset("ct-bone", volume.value_range())?;
+    let tf = presets::preset("bone", volume.value_range())?;
     let par = Parallelism::detect();
     println!("{} cores x {} threads per core", par.cores(), par.smt());
     let options = RendererOptions {

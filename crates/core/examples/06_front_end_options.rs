@@ -29,7 +29,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         },
         ..Default::default()
     };
-    let settings = options.settings(&info)?;
+    // The transfer function's material (shading, lighting) fills in what the options leave open.
+    let tf = presets::preset("bone", volume.value_range())?;
+    let settings = options.settings(&info, &tf)?;
     println!("blend {:?}, gradient {:?}", settings.blend, settings.gradient);
     println!("accel {:?}", settings.accel);
     println!(
@@ -50,7 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ert: 1.5,
         ..Default::default()
     };
-    match bad.settings(&info) {
+    match bad.settings(&info, &tf) {
         Err(SettingsError::Render(RenderError::BadErt(t))) => println!("ert {t}: rejected before any rendering"),
         other => println!("unexpected: {other:?}"),
     }

@@ -7,7 +7,7 @@
 //! ```
 //! use brickcast_core::{phantom::phantom, transfer::presets, RenderSettings, Renderer, LayoutChoice, BrickShape};
 //! let volume = phantom([48, 48, 48]).unwrap();
-//! let tf = presets::preset("ct-bone", volume.value_range()).unwrap();
+//! let tf = presets::preset("bone", volume.value_range()).unwrap();
 //! let settings = RenderSettings { width: 32, height: 32, ..Default::default() };
 //! let renderer = Renderer::new(&volume, LayoutChoice::Bricked(BrickShape::DEFAULT));
 //! let image = renderer.render(&tf, &settings).unwrap();

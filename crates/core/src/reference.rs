@@ -11,9 +11,11 @@
 //! 2. trilinear resampling of the eight voxels of the sample's cell;
 //! 3. classification by the baked transfer function (opacity corrected for
 //!    `Δs`);
-//! 4. for visible samples, shading: gradients at the cell's eight grid points
+//! 4. for visible samples, gradients at the cell's eight grid points
 //!    (central differences or the 26-neighbour Sobel operator), interpolated
-//!    trilinearly, Blinn–Phong with a headlight;
+//!    trilinearly, for the gradient opacity (the opacity times a function of
+//!    the gradient magnitude, [`crate::transfer::gradient_opacity`]) and
+//!    shading (Blinn–Phong with a headlight), [`Frame::light`];
 //! 5. front-to-back compositing with early ray termination (or MIP / MinIP /
 //!    average).
 
@@ -22,7 +24,6 @@ use crate::interpolate::{trilinear, trilinear3, widen};
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::shading::gradient::gradient;
-use crate::shading::lighting::shade;
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
 use rayon::prelude::*;
@@ -76,20 +77,12 @@ pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut de
         if frame.blend == BlendMode::Composite {
             rgba = frame.table.classify(value);
             if rgba[3] > 0.0 {
-                if frame.shading {
+                if frame.needs_gradients() {
                     let grads: [[f32; 3]; 8] = std::array::from_fn(|n| {
                         let nbh = neighbourhood(volume, i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1));
                         gradient(&nbh, frame.gradient)
                     });
-                    let g = trilinear3(&grads, f);
-                    let c = shade(
-                        [rgba[0], rgba[1], rgba[2]],
-                        g,
-                        &frame.rays.normal_from_gradient,
-                        ray.to_eye,
-                        &frame.lighting,
-                    );
-                    rgba = [c[0], c[1], c[2], rgba[3]];
+                    rgba = frame.light(rgba, trilinear3(&grads, f), ray.to_eye);
                 }
                 composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
             }

@@ -10,8 +10,11 @@ use crate::composite::BlendMode;
 use crate::math::Point3;
 use crate::memory::{self, OutOfMemory};
 use crate::ray::{Clipping, RayGenerator, VoxelBox};
+use crate::shading::gradient::world_gradient;
+use crate::shading::lighting::shade;
 use crate::shading::{GradientEstimator, Lighting};
 use crate::skip::AccelSettings;
+use crate::transfer::gradient_opacity::GradientOpacityTable;
 use crate::transfer::{ClassificationTable, TransferFunction};
 use crate::volume::{Geometry, ValueMapping, Volume};
 
@@ -173,6 +176,8 @@ pub struct Frame {
     pub shading: bool,
     pub gradient: GradientEstimator,
     pub lighting: Lighting,
+    /// The transfer function's gradient opacity, when it lowers any opacity.
+    pub gradient_opacity: Option<GradientOpacityTable>,
     pub ert_threshold: f32,
     pub sample_distance_mm: f64,
     pub accel: AccelSettings,
@@ -202,10 +207,37 @@ impl Frame {
             shading: settings.shading,
             gradient: settings.gradient,
             lighting: settings.lighting,
+            gradient_opacity: GradientOpacityTable::new(tf, info.mapping),
             ert_threshold: settings.ert_threshold,
             sample_distance_mm: dist,
             accel: settings.accel,
         })
+    }
+}
+
+impl Frame {
+    /// Whether visible composite samples need their gradient: for shading
+    /// or for the gradient opacity.
+    #[inline(always)]
+    pub fn needs_gradients(&self) -> bool {
+        self.shading || self.gradient_opacity.is_some()
+    }
+
+    /// A visible sample's colour and opacity after the gradient opacity and
+    /// shading, from its classified `rgba` and interpolated voxel-space
+    /// gradient `g` (every scalar renderer calls this; the lanes repeat its
+    /// operations in the same order).
+    #[inline(always)]
+    pub fn light(&self, rgba: [f32; 4], g: [f32; 3], to_eye: [f32; 3]) -> [f32; 4] {
+        let mut a = rgba[3];
+        if let Some(go) = &self.gradient_opacity {
+            a *= go.factor(world_gradient(&self.rays.normal_from_gradient, g).1);
+        }
+        let mut rgb = [rgba[0], rgba[1], rgba[2]];
+        if self.shading {
+            rgb = shade(rgb, g, &self.rays.normal_from_gradient, to_eye, &self.lighting);
+        }
+        [rgb[0], rgb[1], rgb[2], a]
     }
 }
 

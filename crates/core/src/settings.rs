@@ -18,6 +18,7 @@ use crate::ray::Clipping;
 use crate::render::{RenderError, RenderSettings, VolumeInfo};
 use crate::shading::GradientEstimator;
 use crate::skip::{AccelSettings, GradientCache};
+use crate::transfer::{LightingOptions, TransferFunction};
 
 /// Everything a front end lets a user set about one frame.
 ///
@@ -31,7 +32,11 @@ pub struct RenderOptions {
     pub blend: BlendMode,
     /// Millimetres between samples; `None`: half the smallest voxel spacing.
     pub sample_distance: Option<f64>,
-    pub shading: bool,
+    /// `None`: as the transfer function asks ([`crate::transfer::Material`]), else on.
+    pub shading: Option<bool>,
+    /// Lighting coefficients the user set; the others come from the
+    /// transfer function's material, else [`crate::shading::Lighting::default`].
+    pub lighting: LightingOptions,
     pub gradient: GradientEstimator,
     /// Early ray termination threshold in (0, 1]; 1 is off.
     pub ert: f32,
@@ -48,7 +53,8 @@ impl Default for RenderOptions {
             size: [s.width, s.height],
             blend: s.blend,
             sample_distance: s.sample_distance,
-            shading: s.shading,
+            shading: None,
+            lighting: LightingOptions::default(),
             gradient: s.gradient,
             ert: s.ert_threshold,
             jitter: s.jitter,
@@ -69,30 +75,32 @@ pub enum SettingsError {
 }
 
 impl RenderOptions {
-    /// The settings these options ask for, unchecked: for a caller that
-    /// adjusts them further (the viewer's interactive frames) and validates
-    /// the result itself.
-    pub fn to_settings(&self) -> RenderSettings {
+    /// The settings these options ask for with transfer function `tf`
+    /// (whose material fills in shading and lighting the user left open),
+    /// unchecked: for a caller that adjusts them further (the viewer's
+    /// interactive frames) and validates the result itself.
+    pub fn to_settings(&self, tf: &TransferFunction) -> RenderSettings {
+        let (shading, lighting) = tf.material().resolve(self.shading, &self.lighting);
         RenderSettings {
             width: self.size[0],
             height: self.size[1],
             blend: self.blend,
             sample_distance: self.sample_distance,
-            shading: self.shading,
+            shading,
+            lighting,
             gradient: self.gradient,
             ert_threshold: self.ert,
             jitter: self.jitter,
             clipping: self.clipping,
             accel: self.accel.settings(),
             view: self.view,
-            ..Default::default()
         }
     }
 
-    /// The settings these options ask for, validated against the volume
-    /// they will render ([`RenderSettings::validate`]).
-    pub fn settings(&self, info: &VolumeInfo) -> Result<RenderSettings, SettingsError> {
-        let s = self.to_settings();
+    /// The settings these options ask for with `tf`, validated against the
+    /// volume they will render ([`RenderSettings::validate`]).
+    pub fn settings(&self, info: &VolumeInfo, tf: &TransferFunction) -> Result<RenderSettings, SettingsError> {
+        let s = self.to_settings(tf);
         s.validate(info)?;
         Ok(s)
     }
@@ -210,7 +218,28 @@ mod tests {
     #[test]
     fn default_options_are_default_settings() {
         let info = VolumeInfo::of(&phantom([8, 8, 8]).unwrap());
-        assert_eq!(RenderOptions::default().settings(&info).unwrap(), RenderSettings::default());
+        let tf = crate::transfer::presets::preset("bone", (-1000.0, 1000.0)).unwrap();
+        assert_eq!(RenderOptions::default().settings(&info, &tf).unwrap(), RenderSettings::default());
+    }
+
+    #[test]
+    fn the_user_overrides_the_transfer_functions_material_coefficient_by_coefficient() {
+        let info = VolumeInfo::of(&phantom([8, 8, 8]).unwrap());
+        let slicer = crate::transfer::presets::preset("CT-Soft-Tissue", (-1000.0, 1000.0)).unwrap();
+        let s = RenderOptions::default().settings(&info, &slicer).unwrap();
+        assert!(!s.shading, "Slicer's CT-Soft-Tissue is unshaded");
+        assert_eq!((s.lighting.ambient, s.lighting.diffuse, s.lighting.specular), (0.2, 1.0, 0.0));
+        let o = RenderOptions {
+            shading: Some(true),
+            lighting: LightingOptions {
+                specular: Some(0.5),
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let s = o.settings(&info, &slicer).unwrap();
+        assert!(s.shading);
+        assert_eq!((s.lighting.ambient, s.lighting.specular), (0.2, 0.5));
     }
 
     #[test]
@@ -252,6 +281,7 @@ mod tests {
             ert: 0.0,
             ..Default::default()
         };
-        assert_eq!(o.settings(&info), Err(SettingsError::Render(RenderError::BadErt(0.0))));
+        let tf = crate::transfer::presets::preset("bone", (-1000.0, 1000.0)).unwrap();
+        assert_eq!(o.settings(&info, &tf), Err(SettingsError::Render(RenderError::BadErt(0.0))));
     }
 }

@@ -238,7 +238,7 @@ fn transfer_function_change_resets_the_caches() {
     assert_eq!(r.render(&b, &s).unwrap(), reference::render(&v, &b, &s).unwrap());
 }
 
-/// Skipping really skips: with `ct-bone`-like windows on mostly-air data,
+/// Skipping really skips: with `bone`-like windows on mostly-air data,
 /// `--accel all` processes far fewer samples than `--accel none`.
 #[test]
 fn skipping_reduces_the_samples_processed() {

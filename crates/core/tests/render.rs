@@ -58,6 +58,20 @@ fn random_tf(seed: u64) -> TransferFunction {
     TransferFunction::new(colors, opacities, 0.5 + 2.0 * next() as f64).unwrap()
 }
 
+/// `tf` with a random gradient opacity: a factor ramp over random
+/// magnitudes in 0–400 HU/mm (the random volumes reach a few hundred).
+fn with_random_gradient_opacity(tf: TransferFunction, seed: u64) -> TransferFunction {
+    let mut s = seed ^ 0x5eed;
+    let mut next = move || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 33) as f32 / (1u64 << 31) as f32
+    };
+    let mut m: Vec<f64> = (0..3).map(|_| 400.0 * next() as f64).collect();
+    m.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let points = vec![(m[0], next() * 0.5), (m[1], next()), (m[2], 1.0)];
+    tf.with_gradient_opacity(points).unwrap()
+}
+
 proptest! {
     #![proptest_config(ProptestConfig { cases: 24, .. ProptestConfig::default() })]
 
@@ -78,9 +92,13 @@ proptest! {
         spacing in prop::array::uniform3(0.5f64..2.5),
         power in prop::sample::select(vec![24.0f32, 10.0, 0.0, 1.0, 7.5, 128.0, 200.0]),
         isa in prop::sample::select(brickcast_core::simd::Isa::available()),
+        gradient_opacity in any::<bool>(),
     ) {
         let volume = random_volume(dims, seed, spacing);
-        let tf = random_tf(seed ^ 0xabcdef);
+        let mut tf = random_tf(seed ^ 0xabcdef);
+        if gradient_opacity {
+            tf = with_random_gradient_opacity(tf, seed);
+        }
         let settings = RenderSettings {
             width: 24, height: 20,
             blend: [BlendMode::Composite, BlendMode::Mip, BlendMode::MinIp, BlendMode::Average][mode],
@@ -158,6 +176,42 @@ fn homogeneous_cube_composites_to_beer_lambert() {
         }
     }
     assert!(checked_continuous >= 2, "the continuous comparison ran {checked_continuous} times");
+}
+
+/// Gradient opacity reads the world-space gradient in HU per mm: a ramp of
+/// 10 HU per voxel is 5 HU/mm at 2 mm spacing and 2.5 HU/mm at 4 mm, so a
+/// factor that is 0 below 4 HU/mm and 1 above 4.5 keeps the first and
+/// hides the second; a homogeneous volume (zero gradient) disappears.
+#[test]
+fn gradient_opacity_follows_the_gradient_magnitude_in_hu_per_mm() {
+    let dims = [24, 24, 24];
+    let ramp: Vec<i16> = (0..dims[0] * dims[1] * dims[2]).map(|n| (10 * (n % dims[0])) as i16).collect();
+    let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.3)], 1.0)
+        .unwrap()
+        .with_gradient_opacity(vec![(4.0, 0.0), (4.5, 1.0)])
+        .unwrap();
+    let s = RenderSettings {
+        width: 8,
+        height: 8,
+        shading: false,
+        jitter: false,
+        ..Default::default()
+    };
+    let alpha = |v: &Volume| {
+        let want = reference::render(v, &tf, &s).unwrap();
+        let fast = Renderer::new(v, LayoutChoice::Bricked(BrickShape::DEFAULT))
+            .render(&tf, &s)
+            .unwrap();
+        assert_eq!(fast, want);
+        want.pixels[4 * 8 + 4][3]
+    };
+    let at = |spacing: f64| Volume::from_i16(dims, &ramp, geometry([spacing; 3])).unwrap();
+    assert!(alpha(&at(2.0)) > 0.5, "5 HU/mm is kept");
+    assert_eq!(alpha(&at(4.0)), 0.0, "2.5 HU/mm is hidden");
+    assert_eq!(alpha(&homogeneous(dims, 100, [1.0; 3])), 0.0, "no gradient, no opacity");
+    // Without the gradient opacity the same homogeneous volume is seen.
+    let plain = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.3)], 1.0).unwrap();
+    assert!(reference::render(&homogeneous(dims, 100, [1.0; 3]), &plain, &s).unwrap().pixels[36][3] > 0.5);
 }
 
 /// MIP of a volume with one bright voxel puts its value at that voxel's projection.
@@ -379,10 +433,10 @@ proptest! {
 
 #[test]
 fn strips_of_the_phantom_equal_the_whole_frame_and_bad_rows_are_errors() {
-    // The phantom with ct-bone: empty space, so skipping and (orthographic)
+    // The phantom with bone: empty space, so skipping and (orthographic)
     // entry points do work; one row per strip at the edges.
     let v = phantom::phantom([48, 40, 44]).unwrap();
-    let tf = transfer::presets::preset("ct-bone", v.value_range()).unwrap();
+    let tf = transfer::presets::preset("bone", v.value_range()).unwrap();
     let r = Renderer::new(&v, LayoutChoice::Bricked(BrickShape::DEFAULT));
     for projection in [Projection::Orthographic, Projection::Perspective] {
         let s = RenderSettings {

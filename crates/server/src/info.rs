@@ -138,19 +138,21 @@ impl DefaultPresets {
 #[derive(Serialize)]
 pub struct PresetJson {
     pub name: &'static str,
-    pub description: &'static str,
+    pub description: String,
+    pub origin: presets::Origin,
     pub tf: TransferJson,
 }
 
 /// Every preset, built for this volume's value range.
 pub fn presets(volume: &Volume) -> Vec<PresetJson> {
-    presets::PRESETS
-        .iter()
+    presets::all()
+        .into_iter()
         .filter_map(|p| {
             let tf = presets::preset(p.name, volume.value_range()).ok()?;
             Some(PresetJson {
                 name: p.name,
-                description: p.description,
+                description: p.description.into_owned(),
+                origin: p.origin,
                 tf: TransferJson::of(&tf),
             })
         })

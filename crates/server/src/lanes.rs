@@ -197,7 +197,7 @@ mod tests {
     #[test]
     fn a_still_in_strips_is_the_whole_image() {
         let v = brickcast_core::phantom::phantom([24, 20, 22]).unwrap();
-        let tf = brickcast_core::transfer::presets::preset("ct-bone", v.value_range()).unwrap();
+        let tf = brickcast_core::transfer::presets::preset("bone", v.value_range()).unwrap();
         let r = Renderer::with_options(&v, Default::default()).unwrap();
         // 374 rows a strip: two whole strips and a part.
         let s = RenderSettings {

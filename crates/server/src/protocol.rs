@@ -72,50 +72,18 @@ pub struct Still {
     pub size: Option<[usize; 2]>,
 }
 
-/// A transfer function as core's JSON: values in data units (HU for CT).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TransferJson {
-    pub colors: Vec<[f64; 4]>,
-    pub opacities: Vec<[f64; 2]>,
-    #[serde(default = "one")]
-    pub unit_distance: f64,
-}
+/// A transfer function as core's JSON: values in data units (HU for CT),
+/// with gradient opacity, shading and lighting when it has them.
+pub use brickcast_core::transfer::TransferJson;
 
-fn one() -> f64 {
-    1.0
-}
-
-impl TransferJson {
-    pub fn of(tf: &TransferFunction) -> Self {
-        TransferJson {
-            colors: tf
-                .colors()
-                .iter()
-                .map(|(v, c)| [*v, c[0] as f64, c[1] as f64, c[2] as f64])
-                .collect(),
-            opacities: tf.opacities().iter().map(|(v, a)| [*v, *a as f64]).collect(),
-            unit_distance: tf.unit_distance(),
-        }
+/// Builds a client's transfer function: at most [`MAX_TF_POINTS`] points
+/// per function, then core's checks of order and ranges.
+pub fn build_tf(tf: &TransferJson) -> Result<TransferFunction, String> {
+    let most = tf.colors.len().max(tf.opacities.len()).max(tf.gradient_opacities.len());
+    if most > MAX_TF_POINTS {
+        return Err(format!("transfer function: at most {MAX_TF_POINTS} points per function"));
     }
-
-    /// Builds the transfer function; core checks order and ranges.
-    pub fn build(&self) -> Result<TransferFunction, String> {
-        if self.colors.len() > MAX_TF_POINTS || self.opacities.len() > MAX_TF_POINTS {
-            return Err(format!(
-                "transfer function: at most {MAX_TF_POINTS} colour and {MAX_TF_POINTS} opacity points"
-            ));
-        }
-        TransferFunction::new(
-            self.colors
-                .iter()
-                .map(|c| (c[0], [c[1] as f32, c[2] as f32, c[3] as f32]))
-                .collect(),
-            self.opacities.iter().map(|o| (o[0], o[1] as f32)).collect(),
-            self.unit_distance,
-        )
-        .map_err(|e| format!("transfer function: {e}"))
-    }
+    tf.build().map_err(|e| format!("transfer function: {e}"))
 }
 
 /// How samples are taken and combined, and the background they go over.
@@ -181,14 +149,14 @@ impl TabState {
             size,
             blend: self.render.blend,
             sample_distance: self.render.sample_distance,
-            shading: self.render.shading,
+            shading: Some(self.render.shading),
             gradient: self.render.gradient,
             jitter: self.render.jitter,
             clipping: self.clipping,
             view: self.view,
             ..Default::default()
         }
-        .to_settings()
+        .to_settings(&self.tf)
     }
 
     /// This state with `u` applied, if the result is valid; otherwise an
@@ -229,7 +197,7 @@ impl TabState {
         next.settings(next.size).validate(info).map_err(|e| e.to_string())?;
         // Built last, so that a rejected update never bumps the revision.
         if let Some(tf) = u.tf {
-            next.tf = std::sync::Arc::new(tf.build()?);
+            next.tf = std::sync::Arc::new(build_tf(&tf)?);
         }
         next.seq = u.seq;
         next.interactive = u.interactive;
@@ -305,7 +273,7 @@ mod tests {
 
     fn state_and_info() -> (TabState, VolumeInfo) {
         let v = phantom([16, 16, 16]).unwrap();
-        let tf = brickcast_core::transfer::presets::preset("ct-bone", v.value_range()).unwrap();
+        let tf = brickcast_core::transfer::presets::preset("bone", v.value_range()).unwrap();
         (TabState::new(std::sync::Arc::new(tf), 85), VolumeInfo::of(&v))
     }
 

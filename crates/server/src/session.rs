@@ -455,7 +455,7 @@ mod tests {
 
     fn tab() -> (Tab, VolumeInfo) {
         let v = phantom([16, 16, 16]).unwrap();
-        let tf = brickcast_core::transfer::presets::preset("ct-bone", v.value_range()).unwrap();
+        let tf = brickcast_core::transfer::presets::preset("bone", v.value_range()).unwrap();
         let tab = Tab::new(Arc::new(tf), 85, 20.0);
         (tab, VolumeInfo::of(&v))
     }

@@ -171,10 +171,10 @@ async fn http_serves_the_page_info_and_presets_and_nothing_else() {
     let info: Value = serde_json::from_str(&info).unwrap();
     assert_eq!(info["dims"], json!([48, 48, 48]));
     assert_eq!(info["modality"], "CT");
-    assert_eq!(info["default_preset"], "ct-bone");
+    assert_eq!(info["default_preset"], "bone");
     assert_eq!(
         info["default_presets"],
-        json!({"composite": "ct-bone", "mip": "ct-gray", "minip": "ct-gray", "average": "ct-gray"})
+        json!({"composite": "bone", "mip": "ct-gray", "minip": "ct-gray", "average": "ct-gray"})
     );
     let counts = info["histogram"]["counts"].as_array().unwrap();
     assert_eq!(counts.len(), 256);
@@ -186,7 +186,7 @@ async fn http_serves_the_page_info_and_presets_and_nothing_else() {
         .as_array()
         .unwrap()
         .iter()
-        .any(|p| p["name"] == "ct-bone" && p["tf"]["opacities"].is_array()));
+        .any(|p| p["name"] == "bone" && p["tf"]["opacities"].is_array()));
     // No file system behind the routes.
     for path in [
         "/etc/passwd",

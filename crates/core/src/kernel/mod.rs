@@ -28,7 +28,6 @@ use crate::composite::{self, BlendMode};
 use crate::interpolate::{trilinear, trilinear3, widen};
 use crate::ray::{locate, Ray};
 use crate::render::Frame;
-use crate::shading::lighting::shade;
 use crate::skip::{InvisibilityCache, NodeVisibility};
 use crate::transfer::visibility::OpacitySat;
 use crate::volume::{BrickGrid, BrickShape, VoxelLayout, FACE_MARGIN};
@@ -236,14 +235,13 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients>(
         let f = [fx, fy, fz];
         *processed += 1;
         let value = trilinear(widen(corners), f);
-        let rgba = frame.table.classify(value);
+        let mut rgba = frame.table.classify(value);
         if rgba[3] > 0.0 {
-            let mut rgb = [rgba[0], rgba[1], rgba[2]];
-            if frame.shading {
+            if frame.needs_gradients() {
                 let g = trilinear3(&grads.corners(layout, i, j, k, frame.gradient), f);
-                rgb = shade(rgb, g, &frame.rays.normal_from_gradient, ray.to_eye, &frame.lighting);
+                rgba = frame.light(rgba, g, ray.to_eye);
             }
-            composite::over(&mut acc, rgb, rgba[3]);
+            composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
             if composite::terminated(acc[3], frame.ert_threshold) {
                 m = ray.count;
                 break Exit::Done;

@@ -22,7 +22,8 @@
 //! One iteration is a chain of `#[inline(always)]` steps, each its own
 //! function: locate, node test / jump (§5.2), gather (§3.2), classify,
 //! shade, composite or project, hand-over. The frame's fixed choices —
-//! composite or projection, shading, early termination, node skipping —
+//! composite or projection, shading, early termination, node skipping,
+//! gradient opacity —
 //! are const parameters of `march_block`, chosen once per block list by
 //! `march_block_at`, so the loop branches on none of them. The entry
 //! points come from `simd::lane_dispatch`: they take a lane token
@@ -421,6 +422,47 @@ impl<V: Lanes> Table<V> {
     }
 }
 
+/// The gradient-opacity table on lanes (`transfer::gradient_opacity`):
+/// the same float operations as `GradientOpacityTable::index`, then a gather.
+struct GoTable<V: Lanes> {
+    entries: *const f32,
+    scale: F32s<V>,
+    last: F32s<V>,
+}
+
+impl<V: Lanes> GoTable<V> {
+    /// `None` when the frame has no gradient opacity.
+    fn new(v: V, p: &Packet) -> Option<Self> {
+        p.frame.gradient_opacity.as_ref().map(|t| GoTable {
+            entries: t.entries().as_ptr(),
+            scale: v.splat(t.scale()),
+            last: v.splat(t.last()),
+        })
+    }
+
+    /// Step 5a', gradient opacity: the factor at each lane's interpolated
+    /// gradient `g` (lanes in `m`; 0 elsewhere).
+    #[inline(always)]
+    fn factor(&self, v: V, p: &Packet, g: [F32s<V>; 3], m: Mask<V>) -> F32s<V> {
+        let (_, len2) = world_gradient_lanes(v, p, g);
+        let idx = (len2.sqrt() * self.scale + 0.5).min(self.last).trunc();
+        // SAFETY: idx is clamped to [0, last] in floating point (len2 ≥ 0).
+        unsafe { v.gather_f32(self.entries, idx, m) }
+    }
+}
+
+/// `shading::gradient::world_gradient` on lanes (same operations, same order).
+#[inline(always)]
+fn world_gradient_lanes<V: Lanes>(v: V, p: &Packet, g: [F32s<V>; 3]) -> ([F32s<V>; 3], F32s<V>) {
+    let m = &p.frame.rays.normal_from_gradient;
+    let mut n = g;
+    for (r, nr) in n.iter_mut().enumerate() {
+        *nr = v.splat(m[r][0]) * g[0] + v.splat(m[r][1]) * g[1] + v.splat(m[r][2]) * g[2];
+    }
+    let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    (n, len2)
+}
+
 /// Per lane, the last shaded cell (its base address) and its corner
 /// gradients: consecutive samples of a ray often share a cell (two per
 /// cell at half-voxel sampling). A gradient depends only on its grid
@@ -490,13 +532,8 @@ impl GradientMemo {
 /// same order).
 #[inline(always)]
 fn shade_lanes<V: Lanes>(v: V, p: &Packet, color: [F32s<V>; 3], g: [F32s<V>; 3], to_eye: [F32s<V>; 3], lanes: u32) -> [F32s<V>; 3] {
-    let m = &p.frame.rays.normal_from_gradient;
     let l = &p.frame.lighting;
-    let mut n = g;
-    for (r, nr) in n.iter_mut().enumerate() {
-        *nr = v.splat(m[r][0]) * g[0] + v.splat(m[r][1]) * g[1] + v.splat(m[r][2]) * g[2];
-    }
-    let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    let (n, len2) = world_gradient_lanes(v, p, g);
     let dot = n[0] * to_eye[0] + n[1] * to_eye[1] + n[2] * to_eye[2];
     let cos = (dot / len2.sqrt()).abs().min(v.splat(1.0));
     let spec = match p.spec_power {
@@ -532,33 +569,48 @@ struct Composite<'s, V: Lanes> {
     base: I32s<V>,
 }
 
-/// Steps 4–6 for composite frames: classify, shade (when `SHADE`),
-/// composite front to back and terminate early (when `ERT`); `acc` and
+/// The tables a composite sample reads: classification and, when `GO`,
+/// gradient opacity.
+struct Tables<V: Lanes> {
+    classify: Table<V>,
+    go: Option<GoTable<V>>,
+}
+
+/// Steps 4–6 for composite frames: classify, gradient opacity (when `GO`),
+/// shade (when `SHADE`), composite front to back and terminate early (when
+/// `ERT`) — `Frame::light` and `composite::over` on lanes; `acc` and
 /// `m_next` are the lanes' accumulators and next sample indices.
 #[inline(always)]
-fn composite_sample<V: Lanes, G: Gradients, const SHADE: bool, const ERT: bool>(
+fn composite_sample<V: Lanes, G: Gradients, const SHADE: bool, const ERT: bool, const GO: bool>(
     v: V,
     p: &Packet,
-    table: &Table<V>,
+    tables: &Tables<V>,
     s: Composite<V>,
     memo: &mut GradientMemo,
     grads: &mut G,
     acc: &mut [F32s<V>; 4],
     m_next: &mut I32s<V>,
 ) {
-    let rgba = table.classify(v, s.value, s.sample);
+    let mut rgba = tables.classify.classify(v, s.value, s.sample);
     let vis = s.sample & rgba[3].cmp_gt(v.splat(0.0));
     if !vis.any() {
         return;
     }
     let mut rgb = [rgba[0], rgba[1], rgba[2]];
-    if SHADE {
+    if SHADE || GO {
         let g = memo.gradient(v, p, s.c, vis, s.base, grads);
-        let mut eye = [v.splat(0.0); 3];
-        for a in 0..3 {
-            eye[a] = v.load(&s.st.e[a]);
+        if GO {
+            if let Some(go) = &tables.go {
+                rgba[3] = rgba[3] * go.factor(v, p, g, vis);
+            }
         }
-        rgb = shade_lanes(v, p, rgb, g, eye, vis.bits());
+        if SHADE {
+            let mut eye = [v.splat(0.0); 3];
+            for a in 0..3 {
+                eye[a] = v.load(&s.st.e[a]);
+            }
+            rgb = shade_lanes(v, p, rgb, g, eye, vis.bits());
+        }
     }
     // Step 6: composite::over.
     let w = (v.splat(1.0) - acc[3]) * rgba[3];
@@ -621,10 +673,11 @@ fn hand_over<V: Lanes>(
 ///
 /// The frame's choices are const parameters, fixed before the loop by
 /// [`march_block_at`]: `COMPOSITE` (else a projection), `SHADE`, `ERT`
-/// (early ray termination) and `NODES` (octree node skipping). Each
-/// combination is its own instance, so the loop tests none of them.
+/// (early ray termination), `NODES` (octree node skipping) and `GO`
+/// (gradient opacity). Each combination is its own instance, so the loop
+/// tests none of them.
 #[inline(always)]
-fn march_block<V: Lanes, G: Gradients, const COMPOSITE: bool, const SHADE: bool, const ERT: bool, const NODES: bool>(
+fn march_block<V: Lanes, G: Gradients, const COMPOSITE: bool, const SHADE: bool, const ERT: bool, const NODES: bool, const GO: bool>(
     v: V,
     p: &Packet,
     current: usize,
@@ -635,7 +688,10 @@ fn march_block<V: Lanes, G: Gradients, const COMPOSITE: bool, const SHADE: bool,
 ) {
     let mut st = LaneState::new();
     let mut active = st.fill(V::N, rays);
-    let table = Table::new(v, p);
+    let tables = Tables {
+        classify: Table::new(v, p),
+        go: if GO { GoTable::new(v, p) } else { None },
+    };
     let mut memo = GradientMemo::new();
     while active != 0 {
         let act = v.mask(active);
@@ -665,7 +721,7 @@ fn march_block<V: Lanes, G: Gradients, const COMPOSITE: bool, const SHADE: bool,
                 value,
                 base,
             };
-            composite_sample::<V, G, SHADE, ERT>(v, p, &table, s, &mut memo, grads, &mut acc, &mut m_next);
+            composite_sample::<V, G, SHADE, ERT, GO>(v, p, &tables, s, &mut memo, grads, &mut acc, &mut m_next);
         } else {
             project_sample(p, sample, value, &mut acc);
         }
@@ -685,7 +741,7 @@ fn march_block<V: Lanes, G: Gradients, const COMPOSITE: bool, const SHADE: bool,
 
 lane_dispatch! {
     /// One instance of [`march_block`] at the token's level.
-    fn march_instance_at<G: Gradients; const COMPOSITE: bool, const SHADE: bool, const ERT: bool, const NODES: bool>(
+    fn march_instance_at<G: Gradients; const COMPOSITE: bool, const SHADE: bool, const ERT: bool, const NODES: bool, const GO: bool>(
         p: &Packet,
         current: usize,
         rays: &mut dyn Iterator<Item = RayState>,
@@ -697,7 +753,7 @@ lane_dispatch! {
 
 /// Runs the packet march of block `current` at the token's level: picks
 /// the [`march_block`] instance for the frame's choices, once per block
-/// list. (Each instance is its own entry point: ten kernel loops inlined
+/// list. (Each instance is its own entry point: ten kernel loops (before gradient opacity) inlined
 /// into one function made the portable level 15 % slower.)
 pub(crate) fn march_block_at<G: Gradients>(
     level: Level,
@@ -709,24 +765,42 @@ pub(crate) fn march_block_at<G: Gradients>(
     out: &mut dyn FnMut(RayState, Exit),
 ) {
     macro_rules! run {
-        ($composite:literal, $shade:literal, $ert:literal, $nodes:literal) => {
-            march_instance_at::<G, $composite, $shade, $ert, $nodes>(level, p, current, rays, grads, processed, out)
+        ($key:expr; $(($c:literal, $s:literal, $e:literal, $n:literal, $g:literal)),* $(,)?) => {
+            match $key {
+                $(($c, $s, $e, $n, $g) => march_instance_at::<G, $c, $s, $e, $n, $g>(level, p, current, rays, grads, processed, out),)*
+                _ => unreachable!("projection keys are normalized"),
+            }
         };
     }
     let f = p.frame;
-    let ert = f.ert_threshold < 1.0;
-    match (f.blend == BlendMode::Composite, f.shading, ert, p.skip.nodes.is_some()) {
-        (false, _, _, false) => run!(false, false, false, false),
-        (false, _, _, true) => run!(false, false, false, true),
-        (true, false, false, false) => run!(true, false, false, false),
-        (true, false, false, true) => run!(true, false, false, true),
-        (true, false, true, false) => run!(true, false, true, false),
-        (true, false, true, true) => run!(true, false, true, true),
-        (true, true, false, false) => run!(true, true, false, false),
-        (true, true, false, true) => run!(true, true, false, true),
-        (true, true, true, false) => run!(true, true, true, false),
-        (true, true, true, true) => run!(true, true, true, true),
-    }
+    let composite = f.blend == BlendMode::Composite;
+    let nodes = p.skip.nodes.is_some();
+    // Projections shade nothing, terminate never and read no opacity.
+    let key = if composite {
+        (true, f.shading, f.ert_threshold < 1.0, nodes, f.gradient_opacity.is_some())
+    } else {
+        (false, false, false, nodes, false)
+    };
+    run!(key;
+        (false, false, false, false, false),
+        (false, false, false, true, false),
+        (true, false, false, false, false),
+        (true, false, false, true, false),
+        (true, false, true, false, false),
+        (true, false, true, true, false),
+        (true, true, false, false, false),
+        (true, true, false, true, false),
+        (true, true, true, false, false),
+        (true, true, true, true, false),
+        (true, false, false, false, true),
+        (true, false, false, true, true),
+        (true, false, true, false, true),
+        (true, false, true, true, true),
+        (true, true, false, false, true),
+        (true, true, false, true, true),
+        (true, true, true, false, true),
+        (true, true, true, true, true),
+    )
 }
 
 /// The bare trilinear-fetch loop on lanes: every sample of every ray

@@ -85,6 +85,19 @@ pub fn gradient_at<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: u
     }
 }
 
+/// The world-space gradient `m · g` and its squared length, in the order
+/// of operations every renderer uses (so that shading and gradient opacity
+/// see the same numbers in the reference and on lanes).
+#[inline(always)]
+pub fn world_gradient(m: &[[f32; 3]; 3], g: [f32; 3]) -> ([f32; 3], f32) {
+    let n = [
+        m[0][0] * g[0] + m[0][1] * g[1] + m[0][2] * g[2],
+        m[1][0] * g[0] + m[1][1] * g[1] + m[1][2] * g[2],
+        m[2][0] * g[0] + m[2][1] * g[1] + m[2][2] * g[2],
+    ];
+    (n, n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

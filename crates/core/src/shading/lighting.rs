@@ -2,6 +2,8 @@
 //! vector equals the light vector). Two-sided: a surface is lit from
 //! whichever side the viewer sees, as VTK does for volumes.
 
+use super::gradient::world_gradient;
+
 /// Lighting coefficients (VTK's `vtkVolumeProperty` names).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -41,13 +43,7 @@ pub fn specular_term(cos: f32, power: f32) -> f32 {
 /// (homogeneous material) is lit as if facing the viewer, without highlight.
 #[inline(always)]
 pub fn shade(color: [f32; 3], g: [f32; 3], normal_from_gradient: &[[f32; 3]; 3], to_eye: [f32; 3], l: &Lighting) -> [f32; 3] {
-    let m = normal_from_gradient;
-    let n = [
-        m[0][0] * g[0] + m[0][1] * g[1] + m[0][2] * g[2],
-        m[1][0] * g[0] + m[1][1] * g[1] + m[1][2] * g[2],
-        m[2][0] * g[0] + m[2][1] * g[1] + m[2][2] * g[2],
-    ];
-    let len2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+    let (n, len2) = world_gradient(normal_from_gradient, g);
     let (diffuse, spec) = if len2 > 1e-12 {
         let cos = ((n[0] * to_eye[0] + n[1] * to_eye[1] + n[2] * to_eye[2]) / len2.sqrt())
             .abs()

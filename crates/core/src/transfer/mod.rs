@@ -8,15 +8,25 @@
 //! distance. Outside the first and last control points the functions are
 //! clamped.
 //!
+//! A transfer function may also carry VTK's other `vtkVolumeProperty`
+//! parts: a gradient-opacity function ([`gradient_opacity`]: opacity
+//! multiplied by a function of the gradient magnitude) and a [`Material`]
+//! (whether to shade, and the lighting coefficients), which front ends use
+//! when the user sets neither. Slicer's presets carry all three
+//! ([`slicer`]).
+//!
 //! Every change bumps [`TransferFunction::revision`]; caches derived from a
 //! transfer function (classification table, block visibility, cell
 //! invisibility cache) are valid while the revision is unchanged.
 
+pub mod gradient_opacity;
 pub mod presets;
+pub mod slicer;
 pub mod visibility;
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use crate::shading::Lighting;
 use crate::volume::{ValueMapping, Volume};
 
 static NEXT_REVISION: AtomicU64 = AtomicU64::new(1);
@@ -38,6 +48,61 @@ pub enum TransferError {
     Json(String),
     #[error("unknown preset '{0}' (known: {1})")]
     UnknownPreset(String, String),
+    #[error("lighting coefficients must be finite and >= 0, got {0:?}")]
+    BadLighting(Lighting),
+    /// A Slicer volume property (`presets.xml`, `.vp`, `.vp.json`) that
+    /// cannot be read: what is wrong with it.
+    #[error("Slicer volume property: {0}")]
+    Slicer(String),
+}
+
+/// How a transfer function asks to be lit, when the user does not say:
+/// VTK's `vtkVolumeProperty` shade flag and lighting coefficients. `None`
+/// leaves the choice to the front end's default (shading on, brickcast's
+/// [`Lighting::default`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Material {
+    pub shading: Option<bool>,
+    pub lighting: Option<Lighting>,
+}
+
+impl Material {
+    /// The shading switch and lighting of a frame: the user's choice where
+    /// given, else this material's, else the defaults (on;
+    /// [`Lighting::default`]). Each lighting coefficient is resolved on its
+    /// own, so `--specular 0` keeps the preset's ambient and diffuse.
+    pub fn resolve(&self, shading: Option<bool>, lighting: &LightingOptions) -> (bool, Lighting) {
+        let base = self.lighting.unwrap_or_default();
+        let l = Lighting {
+            ambient: lighting.ambient.unwrap_or(base.ambient),
+            diffuse: lighting.diffuse.unwrap_or(base.diffuse),
+            specular: lighting.specular.unwrap_or(base.specular),
+            specular_power: lighting.specular_power.unwrap_or(base.specular_power),
+        };
+        (shading.or(self.shading).unwrap_or(true), l)
+    }
+}
+
+/// Lighting coefficients a user set (`None`: the transfer function's, else
+/// the default); the front ends' `--ambient`, `ambient=` and so on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LightingOptions {
+    pub ambient: Option<f32>,
+    pub diffuse: Option<f32>,
+    pub specular: Option<f32>,
+    pub specular_power: Option<f32>,
+}
+
+fn check_lighting(l: &Lighting) -> Result<(), TransferError> {
+    let ok = [l.ambient, l.diffuse, l.specular, l.specular_power]
+        .iter()
+        .all(|x| x.is_finite() && *x >= 0.0);
+    if ok {
+        Ok(())
+    } else {
+        Err(TransferError::BadLighting(*l))
+    }
 }
 
 /// A 1D transfer function over data values.
@@ -47,18 +112,65 @@ pub struct TransferFunction {
     colors: Vec<(f64, [f32; 3])>,
     /// `(value, alpha)`, values non-decreasing, alpha in [0, 1] per unit distance.
     opacities: Vec<(f64, f32)>,
+    /// `(gradient magnitude in value units per mm, factor)`, magnitudes
+    /// non-negative and non-decreasing, factors in [0, 1]; empty: none.
+    gradient_opacities: Vec<(f64, f32)>,
     /// Millimetres over which `alpha` holds.
     unit_distance: f64,
+    material: Material,
     revision: u64,
 }
 
-#[derive(serde::Serialize, serde::Deserialize)]
+/// The transfer-function JSON (`brickcast render --tf`, the viewer's
+/// messages, Python): `[value, r, g, b]` colours, `[value, alpha]`
+/// opacities, optional `[magnitude, factor]` gradient opacities, shading
+/// and lighting.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
-struct TransferJson {
-    colors: Vec<[f64; 4]>,
-    opacities: Vec<[f64; 2]>,
+pub struct TransferJson {
+    pub colors: Vec<[f64; 4]>,
+    pub opacities: Vec<[f64; 2]>,
     #[serde(default = "one")]
-    unit_distance: f64,
+    pub unit_distance: f64,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gradient_opacities: Vec<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shading: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lighting: Option<Lighting>,
+}
+
+impl TransferJson {
+    /// `tf` in this form (exact: the numbers are kept as they are).
+    pub fn of(tf: &TransferFunction) -> Self {
+        TransferJson {
+            colors: tf.colors.iter().map(|(v, c)| [*v, c[0] as f64, c[1] as f64, c[2] as f64]).collect(),
+            opacities: tf.opacities.iter().map(|(v, a)| [*v, *a as f64]).collect(),
+            unit_distance: tf.unit_distance,
+            gradient_opacities: tf.gradient_opacities.iter().map(|(v, a)| [*v, *a as f64]).collect(),
+            shading: tf.material.shading,
+            lighting: tf.material.lighting,
+        }
+    }
+
+    /// The transfer function, validated ([`TransferFunction::new`] and
+    /// the `with_` checks).
+    pub fn build(&self) -> Result<TransferFunction, TransferError> {
+        let pairs = |p: &[[f64; 2]]| p.iter().map(|o| (o[0], o[1] as f32)).collect();
+        TransferFunction::new(
+            self.colors
+                .iter()
+                .map(|c| (c[0], [c[1] as f32, c[2] as f32, c[3] as f32]))
+                .collect(),
+            pairs(&self.opacities),
+            self.unit_distance,
+        )?
+        .with_gradient_opacity(pairs(&self.gradient_opacities))?
+        .with_material(Material {
+            shading: self.shading,
+            lighting: self.lighting,
+        })
+    }
 }
 
 fn one() -> f64 {
@@ -94,50 +206,53 @@ impl TransferFunction {
             }
             prev = *v;
         }
-        prev = f64::NEG_INFINITY;
-        for (index, (v, a)) in opacities.iter().enumerate() {
-            let bad = |problem: String| TransferError::BadPoint {
-                what: "opacity",
-                index,
-                problem,
-            };
-            if !v.is_finite() || *v < prev {
-                return Err(bad(format!("value {v} is not finite or not sorted")));
-            }
-            if !unit(*a) {
-                return Err(bad(format!("alpha {a} outside [0, 1]")));
-            }
-            prev = *v;
-        }
+        check_scalar_points("opacity", &opacities, f64::NEG_INFINITY)?;
         Ok(TransferFunction {
             colors,
             opacities,
+            gradient_opacities: Vec::new(),
             unit_distance,
+            material: Material::default(),
             revision: next_revision(),
         })
     }
 
-    /// Parses `{"colors": [[v, r, g, b], ...], "opacities": [[v, a], ...], "unit_distance": 1.0}`.
+    /// This function with a gradient-opacity function (VTK's
+    /// `SetGradientOpacity`): `(magnitude, factor)` points, magnitudes in
+    /// value units per mm, finite, ≥ 0 and sorted, factors in [0, 1]. An
+    /// empty list removes it.
+    pub fn with_gradient_opacity(mut self, points: Vec<(f64, f32)>) -> Result<Self, TransferError> {
+        check_scalar_points("gradient opacity", &points, 0.0)?;
+        self.gradient_opacities = points;
+        self.revision = next_revision();
+        Ok(self)
+    }
+
+    /// This function with a material (shade flag and lighting).
+    pub fn with_material(mut self, material: Material) -> Result<Self, TransferError> {
+        if let Some(l) = &material.lighting {
+            check_lighting(l)?;
+        }
+        self.material = material;
+        self.revision = next_revision();
+        Ok(self)
+    }
+
+    /// Parses `{"colors": [[v, r, g, b], ...], "opacities": [[v, a], ...],
+    /// "unit_distance": 1.0}`, optionally with `"gradient_opacities": [[g,
+    /// f], ...]`, `"shading": bool` and `"lighting": {"ambient", "diffuse",
+    /// "specular", "specular_power"}`. A Slicer `.vp.json` (its
+    /// `volumeProperties` document) is read too ([`slicer::parse_json`]).
     pub fn from_json(text: &str) -> Result<Self, TransferError> {
+        if slicer::looks_like_vp_json(text) {
+            return slicer::parse_json(text).map(|p| p.tf);
+        }
         let j: TransferJson = serde_json::from_str(text).map_err(|e| TransferError::Json(e.to_string()))?;
-        Self::new(
-            j.colors.iter().map(|c| (c[0], [c[1] as f32, c[2] as f32, c[3] as f32])).collect(),
-            j.opacities.iter().map(|o| (o[0], o[1] as f32)).collect(),
-            j.unit_distance,
-        )
+        j.build()
     }
 
     pub fn to_json(&self) -> String {
-        let j = TransferJson {
-            colors: self
-                .colors
-                .iter()
-                .map(|(v, c)| [*v, c[0] as f64, c[1] as f64, c[2] as f64])
-                .collect(),
-            opacities: self.opacities.iter().map(|(v, a)| [*v, *a as f64]).collect(),
-            unit_distance: self.unit_distance,
-        };
-        serde_json::to_string_pretty(&j).expect("plain numbers serialize")
+        serde_json::to_string_pretty(&TransferJson::of(self)).expect("plain numbers serialize")
     }
 
     pub fn colors(&self) -> &[(f64, [f32; 3])] {
@@ -148,6 +263,20 @@ impl TransferFunction {
     }
     pub fn unit_distance(&self) -> f64 {
         self.unit_distance
+    }
+    /// `(gradient magnitude, factor)` points; empty when there is none.
+    pub fn gradient_opacities(&self) -> &[(f64, f32)] {
+        &self.gradient_opacities
+    }
+    /// Whether the gradient opacity can lower any sample's opacity (some
+    /// factor below 1); a function that is 1 everywhere (Slicer's presets
+    /// mostly say `0 1 255 1`) changes no image and costs nothing.
+    pub fn has_gradient_opacity(&self) -> bool {
+        self.gradient_opacities.iter().any(|p| p.1 < 1.0)
+    }
+    /// The shade flag and lighting this function asks for.
+    pub fn material(&self) -> &Material {
+        &self.material
     }
     /// Changes whenever the function changes; caches key on it.
     pub fn revision(&self) -> u64 {
@@ -172,19 +301,55 @@ impl TransferFunction {
 
     /// Opacity per unit distance at a data value (piecewise linear, clamped).
     pub fn opacity(&self, v: f64) -> f32 {
-        let o = &self.opacities;
-        if v <= o[0].0 {
-            return o[0].1;
-        }
-        if v >= o[o.len() - 1].0 {
-            return o[o.len() - 1].1;
-        }
-        let i = o.partition_point(|p| p.0 <= v);
-        let (v0, a0) = o[i - 1];
-        let (v1, a1) = o[i];
-        let t = if v1 > v0 { ((v - v0) / (v1 - v0)) as f32 } else { 1.0 };
-        a0 + (a1 - a0) * t
+        piecewise(&self.opacities, v)
     }
+
+    /// Gradient-opacity factor at a gradient magnitude (value units per
+    /// mm; piecewise linear, clamped; 1 when there is no function).
+    pub fn gradient_opacity(&self, magnitude: f64) -> f32 {
+        if self.gradient_opacities.is_empty() {
+            1.0
+        } else {
+            piecewise(&self.gradient_opacities, magnitude)
+        }
+    }
+}
+
+/// A piecewise-linear scalar function of sorted `(x, y)` points, clamped
+/// outside them.
+fn piecewise(o: &[(f64, f32)], v: f64) -> f32 {
+    if v <= o[0].0 {
+        return o[0].1;
+    }
+    if v >= o[o.len() - 1].0 {
+        return o[o.len() - 1].1;
+    }
+    let i = o.partition_point(|p| p.0 <= v);
+    let (v0, a0) = o[i - 1];
+    let (v1, a1) = o[i];
+    let t = if v1 > v0 { ((v - v0) / (v1 - v0)) as f32 } else { 1.0 };
+    a0 + (a1 - a0) * t
+}
+
+/// Checks `(x, y)` points: x finite, ≥ `min` and non-decreasing, y in [0, 1].
+fn check_scalar_points(what: &'static str, points: &[(f64, f32)], min: f64) -> Result<(), TransferError> {
+    let mut prev = min;
+    for (index, (v, a)) in points.iter().enumerate() {
+        let bad = |problem: String| TransferError::BadPoint { what, index, problem };
+        if !v.is_finite() || *v < prev {
+            let floor = if min > f64::NEG_INFINITY {
+                format!(" or below {min}")
+            } else {
+                String::new()
+            };
+            return Err(bad(format!("value {v} is not finite or not sorted{floor}")));
+        }
+        if !(a.is_finite() && (0.0..=1.0).contains(a)) {
+            return Err(bad(format!("alpha {a} outside [0, 1]")));
+        }
+        prev = *v;
+    }
+    Ok(())
 }
 
 /// The transfer function baked for one volume and sample distance: one

@@ -1,10 +1,24 @@
-//! Named transfer-function presets.
+//! Named transfer-function presets: brickcast's own and 3D Slicer's 25
+//! ([`super::slicer`], with Slicer's names, shading and lighting). Names
+//! are matched case-insensitively.
+//!
+//! brickcast's own presets, and how they differ from Slicer's nearest:
+//! `bone` hides everything below 150 HU (Slicer's `CT-Bone` ramps from
+//! −16 HU, so skin and muscle show as a translucent veil, slower to render
+//! and busier to read); `soft-tissue` is translucent with denser bone
+//! (Slicer's `CT-Soft-Tissue` is an unshaded opaque ramp from −167 HU, a
+//! surface of the skin); `lung` shows parenchyma and airways translucently
+//! between −950 and −400 HU (Slicer's `CT-Lung` is a flat 0.15 band from
+//! −600 to −400 HU); `skin`, `vessels`, `ct-gray`, `gray` and `mr-ramp`
+//! (range-relative, where Slicer's `MR-Default` assumes values 0–1024)
+//! have no Slicer counterpart of the same intent. They carry no material:
+//! shading on, brickcast's lighting.
 //!
 //! CT presets are in Hounsfield units and use a 1 mm opacity unit distance.
 //! Reference HU ranges (e.g. Hounsfield scale tables in radiology texts):
 //! air −1000, lung −900…−500, fat −100…−50, water 0, soft tissue 20…80,
 //! contrast-filled vessels 150…400, cancellous bone 300…800, cortical bone
-//! 1000…2000+. `mr-default` is relative to the volume's value range, since MR
+//! 1000…2000+. `mr-ramp` is relative to the volume's value range, since MR
 //! intensities have no absolute unit.
 //!
 //! [`default_for`] is the one rule every front end (CLI, Python, the viewer
@@ -25,72 +39,97 @@ pub fn is_ct_like(modality: Option<&str>, value_range: (f64, f64)) -> bool {
 }
 
 /// The preset used when none is named: for CT-like data ([`is_ct_like`])
-/// `ct-bone` in composite mode and the `ct-gray` HU ramp for the
-/// projections (MIP, MinIP, average); otherwise `mr-default` and the
+/// `bone` in composite mode and the `ct-gray` HU ramp for the
+/// projections (MIP, MinIP, average); otherwise `mr-ramp` and the
 /// range-relative `gray`.
 pub fn default_for(modality: Option<&str>, value_range: (f64, f64), blend: BlendMode) -> &'static str {
     let projection = blend != BlendMode::Composite;
     match (is_ct_like(modality, value_range), projection) {
-        (true, false) => "ct-bone",
+        (true, false) => "bone",
         (true, true) => "ct-gray",
-        (false, false) => "mr-default",
+        (false, false) => "mr-ramp",
         (false, true) => "gray",
     }
 }
 
+/// Where a preset comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Origin {
+    Brickcast,
+    Slicer,
+}
+
 /// One preset: name and one-line description.
+#[derive(Clone, Debug)]
 pub struct PresetInfo {
     pub name: &'static str,
-    pub description: &'static str,
+    pub description: std::borrow::Cow<'static, str>,
+    pub origin: Origin,
 }
 
-/// All presets, in the order `brickcast --help` lists them.
+const fn own(name: &'static str, description: &'static str) -> PresetInfo {
+    PresetInfo {
+        name,
+        description: std::borrow::Cow::Borrowed(description),
+        origin: Origin::Brickcast,
+    }
+}
+
+/// Every preset: brickcast's own ([`PRESETS`]) then Slicer's, in
+/// `presets.xml` order.
+pub fn all() -> Vec<PresetInfo> {
+    let slicer = super::slicer::builtin().iter().map(|p| {
+        let (shade, l) = p.tf.material().resolve(None, &Default::default());
+        let first = p.tf.opacities().iter().find(|o| o.1 > 0.0).map_or(f64::NAN, |o| o.0);
+        PresetInfo {
+            name: p.name.as_str(),
+            description: format!(
+                "3D Slicer's {}: visible above {first}, {}, ambient {} diffuse {} specular {} power {}",
+                p.name,
+                if shade { "shaded" } else { "unshaded" },
+                l.ambient,
+                l.diffuse,
+                l.specular,
+                l.specular_power
+            )
+            .into(),
+            origin: Origin::Slicer,
+        }
+    });
+    PRESETS.iter().cloned().chain(slicer).collect()
+}
+
+/// brickcast's own presets, in the order `brickcast presets` lists them.
 pub const PRESETS: &[PresetInfo] = &[
-    PresetInfo {
-        name: "ct-bone",
-        description: "bone surfaces (≥ ~200 HU), ivory, soft tissue hidden",
-    },
-    PresetInfo {
-        name: "ct-skin",
-        description: "the skin/air boundary (≈ −500 HU) as an opaque surface",
-    },
-    PresetInfo {
-        name: "ct-vessels",
-        description: "contrast-filled vessels (150–400 HU) in red, bone in white",
-    },
-    PresetInfo {
-        name: "ct-soft-tissue",
-        description: "translucent soft tissue (−100…100 HU) with denser bone",
-    },
-    PresetInfo {
-        name: "ct-lung",
-        description: "lung parenchyma and airways (−950…−400 HU), translucent",
-    },
-    PresetInfo {
-        name: "ct-gray",
-        description: "grey ramp −1000…1500 HU, for MIP / MinIP / average projections",
-    },
-    PresetInfo {
-        name: "gray",
-        description: "grey ramp over the volume's value range (any modality), for projections",
-    },
-    PresetInfo {
-        name: "mr-default",
-        description: "generic MR: opacity ramp over the upper 80% of the value range",
-    },
+    own("bone", "bone surfaces (≥ ~200 HU), ivory, soft tissue hidden"),
+    own("skin", "the skin/air boundary (≈ −500 HU) as an opaque surface"),
+    own("vessels", "contrast-filled vessels (150–400 HU) in red, bone in white"),
+    own("soft-tissue", "translucent soft tissue (−100…100 HU) with denser bone"),
+    own("lung", "lung parenchyma and airways (−950…−400 HU), translucent"),
+    own("ct-gray", "grey ramp −1000…1500 HU, for MIP / MinIP / average projections"),
+    own("gray", "grey ramp over the volume's value range (any modality), for projections"),
+    own("mr-ramp", "generic MR: opacity ramp over the upper 80% of the value range"),
 ];
 
-/// Names of all presets.
+/// Names of all presets (brickcast's, then Slicer's).
 pub fn names() -> Vec<&'static str> {
-    PRESETS.iter().map(|p| p.name).collect()
+    all().iter().map(|p| p.name).collect()
 }
 
-/// The preset `name`; `value_range` is the volume's data range (used by the
-/// range-relative `mr-default`).
+/// The preset `name` (any case); `value_range` is the volume's data range
+/// (used by the range-relative `gray` and `mr-ramp`).
 pub fn preset(name: &str, value_range: (f64, f64)) -> Result<TransferFunction, TransferError> {
+    if let Some(p) = super::slicer::find(name) {
+        return Ok(p.tf.clone());
+    }
+    own_preset(&name.to_ascii_lowercase(), value_range)
+}
+
+fn own_preset(name: &str, value_range: (f64, f64)) -> Result<TransferFunction, TransferError> {
     let tf = |c: &[(f64, [f32; 3])], o: &[(f64, f32)]| TransferFunction::new(c.to_vec(), o.to_vec(), 1.0);
     match name {
-        "ct-bone" => tf(
+        "bone" => tf(
             &[
                 (-1000.0, [0.0, 0.0, 0.0]),
                 (150.0, [0.55, 0.25, 0.15]),
@@ -100,7 +139,7 @@ pub fn preset(name: &str, value_range: (f64, f64)) -> Result<TransferFunction, T
             ],
             &[(-1000.0, 0.0), (150.0, 0.0), (300.0, 0.35), (700.0, 0.8), (3000.0, 0.9)],
         ),
-        "ct-skin" => tf(
+        "skin" => tf(
             &[
                 (-1000.0, [0.0, 0.0, 0.0]),
                 (-600.0, [0.85, 0.60, 0.50]),
@@ -109,7 +148,7 @@ pub fn preset(name: &str, value_range: (f64, f64)) -> Result<TransferFunction, T
             ],
             &[(-1000.0, 0.0), (-650.0, 0.0), (-450.0, 0.9), (3000.0, 1.0)],
         ),
-        "ct-vessels" => tf(
+        "vessels" => tf(
             &[
                 (-1000.0, [0.0, 0.0, 0.0]),
                 (120.0, [0.6, 0.05, 0.05]),
@@ -119,7 +158,7 @@ pub fn preset(name: &str, value_range: (f64, f64)) -> Result<TransferFunction, T
             ],
             &[(-1000.0, 0.0), (120.0, 0.0), (220.0, 0.5), (450.0, 0.7), (3000.0, 0.85)],
         ),
-        "ct-soft-tissue" => tf(
+        "soft-tissue" => tf(
             &[
                 (-1000.0, [0.0, 0.0, 0.0]),
                 (-150.0, [0.75, 0.55, 0.35]),
@@ -137,7 +176,7 @@ pub fn preset(name: &str, value_range: (f64, f64)) -> Result<TransferFunction, T
                 (3000.0, 0.6),
             ],
         ),
-        "ct-lung" => tf(
+        "lung" => tf(
             &[
                 (-1000.0, [0.0, 0.0, 0.0]),
                 (-900.0, [0.35, 0.55, 0.85]),
@@ -160,7 +199,7 @@ pub fn preset(name: &str, value_range: (f64, f64)) -> Result<TransferFunction, T
             let hi = if hi > lo { hi } else { lo + 1.0 };
             tf(&[(lo, [0.0; 3]), (hi, [1.0; 3])], &[(lo, 0.0), (hi, 1.0)])
         }
-        "mr-default" => {
+        "mr-ramp" => {
             let (lo, hi) = value_range;
             let span = if hi > lo { hi - lo } else { 1.0 };
             let at = |f: f64| lo + f * span;
@@ -186,16 +225,23 @@ mod tests {
         for p in PRESETS {
             preset(p.name, (0.0, 1000.0)).unwrap();
         }
-        let e = preset("ct-bones", (0.0, 1.0)).unwrap_err().to_string();
-        assert!(e.contains("ct-bone"), "{e}");
+        let e = preset("ct-bonez", (0.0, 1.0)).unwrap_err().to_string();
+        assert!(e.contains("bone") && e.contains("CT-Bones"), "{e}");
+        assert_eq!(names().len(), PRESETS.len() + 25);
+        // Any case, both families; names are unique ignoring case.
+        assert!(preset("BONE", (0.0, 1.0)).is_ok() && preset("ct-aaa2", (0.0, 1.0)).is_ok());
+        let mut lower: Vec<String> = names().iter().map(|n| n.to_ascii_lowercase()).collect();
+        lower.sort();
+        lower.dedup();
+        assert_eq!(lower.len(), names().len());
     }
 
     #[test]
     fn default_is_ct_by_modality_or_by_air_values() {
         let (hu, mr) = ((-1024.0, 3000.0), (0.0, 800.0));
-        assert_eq!(default_for(None, hu, BlendMode::Composite), "ct-bone");
+        assert_eq!(default_for(None, hu, BlendMode::Composite), "bone");
         assert_eq!(default_for(Some("CT"), mr, BlendMode::Mip), "ct-gray");
-        assert_eq!(default_for(Some("MR"), mr, BlendMode::Composite), "mr-default");
+        assert_eq!(default_for(Some("MR"), mr, BlendMode::Composite), "mr-ramp");
         assert_eq!(default_for(None, mr, BlendMode::MinIp), "gray");
         // Every default names a preset that exists.
         for blend in [BlendMode::Composite, BlendMode::Mip, BlendMode::MinIp, BlendMode::Average] {
