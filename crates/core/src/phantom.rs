@@ -1,13 +1,15 @@
 //! A deterministic procedural CT phantom of a head and neck, in HU.
 //!
-//! Air (−1000), skin and subcutaneous fat, soft tissue (~40), a skull-like
-//! bone shell (cortical ~1400 around diploë ~600) open at the base, with
-//! orbits, brain with ventricles, eyes, a nose on the anterior side (−y in
-//! LPS, so the default anterior view shows the face), cervical vertebrae,
-//! contrast-filled carotid arteries (~350) and a ring of intracranial
-//! vessels, plus ±15 HU of deterministic noise.
+//! Air (−1000), skin and subcutaneous fat, soft tissue (~40), a skull
+//! (cortical ~1400 around diploë ~600) closed below by a skull base with a
+//! foramen magnum, orbits, brain with ventricles, eyes, a nose on the
+//! anterior side (−y in LPS, so the default anterior view shows the face)
+//! over an air-filled nasal cavity, cheekbones, a mandible with teeth
+//! (~2000) inside a chin of soft tissue, cervical vertebrae, contrast-filled
+//! carotid arteries (~350) and a ring of intracranial vessels, plus ±15 HU
+//! of deterministic noise.
 //!
-//! Tissues are layered with soft edges about one voxel wide (a smoothstep of
+//! Tissues are layered with soft edges about two voxels wide (a smoothstep of
 //! an approximate signed distance), as partial-volume averaging blurs real
 //! CT; hard binary edges would alias into staircases. The patient's extent is
 //! 256 mm along each axis whatever the dims, so unequal dims give anisotropic
@@ -64,7 +66,9 @@ pub fn hu_at(u: [f64; 3], w: f64) -> f64 {
     let head = ellipsoid(u, head_c, head_r);
     let neck = cylinder(u, [0.0, 0.06], [0.38, 0.40], -1.2, 0.0);
     let nose = ellipsoid(u, [0.0, -0.84, 0.12], [0.09, 0.14, 0.16]);
-    let body = head.min(neck).min(nose);
+    // The lower face: chin and jaw, between the head and the neck.
+    let chin = ellipsoid(u, [0.0, -0.3, -0.2], [0.44, 0.5, 0.32]);
+    let body = head.min(neck).min(nose).min(chin);
     layer(body, 30.0); // skin
     layer(body + 0.012, -90.0); // subcutaneous fat
     layer(body + 0.04, 40.0); // muscle and soft tissue
@@ -77,6 +81,11 @@ pub fn hu_at(u: [f64; 3], w: f64) -> f64 {
     layer(shell.max(-eyes), 1400.0);
     let diploe = ellipsoid(u, head_c, head_r.map(|r| r * 0.925)).max(-ellipsoid(u, head_c, head_r.map(|r| r * 0.885)));
     layer(diploe.max(base).max(-eyes), 600.0);
+    face_bones(u, &mut layer);
+    // Skull base: a plate closing the cranium, pierced by the foramen magnum.
+    let floor = ellipsoid(u, [0.0, 0.0, -0.08], [0.6, 0.74, 0.05]);
+    let magnum = cylinder(u, [0.0, 0.2], [0.1, 0.09], -0.3, 0.1);
+    layer(floor.max(-magnum), 1100.0);
     layer(inner.max(base), 35.0); // brain
     let vent = ellipsoid(u, [0.09, 0.06, 0.3], [0.06, 0.24, 0.08]).min(ellipsoid(u, [-0.09, 0.06, 0.3], [0.06, 0.24, 0.08]));
     layer(vent, 5.0);
@@ -107,6 +116,33 @@ pub fn hu_at(u: [f64; 3], w: f64) -> f64 {
     hu
 }
 
+/// The facial skeleton, layered into `layer`: cheekbones (zygomatic
+/// arches from below the orbits to the ears), the maxilla with the
+/// air-filled nasal cavity above it, and the mandible (a U-shaped body
+/// with two rami up to the skull base) carrying a row of teeth.
+fn face_bones(u: [f64; 3], layer: &mut impl FnMut(f64, f64)) {
+    let [x, y, z] = u;
+    for side in [-1.0, 1.0] {
+        // Cheekbone: a bar from under the orbit back to the ear.
+        let t = ((y + 0.62) / 0.62).clamp(0.0, 1.0);
+        let cx = side * (0.38 + 0.22 * t);
+        layer((sq(x - cx) + sq(z - 0.1)).sqrt().max((y + 0.62) * -1.0).max(y) - 0.05, 1200.0);
+    }
+    // Maxilla: a block under the nose, with the nasal cavity's air above.
+    let maxilla = ellipsoid(u, [0.0, -0.55, -0.05], [0.3, 0.18, 0.1]);
+    layer(maxilla, 1000.0);
+    layer(ellipsoid(u, [0.0, -0.62, 0.12], [0.07, 0.2, 0.12]), -950.0); // nasal cavity
+    // Mandible: the body is a ring (the "U") cut to its front half, at chin height.
+    let r = (sq(x / 0.36) + sq((y + 0.08) / 0.55)).sqrt();
+    let ring = ((r - 1.0).abs() * 0.36 - 0.035).max((z + 0.28).abs() - 0.07).max(y + 0.08);
+    let ramus = |side: f64| tube(u, side * 0.36, -0.06, 0.045, -0.34, -0.08);
+    let mandible = ring.min(ramus(-1.0)).min(ramus(1.0));
+    layer(mandible, 1300.0);
+    // Teeth: enamel on top of the ring's front.
+    let teeth = ((r - 1.0).abs() * 0.36 - 0.025).max((z + 0.18).abs() - 0.035).max(y + 0.2);
+    layer(teeth, 2000.0);
+}
+
 /// Deterministic noise in [-1, 1) from a voxel index (a 64-bit mix hash).
 fn noise(i: usize, j: usize, k: usize) -> f64 {
     let mut h = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
@@ -123,8 +159,10 @@ pub fn phantom(dims: [usize; 3]) -> Result<Volume, VolumeError> {
     let n = crate::volume::check_dims(dims)?;
     let spacing = dims.map(|d| EXTENT_MM / d as f64);
     let origin = [0, 1, 2].map(|a| -EXTENT_MM / 2.0 + spacing[a] / 2.0);
-    // Edges one voxel wide on the coarsest axis.
-    let w = 1.0 / *dims.iter().min().expect("3 dims") as f64;
+    // Edges two voxels wide on the coarsest axis (normalized units span 2
+    // over `dims` voxels, and an edge is 2w wide): narrower edges alias into
+    // terraces that shading shows as rings around the highlight.
+    let w = 2.0 / *dims.iter().min().expect("3 dims") as f64;
     let mut data = vec![0i16; n];
     let slice = dims[0] * dims[1];
     data.par_chunks_mut(slice).enumerate().for_each(|(k, plane)| {
