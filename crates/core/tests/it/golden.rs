@@ -6,7 +6,7 @@
 //! round-off across compilers and CPUs may flip a value). On failure the
 //! test writes `<case>.actual.png` and `<case>.diff.png` (|difference| × 16)
 //! to `target/golden-diff/`. Bless (re-record) with
-//! `BRICKCAST_BLESS=1 cargo test -p brickcast-core --test golden`, then look
+//! `BRICKCAST_BLESS=1 cargo test -p brickcast-core --test it golden::`, then look
 //! at the images before committing them.
 
 use std::path::PathBuf;
