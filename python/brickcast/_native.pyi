@@ -97,12 +97,33 @@ class TransferFunction:
         colors: Union[Sequence[Sequence[float]], npt.ArrayLike],
         opacities: Union[Sequence[Sequence[float]], npt.ArrayLike],
         unit_distance: float = 1.0,
-    ) -> None: ...
+        *,
+        gradient_opacities: Optional[Union[Sequence[Sequence[float]], npt.ArrayLike]] = None,
+        shading: Optional[bool] = None,
+        lighting: Optional[Dict[str, float]] = None,
+    ) -> None:
+        """``gradient_opacities``: rows (gradient magnitude in value units per mm, factor in
+        [0, 1]), multiplied into the opacity (VTK's gradient opacity). ``shading`` and
+        ``lighting`` ({"ambient", "diffuse", "specular", "specular_power"}, any subset) are used
+        when ``Renderer.render`` leaves them open."""
+    @staticmethod
+    def from_slicer(text: str, *, name: Optional[str] = None, vp: bool = False) -> TransferFunction:
+        """A 3D Slicer volume property: ``.vp.json`` text, ``.vp`` text (``vp=True``), or an MRML
+        presets document (``name`` picks one of several). Bad files raise ``ValueError``."""
+    def to_slicer_json(self, name: str = "brickcast") -> str:
+        """This function as a Slicer ``.vp.json`` document (Slicer's Volume Rendering loads it)."""
+    @property
+    def gradient_opacities(self) -> List[Tuple[float, float]]: ...
+    @property
+    def shading(self) -> Optional[bool]: ...
+    @property
+    def lighting(self) -> Optional[Dict[str, float]]: ...
     @staticmethod
     def preset(
         name: str, *, volume: Optional[Volume] = None, value_range: Optional[Tuple[float, float]] = None
     ) -> TransferFunction:
-        """A named preset (``brickcast.presets()``). ``gray`` and ``mr-ramp`` are relative
+        """A named preset (``brickcast.presets()``: brickcast's and 3D Slicer's 25, any case, with
+        their shading and lighting). ``gray`` and ``mr-ramp`` are relative
         to a value range: pass ``volume=`` or ``value_range=``. Unknown names raise ``ValueError``."""
     @staticmethod
     def from_json(text: str) -> TransferFunction:

@@ -183,6 +183,41 @@ def test_presets_match_the_cli():
         assert tf.unit_distance > 0 and tf.colors and tf.opacities
 
 
+def test_slicer_presets_by_name_with_their_shading_and_lighting():
+    names = list(brickcast.presets())
+    assert len(names) == 33 and "CT-Coronary-Arteries-3" in names
+    tf = brickcast.TransferFunction.preset("ct-soft-tissue")  # Slicer's, any case
+    assert tf.shading is False and tf.lighting == {"ambient": 0.2, "diffuse": 1.0, "specular": 0.0, "specular_power": 1.0}
+    v = ct_volume()
+    r = brickcast.Renderer(threads=1)
+    flat = r.render(v, "CT-Bone", size=(48, 40), shading=False)
+    lit = r.render(v, "CT-Bone", size=(48, 40))
+    shiny = r.render(v, "CT-Bone", size=(48, 40), specular=1.0)
+    assert not np.array_equal(flat, lit) and not np.array_equal(lit, shiny)
+    # The .vp.json round trip keeps the function and its material: same image.
+    back = brickcast.TransferFunction.from_slicer(tf.to_slicer_json("mine"))
+    assert back.opacities == tf.opacities and back.shading is False
+    same = brickcast.TransferFunction.from_slicer(brickcast.TransferFunction.preset("CT-Bone").to_slicer_json())
+    assert np.array_equal(r.render(v, same, size=(48, 40)), lit)
+    with pytest.raises(ValueError, match="count says 6"):
+        brickcast.TransferFunction.from_slicer("1\n1\n0.9\n0.1\n0.2\n10\n6 0 0 100 1\n4 0 1 255 1\n8 0 0 0 0 100 1 1 1\n", vp=True)
+
+
+def test_gradient_opacity_and_lighting_in_the_constructor():
+    tf = brickcast.TransferFunction(
+        colors=[(-1000, 1, 1, 1)],
+        opacities=[(-1000, 0.0), (300, 0.5)],
+        gradient_opacities=[(0, 0.0), (50, 1.0)],
+        shading=True,
+        lighting={"ambient": 0.3, "specular": 0.0},
+    )
+    assert tf.gradient_opacities == [(0.0, 0.0), (50.0, 1.0)]
+    assert tf.lighting["ambient"] == pytest.approx(0.3) and tf.lighting["specular"] == 0.0
+    assert json.loads(tf.to_json())["gradient_opacities"] == [[0.0, 0.0], [50.0, 1.0]]
+    with pytest.raises(ValueError):
+        brickcast.TransferFunction(colors=[(0, 1, 1, 1)], opacities=[(0, 1)], gradient_opacities=[(-5, 0.5)])
+
+
 def test_transfer_function_json_round_trip():
     tf = brickcast.TransferFunction(
         colors=[(-1000, 0, 0, 0), (300, 1, 0.5, 0.25)], opacities=np.array([[-1000, 0.0], [300, 0.4]]), unit_distance=2.0

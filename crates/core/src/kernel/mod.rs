@@ -203,6 +203,8 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients>(
     let ray = s.ray;
     let mut acc = s.acc;
     let mut m = s.m;
+    // Per-frame choices, read once (the loop's stores could alias them for the optimizer).
+    let needs_gradients = frame.needs_gradients();
     let exit = loop {
         if m >= ray.count {
             break Exit::Done;
@@ -237,7 +239,7 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients>(
         let value = trilinear(widen(corners), f);
         let mut rgba = frame.table.classify(value);
         if rgba[3] > 0.0 {
-            if frame.needs_gradients() {
+            if needs_gradients {
                 let g = trilinear3(&grads.corners(layout, i, j, k, frame.gradient), f);
                 rgba = frame.light(rgba, g, ray.to_eye);
             }
