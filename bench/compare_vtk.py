@@ -15,7 +15,7 @@ bench/results/{vtk,brickcast}_<case>.png. `--quick` is a smoke run on a small
 volume; it writes to bench/out/ instead and never touches the published files.
 
 Setup (done by the script): a venv at bench/.venv-vtk (git-ignored) with
-pinned vtk, numpy, matplotlib and pillow from PyPI; offscreen rendering through
+pinned vtk, numpy, matplotlib, pillow and pydicom (preset mode) from PyPI; offscreen rendering through
 EGL with Mesa's software rasterizer (Debian 12: libegl1, libegl-mesa0,
 libgl1-mesa-dri; installed with apt-get when missing and running as root). No
 X server, Xvfb or GPU is needed: the ray casting is all on the CPU, OpenGL only
@@ -27,6 +27,9 @@ Usage:
   python3 bench/compare_vtk.py                      # the full race (~10 min on 2 cores, more when loaded)
   python3 bench/compare_vtk.py --quick              # smoke run (~30 s)
   python3 bench/compare_vtk.py --cases 512:bone --rounds 3
+  python3 bench/compare_vtk.py --volume data/CTChest4.nrrd --volume data/lidc-idri-0001
+                                                    # image quality only: every Slicer preset on real CT
+                                                    # (bench/vtk_presets.py; writes slicer_presets_vtk.*)
 Environment: BRICKCAST (binary, default target/release/brickcast).
 """
 import argparse
@@ -45,7 +48,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data"
 VENV = ROOT / "bench" / ".venv-vtk"
-PINS = ["vtk==9.7.1", "numpy==2.4.6", "matplotlib==3.11.2", "pillow==13.0.0"]
+PINS = ["vtk==9.7.1", "numpy==2.4.6", "matplotlib==3.11.2", "pillow==13.0.0", "pydicom==3.0.2"]
 # Debian 12 packages for offscreen OpenGL without a GPU or X server (EGL + llvmpipe).
 APT_PACKAGES = ["libegl1", "libegl-mesa0", "libgl1-mesa-dri"]
 DEFAULT_CASES = "512:bone,512:soft-tissue,512x512x1024:bone"
@@ -79,19 +82,28 @@ def parse_args(argv):
     p.add_argument("--threads", type=int, default=2, help="render threads of both renderers (default 2)")
     p.add_argument("--sample-distance-voxels", type=float, default=0.5,
                    help="sample distance as a fraction of the smallest voxel spacing (default 0.5, brickcast's default)")
-    p.add_argument("--elevation", type=float, default=0.0, help="elevation of the orbit, degrees (default 0)")
+    p.add_argument("--elevation", type=float, default=None,
+                   help="elevation of the orbit, degrees (default 0; 15 with --volume)")
     p.add_argument("--quick", action="store_true",
                    help=f"smoke run: {QUICK_CASES}, 4 frames, 2 rounds, 256x256; writes to bench/out/ only")
     p.add_argument("--no-images", action="store_true", help="skip the image comparison")
     p.add_argument("--out", metavar="DIR", help="write every output to DIR instead (default: bench/results and docs/images; "
                    "bench/out with --quick)")
     p.add_argument("--no-install", action="store_true", help="never run apt-get; fail with a message instead")
+    p.add_argument("--volume", action="append", metavar="FILE",
+                   help="preset mode (image quality only, no timing): render each preset of --presets on this real "
+                   "volume (NRRD file or DICOM folder; repeatable) with both renderers at one view and report "
+                   "SSIM/PSNR; writes bench/results/slicer_presets_vtk.{json,md} (see bench/vtk_presets.py)")
+    p.add_argument("--presets", default="slicer",
+                   help="with --volume: comma-separated preset names, or 'slicer' for all of 3D Slicer's (default)")
     p.add_argument("--vtk-child", metavar="SPEC.json", help=argparse.SUPPRESS)
     a = p.parse_args(argv)
     a.cases = a.cases or (QUICK_CASES if a.quick else DEFAULT_CASES)
     a.rounds = a.rounds or (2 if a.quick else 3)
     a.frames = a.frames or (4 if a.quick else 24)
-    a.size = a.size or (256 if a.quick else 512)
+    a.size = a.size or (256 if a.quick or a.volume else 512)
+    if a.elevation is None:
+        a.elevation = 15.0 if a.volume else 0.0
     if a.rounds < 1 or a.frames < 1 or a.size < 16 or a.threads < 1:
         p.error("--rounds, --frames, --threads must be >= 1 and --size >= 16")
     return a
@@ -184,8 +196,10 @@ def check_offscreen(no_install):
 # Shared helpers (parent and VTK child)
 # --------------------------------------------------------------------------
 
-def read_nrrd_header(path):
-    """Header fields and the byte offset of the data of an attached NRRD."""
+def read_nrrd_header(path, allow_flips=False):
+    """Header fields and the byte offset of the data of an attached NRRD. The
+    space directions must be axis-aligned; with `allow_flips` they may point
+    backwards (`flips` says which axes do; `spacing` is then their length)."""
     fields = {}
     with open(path, "rb") as f:
         magic = f.readline()
@@ -206,12 +220,15 @@ def read_nrrd_header(path):
         raise ValueError(f"{path}: need a 3D NRRD, sizes {sizes}")
     vecs = re.findall(r"\(([^)]*)\)", fields.get("space directions", ""))
     dirs = [[float(x) for x in v.split(",")] for v in vecs]
-    if len(dirs) != 3 or any(abs(dirs[i][j]) > 1e-9 for i in range(3) for j in range(3) if i != j) or any(dirs[i][i] <= 0 for i in range(3)):
-        raise ValueError(f"{path}: only axis-aligned, positive space directions are supported here: {dirs}")
-    spacing = [dirs[i][i] for i in range(3)]
+    if (len(dirs) != 3 or any(abs(dirs[i][j]) > 1e-9 for i in range(3) for j in range(3) if i != j)
+            or any(dirs[i][i] == 0 or (dirs[i][i] < 0 and not allow_flips) for i in range(3))):
+        raise ValueError(f"{path}: only axis-aligned{'' if allow_flips else ', positive'} space directions are "
+                         f"supported here: {dirs}")
+    spacing = [abs(dirs[i][i]) for i in range(3)]
     m = re.findall(r"\(([^)]*)\)", fields.get("space origin", "(0,0,0)"))
     origin = [float(x) for x in m[0].split(",")]
     return {"sizes": sizes, "spacing": spacing, "origin": origin, "type": fields["type"],
+            "flips": [dirs[i][i] < 0 for i in range(3)],
             "encoding": fields.get("encoding", "raw"), "endian": fields.get("endian", "little"),
             "space": fields.get("space", ""), "offset": offset}
 
@@ -302,11 +319,39 @@ def save_vtk_images(rw, mapper, mapper_png, window_png):
     return {"mapper": mapper_png, "window": window_png, "in_use": [uw, uh], "origin": [ox, oy]}
 
 
+def read_nrrd_for_vtk(path, allow_flips=False):
+    """The voxels of an attached NRRD (raw or gzip; 8, 16 or 32-bit integers)
+    in one numpy array, x fastest, and its header (see read_nrrd_header)."""
+    import gzip
+
+    import numpy as np
+    hdr = read_nrrd_header(path, allow_flips)
+    dtypes = {"short": "i2", "int16": "i2", "signed short": "i2", "ushort": "u2", "unsigned short": "u2", "uint16": "u2",
+              "uchar": "u1", "unsigned char": "u1", "uint8": "u1", "int": "i4", "int32": "i4", "signed int": "i4"}
+    if hdr["type"] not in dtypes:
+        raise SystemExit(f"unsupported NRRD type {hdr['type']}")
+    dt = np.dtype(("<" if hdr["endian"] == "little" else ">") + dtypes[hdr["type"]])
+    nx, ny, nz = hdr["sizes"]
+    arr = np.empty(nx * ny * nz, dtype=dt)
+    with open(path, "rb") as f:
+        f.seek(hdr["offset"])
+        src = gzip.GzipFile(fileobj=f) if hdr["encoding"] in ("gzip", "gz") else f
+        if hdr["encoding"] not in ("gzip", "gz", "raw"):
+            raise SystemExit(f"unsupported NRRD encoding {hdr['encoding']}")
+        view, got = memoryview(arr).cast("B"), 0
+        while got < len(view):
+            k = src.readinto(view[got:])
+            if not k:
+                raise SystemExit(f"{path}: data ends after {got} of {len(view)} bytes")
+            got += k
+    if not dt.isnative:
+        arr = arr.byteswap().view(dt.newbyteorder("="))
+    return arr, hdr
+
+
 def vtk_child(spec_path):
     spec = json.loads(Path(spec_path).read_text())
     t_start = time.perf_counter()
-    import gzip
-
     import numpy as np
     from vtkmodules.util.numpy_support import numpy_to_vtk
     from vtkmodules.vtkCommonCore import vtkMultiThreader, vtkSMPTools, vtkVersion
@@ -334,29 +379,15 @@ def vtk_child(spec_path):
     baseline_rss = peak_rss_mib_self()
 
     # The volume: the same NRRD file brickcast reads, decompressed straight into
-    # one numpy buffer that vtkImageData shares (no second copy).
+    # one numpy buffer that vtkImageData shares (no second copy); or (preset
+    # mode) a .npy the parent made from a real volume, with its geometry.
     t_load = time.perf_counter()
-    hdr = read_nrrd_header(spec["input"])
-    dtypes = {"short": "i2", "int16": "i2", "signed short": "i2", "ushort": "u2", "unsigned short": "u2", "uint16": "u2",
-              "uchar": "u1", "unsigned char": "u1", "uint8": "u1"}
-    if hdr["type"] not in dtypes:
-        raise SystemExit(f"unsupported NRRD type {hdr['type']}")
-    dt = np.dtype(("<" if hdr["endian"] == "little" else ">") + dtypes[hdr["type"]])
-    nx, ny, nz = hdr["sizes"]
-    arr = np.empty(nx * ny * nz, dtype=dt)
-    with open(spec["input"], "rb") as f:
-        f.seek(hdr["offset"])
-        src = gzip.GzipFile(fileobj=f) if hdr["encoding"] in ("gzip", "gz") else f
-        if hdr["encoding"] not in ("gzip", "gz", "raw"):
-            raise SystemExit(f"unsupported NRRD encoding {hdr['encoding']}")
-        view, got = memoryview(arr).cast("B"), 0
-        while got < len(view):
-            k = src.readinto(view[got:])
-            if not k:
-                raise SystemExit(f"{spec['input']}: data ends after {got} of {len(view)} bytes")
-            got += k
-    if not dt.isnative:
-        arr = arr.byteswap().view(dt.newbyteorder("="))
+    if spec.get("npy"):
+        arr, hdr = np.load(spec["npy"]).reshape(-1), spec["geometry"]
+        nx, ny, nz = hdr["sizes"]
+    else:
+        arr, hdr = read_nrrd_for_vtk(spec["input"])
+        nx, ny, nz = hdr["sizes"]
     img = vtkImageData()
     img.SetDimensions(nx, ny, nz)
     img.SetSpacing(*hdr["spacing"])
@@ -377,6 +408,11 @@ def vtk_child(spec_path):
     prop.SetColor(ctf)
     prop.SetScalarOpacity(otf)
     prop.SetScalarOpacityUnitDistance(tf["unit_distance"])
+    if tf.get("gradient_opacities"):
+        gtf = vtkPiecewiseFunction()
+        for v, a in tf["gradient_opacities"]:
+            gtf.AddPoint(v, a)
+        prop.SetGradientOpacity(gtf)
     prop.SetInterpolationTypeToLinear()
     light = spec["lighting"]
     if spec["shading"]:
@@ -902,4 +938,9 @@ if __name__ == "__main__":
     else:
         if not in_venv():
             ensure_venv_and_reexec()
-        main(args)
+        if args.volume:
+            sys.path.insert(0, str(Path(__file__).resolve().parent))
+            import vtk_presets
+            vtk_presets.main(args)
+        else:
+            main(args)
