@@ -80,7 +80,7 @@ def load_dicom(folder):
                 continue  # not DICOM (brickcast skips these too, with a note)
             if "PixelData" in d:
                 slices.append(d)
-    if not slices or len({d.SeriesInstanceUID for d in slices}) != 1:
+    if not slices or len({d.get("SeriesInstanceUID") for d in slices}) != 1:
         sys.exit(f"compare_vtk: {folder}: need exactly one DICOM series with pixel data")
     iop = [float(x) for x in slices[0].ImageOrientationPatient]
     if any(abs(a - b) > 1e-4 for a, b in zip(iop, [1, 0, 0, 0, 1, 0])):
@@ -133,7 +133,12 @@ def prepare_volume(binary, path, work):
     """Loads `path` for VTK, checks it against brickcast, saves it as .npy; returns the case header."""
     import numpy as np
     p = Path(path)
-    vol, geom = load_dicom(p) if p.is_dir() else load_nrrd(p)
+    if not p.exists():
+        sys.exit(f"compare_vtk: {p}: no such file or folder (sample data: scripts/fetch-sample-data.sh)")
+    try:
+        vol, geom = load_dicom(p) if p.is_dir() else load_nrrd(p)
+    except (OSError, ValueError, KeyError, AttributeError) as e:
+        sys.exit(f"compare_vtk: {p}: cannot read it for VTK: {e}")
     info = check_against_brickcast(binary, p, vol, geom)
     if vol.dtype.kind in "iu" and vol.min() >= -32768 and vol.max() <= 32767:
         vol = vol.astype(np.int16)
