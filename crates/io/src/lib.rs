@@ -33,6 +33,7 @@ pub mod raw;
 mod sample;
 mod stream;
 pub mod text;
+pub mod vti;
 
 pub use error::{Error, ErrorKind, SeriesChoice};
 pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo, WARNING};
@@ -65,6 +66,10 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     }
     if name.ends_with(".mhd") || name.ends_with(".mha") {
         return metaimage::load(path, opts);
+    }
+    if name.ends_with(".vti") || vti::has_magic(path) {
+        single_volume(path, opts)?;
+        return vti::load(path);
     }
     if name.ends_with(".dcm") || name.ends_with(".dicom") || !name.contains('.') || dicom::looks_like_dicom(path) {
         return dicom::load_file(path, opts);

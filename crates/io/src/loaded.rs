@@ -10,7 +10,7 @@ use crate::sample::{DType, Endian};
 /// What a loader knew about the data besides the voxels (for `brickcast info`).
 #[derive(Clone, Debug, Default)]
 pub struct SourceInfo {
-    /// "nrrd", "raw", "dicom", "nifti", "metaimage".
+    /// "nrrd", "raw", "dicom", "nifti", "metaimage", "vti".
     pub format: String,
     /// Element type in the file ("int16", "uint8", "float32", …).
     pub dtype: String,

@@ -291,6 +291,73 @@ impl Splitter {
     }
 }
 
+/// Why [`decode_ascii`] failed; the caller names the file.
+#[derive(Debug)]
+pub(crate) enum TextError {
+    /// Fewer values than promised.
+    Truncated(String),
+    /// A token that is not a value of the type, or too many values.
+    Invalid(String),
+}
+
+/// Whitespace- or comma-separated numbers (NRRD `ascii`, VTK `format="ascii"`),
+/// converted to exactly `expected` little-endian bytes of `dtype` so the
+/// shared decoder applies. Checks the text can hold the values before allocating.
+pub(crate) fn decode_ascii(text: &[u8], dtype: DType, expected: u64) -> Result<Vec<u8>, TextError> {
+    let voxels = expected / dtype.size() as u64;
+    // Each value takes at least one character and a separator: check
+    // before allocating `expected` bytes.
+    if (text.len() as u64) < (2 * voxels).saturating_sub(1) {
+        return Err(TextError::Truncated(format!(
+            "{} bytes of text cannot hold the {voxels} values the header promises",
+            text.len()
+        )));
+    }
+    let text = String::from_utf8_lossy(text);
+    let mut out = Vec::with_capacity(expected as usize);
+    let mut count = 0u64;
+    for tok in text.split(|c: char| c.is_whitespace() || c == ',').filter(|t| !t.is_empty()) {
+        if count == voxels {
+            return Err(TextError::Invalid(format!("more than the {voxels} values the header promises")));
+        }
+        let bad = || TextError::Invalid(format!("value {} '{tok}' is not a valid {}", count + 1, dtype.name()));
+        match dtype {
+            DType::F32 => out.extend_from_slice(&tok.parse::<f32>().map_err(|_| bad())?.to_le_bytes()),
+            DType::F64 => out.extend_from_slice(&tok.parse::<f64>().map_err(|_| bad())?.to_le_bytes()),
+            _ => {
+                let v = parse_int(tok).ok_or_else(bad)?;
+                let ok = match dtype {
+                    DType::U8 => u8::try_from(v).map(|x| out.push(x)).is_ok(),
+                    DType::I8 => i8::try_from(v).map(|x| out.push(x as u8)).is_ok(),
+                    DType::U16 => u16::try_from(v).map(|x| out.extend_from_slice(&x.to_le_bytes())).is_ok(),
+                    DType::I16 => i16::try_from(v).map(|x| out.extend_from_slice(&x.to_le_bytes())).is_ok(),
+                    DType::U32 => u32::try_from(v).map(|x| out.extend_from_slice(&x.to_le_bytes())).is_ok(),
+                    DType::I32 => i32::try_from(v).map(|x| out.extend_from_slice(&x.to_le_bytes())).is_ok(),
+                    DType::F32 | DType::F64 => false,
+                };
+                if !ok {
+                    return Err(bad());
+                }
+            }
+        }
+        count += 1;
+    }
+    if count < voxels {
+        return Err(TextError::Truncated(format!(
+            "only {count} values of the {voxels} the header promises"
+        )));
+    }
+    Ok(out)
+}
+
+/// An integer token; also accepts an integral decimal such as `12.0`.
+fn parse_int(tok: &str) -> Option<i64> {
+    tok.parse::<i64>().ok().or_else(|| {
+        let f = tok.parse::<f64>().ok()?;
+        (f.is_finite() && f.fract() == 0.0 && f.abs() < 9.0e15).then_some(f as i64)
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
