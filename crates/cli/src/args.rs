@@ -20,6 +20,8 @@ pub enum Command {
     Info(InfoArgs),
     /// Write the procedural CT phantom to a NRRD file.
     Phantom(PhantomArgs),
+    /// Convert any input brickcast reads to .vti (VTK ImageData) or .nrrd, by the output's extension.
+    Convert(ConvertArgs),
     /// Render an orbit of frames and report timings (accepts every `render` option).
     Bench(BenchArgs),
     /// Interactive viewer in the browser: serves the volume on http://127.0.0.1:8432/.
@@ -29,7 +31,7 @@ pub enum Command {
 /// Where the volume comes from.
 #[derive(Args, Debug, Clone, Default)]
 pub struct InputArgs {
-    /// Input file or DICOM directory (.nrrd, .nhdr, .nii, .nii.gz, .mhd, .mha, raw with --raw-*). Without it: the built-in CT phantom.
+    /// Input file or DICOM directory (.nrrd, .nhdr, .nii, .nii.gz, .mhd, .mha, .vti, raw with --raw-*). Without it: the built-in CT phantom.
     pub input: Option<PathBuf>,
     /// Size of the built-in phantom when no input is given.
     #[arg(long, value_name = "X,Y,Z", default_value = "256,256,256", value_parser = parse_dims)]
@@ -305,6 +307,27 @@ pub struct PhantomArgs {
     /// Phantom dimensions.
     #[arg(long, value_name = "X,Y,Z", default_value = "256,256,256", value_parser = parse_dims)]
     pub size: [usize; 3],
+}
+
+#[derive(Args, Debug)]
+pub struct ConvertArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Output file: .vti (VTK XML ImageData, zlib) or .nrrd (gzip), chosen by its extension or --format.
+    #[arg(short, long, value_name = "FILE.vti")]
+    pub output: PathBuf,
+    /// Output format, for a name whose extension says neither (needs --force).
+    #[arg(long, value_enum)]
+    pub format: Option<FormatArg>,
+    /// Write the output even when its name does not end in the format's extension.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FormatArg {
+    Vti,
+    Nrrd,
 }
 
 fn parse_list<T: std::str::FromStr>(s: &str, sep: char, n: usize, what: &str) -> Result<Vec<T>, String> {

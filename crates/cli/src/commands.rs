@@ -15,6 +15,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Render(a) => render(a),
         Command::Info(a) => info(a),
         Command::Phantom(a) => write_phantom(a),
+        Command::Convert(a) => convert(a),
         Command::Bench(a) => crate::bench::bench(a),
         Command::View(a) => view(a),
     }
@@ -172,6 +173,46 @@ fn write_phantom(a: PhantomArgs) -> Result<()> {
     let v = phantom(a.size)?;
     brickcast_io::nrrd::write(&a.output, &v)?;
     eprintln!("wrote {} ({:?}, {:.1} s)", a.output.display(), a.size, t.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// `brickcast convert`: load any input, write .vti or .nrrd.
+fn convert(a: ConvertArgs) -> Result<()> {
+    let by_name = a
+        .output
+        .extension()
+        .and_then(|e| match e.to_string_lossy().to_lowercase().as_str() {
+            "vti" => Some(FormatArg::Vti),
+            "nrrd" => Some(FormatArg::Nrrd),
+            _ => None,
+        });
+    let Some(format) = a.format.or(by_name) else {
+        bail!(
+            "-o {}: cannot tell the output format from its name: end it in .vti or .nrrd, or give --format",
+            a.output.display()
+        );
+    };
+    let ext = match format {
+        FormatArg::Vti => "vti",
+        FormatArg::Nrrd => "nrrd",
+    };
+    crate::output::check_output(&a.output, a.input.input.as_deref(), ext, a.force)?;
+    let t = Instant::now();
+    let (volume, src) = load_input(&a.input)?;
+    match format {
+        // The source's element type where it still holds every value.
+        FormatArg::Vti => brickcast_io::vti::write_as(&a.output, &volume, src.dtype.parse().ok())?,
+        FormatArg::Nrrd => brickcast_io::nrrd::write(&a.output, &volume)?,
+    }
+    let d = volume.dims();
+    eprintln!(
+        "wrote {} ({}x{}x{}, {:.1} s)",
+        a.output.display(),
+        d[0],
+        d[1],
+        d[2],
+        t.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 

@@ -684,3 +684,56 @@ fn brick_too_large_for_a_block_gradient_cache_renders_the_same_image() {
     }
     assert_eq!(std::fs::read(big).unwrap(), std::fs::read(small).unwrap());
 }
+
+// ---- issue 17: VTK ImageData ----
+
+#[test]
+fn convert_to_vti_keeps_info_and_renders_the_same_png() {
+    let nrrd = small_input("conv.nrrd");
+    let (n, vti, back) = (nrrd.to_str().unwrap(), tmp("conv.vti"), tmp("conv-back.nrrd"));
+    let v = vti.to_str().unwrap();
+    let o = brickcast(&["convert", n, "-o", v]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = brickcast(&["convert", v, "-o", back.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let info = |p: &str| -> serde_json::Value {
+        let o = brickcast(&["info", p, "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (a, b, c) = (info(n), info(v), info(back.to_str().unwrap()));
+    assert_eq!(b["format"], "vti");
+    for key in ["dims", "spacing", "origin", "direction", "dtype", "value_range", "value_mapping"] {
+        assert_eq!(a[key], b[key], "{key}");
+        assert_eq!(a[key], c[key], "{key}");
+    }
+    let png = |input: &str, out: &str| {
+        let p = tmp(out);
+        let o = brickcast(&["render", input, "--size", "24x24", "-o", p.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(p).unwrap()
+    };
+    assert_eq!(png(n, "conv-nrrd.png"), png(v, "conv-vti.png"));
+    // The output's name must say its format; the input is never overwritten.
+    assert_clean_error(
+        &brickcast(&["convert", n, "-o", tmp("conv.mhd").to_str().unwrap()]),
+        &[".vti or .nrrd"],
+    );
+    assert_clean_error(&brickcast(&["convert", v, "-o", v]), &["would overwrite the input"]);
+    assert_clean_error(
+        &brickcast(&["convert", n, "--format", "vti", "-o", tmp("conv.dat").to_str().unwrap()]),
+        &["--force"],
+    );
+}
+
+#[test]
+fn bad_vti_files_are_clear_errors() {
+    let p = tmp("bad.vti");
+    std::fs::write(&p, "<VTKFile type=\"PolyData\"><PolyData></PolyData></VTKFile>").unwrap();
+    assert_clean_error(&brickcast(&["info", p.to_str().unwrap()]), &["bad.vti", "PolyData"]);
+    std::fs::write(&p, "<VTKFile type=\"ImageData\" header_type=\"UInt64\"><ImageData WholeExtent=\"0 9 0 9 0 9\"><Piece Extent=\"0 9 0 9 0 9\"><PointData><DataArray type=\"Int16\" Name=\"a\" format=\"appended\" offset=\"0\"/></PointData></Piece></ImageData><AppendedData encoding=\"raw\"> _\x08\0\0\0\0\0\0\0abcdefgh</AppendedData></VTKFile>").unwrap();
+    assert_clean_error(
+        &brickcast(&["render", p.to_str().unwrap(), "-o", tmp("bad.png").to_str().unwrap()]),
+        &["bad.vti", "extents need 2000"],
+    );
+}
