@@ -5,8 +5,8 @@
 #
 # Everything comes from PyPI with pip (maturin through the build backend).
 # The optional interop packages (SimpleITK, nibabel, imageio + Pillow,
-# IPython) are installed one by one; a test whose package did not install
-# skips. napari is heavy (Qt): set BRICKCAST_TEST_NAPARI=1 to install it too.
+# IPython, VTK and PyVista, pinned as bench/compare_vtk.py pins VTK) are
+# installed one by one; a test whose package did not install skips. napari is heavy (Qt): set BRICKCAST_TEST_NAPARI=1 to install it too.
 #
 # Cargo builds go to $CARGO_TARGET_DIR (default: the repository's target/),
 # so after `cargo build --release -p brickcast-cli` the wheel reuses the
@@ -34,7 +34,7 @@ echo "--- pip install ./python (maturin, release)"
 pip_q --force-reinstall --no-deps ./python  # numpy, its one dependency, is in already
 
 echo "--- optional interop packages (tests skip those that did not install)"
-optional=(SimpleITK nibabel imageio pillow ipython)
+optional=(SimpleITK nibabel imageio pillow ipython vtk==9.7.1 pyvista==0.49.1)
 if [ "${BRICKCAST_TEST_NAPARI:-0}" = 1 ]; then
   # napari draws with OpenGL: Xvfb and Qt's xcb libraries from Debian (as root), ~1.5 min of PyPI downloads.
   optional+=("napari[pyqt5]")

@@ -82,6 +82,20 @@ class Volume:
         """
     def info(self) -> Dict[str, Any]:
         """What ``brickcast info --json`` prints: format, dims, spacing, origin, direction, dtype, value_range, ..."""
+    @staticmethod
+    def from_vtk(image: Any, **kwargs: Any) -> Volume:
+        """A Volume from a 3D ``vtkImageData`` or ``pyvista.ImageData`` (duck-typed, VTK imported lazily).
+
+        Keeps origin (moved to the extent's first point), spacing and direction
+        (VTK's world coordinates taken as LPS, nothing flipped); reads the active
+        point scalars, else the first one-component point array. Keyword arguments
+        go to :class:`Volume` (e.g. ``modality="CT"``).
+        """
+    def to_pyvista(self, name: str = "values") -> Any:
+        """A ``pyvista.ImageData`` with ``.array`` as point data ``name`` (active scalars) and this geometry.
+
+        Raises ``ImportError`` when pyvista is not installed.
+        """
 
 class TransferFunction:
     """Piecewise-linear colour and opacity over data values (HU for CT). Immutable.
@@ -237,7 +251,7 @@ def load(
     raw_spacing: Optional[_Vec3] = None,
     raw_offset: int = 0,
 ) -> Volume:
-    """Loads any input the CLI opens: NRRD, NIfTI, MetaImage, a DICOM file or series
+    """Loads any input the CLI opens: NRRD, NIfTI, MetaImage, VTK .vti, a DICOM file or series
     directory (``series``: SeriesInstanceUID), raw with ``raw_*``; ``frame`` picks one
     volume of 4D data. Missing files raise ``FileNotFoundError``, bad contents ``ValueError``."""
 

@@ -247,7 +247,7 @@ fn raw_options(
     }
 }
 
-/// Loads any input the CLI opens: NRRD, NIfTI, MetaImage, a DICOM file or
+/// Loads any input the CLI opens: NRRD, NIfTI, MetaImage, VTK .vti, a DICOM file or
 /// series directory (`series`: SeriesInstanceUID), raw with `raw_dims`,
 /// `raw_type`, `raw_endian`, `raw_spacing`, `raw_offset`; `frame` picks one
 /// volume of 4D data. The GIL is released while loading. Missing files raise
@@ -409,6 +409,25 @@ impl Volume {
                 .into_any(),
         };
         Ok(a)
+    }
+
+    /// A Volume from a 3D `vtkImageData` or `pyvista.ImageData` (duck-typed; VTK is
+    /// imported only here), keeping origin, spacing and direction; its active
+    /// point scalars (else the first one-component point array). Keyword
+    /// arguments go to `Volume` (e.g. `modality="CT"`). See `brickcast._vtk`.
+    #[staticmethod]
+    #[pyo3(signature = (image, **kwargs))]
+    fn from_vtk<'py>(py: Python<'py>, image: &Bound<'py, PyAny>, kwargs: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyAny>> {
+        py.import("brickcast._vtk")?.getattr("from_vtk")?.call((image,), kwargs)
+    }
+
+    /// This volume as a `pyvista.ImageData`: `.array` as point data `name`
+    /// (the active scalars), with origin, spacing and direction. Raises
+    /// ImportError when pyvista is not installed.
+    #[pyo3(signature = (name="values"))]
+    fn to_pyvista<'py>(slf: &Bound<'py, Self>, name: &str) -> PyResult<Bound<'py, PyAny>> {
+        let py = slf.py();
+        py.import("brickcast._vtk")?.getattr("to_pyvista")?.call1((slf, name))
     }
 
     /// What `brickcast info --json` prints, as a dict.

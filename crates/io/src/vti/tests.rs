@@ -304,106 +304,108 @@ fn error_of(dir: &Path, name: &str, bytes: &[u8]) -> String {
     e.to_string()
 }
 
+/// Refusals as (file name, binary file instead of ASCII, text replaced, by, what the error says).
+const REFUSALS: &[(&str, bool, &str, &str, &str)] = &[
+    ("type", false, "type=\"ImageData\"", "type=\"PolyData\"", "PolyData"),
+    (
+        "compressor",
+        false,
+        "header_type",
+        "compressor=\"vtkLZ4DataCompressor\" header_type",
+        "vtkLZ4DataCompressor",
+    ),
+    ("int64", false, "Int16", "Int64", "64-bit"),
+    ("string", false, "Int16", "String", "type String"),
+    ("scalars", false, "Scalars=\"density\"", "Scalars=\"rgb\"", "3 components"),
+    ("missing", false, "Scalars=\"density\"", "Scalars=\"nope\"", "names no DataArray"),
+    (
+        "extent",
+        false,
+        "<Piece Extent=\"0 4 0 2 0 6\"",
+        "<Piece Extent=\"0 4 0 2 0 5\"",
+        "WholeExtent",
+    ),
+    ("backwards", false, "\"0 4 0 2 0 6\"", "\"4 0 0 2 0 6\"", "ends before it starts"),
+    ("huge", false, "\"0 4 0 2 0 6\"", "\"0 99999999 0 99999999 0 6\"", "too large"),
+    (
+        "pieces",
+        false,
+        "</Piece>",
+        "</Piece><Piece Extent=\"0 4 0 2 0 6\"></Piece>",
+        "2 pieces",
+    ),
+    (
+        "word",
+        false,
+        "format=\"ascii\">\n  ",
+        "format=\"ascii\">\n  zero ",
+        "value 1 'zero' is not a valid int16",
+    ),
+    ("spacing", false, "<ImageData ", "<ImageData Spacing=\"1 0 1\" ", "spacing"),
+    (
+        "spacing-n",
+        false,
+        "<ImageData ",
+        "<ImageData Spacing=\"1 1\" ",
+        "Spacing=\"1 1\" is not 3 numbers",
+    ),
+    (
+        "direction",
+        false,
+        "<ImageData ",
+        "<ImageData Direction=\"1 0 0 1 0 0 0 0 1\" ",
+        "direction",
+    ),
+    ("xml", false, "</PointData>", "</Pointdata>", "XML"),
+    ("format", false, "format=\"ascii\">\n  ", "format=\"hex\">\n  ", "format=\"hex\""),
+    (
+        "no-appended",
+        false,
+        "format=\"ascii\">\n  ",
+        "format=\"appended\" offset=\"0\">\n  ",
+        "no <AppendedData>",
+    ),
+    ("order", false, "LittleEndian", "MiddleEndian", "byte_order"),
+    (
+        "base64",
+        true,
+        "format=\"binary\">\n  ",
+        "format=\"binary\">\n  A===",
+        "misplaced '='",
+    ),
+    (
+        "base64-cut",
+        true,
+        "\"density\" format=\"binary\">\n  ",
+        "\"density\" format=\"binary\">\n  AAAA!",
+        "truncated",
+    ),
+];
+
 #[test]
 fn every_refusal_names_the_file_and_the_problem() {
     let dir = scratch("errors");
     let data = values(DType::I16, Endian::Little, 105, true);
-    let file = |mode, f: &dyn Fn(&mut Spec)| {
-        let mut s = Spec::new(mode, DType::I16);
-        f(&mut s);
-        String::from_utf8_lossy(&s.file(&data)).into_owned()
-    };
-    let ascii = file(Mode::Ascii, &|_| {});
-    let binary = file(Mode::Binary, &|_| {});
+    let file = |mode| String::from_utf8_lossy(&Spec::new(mode, DType::I16).file(&data)).into_owned();
+    let (ascii, binary) = (file(Mode::Ascii), file(Mode::Binary));
     let (a, b) = (ascii.find("<PointData").unwrap(), ascii.find("</PointData>").unwrap());
-    let no_points = format!("{}<PointData>\n{}", &ascii[..a], &ascii[b..]);
-    let few = String::from_utf8(Spec::new(Mode::Ascii, DType::I16).file(&data[..208])).unwrap();
-    let cases: Vec<(&str, String, &str)> = vec![
-        ("type", ascii.replace("type=\"ImageData\"", "type=\"PolyData\""), "PolyData"),
+    let vectors = ascii
+        .replace("Scalars=\"density\"", "")
+        .replace("Name=\"density\"", "Name=\"density\" NumberOfComponents=\"2\"");
+    let mut cases: Vec<(&str, String, &str)> = vec![
+        ("cells", format!("{}<PointData>\n{}", &ascii[..a], &ascii[b..]), "CellData"),
         (
-            "compressor",
-            ascii.replace("header_type", "compressor=\"vtkLZ4DataCompressor\" header_type"),
-            "vtkLZ4DataCompressor",
+            "few",
+            String::from_utf8(Spec::new(Mode::Ascii, DType::I16).file(&data[..208])).unwrap(),
+            "only 104 values",
         ),
-        ("int64", ascii.replace("Int16", "Int64"), "64-bit"),
-        ("string", ascii.replace("Int16", "String"), "type String"),
-        ("scalars", ascii.replace("Scalars=\"density\"", "Scalars=\"rgb\""), "3 components"),
-        (
-            "missing",
-            ascii.replace("Scalars=\"density\"", "Scalars=\"nope\""),
-            "names no DataArray",
-        ),
-        (
-            "vectors",
-            ascii
-                .replace("Scalars=\"density\"", "")
-                .replace("Name=\"density\"", "Name=\"density\" NumberOfComponents=\"2\""),
-            "multi-component",
-        ),
-        ("cells", no_points, "CellData"),
-        (
-            "extent",
-            ascii.replace("<Piece Extent=\"0 4 0 2 0 6\"", "<Piece Extent=\"0 4 0 2 0 5\""),
-            "WholeExtent",
-        ),
-        (
-            "backwards",
-            ascii.replace("\"0 4 0 2 0 6\"", "\"4 0 0 2 0 6\""),
-            "ends before it starts",
-        ),
-        (
-            "huge",
-            ascii.replace("\"0 4 0 2 0 6\"", "\"0 99999999 0 99999999 0 6\""),
-            "too large",
-        ),
-        (
-            "pieces",
-            ascii.replace("</Piece>", "</Piece><Piece Extent=\"0 4 0 2 0 6\"></Piece>"),
-            "2 pieces",
-        ),
-        ("few", few, "only 104 values"),
-        (
-            "word",
-            ascii.replace("format=\"ascii\">\n  ", "format=\"ascii\">\n  zero "),
-            "value 1 'zero' is not a valid int16",
-        ),
-        ("spacing", ascii.replace("<ImageData ", "<ImageData Spacing=\"1 0 1\" "), "spacing"),
-        (
-            "spacing-n",
-            ascii.replace("<ImageData ", "<ImageData Spacing=\"1 1\" "),
-            "Spacing=\"1 1\" is not 3 numbers",
-        ),
-        (
-            "direction",
-            ascii.replace("<ImageData ", "<ImageData Direction=\"1 0 0 1 0 0 0 0 1\" "),
-            "direction",
-        ),
-        ("xml", ascii.replace("</PointData>", "</Pointdata>"), "XML"),
-        (
-            "format",
-            ascii.replace("format=\"ascii\">\n  ", "format=\"hex\">\n  "),
-            "format=\"hex\"",
-        ),
-        (
-            "no-appended",
-            ascii.replace("format=\"ascii\">\n  ", "format=\"appended\" offset=\"0\">\n  "),
-            "no <AppendedData>",
-        ),
-        (
-            "base64",
-            binary.replace("format=\"binary\">\n  ", "format=\"binary\">\n  A==="),
-            "misplaced '='",
-        ),
-        (
-            "base64-cut",
-            binary.replace(
-                "Name=\"density\" format=\"binary\">\n  ",
-                "Name=\"density\" format=\"binary\">\n  AAAA!",
-            ),
-            "truncated",
-        ),
-        ("order", ascii.replace("LittleEndian", "MiddleEndian"), "byte_order"),
+        ("vectors", vectors, "multi-component"),
     ];
+    for &(name, bin, from, to, want) in REFUSALS {
+        let base = if bin { &binary } else { &ascii };
+        assert!(base.contains(from), "{name}");
+        cases.push((name, base.replace(from, to), want));
+    }
     for (name, text, want) in cases {
         let e = error_of(&dir, &format!("{name}.vti"), text.as_bytes());
         assert!(e.contains(want) && e.contains(&format!("{name}.vti")), "{name}: {e}");
