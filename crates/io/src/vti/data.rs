@@ -193,19 +193,46 @@ fn word(r: &mut dyn Read, f: Framing) -> Result<u64> {
 /// Base64 text decoded as it is read, whitespace skipped, each 4-character
 /// group decoded on its own (so `=` padding may occur mid-stream, as VTK
 /// writes it). Ends at the first byte that is neither base64 nor whitespace
-/// (the `<` of `</DataArray>`, the `_`-less end of appended data).
+/// (the `<` of `</DataArray>` or `</AppendedData>`), or at the end of the input.
 pub(super) struct Base64<R: Read> {
-    inner: io::Bytes<io::BufReader<R>>,
+    inner: io::BufReader<R>,
+    quad: [u8; 4],
+    filled: usize,
     out: [u8; 3],
     have: usize,
     used: usize,
     done: bool,
 }
 
+/// Per byte: its 6-bit value, or one of these classes.
+const WS: u8 = 0xfe;
+const PAD: u8 = 0xfd;
+const STOP: u8 = 0xff;
+const TABLE: [u8; 256] = {
+    let mut t = [STOP; 256];
+    let mut i = 0;
+    while i < 64 {
+        t[b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/"[i] as usize] = i as u8;
+        i += 1;
+    }
+    t[b' ' as usize] = WS;
+    t[b'\n' as usize] = WS;
+    t[b'\r' as usize] = WS;
+    t[b'\t' as usize] = WS;
+    t[b'=' as usize] = PAD;
+    t
+};
+
+fn bad_base64(m: &str) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidData, m.to_string())
+}
+
 impl<R: Read> Base64<R> {
     pub fn new(r: R) -> Self {
         Base64 {
-            inner: io::BufReader::with_capacity(1 << 16, r).bytes(),
+            inner: io::BufReader::with_capacity(1 << 16, r),
+            quad: [0; 4],
+            filled: 0,
             out: [0; 3],
             have: 0,
             used: 0,
@@ -213,52 +240,58 @@ impl<R: Read> Base64<R> {
         }
     }
 
-    /// The next group's bytes, or false at the end of the text.
-    fn group(&mut self) -> io::Result<bool> {
-        let mut q = [0u8; 4];
-        let mut n = 0;
-        while n < 4 {
-            let Some(c) = self.inner.next().transpose()? else { break };
-            match c {
-                b' ' | b'\n' | b'\r' | b'\t' => continue,
-                b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'+' | b'/' | b'=' => {
-                    q[n] = c;
-                    n += 1;
-                }
-                _ => break,
-            }
+    /// Decodes the full group in `quad` into `out`.
+    fn decode_quad(&mut self) -> io::Result<()> {
+        let q = self.quad;
+        let pad = q.iter().rev().take_while(|&&c| c == PAD).count();
+        if pad > 2 || q[..4 - pad].contains(&PAD) {
+            return Err(bad_base64("misplaced '=' in base64 text"));
         }
-        match n {
-            0 => return Ok(false),
-            4 => {}
-            _ => {
-                return Err(io::Error::new(
-                    io::ErrorKind::InvalidData,
-                    "base64 text ends inside a 4-character group",
-                ))
-            }
-        }
-        let pad = q.iter().rev().take_while(|&&c| c == b'=').count();
-        let v = |c: u8| match c {
-            b'A'..=b'Z' => Some(c - b'A'),
-            b'a'..=b'z' => Some(c - b'a' + 26),
-            b'0'..=b'9' => Some(c - b'0' + 52),
-            b'+' => Some(62),
-            b'/' => Some(63),
-            _ => None,
-        };
-        let mut bits = 0u32;
-        for &c in &q[..4 - pad] {
-            let d = v(c)
-                .filter(|_| pad <= 2)
-                .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidData, "misplaced '=' in base64 text"))?;
-            bits = bits << 6 | d as u32;
-        }
-        bits <<= 6 * pad as u32;
+        let bits = q[..4 - pad].iter().fold(0u32, |b, &d| b << 6 | d as u32) << (6 * pad as u32);
         self.out = [(bits >> 16) as u8, (bits >> 8) as u8, bits as u8];
         self.have = 3 - pad;
         self.used = 0;
-        Ok(true)
+        Ok(())
+    }
+
+    /// Reads input until a group is decoded (true) or the text ends (false).
+    fn next_group(&mut self) -> io::Result<bool> {
+        use std::io::BufRead;
+        while !self.done {
+            let chunk = self.inner.fill_buf()?;
+            let (mut consumed, mut complete, mut stop) = (0, false, chunk.is_empty());
+            for &c in chunk {
+                consumed += 1;
+                match TABLE[c as usize] {
+                    WS => {}
+                    STOP => {
+                        stop = true;
+                        break;
+                    }
+                    v => {
+                        self.quad[self.filled] = v;
+                        self.filled += 1;
+                        if self.filled == 4 {
+                            self.filled = 0;
+                            complete = true;
+                            break;
+                        }
+                    }
+                }
+            }
+            self.inner.consume(consumed);
+            if complete {
+                self.decode_quad()?;
+                return Ok(true);
+            }
+            if stop {
+                self.done = true;
+                if self.filled != 0 {
+                    return Err(bad_base64("base64 text ends inside a 4-character group"));
+                }
+            }
+        }
+        Ok(false)
     }
 }
 
@@ -266,12 +299,8 @@ impl<R: Read> Read for Base64<R> {
     fn read(&mut self, buf: &mut [u8]) -> io::Result<usize> {
         let mut n = 0;
         while n < buf.len() {
-            if self.used == self.have {
-                if self.done || !self.group()? {
-                    self.done = true;
-                    break;
-                }
-                continue;
+            if self.used == self.have && !self.next_group()? {
+                break;
             }
             let k = (self.have - self.used).min(buf.len() - n);
             buf[n..n + k].copy_from_slice(&self.out[self.used..self.used + k]);

@@ -423,23 +423,18 @@ impl Array {
             ));
         }
         let type_name = els[index].attr("type").unwrap_or("").to_string();
-        let dtype = match type_name.as_str() {
-            "Int8" | "Char" => DType::I8,
-            "UInt8" => DType::U8,
-            "Int16" => DType::I16,
-            "UInt16" => DType::U16,
-            "Int32" => DType::I32,
-            "UInt32" => DType::U32,
-            "Float32" => DType::F32,
-            "Float64" => DType::F64,
-            "Int64" | "UInt64" => {
+        let known = DType::ALL.into_iter().find(|&d| vtk_name(d) == type_name);
+        let dtype = match (known, type_name.as_str()) {
+            (Some(d), _) => d,
+            (None, "Char") => DType::I8,
+            (None, "Int64" | "UInt64") => {
                 return Err(Error::unsupported(
                     path,
                     format!("array '{name}' of type {type_name} (64-bit integers)"),
                 ))
             }
-            "" => return Err(Error::invalid(path, format!("array '{name}' has no type"))),
-            t => return Err(Error::unsupported(path, format!("array '{name}' of type {t}"))),
+            (None, "") => return Err(Error::invalid(path, format!("array '{name}' has no type"))),
+            (None, t) => return Err(Error::unsupported(path, format!("array '{name}' of type {t}"))),
         };
         Ok(Array {
             index,
@@ -447,6 +442,20 @@ impl Array {
             dtype,
             type_name,
         })
+    }
+}
+
+/// VTK's name of an element type (`type=` of a DataArray).
+fn vtk_name(d: DType) -> &'static str {
+    match d {
+        DType::U8 => "UInt8",
+        DType::I8 => "Int8",
+        DType::U16 => "UInt16",
+        DType::I16 => "Int16",
+        DType::U32 => "UInt32",
+        DType::I32 => "Int32",
+        DType::F32 => "Float32",
+        DType::F64 => "Float64",
     }
 }
 

@@ -129,7 +129,7 @@ impl Spec {
         } else {
             ""
         };
-        let t = vtk_type(self.dtype);
+        let t = vtk_name(self.dtype);
         let (h, body) = self.framed(data);
         let (format, text, appended) = match self.mode {
             Mode::Ascii => ("ascii", self.ascii(data), None),
@@ -199,19 +199,6 @@ fn sample_text(c: &[u8], dtype: DType, endian: Endian) -> String {
         DType::I32 => i32::from_le_bytes(b4()).to_string(),
         DType::F32 => f32::from_le_bytes(b4()).to_string(),
         DType::F64 => f64::from_le_bytes(le[..8].try_into().unwrap()).to_string(),
-    }
-}
-
-fn vtk_type(d: DType) -> &'static str {
-    match d {
-        DType::U8 => "UInt8",
-        DType::I8 => "Int8",
-        DType::U16 => "UInt16",
-        DType::I16 => "Int16",
-        DType::U32 => "UInt32",
-        DType::I32 => "Int32",
-        DType::F32 => "Float32",
-        DType::F64 => "Float64",
     }
 }
 

@@ -142,20 +142,6 @@ impl Kind {
         }
     }
 
-    /// VTK's name of the element type.
-    fn vtk_type(self) -> &'static str {
-        match self.dtype() {
-            DType::U8 => "UInt8",
-            DType::I8 => "Int8",
-            DType::U16 => "UInt16",
-            DType::I16 => "Int16",
-            DType::U32 => "UInt32",
-            DType::I32 => "Int32",
-            DType::F32 => "Float32",
-            DType::F64 => "Float64",
-        }
-    }
-
     /// Appends the little-endian data values of `stored`. In range by
     /// construction ([`Kind::for_volume`] checked the value range).
     fn encode(self, stored: &[u16], out: &mut Vec<u8>) {
@@ -210,7 +196,7 @@ fn header_xml(volume: &Volume, kind: Kind) -> String {
     let _ = writeln!(
         s,
         "        <DataArray type=\"{}\" Name=\"values\" format=\"appended\" RangeMin=\"{lo}\" RangeMax=\"{hi}\" offset=\"0\"/>",
-        kind.vtk_type()
+        super::vtk_name(kind.dtype())
     );
     let _ = writeln!(s, "      </PointData>");
     let _ = writeln!(s, "      <CellData>\n      </CellData>");
