@@ -505,12 +505,49 @@ def make_raw():
     (d / "seed-uint8").write_bytes(opts(DIMS, 0, exps=(-1, -1, 2)) + bytes(range(24)))
 
 
+# ---------------------------------------------------------------------------
+# VTK XML ImageData (no mode byte: the input is the file)
+
+
+def make_vti():
+    import base64
+
+    d = seeds("vti")
+    le16 = pack("<h", VALUES)
+
+    def vti(fmt, text, extra="", appended=b"", attrs=' header_type="UInt64"'):
+        head = (
+            f'<?xml version="1.0"?>\n<VTKFile type="ImageData" version="1.0" byte_order="LittleEndian"{attrs}>\n'
+            '<ImageData WholeExtent="1 4 0 2 -1 0" Origin="-120.5 -80 33" Spacing="0.7 0.7 2.5" '
+            'Direction="0 1 0 -1 0 0 0 0 1">\n<Piece Extent="1 4 0 2 -1 0">\n<PointData Scalars="hu">\n'
+            f'<DataArray type="Int16" Name="hu" format="{fmt}"{extra}>\n{text}\n</DataArray>\n'
+            "</PointData>\n<CellData>\n</CellData>\n</Piece>\n</ImageData>\n"
+        ).encode()
+        tail = b'<AppendedData encoding="raw">\n _' + appended + b"\n</AppendedData>\n" if appended else b""
+        return head + tail + b"</VTKFile>\n"
+
+    def blocks(data, size):
+        parts = [zlib.compress(data[i : i + size]) for i in range(0, len(data), size)]
+        words = [len(parts), size, len(data) % size] + [len(p) for p in parts]
+        return pack("<Q", words), b"".join(parts)
+
+    (d / "seed-ascii").write_bytes(vti("ascii", " ".join(map(str, VALUES))))
+    (d / "seed-binary").write_bytes(vti("binary", base64.b64encode(pack("<Q", [len(le16)]) + le16).decode()))
+    h, z = blocks(le16, 16)
+    comp = ' header_type="UInt64" compressor="vtkZLibDataCompressor"'
+    (d / "seed-binary-zlib").write_bytes(vti("binary", (base64.b64encode(h) + base64.b64encode(z)).decode(), attrs=comp))
+    (d / "seed-appended-zlib").write_bytes(vti("appended", "", ' offset="0"', h + z, attrs=comp))
+    h32 = pack("<I", [len(le16)])
+    (d / "seed-appended-raw-u32").write_bytes(vti("appended", "", ' offset="0"', h32 + le16, attrs=' header_type="UInt32"'))
+
+
 if __name__ == "__main__":
     make_nrrd()
     make_nifti()
     make_metaimage()
     make_dicom()
     make_raw()
+    make_vti()
     for t in sorted(OUT.iterdir()):
         files = sorted(t.iterdir())
         print(f"{t.name}: {len(files)} files, {sum(f.stat().st_size for f in files)} bytes")
