@@ -142,7 +142,11 @@ def test_brickcast_writes_vtk_reads(tmp_path, dtype):
         np.testing.assert_allclose(v.affine @ np.array([*ijk, 1.0]), [*p, 1.0], atol=1e-9)
     # And brickcast reads its own file back to the same volume.
     w = brickcast.load(out)
-    np.testing.assert_array_equal(w.array, v.array)
+    if dtype == np.float32:
+        # Written as Float64 (the values as brickcast holds them); v.array rounds them to float32.
+        np.testing.assert_allclose(w.array, v.array, rtol=1e-6)
+    else:
+        np.testing.assert_array_equal(w.array, v.array)
     np.testing.assert_array_equal(w.affine, v.affine)
 
 
