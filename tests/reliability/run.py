@@ -4,12 +4,12 @@
 Seeds are the sample files of scripts/fetch-sample-data.sh (the gzip NRRD
 CTChest4, three LIDC-IDRI-0001 DICOM slices as a folder, pydicom's test files
 of several transfer syntaxes) plus small NIfTI, MetaImage, detached-NRRD and
-raw files written here from a phantom. Each seed is mutated three ways: bit
-flips, truncation at many offsets (dense in the header, spread over the
-data), and lying lengths and sizes (numbers in text headers replaced, binary
-words overwritten with huge, zero and negative values). `brickcast info` and
-`brickcast render` run on every mutant under an address-space limit
-(`ulimit -v`) and a timeout.
+raw files written here from a phantom, and a `.vti` converted from it. Each
+seed is mutated three ways: bit flips, truncation at many offsets (dense in
+the header, spread over the data), and lying lengths and sizes (numbers in
+text headers replaced, binary words overwritten with huge, zero and negative
+values). `brickcast info` and `brickcast render` run on every mutant under an
+address-space limit (`ulimit -v`) and a timeout.
 
 Outcomes are counted per format: ok (exit 0), error (a clean one-line
 `error:` and exit 1), and the failures: panic, abort (killed by a signal,
@@ -109,6 +109,10 @@ def write_seeds(binary, data, work):
     seeds.append(("metaimage", os.path.join(work, "seed.mha"), []))
     open(os.path.join(work, "seed.mhd"), "w").write(mhd_fields + "ElementDataFile = detached.raw\n")
     seeds.append(("metaimage-detached", os.path.join(work, "seed.mhd"), []))
+    # VTK ImageData as brickcast writes it (appended raw, zlib blocks, UInt64 headers).
+    vti = os.path.join(work, "seed.vti")
+    subprocess.run([binary, "convert", nrrd, "-o", vti], check=True, capture_output=True)
+    seeds.append(("vti", vti, []))
     # Real files from the data script.
     ct = os.path.join(data, "CTChest4.nrrd")
     if os.path.isfile(ct):
@@ -132,7 +136,7 @@ def write_seeds(binary, data, work):
 
 def header_len(blob):
     """Bytes of the header (text formats: up to the blank line or the data)."""
-    for sep in (b"\n\n", b"ElementDataFile = LOCAL\n"):
+    for sep in (b"\n\n", b"ElementDataFile = LOCAL\n", b"<AppendedData encoding=\"raw\">\n   _"):
         i = blob.find(sep)
         if 0 <= i < 1 << 16:
             return i + len(sep)
