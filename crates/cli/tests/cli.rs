@@ -736,6 +736,9 @@ fn slicer_presets_are_listed_exported_and_read_back() {
     assert_clean_error(
         &brickcast(&["render", "--tf", bad.to_str().unwrap(), "-o", "x.png"]),
         &["bad.vp", "count says 6"],
+    );
+}
+
 // ---- issue 17: VTK ImageData ----
 
 #[test]

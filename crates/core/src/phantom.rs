@@ -132,7 +132,7 @@ fn face_bones(u: [f64; 3], layer: &mut impl FnMut(f64, f64)) {
     let maxilla = ellipsoid(u, [0.0, -0.55, -0.05], [0.3, 0.18, 0.1]);
     layer(maxilla, 1000.0);
     layer(ellipsoid(u, [0.0, -0.62, 0.12], [0.07, 0.2, 0.12]), -950.0); // nasal cavity
-    // Mandible: the body is a ring (the "U") cut to its front half, at chin height.
+                                                                        // Mandible: the body is a ring (the "U") cut to its front half, at chin height.
     let r = (sq(x / 0.36) + sq((y + 0.08) / 0.55)).sqrt();
     let ring = ((r - 1.0).abs() * 0.36 - 0.035).max((z + 0.28).abs() - 0.07).max(y + 0.08);
     let ramus = |side: f64| tube(u, side * 0.36, -0.06, 0.045, -0.34, -0.08);
