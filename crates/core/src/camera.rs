@@ -12,6 +12,15 @@
 //! An interactive viewer (trackball) sets the orientation directly instead:
 //! `orientation` is the rotation taking the anterior camera to the wanted
 //! one, and `pan` shifts the camera in its image plane.
+//!
+//! A camera pasted from VTK, PyVista or 3D Slicer is a [`LookAt`]: position,
+//! focal point and view-up in world space (`vtkCamera::SetPosition /
+//! SetFocalPoint / SetViewUp`). It replaces the framing (azimuth, elevation,
+//! roll, orientation, pan, dolly): a perspective eye sits exactly at the
+//! position; an orthographic camera takes only the direction from it and
+//! centres the image on the focal point (its rays start outside the volume's
+//! bounding sphere, so a position inside the volume cuts nothing away).
+//! `zoom` and `view_angle` still apply.
 
 use crate::math::{Mat3, Point3, Vec3};
 
@@ -19,7 +28,9 @@ use crate::math::{Mat3, Point3, Vec3};
 #[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Projection {
+    /// Also `ortho` (the names are parsed in `settings`).
     #[default]
+    #[serde(alias = "ortho")]
     Orthographic,
     Perspective,
 }
@@ -49,6 +60,48 @@ pub struct ViewSettings {
     /// up, in units of half the visible image height at the focal point at
     /// zoom 1 (so zooming does not move the focal point).
     pub pan: [f64; 2],
+    /// Position, focal point and view-up (world mm) instead of the framing
+    /// above (see the module doc).
+    pub look_at: Option<LookAt>,
+}
+
+/// A camera as VTK sets it: eye position, the point it looks at, and the
+/// up direction of the image (world LPS mm). `view_up` need not be
+/// orthogonal to the viewing direction (it is projected, as
+/// `vtkCamera::OrthogonalizeViewUp`), only not parallel to it.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LookAt {
+    pub position: [f64; 3],
+    pub focal_point: [f64; 3],
+    pub view_up: [f64; 3],
+}
+
+impl LookAt {
+    /// Unit direction of projection and unit view-up orthogonal to it, or
+    /// why there are none.
+    pub fn axes(&self) -> Result<(Vec3, Vec3), CameraError> {
+        let all = self.position.iter().chain(&self.focal_point).chain(&self.view_up);
+        if !all.clone().all(|v| v.is_finite()) || all.clone().any(|v| v.abs() > 1e12) {
+            return Err(CameraError::NotFinite("camera position, focal point and view-up"));
+        }
+        let d = Point3::from_array(self.focal_point) - Point3::from_array(self.position);
+        let scale = Vec3::from_array(self.position)
+            .length()
+            .max(Vec3::from_array(self.focal_point).length());
+        if d.length() <= 1e-9 * scale.max(1.0) {
+            return Err(CameraError::FocalIsPosition(self.position));
+        }
+        let dop = d.normalized();
+        let up = Vec3::from_array(self.view_up);
+        let len = up.length();
+        // Orthogonal to the view direction; parallel (within ~0.06°) is no up at all.
+        let ortho = up - dop * dop.dot(up);
+        if len == 0.0 || ortho.length() <= 1e-3 * len {
+            return Err(CameraError::UpAlongView(self.view_up));
+        }
+        Ok((dop, ortho.normalized()))
+    }
 }
 
 impl Default for ViewSettings {
@@ -63,6 +116,7 @@ impl Default for ViewSettings {
             dolly: 1.0,
             orientation: None,
             pan: [0.0, 0.0],
+            look_at: None,
         }
     }
 }
@@ -82,6 +136,10 @@ pub enum CameraError {
     BadOrientation,
     #[error("pan must be finite and within ±1000, got {0:?}")]
     BadPan([f64; 2]),
+    #[error("the camera position {0:?} is the focal point: the camera must look somewhere")]
+    FocalIsPosition([f64; 3]),
+    #[error("view-up {0:?} is zero or parallel to the viewing direction (position → focal point)")]
+    UpAlongView([f64; 3]),
 }
 
 impl ViewSettings {
@@ -112,6 +170,9 @@ impl ViewSettings {
         if !self.pan.iter().all(|v| v.is_finite() && v.abs() <= 1000.0) {
             return Err(CameraError::BadPan(self.pan));
         }
+        if let Some(l) = &self.look_at {
+            l.axes()?;
+        }
         Ok(())
     }
 }
@@ -136,6 +197,11 @@ impl Camera {
     pub fn frame(lo: Point3, hi: Point3, view: &ViewSettings) -> Camera {
         let center = Point3::new((lo.x + hi.x) / 2.0, (lo.y + hi.y) / 2.0, (lo.z + hi.z) / 2.0);
         let radius = ((hi - lo).length() / 2.0).max(1e-6);
+        if let Some(look) = &view.look_at {
+            if let Ok(axes) = look.axes() {
+                return Self::looking(look, axes, center, radius, view);
+            }
+        }
         let (dop, up) = match view.orientation {
             Some(m) => {
                 // Gram–Schmidt, so that a matrix accumulated in f32 by a
@@ -168,6 +234,29 @@ impl Camera {
             view_up: up,
             parallel_scale: radius / zoom,
             view_angle: (2.0 * (half_angle.tan() / zoom).atan()).to_degrees(),
+        }
+    }
+
+    /// The camera of a [`LookAt`] (`axes` = its checked direction and up).
+    fn looking(look: &LookAt, (dop, up): (Vec3, Vec3), center: Point3, radius: f64, view: &ViewSettings) -> Camera {
+        let half_angle = (view.view_angle / 2.0).to_radians();
+        let (position, focal_point) = match view.projection {
+            Projection::Perspective => (Point3::from_array(look.position), Point3::from_array(look.focal_point)),
+            Projection::Orthographic => {
+                // The focal point moved along the view to the plane through
+                // the centre; the rays start 3 radii before it, as framed views.
+                let f = Point3::from_array(look.focal_point);
+                let f = f + dop * (center - f).dot(dop);
+                (f - dop * (3.0 * radius), f)
+            }
+        };
+        Camera {
+            projection: view.projection,
+            position,
+            focal_point,
+            view_up: up,
+            parallel_scale: radius / view.zoom,
+            view_angle: (2.0 * (half_angle.tan() / view.zoom).atan()).to_degrees(),
         }
     }
 
@@ -313,5 +402,70 @@ mod tests {
             ..Default::default()
         };
         assert!(nan.validate().is_err());
+    }
+
+    #[test]
+    fn look_at_gives_the_camera_of_the_same_position_focal_point_and_up() {
+        let (lo, hi) = (Point3::new(-10.0, -20.0, -5.0), Point3::new(30.0, 25.0, 40.0));
+        for projection in [Projection::Orthographic, Projection::Perspective] {
+            for (az, el, roll) in [(0.0, 0.0, 0.0), (35.0, 20.0, 0.0), (-120.0, -45.0, 30.0)] {
+                let v = ViewSettings {
+                    projection,
+                    azimuth: az,
+                    elevation: el,
+                    roll,
+                    zoom: 1.3,
+                    ..Default::default()
+                };
+                let a = Camera::frame(lo, hi, &v);
+                let look = LookAt {
+                    position: a.position.to_array(),
+                    focal_point: a.focal_point.to_array(),
+                    // Not orthogonal to the view: projected, as VTK does.
+                    view_up: (a.view_up * 2.0 + a.direction() * 0.5).to_array(),
+                };
+                let b = Camera::frame(lo, hi, &ViewSettings { look_at: Some(look), ..v });
+                assert!((a.position - b.position).length() < 1e-9, "{projection:?} {az} {el}");
+                assert!((a.focal_point - b.focal_point).length() < 1e-9);
+                assert!((a.view_up - b.view_up).length() < 1e-12);
+                assert_eq!((a.parallel_scale, a.view_angle), (b.parallel_scale, b.view_angle));
+            }
+        }
+        // Orthographic: a position inside the volume only gives the direction.
+        let inside = LookAt {
+            position: [0.0, -1.0, 0.0],
+            focal_point: [0.0, 0.0, 0.0],
+            view_up: [0.0, 0.0, 1.0],
+        };
+        let c = Camera::frame(
+            lo,
+            hi,
+            &ViewSettings {
+                look_at: Some(inside),
+                ..Default::default()
+            },
+        );
+        assert!(c.position.y < lo.y, "{:?}", c.position);
+        let bad = |position, focal_point, view_up| {
+            let v = ViewSettings {
+                look_at: Some(LookAt {
+                    position,
+                    focal_point,
+                    view_up,
+                }),
+                ..Default::default()
+            };
+            v.validate().unwrap_err()
+        };
+        assert_eq!(bad([1.0; 3], [1.0; 3], [0.0, 0.0, 1.0]), CameraError::FocalIsPosition([1.0; 3]));
+        assert_eq!(
+            bad([0.0; 3], [0.0, 0.0, 5.0], [0.0, 0.0, -2.0]),
+            CameraError::UpAlongView([0.0, 0.0, -2.0])
+        );
+        assert_eq!(bad([0.0; 3], [0.0, 1.0, 0.0], [0.0; 3]), CameraError::UpAlongView([0.0; 3]));
+        assert!(matches!(
+            bad([f64::NAN, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]),
+            CameraError::NotFinite(_)
+        ));
     }
 }

@@ -16,14 +16,17 @@ pub enum BlendMode {
     #[default]
     Composite,
     /// Maximum intensity projection.
+    #[serde(alias = "maximum")]
     Mip,
     /// Minimum intensity projection.
+    #[serde(alias = "minimum")]
     MinIp,
     /// Mean value along the ray.
     Average,
 }
 
-// Names (`composite`, `mip`, …) are parsed in `settings`, with the other front-end names.
+// Names (`composite`, `mip`, …) are parsed in `settings`, with the other front-end names;
+// the serde aliases above are the same aliases (a test there checks both agree).
 
 /// Early ray termination: stop once accumulated opacity reaches `threshold`.
 /// A threshold of 1.0 (or more) switches it off.

@@ -30,6 +30,7 @@ pub mod settings;
 pub mod shading;
 pub mod simd;
 pub mod skip;
+pub mod space;
 pub mod transfer;
 pub mod traversal;
 pub mod volume;

@@ -8,16 +8,19 @@
 //! into [`RenderSettings`] and validates them against the volume, so no front
 //! end builds a `RenderSettings` field by field or forgets a check. The names
 //! the front ends accept (`composite`, `sobel`, `all`, …) are parsed here too,
-//! with one typed error, [`UnknownName`].
+//! with one typed error, [`UnknownName`], and so are the aliases users bring
+//! from other tools: `maximum`/`minimum` (VTK's `MAXIMUM_INTENSITY_BLEND`,
+//! PyVista's `blending=`) for `mip`/`minip`, `orthographic` for `ortho`.
 
 use std::str::FromStr;
 
-use crate::camera::ViewSettings;
+use crate::camera::{Projection, ViewSettings};
 use crate::composite::BlendMode;
 use crate::ray::Clipping;
 use crate::render::{RenderError, RenderSettings, VolumeInfo};
 use crate::shading::GradientEstimator;
 use crate::skip::{AccelSettings, GradientCache};
+use crate::space::Space;
 
 /// Everything a front end lets a user set about one frame.
 ///
@@ -166,8 +169,35 @@ impl FromStr for BlendMode {
     type Err = UnknownName;
     fn from_str(s: &str) -> Result<Self, UnknownName> {
         use BlendMode::*;
-        let table = [("composite", Composite), ("mip", Mip), ("minip", MinIp), ("average", Average)];
-        by_name("blend mode", "composite, mip, minip, average", &table, s)
+        let table = [
+            ("composite", Composite),
+            ("mip", Mip),
+            ("maximum", Mip),
+            ("minip", MinIp),
+            ("minimum", MinIp),
+            ("average", Average),
+        ];
+        by_name("blend mode", "composite, mip (maximum), minip (minimum), average", &table, s)
+    }
+}
+
+impl FromStr for Projection {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        let table = [
+            ("ortho", Projection::Orthographic),
+            ("orthographic", Projection::Orthographic),
+            ("perspective", Projection::Perspective),
+        ];
+        by_name("projection", "ortho (orthographic), perspective", &table, s)
+    }
+}
+
+impl FromStr for Space {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        let table = [("lps", Space::Lps), ("ras", Space::Ras)];
+        by_name("space", "lps, ras", &table, s)
     }
 }
 
@@ -242,7 +272,27 @@ mod tests {
         assert_eq!("minip".parse::<BlendMode>(), Ok(BlendMode::MinIp));
         assert_eq!("sobel".parse::<GradientEstimator>(), Ok(GradientEstimator::Sobel26));
         let e = "xray".parse::<BlendMode>().unwrap_err().to_string();
-        assert_eq!(e, "unknown blend mode 'xray' (composite, mip, minip, average)");
+        assert_eq!(e, "unknown blend mode 'xray' (composite, mip (maximum), minip (minimum), average)");
+    }
+
+    #[test]
+    fn aliases_from_other_tools_parse_to_the_same_settings() {
+        assert_eq!("maximum".parse::<BlendMode>(), "mip".parse());
+        assert_eq!("minimum".parse::<BlendMode>(), Ok(BlendMode::MinIp));
+        assert_eq!("orthographic".parse::<Projection>(), "ortho".parse());
+        assert_eq!("perspective".parse::<Projection>(), Ok(Projection::Perspective));
+        assert_eq!("ras".parse::<Space>(), Ok(Space::Ras));
+        assert!("RAS".parse::<Space>().unwrap_err().to_string().contains("lps, ras"));
+        assert!("max".parse::<BlendMode>().is_err());
+        // The server reads the same names through serde.
+        for name in ["composite", "mip", "maximum", "minip", "minimum", "average"] {
+            let via_serde: BlendMode = serde_json::from_str(&format!("\"{name}\"")).unwrap();
+            assert_eq!(Ok(via_serde), name.parse(), "{name}");
+        }
+        for name in ["ortho", "orthographic", "perspective"] {
+            let via_serde: Projection = serde_json::from_str(&format!("\"{name}\"")).unwrap();
+            assert_eq!(Ok(via_serde), name.parse(), "{name}");
+        }
     }
 
     #[test]
