@@ -36,6 +36,7 @@ pub mod text;
 
 pub use error::{Error, ErrorKind, SeriesChoice};
 pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo, WARNING};
+pub use nifti::NiftiTransform;
 pub use sample::{DType, Endian, ParseDTypeError, ParseEndianError};
 
 /// Loads any supported input: a file (format from its extension or magic)

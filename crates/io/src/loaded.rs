@@ -52,6 +52,8 @@ pub struct LoadOptions {
     pub series: Option<String>,
     /// 4D input: which volume (0-based).
     pub frame: Option<usize>,
+    /// NIfTI: whose rule picks between sform and qform (default ITK's).
+    pub nifti_transform: crate::nifti::NiftiTransform,
 }
 
 /// How to read a headerless file.

@@ -555,3 +555,65 @@ fn huge_fourth_dimsize_is_an_error_not_an_overflow() {
     assert!(e.contains("f.mha") && e.contains("DimSize"), "{e}");
     fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `nifti_header` with an sform (`sform_code`, rows) next to its qform
+/// (identity quaternion, offset `qoffset`).
+fn with_sform(mut h: Vec<u8>, sform_code: i16, rows: [[f32; 4]; 3], qoffset: [f32; 3]) -> Vec<u8> {
+    h[254..256].copy_from_slice(&sform_code.to_le_bytes());
+    for (r, row) in rows.iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            h[280 + 16 * r + 4 * c..284 + 16 * r + 4 * c].copy_from_slice(&v.to_le_bytes());
+        }
+    }
+    for (i, v) in qoffset.iter().enumerate() {
+        h[268 + 4 * i..272 + 4 * i].copy_from_slice(&v.to_le_bytes());
+    }
+    h
+}
+
+#[test]
+fn sform_or_qform_follows_itk_or_nibabel() {
+    use brickcast_io::NiftiTransform;
+    let dir = scratch("nifti-xform");
+    // sform: 90° about z, spacing 0.5 0.25 3, origin (10, 20, 30) RAS; the
+    // qform: identity rotation at (-1, -2, -3) RAS. They disagree.
+    let rows = [[0.0, -0.25, 0.0, 10.0], [0.5, 0.0, 0.0, 20.0], [0.0, 0.0, 3.0, 30.0]];
+    let load_as = |name: &str, code: i16, rule| {
+        let mut file = with_sform(nifti_header(&[4, 3, 2], 4, 16, [0.5, 0.25, 3.0]), code, rows, [-1.0, -2.0, -3.0]);
+        file.extend(i16_bytes(24));
+        let p = dir.join(name);
+        fs::write(&p, &file).unwrap();
+        let opts = LoadOptions {
+            nifti_transform: rule,
+            ..Default::default()
+        };
+        let l = brickcast_io::load(&p, &opts).unwrap();
+        let note = l.info.notes.iter().find(|n| n.starts_with("geometry from")).unwrap().clone();
+        (l.volume.geometry().origin, note)
+    };
+    // sform_code 2 (aligned): ITK takes the qform, nibabel the sform.
+    let (o, note) = load_as("aligned.nii", 2, NiftiTransform::Itk);
+    assert_eq!(o, [1.0, 2.0, -3.0]);
+    assert!(note.contains("qform") && note.contains("ITK"), "{note}");
+    let (o, note) = load_as("aligned.nii", 2, NiftiTransform::Nibabel);
+    assert_eq!(o, [-10.0, -20.0, 30.0]);
+    assert!(note.contains("sform") && note.contains("nibabel"), "{note}");
+    // sform_code 1 (scanner) and a rotation: both take the sform.
+    for rule in [NiftiTransform::Itk, NiftiTransform::Nibabel] {
+        let (o, note) = load_as("scanner.nii", 1, rule);
+        assert_eq!(o, [-10.0, -20.0, 30.0], "{rule:?}");
+        assert!(note.starts_with("geometry from the sform"), "{note}");
+    }
+    // A sheared sform and a qform: ITK falls back to the qform.
+    let sheared = [[0.5, 0.2, 0.0, 10.0], [0.0, 0.25, 0.0, 20.0], [0.0, 0.0, 3.0, 30.0]];
+    let mut file = with_sform(nifti_header(&[4, 3, 2], 4, 16, [0.5, 0.25, 3.0]), 1, sheared, [-1.0, -2.0, -3.0]);
+    file.extend(i16_bytes(24));
+    fs::write(dir.join("sheared.nii"), &file).unwrap();
+    let l = load(&dir.join("sheared.nii")).unwrap();
+    assert_eq!(l.volume.geometry().origin, [1.0, 2.0, -3.0]);
+    // ... and with no qform, ITK refuses it, naming the file.
+    file[252..254].copy_from_slice(&0i16.to_le_bytes());
+    fs::write(dir.join("sheared-only.nii"), &file).unwrap();
+    let e = load(&dir.join("sheared-only.nii")).unwrap_err().to_string();
+    assert!(e.contains("sheared-only.nii") && e.contains("sheared"), "{e}");
+}

@@ -13,9 +13,10 @@
 //! (`crates/io/src/stream.rs`): the peak is the volume plus one chunk; float and
 //! 32-bit data are read (or decompressed) twice, a range scan first.
 //!
-//! Geometry (NIfTI-1 §"3 methods"): the sform when `sform_code > 0`, else the
-//! qform (quaternion, `pixdim[0]` = qfac) when `qform_code > 0`, else
-//! `diag(pixdim)` at the origin (ANALYZE, noted). NIfTI world space is RAS;
+//! Geometry (NIfTI-1 §"3 methods"): the sform or the qform (quaternion,
+//! `pixdim[0]` = qfac) as ITK chooses between them, or as nibabel does
+//! (`LoadOptions::nifti_transform`, see `xform.rs`), else `diag(pixdim)` at
+//! the origin (ANALYZE, noted). NIfTI world space is RAS;
 //! brickcast's is LPS, so the first two rows of the affine are negated. The
 //! affine's columns give spacing (their lengths) and direction (unit columns).
 //!
@@ -38,9 +39,12 @@ use crate::loaded::{LoadOptions, Loaded, SourceInfo};
 use crate::sample::{check_span, DType};
 use crate::stream::{self, stream_span, Failed, Sink, Values};
 use v1::Header;
+use xform::Method;
+pub use xform::NiftiTransform;
 
 mod v1;
 mod v2;
+mod xform;
 
 /// Loads a NIfTI-1 or NIfTI-2 file (`.nii`, `.nii.gz`, `.hdr`, `.img`, `.hdr.gz`, `.img.gz`).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
@@ -67,12 +71,12 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     let values = scaling(&header, &mut notes);
     // The voxels are read before a bad geometry is reported, as ever: a
     // read error wins over a geometry error, which wins over a volume error.
-    let geometry = geometry_of(&header);
+    let geometry = geometry_of(&header, opts.nifti_transform);
     let decoded = stream::decode(
         dtype,
         header.endian,
         dims,
-        geometry.as_ref().map_or_else(|_| Geometry::default(), |(g, _)| *g),
+        geometry.as_ref().map_or_else(|_| Geometry::default(), |(g, _, _)| *g),
         values,
         frame.voxels,
         &mut |sink| stream_voxels(&img_path, start, frame_bytes, dims, frames, name, sink),
@@ -80,8 +84,8 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     if let Err(Failed::Read(e)) = decoded {
         return Err(e);
     }
-    let (_, method) = geometry.map_err(|m| Error::invalid(&hdr_path, m))?;
-    notes.push(format!("geometry from the {method} (RAS converted to LPS)"));
+    let (_, method, why) = geometry.map_err(|m| Error::invalid(&hdr_path, m))?;
+    notes.push(format!("geometry from the {} ({why}; RAS converted to LPS)", method.name()));
     let volume = decoded.map_err(|e| e.at(&hdr_path))?;
     let description = String::from_utf8_lossy(&header.descrip).trim_end_matches('\0').trim().to_string();
     Ok(Loaded {
@@ -91,7 +95,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
             dtype: name.into(),
             modality: None,
             description: (!description.is_empty()).then_some(description),
-            has_patient_orientation: method != "pixdim",
+            has_patient_orientation: method != Method::Pixdim,
             notes,
         },
     })
@@ -327,55 +331,57 @@ fn dtype_of(code: i16) -> Result<(DType, &'static str), String> {
     })
 }
 
-/// World (LPS) geometry and the method it came from ("sform", "qform", "pixdim").
-fn geometry_of(h: &Header) -> Result<(Geometry, &'static str), String> {
-    let (linear, origin, method) = if h.sform_code > 0 {
-        let r = h.srow;
-        let m = Mat3 {
-            m: [
-                [r[0][0], r[0][1], r[0][2]],
-                [r[1][0], r[1][1], r[1][2]],
-                [r[2][0], r[2][1], r[2][2]],
-            ],
-        };
-        (m, [r[0][3], r[1][3], r[2][3]], "sform")
-    } else if h.qform_code > 0 {
-        let spacing = pixdim(h)?;
-        let [b, c, d] = h.quatern;
-        // a is implied by unit length; rounding can push b²+c²+d² a hair past 1.
-        let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
-        let rot = [
-            [a * a + b * b - c * c - d * d, 2.0 * (b * c - a * d), 2.0 * (b * d + a * c)],
-            [2.0 * (b * c + a * d), a * a + c * c - b * b - d * d, 2.0 * (c * d - a * b)],
-            [2.0 * (b * d - a * c), 2.0 * (c * d + a * b), a * a + d * d - c * c - b * b],
-        ];
-        let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
-        let s = [spacing[0], spacing[1], spacing[2] * qfac];
-        let m = Mat3 {
-            m: rot.map(|row| [row[0] * s[0], row[1] * s[1], row[2] * s[2]]),
-        };
-        (m, h.qoffset, "qform")
-    } else {
-        (Mat3::diag(pixdim(h)?), [0.0; 3], "pixdim")
+/// World (LPS) geometry, the method it came from and why (`xform::choose`).
+fn geometry_of(h: &Header, rule: NiftiTransform) -> Result<(Geometry, Method, String), String> {
+    let (method, why) = xform::choose(h, rule)?;
+    let m = match method {
+        Method::Sform => xform::sform(h),
+        Method::Qform => {
+            pixdim(h)?;
+            xform::qform(h)
+        }
+        Method::Pixdim => xform::qform(&Header {
+            qform_code: 0,
+            ..h.clone()
+        }),
     };
+    if method == Method::Pixdim {
+        pixdim(h)?;
+    }
+    let linear = Mat3 {
+        m: [0, 1, 2].map(|r| [m[r][0], m[r][1], m[r][2]]),
+    };
+    let name = method.name();
     // RAS → LPS: negate x and y of every column and of the origin (`+ 0.0`
     // turns the -0.0 of a negated zero into 0.0, for tidy printing).
     let flip = |v: Vec3| Vec3::new(-v.x + 0.0, -v.y + 0.0, v.z);
     let cols = [0, 1, 2].map(|i| flip(linear.col(i)));
-    let spacing = cols.map(|c| c.length());
-    if let Some(i) = (0..3).find(|&i| !spacing[i].is_finite() || spacing[i] <= 0.0) {
+    let lengths = cols.map(|c| c.length());
+    if let Some(i) = (0..3).find(|&i| !lengths[i].is_finite() || lengths[i] <= 0.0) {
         return Err(format!(
-            "the {method} gives axis {i} a spacing of {} (must be finite and > 0)",
-            spacing[i]
+            "the {name} gives axis {i} a spacing of {} (must be finite and > 0)",
+            lengths[i]
         ));
     }
+    // ITK takes the spacing from pixdim whichever matrix it uses (it warns
+    // when an sform's column lengths differ); nibabel keeps the affine.
+    let spacing = match (rule, method) {
+        (NiftiTransform::Itk, Method::Sform) => pixdim(h)?,
+        _ => lengths,
+    };
     let geometry = Geometry {
         spacing,
-        origin: [-origin[0] + 0.0, -origin[1] + 0.0, origin[2]],
+        origin: [-m[0][3] + 0.0, -m[1][3] + 0.0, m[2][3]],
         direction: Mat3::from_cols(cols[0].normalized(), cols[1].normalized(), cols[2].normalized()),
     };
-    geometry.validate().map_err(|e| format!("{method}: {e}"))?;
-    Ok((geometry, method))
+    geometry.validate().map_err(|e| format!("{name}: {e}"))?;
+    let scales_differ = (0..3).any(|i| (spacing[i] - lengths[i]).abs() > 1e-3);
+    let why = if scales_differ {
+        format!("{why}; spacing from pixdim {spacing:?}, not the sform's column lengths {lengths:?} (as ITK)")
+    } else {
+        why
+    };
+    Ok((geometry, method, why))
 }
 
 fn pixdim(h: &Header) -> Result<[f64; 3], String> {
@@ -410,18 +416,18 @@ mod tests {
             quatern_z: 30.0,
             ..Default::default()
         });
-        let (g, m) = geometry_of(&h).unwrap();
-        assert_eq!(m, "qform");
+        let (g, m, _) = geometry_of(&h, NiftiTransform::Itk).unwrap();
+        assert_eq!(m, Method::Qform);
         assert_eq!(g.spacing, [0.5, 0.625, 2.0]);
         assert_eq!(g.origin, [-10.0, -20.0, 30.0]);
         assert_eq!(g.direction.m, [[-1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]]);
         // d = 1: 180° about z, the usual RAS header of an LPS (DICOM) volume.
         h.quatern[2] = 1.0;
-        let (g, _) = geometry_of(&h).unwrap();
+        let (g, _, _) = geometry_of(&h, NiftiTransform::Itk).unwrap();
         assert_eq!(g.direction.m, Mat3::IDENTITY.m);
         h.pixdim[2] = f64::NAN;
-        assert!(geometry_of(&h).unwrap_err().contains("pixdim[2]"));
+        assert!(geometry_of(&h, NiftiTransform::Itk).unwrap_err().contains("pixdim[2]"));
         h.pixdim[2] = -1.0;
-        assert!(geometry_of(&h).is_err());
+        assert!(geometry_of(&h, NiftiTransform::Itk).is_err());
     }
 }
