@@ -45,12 +45,16 @@ impl Space {
         self.to_lps(p)
     }
 
-    /// An axis-aligned box (`[lo, hi]` corners) typed in this space, in LPS:
-    /// the corners are flipped and re-sorted, so `lo < hi` on every axis
-    /// stays true and the box covers the same region.
-    pub fn box_to_lps(self, b: [[f64; 3]; 2]) -> [[f64; 3]; 2] {
-        let (a, c) = (self.to_lps(b[0]), self.to_lps(b[1]));
-        [[0, 1, 2].map(|i| a[i].min(c[i])), [0, 1, 2].map(|i| a[i].max(c[i]))]
+    /// An axis-aligned box (`[lo, hi]` corners) typed in this space, in LPS
+    /// (or back: the map is its own inverse): the corners are flipped and
+    /// re-sorted (x and y of `lo` and `hi` swap), so a box with `lo < hi` on
+    /// every axis keeps it and covers the same region. A box typed unsorted
+    /// stays unsorted, for `Clipping::validate` to refuse.
+    pub fn box_to_lps(self, [lo, hi]: [[f64; 3]; 2]) -> [[f64; 3]; 2] {
+        match self {
+            Space::Lps => [lo, hi],
+            Space::Ras => [self.to_lps([hi[0], hi[1], lo[2]]), self.to_lps([lo[0], lo[1], hi[2]])],
+        }
     }
 
     /// An LPS direction matrix (columns: the voxel axes in world space) with
