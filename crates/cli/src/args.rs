@@ -58,6 +58,9 @@ pub struct InputArgs {
     /// Refuse an input loaded with warnings (e.g. DICOM files of the series folder that could not be read).
     #[arg(long)]
     pub strict: bool,
+    /// NIfTI: who picks between sform and qform: itk (SimpleITK, 3D Slicer) or nibabel (the sform whenever sform_code > 0).
+    #[arg(long, value_name = "RULE", default_value = "itk")]
+    pub nifti_transform: brickcast_io::NiftiTransform,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, Default)]
@@ -65,20 +68,6 @@ pub enum EndianArg {
     #[default]
     Little,
     Big,
-}
-
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ModeArg {
-    Composite,
-    Mip,
-    Minip,
-    Average,
-}
-
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ProjectionArg {
-    Ortho,
-    Perspective,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -136,11 +125,12 @@ pub struct ViewArgs {
     /// Transfer function from a JSON file: `{"colors": [[v,r,g,b],...], "opacities": [[v,a],...], "unit_distance": 1.0}`.
     #[arg(long, value_name = "FILE.json")]
     pub tf: Option<PathBuf>,
-    /// How samples combine along a ray.
-    #[arg(long, value_enum, default_value_t = ModeArg::Composite)]
-    pub mode: ModeArg,
-    #[arg(long, value_enum, default_value_t = ProjectionArg::Ortho)]
-    pub projection: ProjectionArg,
+    /// How samples combine along a ray: composite, mip (or maximum), minip (or minimum), average.
+    #[arg(long, value_name = "MODE", default_value = "composite")]
+    pub mode: brickcast_core::BlendMode,
+    /// ortho (or orthographic), perspective.
+    #[arg(long, value_name = "PROJECTION", default_value = "ortho")]
+    pub projection: brickcast_core::Projection,
     /// Rotation about the view-up axis, degrees (VTK Azimuth).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
     pub azimuth: f64,
@@ -176,15 +166,29 @@ pub struct ViewArgs {
     /// Which renderer: the reference raycaster (the specification) or the fast one.
     #[arg(long, value_enum, default_value_t = RendererArg::Fast)]
     pub renderer: RendererArg,
-    /// Crop box in world (LPS) mm: X0,Y0,Z0,X1,Y1,Z1.
+    /// Patient space of --crop, --clip and the camera flags: lps (DICOM, ITK; brickcast's world) or ras (3D Slicer, nibabel).
+    #[arg(long, value_name = "SPACE", default_value = "lps")]
+    pub space: brickcast_core::space::Space,
+    /// Crop box in world mm (in --space): X0,Y0,Z0,X1,Y1,Z1.
     #[arg(long, value_name = "X0,Y0,Z0,X1,Y1,Z1", value_parser = parse_crop, allow_hyphen_values = true)]
     pub crop: Option<[[f64; 3]; 2]>,
-    /// Clip plane in world mm: point and normal PX,PY,PZ,NX,NY,NZ; the side the normal points to is kept.
+    /// Clip plane in world mm (in --space): point and normal PX,PY,PZ,NX,NY,NZ; the side the normal points to is kept.
     #[arg(long, value_name = "PX,PY,PZ,NX,NY,NZ", value_parser = parse_six, allow_hyphen_values = true)]
     pub clip: Option<[[f64; 3]; 2]>,
     /// Moves the camera towards the focal point (VTK Dolly); > ~1.5 flies a perspective camera into the volume.
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub dolly: f64,
+    /// Camera position in world mm (in --space), as VTK's SetPosition; with --focal-point, replaces azimuth/elevation/roll/dolly.
+    /// Perspective: the eye; ortho: only the viewing direction.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_point, allow_hyphen_values = true, requires = "focal_point",
+        conflicts_with_all = ["azimuth", "elevation", "roll", "dolly"])]
+    pub camera_position: Option<[f64; 3]>,
+    /// The point the camera looks at (world mm, in --space): the centre of the image.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_point, allow_hyphen_values = true, requires = "camera_position")]
+    pub focal_point: Option<[f64; 3]>,
+    /// Up direction of the image (in --space; default 0,0,1, head up), as VTK's SetViewUp.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_point, allow_hyphen_values = true, requires = "camera_position")]
+    pub view_up: Option<[f64; 3]>,
     /// Physical cores to render on (default: detected).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
@@ -262,6 +266,9 @@ pub struct BenchArgs {
 pub struct InfoArgs {
     #[command(flatten)]
     pub input: InputArgs,
+    /// Patient space of the printed origin, direction and bounds: lps (DICOM, ITK) or ras (3D Slicer, nibabel).
+    #[arg(long, value_name = "SPACE", default_value = "lps")]
+    pub space: brickcast_core::space::Space,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -347,6 +354,14 @@ pub fn parse_six(s: &str) -> Result<[[f64; 3]; 2], String> {
         return Err(format!("'{s}': values must be finite"));
     }
     Ok([[v[0], v[1], v[2]], [v[3], v[4], v[5]]])
+}
+
+pub fn parse_point(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = parse_list(s, ',', 3, "numbers")?;
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(format!("'{s}': values must be finite"));
+    }
+    Ok([v[0], v[1], v[2]])
 }
 
 pub fn parse_crop(s: &str) -> Result<[[f64; 3]; 2], String> {

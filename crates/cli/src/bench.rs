@@ -149,7 +149,10 @@ fn settings_json(p: &Prepared, a: &BenchArgs) -> serde_json::Value {
         "preset": v.preset,
         "tf": v.tf.as_ref().map(|p| p.display().to_string()),
         "mode": format!("{:?}", v.mode).to_lowercase(),
-        "projection": format!("{:?}", v.projection).to_lowercase(),
+        "projection": match v.projection {
+            brickcast_core::Projection::Orthographic => "ortho",
+            brickcast_core::Projection::Perspective => "perspective",
+        },
         "sample_distance_mm": base.sample_distance_mm(&p.info),
         "shading": base.shading,
         "ert": base.ert_threshold,

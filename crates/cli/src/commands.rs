@@ -106,14 +106,22 @@ fn info(a: InfoArgs) -> Result<()> {
         .collect();
     let g = v.geometry();
     let (lo, hi) = v.value_range();
-    let dir: Vec<f64> = (0..3).flat_map(|r| g.direction.m[r]).collect();
+    // Origin, direction and bounds in the space asked for (brickcast's world is LPS).
+    let space = a.space;
+    let origin = space.from_lps(g.origin);
+    let direction = space.matrix_from_lps(g.direction);
+    let dir: Vec<f64> = (0..3).flat_map(|r| direction.m[r]).collect();
+    let (b0, b1) = VolumeInfo::of(&v).world_bounds();
+    let bounds = space.box_to_lps([b0.to_array(), b1.to_array()]);
     if a.json {
         let j = serde_json::json!({
             "format": src.format,
             "dims": v.dims(),
             "spacing": g.spacing,
-            "origin": g.origin,
+            "space": space.name(),
+            "origin": origin,
             "direction": dir,
+            "bounds": bounds,
             "dtype": src.dtype,
             "value_range": [lo, hi],
             "value_mapping": {"scale": v.mapping().scale, "offset": v.mapping().offset},
@@ -130,14 +138,23 @@ fn info(a: InfoArgs) -> Result<()> {
         println!("dims        {} x {} x {}", d[0], d[1], d[2]);
         println!("dtype       {}", src.dtype);
         println!("spacing     {:.4} x {:.4} x {:.4} mm", g.spacing[0], g.spacing[1], g.spacing[2]);
-        println!("origin      {:.3}, {:.3}, {:.3} mm (LPS)", g.origin[0], g.origin[1], g.origin[2]);
+        let name = space.name().to_uppercase();
+        println!("origin      {:.3}, {:.3}, {:.3} mm ({name})", origin[0], origin[1], origin[2]);
         for r in 0..3 {
             let label = if r == 0 { "direction" } else { "" };
-            println!(
-                "{label:11} {:>8.5} {:>8.5} {:>8.5}",
-                g.direction.m[r][0], g.direction.m[r][1], g.direction.m[r][2]
-            );
+            let unit = if r == 0 {
+                format!(" ({name}; columns: i, j, k)")
+            } else {
+                String::new()
+            };
+            let m = direction.m[r];
+            println!("{label:11} {:>8.5} {:>8.5} {:>8.5}{unit}", m[0], m[1], m[2]);
         }
+        let [l, h] = bounds;
+        println!(
+            "bounds      {:.3}..{:.3}, {:.3}..{:.3}, {:.3}..{:.3} mm ({name}, voxel centres)",
+            l[0], h[0], l[1], h[1], l[2], h[2]
+        );
         println!("value range {lo} .. {hi}");
         println!("memory      {:.1} MiB (16-bit samples)", v.size_bytes() as f64 / (1 << 20) as f64);
         if let Some(m) = &src.modality {

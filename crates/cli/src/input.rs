@@ -5,6 +5,7 @@
 //! `settings::RenderOptions`); this file only turns clap's values into it.
 
 use anyhow::{bail, Context, Result};
+use brickcast_core::camera::LookAt;
 use brickcast_core::phantom::phantom;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::settings::{AccelBase, AccelOptions, RenderOptions};
@@ -12,8 +13,7 @@ use brickcast_core::shading::GradientEstimator;
 use brickcast_core::skip::GradientCache;
 use brickcast_core::transfer::presets;
 use brickcast_core::{
-    BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, RendererOptions, TransferFunction, Traversal,
-    ViewSettings, Volume,
+    BrickShape, LayoutChoice, Parallelism, RenderSettings, Renderer, RendererOptions, TransferFunction, Traversal, ViewSettings, Volume,
 };
 use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
 
@@ -46,6 +46,7 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
         raw: raw_options(a)?,
         series: a.series.clone(),
         frame: a.frame,
+        nifti_transform: a.nifti_transform,
     };
     // A spinner on a terminal (indicatif draws nothing when stderr is not one).
     let spinner = indicatif::ProgressBar::new_spinner().with_message(format!("loading {}", path.display()));
@@ -90,18 +91,9 @@ pub fn transfer_function(v: &ViewArgs, volume: &Volume, info: &SourceInfo) -> Re
     let range = volume.value_range();
     let name = match &v.preset {
         Some(n) => n.as_str(),
-        None => presets::default_for(info.modality.as_deref(), range, blend(v.mode)),
+        None => presets::default_for(info.modality.as_deref(), range, v.mode),
     };
     Ok(presets::preset(name, range)?)
-}
-
-fn blend(m: ModeArg) -> BlendMode {
-    match m {
-        ModeArg::Composite => BlendMode::Composite,
-        ModeArg::Mip => BlendMode::Mip,
-        ModeArg::Minip => BlendMode::MinIp,
-        ModeArg::Average => BlendMode::Average,
-    }
 }
 
 /// The flags as core's front-end options.
@@ -109,7 +101,7 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
     let on = |o: Option<OnOff>| o.map(|o| o == OnOff::On);
     RenderOptions {
         size: [v.size.0, v.size.1],
-        blend: blend(v.mode),
+        blend: v.mode,
         sample_distance: v.sample_distance,
         shading: v.shading == OnOff::On,
         gradient: match v.gradient {
@@ -118,9 +110,10 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
         },
         ert: v.ert,
         jitter: v.jitter == OnOff::On,
+        // What the user typed in --space, in brickcast's LPS world.
         clipping: brickcast_core::ray::Clipping {
-            crop: v.crop,
-            plane: v.clip,
+            crop: v.crop.map(|b| v.space.box_to_lps(b)),
+            plane: v.clip.map(|[p, n]| [v.space.to_lps(p), v.space.to_lps(n)]),
         },
         accel: AccelOptions {
             base: match v.accel {
@@ -138,15 +131,17 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
             }),
         },
         view: ViewSettings {
-            projection: match v.projection {
-                ProjectionArg::Ortho => Projection::Orthographic,
-                ProjectionArg::Perspective => Projection::Perspective,
-            },
+            projection: v.projection,
             azimuth: v.azimuth,
             elevation: v.elevation,
             roll: v.roll,
             zoom: v.zoom,
             dolly: v.dolly,
+            look_at: v.camera_position.zip(v.focal_point).map(|(position, focal)| LookAt {
+                position: v.space.to_lps(position),
+                focal_point: v.space.to_lps(focal),
+                view_up: v.space.to_lps(v.view_up.unwrap_or([0.0, 0.0, 1.0])),
+            }),
             ..Default::default()
         },
     }

@@ -684,3 +684,247 @@ fn brick_too_large_for_a_block_gradient_cache_renders_the_same_image() {
     }
     assert_eq!(std::fs::read(big).unwrap(), std::fs::read(small).unwrap());
 }
+
+// ---- issue 17: coordinates users paste (RAS, LPS, VTK cameras) ----
+
+/// An oblique int16 NRRD (rotated 20° about z, anisotropic, asymmetric
+/// content) whose world bounds are not symmetric about any axis.
+fn oblique_input(name: &str) -> PathBuf {
+    let p = tmp(name);
+    let (c, s) = (20f64.to_radians().cos(), 20f64.to_radians().sin());
+    let header = format!(
+        "NRRD0004\ntype: int16\ndimension: 3\nsizes: 24 20 16\nspace: left-posterior-superior\n\
+         space directions: ({},{},0) ({},{},0) (0,0,1.5)\nspace origin: (-10,5,20)\nendian: little\nencoding: raw\n\n",
+        0.9 * c,
+        0.9 * s,
+        -0.8 * s,
+        0.8 * c
+    );
+    let mut bytes = header.into_bytes();
+    for k in 0..16i32 {
+        for j in 0..20i32 {
+            for i in 0..24i32 {
+                let v: i16 = if (i - 12).pow(2) + (j - 9).pow(2) + (k - 8).pow(2) < 40 || (i > 16 && j < 6) {
+                    1200
+                } else {
+                    -1000
+                };
+                bytes.extend(v.to_le_bytes());
+            }
+        }
+    }
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+fn render_png(input: &PathBuf, name: &str, extra: &[&str]) -> Vec<u8> {
+    let out = tmp(name);
+    let mut args = vec!["render", input.to_str().unwrap(), "--size", "48x40", "-o", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let o = brickcast(&args);
+    assert!(o.status.success(), "{extra:?}: {}", stderr(&o));
+    std::fs::read(&out).unwrap()
+}
+
+fn info_json(input: &PathBuf, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["info", input.to_str().unwrap(), "--json"];
+    args.extend_from_slice(extra);
+    let o = brickcast(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+#[test]
+fn a_ras_crop_or_clip_typed_as_slicer_shows_it_is_the_lps_one() {
+    let input = oblique_input("oblique-crop.nrrd");
+    let views = ["--azimuth", "30", "--elevation", "15", "--mode", "mip"];
+    let whole = render_png(&input, "crop-none.png", &views);
+    // LPS box x -5..8, y 0..14, z 22..35 is RAS x -8..5, y -14..0 (Slicer's numbers).
+    let lps = render_png(&input, "crop-lps.png", &[&views[..], &["--crop", "-5,0,22,8,14,35"]].concat());
+    let ras = render_png(
+        &input,
+        "crop-ras.png",
+        &[&views[..], &["--space", "ras", "--crop", "-8,-14,22,5,0,35"]].concat(),
+    );
+    assert_ne!(whole, lps, "the crop must cut something away");
+    assert_eq!(lps, ras, "same region, same image, bit for bit");
+    // A clip plane: point and normal both flip.
+    let lps = render_png(&input, "clip-lps.png", &[&views[..], &["--clip", "2,6,28,0.3,-1,0.2"]].concat());
+    let ras = render_png(
+        &input,
+        "clip-ras.png",
+        &[&views[..], &["--space", "ras", "--clip", "-2,-6,28,-0.3,1,0.2"]].concat(),
+    );
+    assert_ne!(whole, lps);
+    assert_eq!(lps, ras);
+}
+
+#[test]
+fn info_prints_origin_direction_and_bounds_in_the_space_asked_for() {
+    let input = oblique_input("oblique-info.nrrd");
+    let lps = info_json(&input, &[]);
+    let ras = info_json(&input, &["--space", "ras"]);
+    assert_eq!((lps["space"].as_str(), ras["space"].as_str()), (Some("lps"), Some("ras")));
+    let f = |j: &serde_json::Value, k: &str| -> Vec<f64> { j[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect() };
+    let (o, r) = (f(&lps, "origin"), f(&ras, "origin"));
+    assert_eq!(o, [-10.0, 5.0, 20.0]);
+    assert_eq!(r, [10.0, -5.0, 20.0]);
+    let (dl, dr) = (f(&lps, "direction"), f(&ras, "direction"));
+    for i in 0..9 {
+        let sign = if i < 6 { -1.0 } else { 1.0 }; // rows x and y flip
+        assert_eq!(dr[i], sign * dl[i] + 0.0, "direction[{i}]");
+    }
+    let b = |j: &serde_json::Value| -> Vec<Vec<f64>> {
+        j["bounds"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect())
+            .collect()
+    };
+    let (bl, br) = (b(&lps), b(&ras));
+    for a in 0..2 {
+        assert!(bl[0][a] < bl[1][a] && br[0][a] < br[1][a]);
+        assert_eq!((br[0][a], br[1][a]), (-bl[1][a], -bl[0][a]), "axis {a} flips and re-sorts");
+    }
+    assert_eq!((br[0][2], br[1][2]), (bl[0][2], bl[1][2]));
+    let text = String::from_utf8(brickcast(&["info", input.to_str().unwrap(), "--space", "ras"]).stdout).unwrap();
+    assert!(text.contains("(RAS)") && text.contains("bounds"), "{text}");
+}
+
+#[test]
+fn mode_and_projection_aliases_render_the_same_png() {
+    let input = small_input("alias.nrrd");
+    let a = render_png(&input, "alias-mip.png", &["--mode", "mip"]);
+    assert_eq!(a, render_png(&input, "alias-max.png", &["--mode", "maximum"]));
+    let a = render_png(&input, "alias-minip.png", &["--mode", "minip"]);
+    assert_eq!(a, render_png(&input, "alias-min.png", &["--mode", "minimum"]));
+    let a = render_png(&input, "alias-ortho.png", &["--projection", "ortho"]);
+    assert_eq!(a, render_png(&input, "alias-orthographic.png", &["--projection", "orthographic"]));
+    let o = brickcast(&["render", "--mode", "xray", "-o", tmp("x.png").to_str().unwrap()]);
+    assert_clean_error(&o, &["xray", "maximum"]);
+}
+
+#[test]
+fn a_camera_by_position_focal_point_and_view_up_is_the_vtk_camera() {
+    let input = oblique_input("oblique-camera.nrrd");
+    let bounds = info_json(&input, &[])["bounds"].clone();
+    let c: Vec<f64> = (0..3)
+        .map(|a| (bounds[0][a].as_f64().unwrap() + bounds[1][a].as_f64().unwrap()) / 2.0)
+        .collect();
+    // From the patient's front (−y in LPS) at the volume's centre, head up:
+    // the default view, exactly (the direction is (0, 1, 0) to the bit).
+    let default = render_png(&input, "cam-default.png", &[]);
+    let (pos, focal) = (format!("{},{},{}", c[0], c[1] - 400.0, c[2]), format!("{},{},{}", c[0], c[1], c[2]));
+    let lps = render_png(
+        &input,
+        "cam-lps.png",
+        &["--camera-position", &pos, "--focal-point", &focal, "--view-up", "0,0,1"],
+    );
+    assert_eq!(default, lps);
+    // The same camera typed in RAS (front is +y there), as Slicer shows it.
+    let (pos, focal) = (
+        format!("{},{},{}", -c[0], -c[1] + 400.0, c[2]),
+        format!("{},{},{}", -c[0], -c[1], c[2]),
+    );
+    let ras = render_png(
+        &input,
+        "cam-ras.png",
+        &["--space", "ras", "--camera-position", &pos, "--focal-point", &focal],
+    );
+    assert_eq!(default, ras);
+    // Perspective: the eye is where it is told to be; another eye, another image.
+    let near = format!("{},{},{}", c[0], c[1] - 60.0, c[2]);
+    let a = render_png(
+        &input,
+        "cam-p1.png",
+        &[
+            "--projection",
+            "perspective",
+            "--camera-position",
+            &near,
+            "--focal-point",
+            &focal_lps(&c),
+        ],
+    );
+    let far = format!("{},{},{}", c[0], c[1] - 90.0, c[2]);
+    let b = render_png(
+        &input,
+        "cam-p2.png",
+        &[
+            "--projection",
+            "perspective",
+            "--camera-position",
+            &far,
+            "--focal-point",
+            &focal_lps(&c),
+        ],
+    );
+    assert_ne!(a, b);
+    // Bad cameras: clear errors.
+    let o = tmp("cam-bad.png");
+    let bad = |extra: &[&str]| {
+        let mut args = vec!["render", input.to_str().unwrap(), "-o", o.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        brickcast(&args)
+    };
+    assert_clean_error(&bad(&["--camera-position", "1,2,3", "--focal-point", "1,2,3"]), &["focal point"]);
+    assert_clean_error(
+        &bad(&["--camera-position", "0,0,0", "--focal-point", "0,0,9", "--view-up", "0,0,1"]),
+        &["parallel"],
+    );
+    assert_clean_error(&bad(&["--camera-position", "0,0,0"]), &["--focal-point"]);
+    assert_clean_error(
+        &bad(&["--camera-position", "0,-9,0", "--focal-point", "0,0,0", "--azimuth", "30"]),
+        &["azimuth"],
+    );
+}
+
+fn focal_lps(c: &[f64]) -> String {
+    format!("{},{},{}", c[0], c[1], c[2])
+}
+
+#[test]
+fn nifti_transform_rule_is_a_flag_and_info_names_the_transform() {
+    // sform_code 2 (aligned) and a qform that disagree: ITK's rule takes the qform.
+    let mut h = vec![0u8; 352];
+    h[0..4].copy_from_slice(&348i32.to_le_bytes());
+    for (i, d) in [3u16, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
+        h[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    h[70..72].copy_from_slice(&4i16.to_le_bytes());
+    h[72..74].copy_from_slice(&16i16.to_le_bytes());
+    for (i, p) in [1.0f32, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0].iter().enumerate() {
+        h[76 + 4 * i..80 + 4 * i].copy_from_slice(&p.to_le_bytes());
+    }
+    h[108..112].copy_from_slice(&352f32.to_le_bytes());
+    h[252..254].copy_from_slice(&1i16.to_le_bytes());
+    h[254..256].copy_from_slice(&2i16.to_le_bytes());
+    for (r, row) in [[1.0f32, 0.0, 0.0, 50.0], [0.0, 1.0, 0.0, 60.0], [0.0, 0.0, 1.0, 70.0]]
+        .iter()
+        .enumerate()
+    {
+        for (c, v) in row.iter().enumerate() {
+            h[280 + 16 * r + 4 * c..284 + 16 * r + 4 * c].copy_from_slice(&v.to_le_bytes());
+        }
+    }
+    h[344..348].copy_from_slice(b"n+1\0");
+    h.extend(std::iter::repeat_n(0u8, 4 * 3 * 2 * 2));
+    let p = tmp("aligned.nii");
+    std::fs::write(&p, h).unwrap();
+    let itk = info_json(&p, &[]);
+    let nib = info_json(&p, &["--nifti-transform", "nibabel"]);
+    assert_eq!(itk["origin"], serde_json::json!([0.0, 0.0, 0.0]));
+    assert_eq!(nib["origin"], serde_json::json!([-50.0, -60.0, 70.0]));
+    let notes = |j: &serde_json::Value| j["notes"].to_string();
+    assert!(
+        notes(&itk).contains("geometry from the qform") && notes(&itk).contains("ITK"),
+        "{}",
+        notes(&itk)
+    );
+    assert!(notes(&nib).contains("geometry from the sform"), "{}", notes(&nib));
+    assert_clean_error(
+        &brickcast(&["info", p.to_str().unwrap(), "--nifti-transform", "fsl"]),
+        &["itk, nibabel"],
+    );
+}
