@@ -61,7 +61,13 @@ class Volume:
         """3x3; column c is the world direction of axis c."""
     @property
     def affine(self) -> npt.NDArray[np.float64]:
-        """4x4: world (LPS mm) = affine @ (i, j, k, 1)."""
+        """4x4: world (LPS mm) = affine @ (i, j, k, 1); (i, j, k) index x, y, z, i.e. ``array[k, j, i]``."""
+    @property
+    def affine_ras(self) -> npt.NDArray[np.float64]:
+        """4x4 in nibabel's convention: RAS mm = affine_ras @ (i, j, k, 1) (``affine`` with rows x, y negated).
+
+        (i, j, k) is nibabel's array order (x fastest in the file); ``array`` here is [z, y, x],
+        so voxel ``array[k, j, i]`` is at index (i, j, k)."""
     @property
     def dtype(self) -> str:
         """Element type of the source ("int16", "float32", ...)."""
@@ -128,6 +134,12 @@ class Camera:
     "ortho" or "perspective" (``view_angle``, ``dolly``: perspective). ``pan``
     shifts in the image plane (half image heights); ``orientation``, a 3x3
     rotation, replaces azimuth/elevation/roll (trackball viewers).
+
+    ``position``, ``focal_point`` and ``view_up`` (world mm in ``space``, "lps" or
+    "ras") place the camera as ``vtkCamera`` does instead of the angles: a
+    perspective eye sits at ``position``; an orthographic camera takes only the
+    direction from it. The image is centred on ``focal_point``; ``view_up``
+    defaults to head up (0, 0, 1) and is made orthogonal to the view.
     """
 
     azimuth: float
@@ -151,9 +163,24 @@ class Camera:
         dolly: float = 1.0,
         pan: Tuple[float, float] = (0.0, 0.0),
         orientation: Optional[_Matrix3] = None,
+        position: Optional[_Vec3] = None,
+        focal_point: Optional[_Vec3] = None,
+        view_up: Optional[_Vec3] = None,
+        space: str = "lps",
     ) -> None: ...
+    @staticmethod
+    def from_vtk(camera: Any, *, space: str = "lps") -> Camera:
+        """The camera of a ``vtkCamera`` (or a PyVista ``plotter.camera``): position, focal point,
+        view-up, parallel projection and view angle."""
+    @staticmethod
+    def from_camera_position(camera_position: Sequence[_Vec3], *, projection: str = "ortho", space: str = "lps") -> Camera:
+        """PyVista's ``plotter.camera_position``: ``[(position), (focal_point), (view_up)]``."""
+    @property
+    def camera_position(self) -> Optional[Tuple[Tuple[float, float, float], Tuple[float, float, float], Tuple[float, float, float]]]:
+        """(position, focal_point, view_up) in LPS for a camera given so, else None."""
     def orbited(self, degrees: float) -> Camera:
-        """A copy with ``degrees`` added to the azimuth (one turntable step)."""
+        """A copy turned ``degrees`` about view-up (one turntable step): azimuth added, or for a
+        camera by position, the position turned about the focal point (``vtkCamera.Azimuth``)."""
 
 class Renderer:
     """Renders volumes to numpy images on a persistent thread pool.
@@ -179,11 +206,11 @@ class Renderer:
         self,
         volume: Volume,
         tf: Union[TransferFunction, str, None] = None,
-        camera: Optional[Camera] = None,
+        camera: Union[Camera, Sequence[_Vec3], None] = None,
         *,
         size: Tuple[int, int] = (512, 512),
-        mode: str = "composite",
-        shading: bool = True,
+        mode: Optional[str] = None,
+        shading: Optional[bool] = None,
         background: Optional[_Vec3] = None,
         transparent: bool = False,
         dtype: str = "uint8",
@@ -194,13 +221,20 @@ class Renderer:
         crop: Optional[Sequence[float]] = None,
         clip: Optional[Sequence[float]] = None,
         accel: Union[str, Dict[str, Any], None] = None,
+        space: str = "lps",
+        blending: Optional[str] = None,
+        shade: Optional[bool] = None,
     ) -> np.ndarray:
         """Renders one frame, with the GIL released; returns (height, width, 4).
 
         * ``tf``: a TransferFunction, a preset name (over this volume's range), or
           None for the CLI's default (ct-bone / ct-gray for CT-like data, mr-default / gray otherwise).
         * ``size``: (width, height), each 1..16384.
-        * ``mode``: "composite", "mip", "minip" or "average".
+        * ``camera``: a Camera, or PyVista's ``camera_position`` ``[(position), (focal_point), (view_up)]``
+          (orthographic, in ``space``).
+        * ``mode``: "composite" (default), "mip" (or "maximum"), "minip" (or "minimum") or "average";
+          ``blending=`` is an alias (PyVista's word), ``shade=`` one of ``shading=`` (default True).
+          Giving both names with different values is a ``ValueError``.
         * ``background``: RGB in [0, 1] (default black) under an opaque uint8 image: then
           ``image[..., :3]`` is exactly what ``brickcast render`` writes to PNG.
         * ``transparent=True``: uint8 RGBA with the accumulated opacity as alpha (straight colour).
@@ -208,7 +242,8 @@ class Renderer:
         * ``sample_distance`` (mm; default half the smallest spacing), ``gradient``
           ("central" or "sobel"), ``ert`` (early ray termination, 1 = off), ``jitter``,
           ``crop`` (x0, y0, z0, x1, y1, z1 world mm), ``clip`` (px, py, pz, nx, ny, nz: the side
-          the normal points to is kept): as the CLI's flags.
+          the normal points to is kept): as the CLI's flags, in ``space``: "lps" (DICOM, ITK, the
+          default) or "ras" (3D Slicer, nibabel; a box is re-sorted after the flip).
         * ``accel``: the §5 acceleration structures, "all" (default, as the CLI) or "none", or a dict
           of switches, the others as in "all": ``{"skip_blocks", "skip_octree", "invisibility_cache",
           "entry_points": bool, "gradient_cache": "none" | "cell" | "block"}``. Images are the same
@@ -236,10 +271,13 @@ def load(
     raw_endian: str = "little",
     raw_spacing: Optional[_Vec3] = None,
     raw_offset: int = 0,
+    nifti_transform: str = "itk",
 ) -> Volume:
     """Loads any input the CLI opens: NRRD, NIfTI, MetaImage, a DICOM file or series
     directory (``series``: SeriesInstanceUID), raw with ``raw_*``; ``frame`` picks one
-    volume of 4D data. Missing files raise ``FileNotFoundError``, bad contents ``ValueError``."""
+    volume of 4D data; ``nifti_transform`` picks a NIfTI file's sform or qform by ITK's rule
+    ("itk", the default: where SimpleITK and 3D Slicer place it) or nibabel's ("nibabel": the
+    sform whenever sform_code > 0). Missing files raise ``FileNotFoundError``, bad contents ``ValueError``."""
 
 def phantom(size: Tuple[int, int, int] = (256, 256, 256)) -> Volume:
     """The CLI's built-in procedural CT phantom (HU), size (x, y, z)."""

@@ -16,8 +16,11 @@ use std::time::Instant;
 
 use brickcast_core::ray::Clipping;
 use brickcast_core::settings::{AccelOptions, RenderOptions};
+use brickcast_core::space::Space;
 use brickcast_core::transfer::presets;
-use brickcast_core::{BlendMode, BrickShape, LayoutChoice, Parallelism, RendererOptions, TransferFunction as CoreTf, Traversal};
+use brickcast_core::{
+    BlendMode, BrickShape, LayoutChoice, Parallelism, RendererOptions, TransferFunction as CoreTf, Traversal, ViewSettings,
+};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -130,6 +133,61 @@ fn six(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[[f64; 3]; 2]> {
     Ok([[v[0], v[1], v[2]], [v[3], v[4], v[5]]])
 }
 
+/// `mode=`/`blending=` and `shading=`/`shade=` (PyVista's words): either
+/// name, or both when they agree.
+fn aliases(mode: Option<&str>, blending: Option<&str>, shading: Option<bool>, shade: Option<bool>) -> PyResult<(BlendMode, bool)> {
+    let blend: BlendMode = match (mode.map(str::parse).transpose(), blending.map(str::parse).transpose()) {
+        (Err(e), _) | (_, Err(e)) => return Err(value_error(e)),
+        (Ok(Some(a)), Ok(Some(b))) if a != b => {
+            return Err(PyValueError::new_err(format!(
+                "mode='{}' and blending='{}' disagree (blending is an alias of mode: give one)",
+                mode.unwrap_or_default(),
+                blending.unwrap_or_default()
+            )))
+        }
+        (Ok(a), Ok(b)) => a.or(b).unwrap_or_default(),
+    };
+    let shading = match (shading, shade) {
+        (Some(a), Some(b)) if a != b => {
+            return Err(PyValueError::new_err(format!(
+                "shading={a} and shade={b} disagree (shade is an alias of shading: give one)"
+            )))
+        }
+        (a, b) => a.or(b).unwrap_or(true),
+    };
+    Ok((blend, shading))
+}
+
+/// `camera=`: None (the anterior view), a `Camera`, or PyVista's
+/// `camera_position` triple in `space`.
+fn view_of(camera: Option<&Bound<'_, PyAny>>, space: Space) -> PyResult<ViewSettings> {
+    let Some(c) = camera.filter(|c| !c.is_none()) else {
+        return Ok(ViewSettings::default());
+    };
+    if let Ok(c) = c.cast::<Camera>() {
+        return Ok(c.borrow().view);
+    }
+    if c.is_instance_of::<pyo3::types::PyString>() {
+        return Err(pyo3::exceptions::PyTypeError::new_err(
+            "camera must be a Camera or [position, focal_point, view_up]",
+        ));
+    }
+    Camera::from_triple(c, space)
+        .map(|c| c.view)
+        .map_err(|e| PyValueError::new_err(format!("camera: {e} (a Camera, or [position, focal_point, view_up])")))
+}
+
+/// `crop=` and `clip=` typed in `space`, in LPS: the box re-sorted after
+/// the flip, the plane's point and normal flipped.
+fn clipping(crop: Option<&Bound<'_, PyAny>>, clip: Option<&Bound<'_, PyAny>>, space: Space) -> PyResult<Clipping> {
+    let crop = crop.filter(|c| !c.is_none()).map(|c| six(c, "crop")).transpose()?;
+    let plane = clip.filter(|c| !c.is_none()).map(|c| six(c, "clip")).transpose()?;
+    Ok(Clipping {
+        crop: crop.map(|b| space.box_to_lps(b)),
+        plane: plane.map(|[p, n]| [space.to_lps(p), space.to_lps(n)]),
+    })
+}
+
 /// What the output array holds.
 #[derive(Clone, Copy, PartialEq)]
 enum Output {
@@ -215,8 +273,10 @@ impl Renderer {
     ///
     /// tf: a TransferFunction, a preset name (over this volume's value range), or
     ///     None for the CLI's default (ct-bone / ct-gray for CT-like data, mr-default / gray otherwise).
-    /// camera: a Camera (default: anterior view, head up).
-    /// size: (width, height), each 1..16384. mode: composite, mip, minip or average.
+    /// camera: a Camera (default: anterior view, head up), or PyVista's
+    ///     camera_position [(position), (focal_point), (view_up)] (orthographic, in `space`).
+    /// size: (width, height), each 1..16384. mode: composite, mip (or maximum), minip (or
+    ///     minimum) or average; blending= is an alias of mode= (PyVista's word), shade= of shading=.
     /// background: RGB in [0, 1] under an opaque uint8 image (default black): then
     ///     image[..., :3] is exactly what `brickcast render` writes to PNG.
     /// transparent=True: uint8 RGBA with the opacity as alpha (straight colour).
@@ -224,22 +284,23 @@ impl Renderer {
     /// sample_distance (mm; default half the smallest spacing), gradient ("central" or
     ///     "sobel"), ert (early ray termination, 1 = off), jitter, crop (x0, y0, z0, x1, y1, z1
     ///     world mm), clip (px, py, pz, nx, ny, nz; the side the normal points to is kept): as the
-    ///     CLI's flags. accel: "all" (default), "none", or a dict of the core's switches
+    ///     CLI's flags, in `space`: "lps" (DICOM, ITK; the default) or "ras" (3D Slicer, nibabel). accel: "all" (default), "none", or a dict of the core's switches
     ///     (skip_blocks, skip_octree, invisibility_cache, entry_points, gradient_cache); the
     ///     image is the same either way.
     /// Bad values raise ValueError, wrong argument types TypeError.
-    #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode="composite", shading=true, background=None,
-        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel=None),
-        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=True, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', ert=0.99, jitter=True, crop=None, clip=None, accel=None)")]
+    #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode=None, shading=None, background=None,
+        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel=None,
+        space="lps", blending=None, shade=None),
+        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=True, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', ert=0.99, jitter=True, crop=None, clip=None, accel=None, space='lps', blending=None, shade=None)")]
     fn render<'py>(
         &self,
         py: Python<'py>,
         volume: PyRef<'py, Volume>,
         tf: Option<&Bound<'py, PyAny>>,
-        camera: Option<PyRef<'py, Camera>>,
+        camera: Option<&Bound<'py, PyAny>>,
         size: (usize, usize),
-        mode: &str,
-        shading: bool,
+        mode: Option<&str>,
+        shading: Option<bool>,
         background: Option<&Bound<'py, PyAny>>,
         transparent: bool,
         dtype: &str,
@@ -250,9 +311,14 @@ impl Renderer {
         crop: Option<&Bound<'py, PyAny>>,
         clip: Option<&Bound<'py, PyAny>>,
         accel: Option<&Bound<'py, PyAny>>,
+        space: &str,
+        blending: Option<&str>,
+        shade: Option<bool>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let accel = accel_options(py, accel)?;
-        let blend: BlendMode = mode.parse().map_err(value_error)?;
+        let space = crate::camera::space(space)?;
+        let (blend, shading) = aliases(mode, blending, shading, shade)?;
+        let view = view_of(camera, space)?;
         let tf = resolve_tf(tf, &volume, blend)?;
         let gradient = gradient.parse().map_err(value_error)?;
         let bg = match background {
@@ -276,8 +342,7 @@ impl Renderer {
             }
             _ => return Err(PyValueError::new_err(format!("dtype must be 'uint8' or 'float32', got '{dtype}'"))),
         };
-        let crop = crop.filter(|c| !c.is_none()).map(|c| six(c, "crop")).transpose()?;
-        let plane = clip.filter(|c| !c.is_none()).map(|c| six(c, "clip")).transpose()?;
+        let clipping = clipping(crop, clip, space)?;
         let settings = RenderOptions {
             size: [size.0, size.1],
             blend,
@@ -286,9 +351,9 @@ impl Renderer {
             gradient,
             ert,
             jitter,
-            clipping: Clipping { crop, plane },
+            clipping,
             accel,
-            view: camera.map(|c| c.view).unwrap_or_default(),
+            view,
         }
         .settings(&brickcast_core::render::VolumeInfo::of(&volume.inner))
         .map_err(value_error)?;

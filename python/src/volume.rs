@@ -12,6 +12,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use brickcast_core::math::Mat3;
+use brickcast_core::space::Space;
 use brickcast_core::{Geometry, ValueMapping};
 use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
 use numpy::{Element, PyArray1, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray3, PyUntypedArray, PyUntypedArrayMethods};
@@ -250,10 +251,13 @@ fn raw_options(
 /// Loads any input the CLI opens: NRRD, NIfTI, MetaImage, a DICOM file or
 /// series directory (`series`: SeriesInstanceUID), raw with `raw_dims`,
 /// `raw_type`, `raw_endian`, `raw_spacing`, `raw_offset`; `frame` picks one
-/// volume of 4D data. The GIL is released while loading. Missing files raise
-/// FileNotFoundError, bad or unsupported contents ValueError.
+/// volume of 4D data; `nifti_transform` is whose rule picks a NIfTI file's
+/// sform or qform: "itk" (SimpleITK, 3D Slicer; the default) or "nibabel"
+/// (the sform whenever sform_code > 0). The GIL is released while loading.
+/// Missing files raise FileNotFoundError, bad or unsupported contents ValueError.
 #[pyfunction]
-#[pyo3(signature = (path, *, series=None, frame=None, raw_dims=None, raw_type=None, raw_endian="little", raw_spacing=None, raw_offset=0))]
+#[pyo3(signature = (path, *, series=None, frame=None, raw_dims=None, raw_type=None, raw_endian="little", raw_spacing=None, raw_offset=0, nifti_transform="itk"))]
+#[allow(clippy::too_many_arguments)]
 pub fn load(
     py: Python<'_>,
     path: PathBuf,
@@ -264,11 +268,13 @@ pub fn load(
     raw_endian: &str,
     raw_spacing: Option<&Bound<'_, PyAny>>,
     raw_offset: u64,
+    nifti_transform: &str,
 ) -> PyResult<Volume> {
     let opts = LoadOptions {
         raw: raw_options(raw_dims, raw_type, raw_endian, raw_spacing, raw_offset)?,
         series,
         frame,
+        nifti_transform: nifti_transform.parse().map_err(PyValueError::new_err)?,
     };
     let loaded = py.detach(|| brickcast_io::load(&path, &opts)).map_err(io_error)?;
     Ok(Volume::wrap(loaded.volume, loaded.info))
@@ -290,6 +296,20 @@ pub fn phantom(py: Python<'_>, size: (usize, usize, usize)) -> PyResult<Volume> 
         notes: vec![],
     };
     Ok(Volume::wrap(v, info))
+}
+
+impl Volume {
+    /// The voxel → world affine with its rows in `space`.
+    fn affine_in<'py>(&self, py: Python<'py>, space: Space) -> PyResult<Bound<'py, PyAny>> {
+        let a = self.inner.geometry().world_from_voxel();
+        let (l, t) = (a.linear.m, a.translation.to_array());
+        let rows = [0, 1, 2].map(|r| [l[r][0], l[r][1], l[r][2], t[r]]);
+        // Each column (and the translation) is a world vector: flip it as a point.
+        let cols = [0, 1, 2, 3].map(|c| space.from_lps([rows[0][c], rows[1][c], rows[2][c]]));
+        let mut flat: Vec<f64> = (0..3).flat_map(|r| cols.map(|c| c[r])).collect();
+        flat.extend([0.0, 0.0, 0.0, 1.0]);
+        Ok(PyArray1::from_vec(py, flat).reshape([4, 4])?.into_any())
+    }
 }
 
 #[pymethods]
@@ -351,15 +371,20 @@ impl Volume {
         Ok(PyArray1::from_vec(py, flat).reshape([3, 3])?.into_any())
     }
 
-    /// 4×4 float64 affine: world (LPS mm) = affine @ (i, j, k, 1).
+    /// 4×4 float64 affine: world (LPS mm) = affine @ (i, j, k, 1), with
+    /// (i, j, k) the voxel index along x, y, z (`array[k, j, i]`).
     #[getter]
     fn affine<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let a = self.inner.geometry().world_from_voxel();
-        let (l, t) = (a.linear.m, a.translation);
-        let flat = vec![
-            l[0][0], l[0][1], l[0][2], t.x, l[1][0], l[1][1], l[1][2], t.y, l[2][0], l[2][1], l[2][2], t.z, 0.0, 0.0, 0.0, 1.0,
-        ];
-        Ok(PyArray1::from_vec(py, flat).reshape([4, 4])?.into_any())
+        self.affine_in(py, Space::Lps)
+    }
+
+    /// 4×4 float64 affine in RAS, nibabel's convention: (x, y, z) RAS mm =
+    /// affine_ras @ (i, j, k, 1), i.e. `affine` with its x and y rows negated.
+    /// (i, j, k) index x, y, z — nibabel's array order; this package's
+    /// `array` is [z, y, x], so voxel `array[k, j, i]` is at index (i, j, k).
+    #[getter]
+    fn affine_ras<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        self.affine_in(py, Space::Ras)
     }
 
     /// Element type of the source ("int16", "float32", ...).

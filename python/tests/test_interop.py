@@ -115,6 +115,51 @@ def test_nibabel_4d_needs_a_frame(tmp_path):
     assert v.dims == (4, 5, 6) and v.value_range == (7.0, 7.0)
 
 
+def test_affine_ras_is_nibabels_affine(tmp_path):
+    nib, hu, img, path = _nifti(tmp_path)
+    np.testing.assert_allclose(brickcast.load(path).affine_ras, nib.load(str(path)).affine, atol=1e-5)
+    np.testing.assert_allclose(brickcast.from_nibabel(nib.load(str(path))).affine_ras, nib.load(str(path)).affine, atol=1e-5)
+
+
+def _disagreeing_nifti(tmp_path, sform_code):
+    """A NIfTI file whose sform (``sform_code``) and qform (code 1) place it differently."""
+    nib = pytest.importorskip("nibabel")
+    hu = hu_zyx()
+    qform = np.eye(4)
+    qform[:3, :3] = np.diag([-1.0, -1.0, 1.0]) @ DIRECTION @ np.diag(SPACING)
+    qform[:3, 3] = [20.0, 25.0, 30.0]
+    sform = qform.copy()
+    c, s = np.cos(np.radians(-35)), np.sin(np.radians(-35))
+    sform[:3, :3] = np.array([[1, 0, 0], [0, c, -s], [0, s, c]]) @ qform[:3, :3]  # tilted about x
+    sform[:3, 3] = [-5.0, 40.0, 12.0]
+    img = nib.Nifti1Image(np.asfortranarray(hu.T), None)
+    img.set_qform(qform, code=1)
+    img.set_sform(sform, code=sform_code)
+    path = tmp_path / f"disagree{sform_code}.nii.gz"
+    nib.save(img, str(path))
+    return nib, hu, path
+
+
+@pytest.mark.parametrize("sform_code", [1, 2, 4])
+def test_sform_or_qform_as_simpleitk_and_as_nibabel(tmp_path, sform_code):
+    """The default (ITK's rule) places the file where SimpleITK does; nifti_transform="nibabel" where nibabel does."""
+    nib, hu, path = _disagreeing_nifti(tmp_path, sform_code)
+    sitk = pytest.importorskip("SimpleITK")
+    ref = sitk.ReadImage(str(path))
+    itk = brickcast.load(path)
+    np.testing.assert_array_equal(itk.array, hu)
+    assert itk.origin == pytest.approx(ref.GetOrigin(), abs=1e-4)
+    assert itk.spacing == pytest.approx(ref.GetSpacing(), abs=1e-5)
+    np.testing.assert_allclose(itk.direction, np.array(ref.GetDirection()).reshape(3, 3), atol=1e-5)
+    nibabel = brickcast.load(path, nifti_transform="nibabel")
+    np.testing.assert_allclose(nibabel.affine_ras, nib.load(str(path)).affine, atol=1e-4)
+    # sform_code 1 (scanner): both take the sform; otherwise they differ.
+    same = np.allclose(itk.affine, nibabel.affine, atol=1e-4)
+    assert same == (sform_code == 1)
+    with pytest.raises(ValueError, match="itk, nibabel"):
+        brickcast.load(path, nifti_transform="fsl")
+
+
 # --- examples -------------------------------------------------------------------------------------
 
 
