@@ -717,7 +717,7 @@ fn oblique_input(name: &str) -> PathBuf {
     p
 }
 
-fn render_png(input: &PathBuf, name: &str, extra: &[&str]) -> Vec<u8> {
+fn render_png(input: &std::path::Path, name: &str, extra: &[&str]) -> Vec<u8> {
     let out = tmp(name);
     let mut args = vec!["render", input.to_str().unwrap(), "--size", "48x40", "-o", out.to_str().unwrap()];
     args.extend_from_slice(extra);
@@ -726,7 +726,7 @@ fn render_png(input: &PathBuf, name: &str, extra: &[&str]) -> Vec<u8> {
     std::fs::read(&out).unwrap()
 }
 
-fn info_json(input: &PathBuf, extra: &[&str]) -> serde_json::Value {
+fn info_json(input: &std::path::Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec!["info", input.to_str().unwrap(), "--json"];
     args.extend_from_slice(extra);
     let o = brickcast(&args);

@@ -183,7 +183,7 @@ fn same_matrix(s: &Mat4, q: &Mat4) -> bool {
 /// normalised columns `R` with `R·Rᵀ` the identity to 1e-4.
 fn rotation_and_scales(s: &Mat4) -> bool {
     let bottom = (s[3][3] - 1.0).abs() + s[3][..3].iter().map(|v| v.abs()).sum::<f64>();
-    if !(bottom <= f32::EPSILON as f64) || s.iter().flatten().any(|v| !v.is_finite()) {
+    if s.iter().flatten().any(|v| !v.is_finite()) || bottom > f32::EPSILON as f64 {
         return false;
     }
     let cols = [0, 1, 2].map(|j| {
