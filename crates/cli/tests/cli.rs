@@ -834,32 +834,19 @@ fn a_camera_by_position_focal_point_and_view_up_is_the_vtk_camera() {
     );
     assert_eq!(default, ras);
     // Perspective: the eye is where it is told to be; another eye, another image.
-    let near = format!("{},{},{}", c[0], c[1] - 60.0, c[2]);
-    let a = render_png(
-        &input,
-        "cam-p1.png",
-        &[
+    let eye_at = |back: f64, name: &str| {
+        let eye = format!("{},{},{}", c[0], c[1] - back, c[2]);
+        let args = [
             "--projection",
             "perspective",
             "--camera-position",
-            &near,
+            &eye,
             "--focal-point",
             &focal_lps(&c),
-        ],
-    );
-    let far = format!("{},{},{}", c[0], c[1] - 90.0, c[2]);
-    let b = render_png(
-        &input,
-        "cam-p2.png",
-        &[
-            "--projection",
-            "perspective",
-            "--camera-position",
-            &far,
-            "--focal-point",
-            &focal_lps(&c),
-        ],
-    );
+        ];
+        render_png(&input, name, &args)
+    };
+    let (a, b) = (eye_at(60.0, "cam-p1.png"), eye_at(90.0, "cam-p2.png"));
     assert_ne!(a, b);
     // Bad cameras: clear errors.
     let o = tmp("cam-bad.png");
