@@ -9,6 +9,7 @@ use crate::camera::{Camera, CameraError, ViewSettings};
 use crate::composite::BlendMode;
 use crate::math::Point3;
 use crate::memory::{self, OutOfMemory};
+use crate::pixels::{q8, Background};
 use crate::ray::{Clipping, RayGenerator, VoxelBox};
 use crate::shading::{GradientEstimator, Lighting};
 use crate::skip::AccelSettings;
@@ -237,45 +238,19 @@ impl Image {
     /// 8-bit RGB composited over an opaque `background`, as [`Image::to_rgba8`]
     /// without alpha; [`RenderError::OutOfMemory`] when the buffer cannot be had.
     pub fn try_to_rgb8(&self, background: [f32; 3]) -> Result<Vec<u8>, RenderError> {
-        let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
-        let mut out = Vec::new();
-        out.try_reserve_exact(self.pixels.len() * 3).map_err(|_| {
-            OutOfMemory::new::<[u8; 3]>(self.pixels.len(), || format!("the {}x{} RGB output image", self.width, self.height))
-        })?;
-        for p in &self.pixels {
-            let t = 1.0 - p[3].clamp(0.0, 1.0);
-            out.extend_from_slice(&[
-                q(p[0] + t * background[0]),
-                q(p[1] + t * background[1]),
-                q(p[2] + t * background[2]),
-            ]);
-        }
-        Ok(out)
+        self.try_to_u8(Background::Opaque(background))
     }
     /// 8-bit RGBA composited over an opaque `background` (alpha 255).
     pub fn to_rgba8(&self, background: [f32; 3]) -> Vec<u8> {
-        let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
         let mut out = Vec::with_capacity(self.pixels.len() * 4);
         for p in &self.pixels {
             let t = 1.0 - p[3].clamp(0.0, 1.0);
             out.extend_from_slice(&[
-                q(p[0] + t * background[0]),
-                q(p[1] + t * background[1]),
-                q(p[2] + t * background[2]),
+                q8(p[0] + t * background[0]),
+                q8(p[1] + t * background[1]),
+                q8(p[2] + t * background[2]),
                 255,
             ]);
-        }
-        out
-    }
-    /// 8-bit RGBA with the accumulated opacity as alpha (no background):
-    /// colour un-premultiplied.
-    pub fn to_rgba8_transparent(&self) -> Vec<u8> {
-        let q = |x: f32| (x.clamp(0.0, 1.0) * 255.0 + 0.5) as u8;
-        let mut out = Vec::with_capacity(self.pixels.len() * 4);
-        for p in &self.pixels {
-            let a = p[3].clamp(0.0, 1.0);
-            let u = |c: f32| if a > 0.0 { c / a } else { 0.0 };
-            out.extend_from_slice(&[q(u(p[0])), q(u(p[1])), q(u(p[2])), q(a)]);
         }
         out
     }
