@@ -15,6 +15,7 @@
 //! ```
 
 pub mod camera;
+pub mod camera_path;
 pub mod composite;
 pub mod interpolate;
 pub mod kernel;
