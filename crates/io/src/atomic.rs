@@ -11,6 +11,10 @@
 //! that exists but is not a regular file (`/dev/null`, `/dev/stdout`, a FIFO)
 //! is written through in place, as a shell redirection does. Every write
 //! error, including a full device's (`/dev/full`), is reported.
+//!
+//! [`write_atomic`] is for files this process writes; [`TempOutput`] is the
+//! same discipline for a file another program writes by name (an encoder
+//! such as ffmpeg): it names the temporary file, and `commit` renames it.
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{self, BufWriter, Write};
@@ -91,7 +95,74 @@ fn replace(target: &Path, f: impl FnOnce(&mut BufWriter<File>) -> io::Result<()>
     Ok(())
 }
 
+/// A temporary file for another program to write (`path()`), which
+/// [`TempOutput::commit`] then makes the target: fsynced and renamed over
+/// it, or, for a target that is not a regular file (`/dev/null`), copied
+/// into it from a temporary file in the system's temp folder. Dropped
+/// without a commit (an error, a panic), it removes the temporary file.
+#[derive(Debug)]
+pub struct TempOutput {
+    /// The target as the caller named it (for errors).
+    shown: PathBuf,
+    /// The file finally replaced or written through (symlinks followed).
+    target: PathBuf,
+    /// Whether `target` exists and is not a regular file.
+    through: bool,
+    tmp: TempFile,
+}
+
+impl TempOutput {
+    /// The temporary name for `path`; nothing is created yet.
+    pub fn new(path: &Path) -> Result<TempOutput, Error> {
+        let target = follow_symlinks(path).map_err(|e| Error::io(path, e))?;
+        let through = match fs::metadata(&target) {
+            Ok(m) if m.is_dir() => return Err(Error::invalid(path, "is a directory, not a file")),
+            Ok(m) => !m.is_file(),
+            Err(_) => false,
+        };
+        let tmp = if through {
+            let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            std::env::temp_dir().join(format!("brickcast-{}-{name}.tmp", std::process::id()))
+        } else {
+            temp_path_for(&target)
+        };
+        Ok(TempOutput {
+            shown: path.to_path_buf(),
+            target,
+            through,
+            tmp: TempFile { path: tmp, renamed: false },
+        })
+    }
+
+    /// Where the program should write.
+    pub fn path(&self) -> &Path {
+        &self.tmp.path
+    }
+
+    /// Makes the written temporary file the target (see the type's doc).
+    pub fn commit(mut self) -> Result<(), Error> {
+        let shown = self.shown.clone();
+        let r = if self.through {
+            // The temporary file is removed when `self` drops.
+            let src = File::open(&self.tmp.path);
+            src.and_then(|mut src| write_through(&self.target, |w| io::copy(&mut src, w).map(|_| ())))
+        } else {
+            self.rename()
+        };
+        r.map_err(|e| Error::io(&shown, e))
+    }
+
+    fn rename(&mut self) -> io::Result<()> {
+        File::open(&self.tmp.path)?.sync_all()?;
+        fs::rename(&self.tmp.path, &self.target)?;
+        self.tmp.renamed = true;
+        sync_parent_dir(&self.target);
+        Ok(())
+    }
+}
+
 /// Removes the temporary file when dropped (error or panic paths).
+#[derive(Debug)]
 struct TempFile {
     path: PathBuf,
     renamed: bool,
@@ -216,6 +287,43 @@ mod tests {
     fn dev_full_is_an_error() {
         let err = write_atomic(Path::new("/dev/full"), |w| w.write_all(&[0u8; 4096])).unwrap_err();
         assert!(err.to_string().contains("/dev/full"), "{err}");
+    }
+
+    #[test]
+    fn temp_output_is_renamed_on_commit_and_removed_otherwise() {
+        let dir = scratch("tempout");
+        let p = dir.join("movie.mp4");
+        let t = TempOutput::new(&p).unwrap();
+        fs::write(t.path(), b"frames").unwrap();
+        assert!(!p.exists());
+        let tmp = t.path().to_path_buf();
+        t.commit().unwrap();
+        assert_eq!(fs::read(&p).unwrap(), b"frames");
+        assert!(!tmp.exists());
+        // Not committed: the target keeps its old bytes, the temporary file goes.
+        let t = TempOutput::new(&p).unwrap();
+        fs::write(t.path(), b"half").unwrap();
+        let tmp = t.path().to_path_buf();
+        drop(t);
+        assert!(!tmp.exists());
+        assert_eq!(fs::read(&p).unwrap(), b"frames");
+        // Nothing written: the commit is an error naming the target.
+        let err = TempOutput::new(&p).unwrap().commit().unwrap_err();
+        assert!(err.to_string().contains("movie.mp4"), "{err}");
+        assert!(TempOutput::new(&dir).is_err());
+        fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    #[cfg(unix)]
+    fn temp_output_writes_through_a_device() {
+        let t = TempOutput::new(Path::new("/dev/null")).unwrap();
+        assert!(t.path().starts_with(std::env::temp_dir()));
+        fs::write(t.path(), b"x").unwrap();
+        let tmp = t.path().to_path_buf();
+        t.commit().unwrap();
+        assert!(!tmp.exists());
+        assert!(!fs::metadata("/dev/null").unwrap().is_file());
     }
 
     #[test]
