@@ -309,24 +309,16 @@ fn warn_exposure(local: SocketAddr, access: &Access) {
     }
 }
 
-/// Starts `xdg-open URL` when it is on the PATH; failures are ignored (the URL is printed).
+/// Opens `url` in the default browser through the `open` crate (xdg-open,
+/// gio, … on Linux and the BSDs; `open` on macOS; ShellExecute on Windows;
+/// the Windows browser under WSL), in a thread, detached, so that a slow
+/// or missing launcher never holds up the server. Failures are ignored:
+/// the URL is printed.
 fn open_browser(url: &str) {
-    let found = std::env::var_os("PATH")
-        .map(|p| std::env::split_paths(&p).any(|d| d.join("xdg-open").is_file()))
-        .unwrap_or(false);
-    if !found {
-        return;
-    }
-    let child = std::process::Command::new("xdg-open")
-        .arg(url)
-        .stdin(std::process::Stdio::null())
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn();
-    if let Ok(mut child) = child {
-        // Reap it, so that no zombie stays behind.
-        std::thread::spawn(move || child.wait());
-    }
+    let url = url.to_string();
+    std::thread::spawn(move || {
+        let _ = open::that_detached(url);
+    });
 }
 
 async fn websocket(ws: WebSocketUpgrade, State(shared): State<Arc<Shared>>) -> Response {
