@@ -22,6 +22,8 @@ pub enum Command {
     Phantom(PhantomArgs),
     /// Render an orbit of frames and report timings (accepts every `render` option).
     Bench(BenchArgs),
+    /// Render a turntable or keyframed camera path to a movie (.mp4, .webm, .gif; ffmpeg) or numbered PNGs (accepts every `render` option).
+    Orbit(OrbitArgs),
     /// Interactive viewer in the browser: serves the volume on http://127.0.0.1:8432/.
     View(ViewerArgs),
 }
@@ -215,9 +217,36 @@ pub struct ViewArgs {
     /// Gradient cache (default: block with --accel all, none with --accel none).
     #[arg(long, value_enum)]
     pub gradient_cache: Option<GradientCacheArg>,
-    /// Background colour, components in [0, 1].
-    #[arg(long, value_name = "R,G,B", default_value = "0,0,0", value_parser = parse_color)]
-    pub background: [f64; 3],
+    /// Background colour, components in [0, 1], or `transparent`: RGBA with the accumulated opacity as alpha.
+    #[arg(long, value_name = "R,G,B|transparent", default_value = "0,0,0", value_parser = parse_background)]
+    pub background: BackgroundArg,
+}
+
+/// `--background`: a colour, or none (alpha).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BackgroundArg {
+    Color([f64; 3]),
+    Transparent,
+}
+
+impl BackgroundArg {
+    pub fn to_core(self) -> brickcast_core::Background {
+        match self {
+            BackgroundArg::Color(c) => brickcast_core::Background::Opaque(c.map(|x| x as f32)),
+            BackgroundArg::Transparent => brickcast_core::Background::Transparent,
+        }
+    }
+}
+
+/// `--bit-depth` of PNG output.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum BitDepthArg {
+    #[default]
+    #[value(name = "8")]
+    Eight,
+    /// 16 bits per channel from the float image (for measurement): each value rounds to the 8-bit one (v / 257).
+    #[value(name = "16")]
+    Sixteen,
 }
 
 #[derive(Args, Debug)]
@@ -235,6 +264,38 @@ pub struct RenderArgs {
     /// Print every sample of the ray through pixel X,Y (0,0 = top left).
     #[arg(long, value_name = "X,Y", value_parser = parse_pixel)]
     pub debug_pixel: Option<(usize, usize)>,
+    /// Bits per channel of the PNG.
+    #[arg(long, value_enum, value_name = "8|16", default_value_t = BitDepthArg::Eight)]
+    pub bit_depth: BitDepthArg,
+}
+
+#[derive(Args, Debug)]
+#[command(group = clap::ArgGroup::new("sink").required(true).args(["output", "frames_dir"]))]
+pub struct OrbitArgs {
+    #[command(flatten)]
+    pub input: InputArgs,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Output movie: .mp4 (H.264), .webm (VP9) or .gif, encoded by ffmpeg. Never an input file.
+    #[arg(short, long, value_name = "OUT.mp4|.webm|.gif")]
+    pub output: Option<PathBuf>,
+    /// Write numbered PNGs (frame-00000.png, ...) into DIR instead of a movie (needs no encoder; made if missing).
+    #[arg(long, value_name = "DIR")]
+    pub frames_dir: Option<PathBuf>,
+    /// Frames (default 72 for the turntable; with --camera-path, up to its last keyframe).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100000))]
+    pub frames: Option<u32>,
+    /// Frames per second of the movie.
+    #[arg(long, default_value_t = 24, value_parser = clap::value_parser!(u32).range(1..=240))]
+    pub fps: u32,
+    /// Keyframed camera path instead of the turntable: a JSON list of
+    /// `{"frame": 0, "azimuth": .., "elevation": .., "roll": .., "zoom": .., "dolly": .., "pan": [x, y]}`,
+    /// fields optional, interpolated linearly as given (0 to 720 spins twice).
+    #[arg(long, value_name = "FILE.json")]
+    pub camera_path: Option<PathBuf>,
+    /// Bits per channel of the PNGs of --frames-dir (movies are 8-bit).
+    #[arg(long, value_enum, value_name = "8|16", default_value_t = BitDepthArg::Eight)]
+    pub bit_depth: BitDepthArg,
 }
 
 #[derive(Args, Debug)]
@@ -341,6 +402,15 @@ pub fn parse_color(s: &str) -> Result<[f64; 3], String> {
     Ok([v[0], v[1], v[2]])
 }
 
+pub fn parse_background(s: &str) -> Result<BackgroundArg, String> {
+    if s.trim().eq_ignore_ascii_case("transparent") {
+        return Ok(BackgroundArg::Transparent);
+    }
+    parse_color(s)
+        .map(BackgroundArg::Color)
+        .map_err(|e| format!("{e} (or 'transparent')"))
+}
+
 pub fn parse_six(s: &str) -> Result<[[f64; 3]; 2], String> {
     let v: Vec<f64> = parse_list(s, ',', 6, "numbers")?;
     if v.iter().any(|x| !x.is_finite()) {
@@ -404,5 +474,8 @@ mod tests {
         assert!(parse_dims("1000000,1000000,1000000").is_err());
         assert!(parse_vec3("1,0,1").is_err());
         assert!(parse_color("1,2,0").is_err());
+        assert_eq!(parse_background("Transparent"), Ok(BackgroundArg::Transparent));
+        assert_eq!(parse_background("0,0.5,1"), Ok(BackgroundArg::Color([0.0, 0.5, 1.0])));
+        assert!(parse_background("clear").is_err());
     }
 }

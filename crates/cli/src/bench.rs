@@ -7,12 +7,13 @@
 use std::time::Instant;
 
 use anyhow::Result;
+use brickcast_core::camera_path::turntable;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::simd::Isa;
-use brickcast_core::{reference, RenderSettings, Renderer, TransferFunction, Volume};
+use brickcast_core::{RenderSettings, Renderer, TransferFunction};
 
-use crate::args::{BenchArgs, RendererArg};
-use crate::input::{fast_renderer, load_input, settings, transfer_function};
+use crate::args::BenchArgs;
+use crate::input::{load_input, settings, transfer_function, Target};
 use crate::stats::{median as median_of, Summary};
 
 /// Peak resident set size of this process in MiB (Linux `VmHWM`), if known.
@@ -33,11 +34,6 @@ struct Prepared {
     volume_mib: f64,
     load_s: f64,
     prep_s: f64,
-}
-
-enum Target {
-    Fast(Box<Renderer>),
-    Reference(Volume),
 }
 
 /// The orbit's timings: ms per frame, and those of the frames with a new
@@ -70,10 +66,7 @@ fn prepare(a: &BenchArgs) -> Result<Prepared> {
     let volume_mib = volume.size_bytes() as f64 / (1 << 20) as f64;
     let load_s = t_load.elapsed().as_secs_f64();
     let t_prep = Instant::now();
-    let target = match a.view.renderer {
-        RendererArg::Fast => Target::Fast(Box::new(fast_renderer(&a.view, volume)?)),
-        RendererArg::Reference => Target::Reference(volume),
-    };
+    let target = Target::new(&a.view, volume)?;
     Ok(Prepared {
         tf,
         base,
@@ -87,9 +80,10 @@ fn prepare(a: &BenchArgs) -> Result<Prepared> {
 
 /// Frame `n` of the orbit: the requested view turned by 360°·n/frames.
 fn orbit_view(base: &RenderSettings, n: u32, frames: u32) -> RenderSettings {
-    let mut s = base.clone();
-    s.view.azimuth = base.view.azimuth + 360.0 * n as f64 / frames as f64;
-    s
+    RenderSettings {
+        view: turntable(&base.view, n, frames),
+        ..base.clone()
+    }
 }
 
 /// One warm-up frame, then the orbit. With `--tf-change`, odd frames get a
@@ -99,13 +93,7 @@ fn run_orbit(p: &Prepared, a: &BenchArgs) -> Result<Orbit> {
     let frame_at = |n: u32, tf: &TransferFunction| -> Result<(f64, u64)> {
         let s = orbit_view(&p.base, n, a.frames);
         let t = Instant::now();
-        let samples = match &p.target {
-            Target::Fast(r) => r.render_with_stats(tf, &s)?.1.samples(),
-            Target::Reference(v) => {
-                reference::render(v, tf, &s)?;
-                0
-            }
-        };
+        let samples = p.target.render(tf, &s)?.1;
         Ok((t.elapsed().as_secs_f64() * 1e3, samples))
     };
     frame_at(0, &p.tf)?; // warm-up
@@ -135,10 +123,7 @@ fn run_orbit(p: &Prepared, a: &BenchArgs) -> Result<Orbit> {
 
 /// What was rendered, for the report.
 fn settings_json(p: &Prepared, a: &BenchArgs) -> serde_json::Value {
-    let fast = match &p.target {
-        Target::Fast(r) => Some(r),
-        Target::Reference(_) => None,
-    };
+    let fast = p.target.fast();
     let par = fast.map(|r| r.parallelism());
     let (v, base) = (&a.view, &p.base);
     serde_json::json!({
@@ -174,10 +159,7 @@ fn report(p: &Prepared, orbit: &Orbit, a: &BenchArgs) -> Result<()> {
     let samples_per_s = if total_s > 0.0 { orbit.samples as f64 / total_s } else { 0.0 };
     let settings_json = settings_json(p, a);
     let peak = peak_rss_mib();
-    let memory = match &p.target {
-        Target::Fast(r) => Some(r.memory_report()),
-        Target::Reference(_) => None,
-    };
+    let memory = p.target.fast().map(|r| r.memory_report());
     let tf_change_json = a.tf_change.then(
         || serde_json::json!({"changed_median_ms": median_of(&orbit.changed_ms), "unchanged_median_ms": median_of(&orbit.unchanged_ms)}),
     );

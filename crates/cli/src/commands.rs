@@ -5,10 +5,10 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use brickcast_core::phantom::phantom;
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{reference, BrickShape, RenderSettings, TransferFunction, Volume};
+use brickcast_core::{reference, Background, BrickShape, Image, RenderSettings, TransferFunction, Volume};
 
 use crate::args::*;
-use crate::input::{fast_renderer, load_input, settings, transfer_function};
+use crate::input::{load_input, settings, transfer_function, Target};
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
@@ -16,6 +16,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Info(a) => info(a),
         Command::Phantom(a) => write_phantom(a),
         Command::Bench(a) => crate::bench::bench(a),
+        Command::Orbit(a) => crate::orbit::orbit(a),
         Command::View(a) => view(a),
     }
 }
@@ -31,17 +32,9 @@ fn render(a: RenderArgs) -> Result<()> {
         debug_pixel(&volume, &tf, &settings, &a.view, x, y)?;
     }
     let t1 = Instant::now();
-    let image = match a.view.renderer {
-        RendererArg::Reference => reference::render(&volume, &tf, &settings)?,
-        RendererArg::Fast => {
-            let renderer = fast_renderer(&a.view, volume)?;
-            renderer.render(&tf, &settings)?
-        }
-    };
+    let (image, _) = Target::new(&a.view, volume)?.render(&tf, &settings)?;
     let render_s = t1.elapsed().as_secs_f64();
-    let bg = a.view.background.map(|c| c as f32);
-    let rgb = image.try_to_rgb8(bg)?;
-    brickcast_io::png_out::write_png_rgb8(&a.output, image.width as u32, image.height as u32, &rgb)?;
+    write_png(&a.output, &image, a.view.background.to_core(), a.bit_depth)?;
     eprintln!(
         "wrote {} ({}x{}) — load {:.2} s, render {:.3} s",
         a.output.display(),
@@ -50,6 +43,26 @@ fn render(a: RenderArgs) -> Result<()> {
         load_s,
         render_s
     );
+    Ok(())
+}
+
+/// Writes `image` as PNG: RGB over an opaque background or RGBA with its
+/// opacity as alpha, 8 or 16 bits per channel.
+pub fn write_png(path: &std::path::Path, image: &Image, background: Background, depth: BitDepthArg) -> Result<()> {
+    let (w, h) = (image.width as u32, image.height as u32);
+    match depth {
+        BitDepthArg::Eight => {
+            let px = image.try_to_u8(background)?;
+            match background {
+                Background::Opaque(_) => brickcast_io::png_out::write_png_rgb8(path, w, h, &px)?,
+                Background::Transparent => brickcast_io::png_out::write_png_rgba8(path, w, h, &px)?,
+            }
+        }
+        BitDepthArg::Sixteen => {
+            let px = image.try_to_u16(background)?;
+            brickcast_io::png_out::write_png16(path, w, h, background.channels(), &px)?;
+        }
+    }
     Ok(())
 }
 

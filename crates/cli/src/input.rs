@@ -12,8 +12,8 @@ use brickcast_core::shading::GradientEstimator;
 use brickcast_core::skip::GradientCache;
 use brickcast_core::transfer::presets;
 use brickcast_core::{
-    BlendMode, BrickShape, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, RendererOptions, TransferFunction, Traversal,
-    ViewSettings, Volume,
+    BlendMode, BrickShape, Image, LayoutChoice, Parallelism, Projection, RenderSettings, Renderer, RendererOptions, TransferFunction,
+    Traversal, ViewSettings, Volume,
 };
 use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
 
@@ -155,6 +155,42 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
 /// The render settings the flags ask for, checked against the volume.
 pub fn settings(v: &ViewArgs, volume: &Volume) -> Result<RenderSettings> {
     Ok(render_options(v).settings(&VolumeInfo::of(volume))?)
+}
+
+/// The renderer the flags ask for (`--renderer`): the fast one, which owns
+/// the bricked volume, or the reference raycaster over the plain volume.
+pub enum Target {
+    Fast(Box<Renderer>),
+    Reference(Volume),
+}
+
+impl Target {
+    /// Takes the volume: the fast renderer moves its samples into its layout.
+    pub fn new(v: &ViewArgs, volume: Volume) -> Result<Target> {
+        Ok(match v.renderer {
+            RendererArg::Fast => Target::Fast(Box::new(fast_renderer(v, volume)?)),
+            RendererArg::Reference => Target::Reference(volume),
+        })
+    }
+
+    /// One frame, and the samples the fast renderer classified (0 for the reference).
+    pub fn render(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<(Image, u64)> {
+        Ok(match self {
+            Target::Fast(r) => {
+                let (image, stats) = r.render_with_stats(tf, settings)?;
+                (image, stats.samples())
+            }
+            Target::Reference(v) => (brickcast_core::reference::render(v, tf, settings)?, 0),
+        })
+    }
+
+    /// The fast renderer, if that is the one.
+    pub fn fast(&self) -> Option<&Renderer> {
+        match self {
+            Target::Fast(r) => Some(r),
+            Target::Reference(_) => None,
+        }
+    }
 }
 
 /// The fast renderer the flags ask for.

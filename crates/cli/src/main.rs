@@ -1,4 +1,4 @@
-//! `brickcast`: render CT/MRI volumes to PNG, inspect them, benchmark.
+//! `brickcast`: render CT/MRI volumes to PNG or movies, inspect them, benchmark.
 //!
 //! Every flag is validated here or by the settings it becomes
 //! (`RenderSettings::validate`); errors are one line and exit non-zero.
@@ -6,7 +6,9 @@
 mod args;
 mod bench;
 mod commands;
+mod encoder;
 mod input;
+mod orbit;
 mod output;
 mod stats;
 
@@ -16,8 +18,9 @@ fn main() {
     let cli = args::Cli::parse();
     // `brickcast info x | head -3`: end quietly when the reader goes away, as
     // Unix tools do, instead of panicking in `println!`. The viewer keeps
-    // Rust's default (SIGPIPE ignored): a closed socket is an error there.
-    if !matches!(cli.command, args::Command::View(_)) {
+    // Rust's default (SIGPIPE ignored): a closed socket is an error there;
+    // so does `orbit`, whose encoder's pipe closes when ffmpeg fails.
+    if !matches!(cli.command, args::Command::View(_) | args::Command::Orbit(_)) {
         default_sigpipe();
     }
     if let Err(e) = commands::run(cli) {

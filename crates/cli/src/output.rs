@@ -32,6 +32,28 @@ pub fn check_output(output: &Path, input: Option<&Path>, ext: &str, force: bool)
     Ok(())
 }
 
+/// Checks `--frames-dir DIR` and makes it when missing: not an existing
+/// file, not an input or inside an input folder.
+pub fn check_output_dir(dir: &Path, input: Option<&Path>) -> Result<()> {
+    let existed = dir.exists();
+    if existed && !dir.is_dir() {
+        bail!("--frames-dir {}: exists and is not a folder", dir.display());
+    }
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("--frames-dir {}: cannot make the folder: {e}", dir.display()))?;
+    // Checked once the folder exists, so that its real path can be compared.
+    if let Some(input) = input.filter(|i| clashes(dir, i)) {
+        if !existed {
+            let _ = std::fs::remove_dir(dir);
+        }
+        bail!(
+            "--frames-dir {} is (inside) the input {}: choose another folder",
+            dir.display(),
+            input.display()
+        );
+    }
+    Ok(())
+}
+
 /// Whether writing `output` would change `input` (the same file, or a file
 /// inside the folder `input`).
 fn clashes(output: &Path, input: &Path) -> bool {

@@ -5,6 +5,8 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
+mod movie;
+
 fn brickcast(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_brickcast"))
         .args(args)
