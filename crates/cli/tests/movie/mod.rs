@@ -61,9 +61,17 @@ fn files_starting(dir: &Path, prefix: &str) -> Vec<String> {
 }
 
 fn orbit(extra: &[&str]) -> Output {
-    let mut args = vec!["orbit", "--phantom-size", "32,32,32"];
-    args.extend(extra);
-    brickcast(&args)
+    orbit_with_path(None, extra)
+}
+
+/// `brickcast orbit` of the 32³ phantom, with `PATH` replaced when given.
+fn orbit_with_path(path: Option<&str>, extra: &[&str]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_brickcast"));
+    c.args(["orbit", "--phantom-size", "32,32,32"]).args(extra);
+    if let Some(p) = path {
+        c.env("PATH", p);
+    }
+    c.output().expect("run brickcast orbit")
 }
 
 #[test]
@@ -101,25 +109,10 @@ fn camera_path_sets_the_frame_count_and_a_transparent_webm_keeps_alpha() {
     let path = tmp("spin.json");
     std::fs::write(&path, r#"[{"frame": 0, "azimuth": 0}, {"frame": 10, "azimuth": 720, "zoom": 1.5}]"#).unwrap();
     let out = tmp("spin.webm");
-    let o = orbit(&[
-        "--size",
-        "16x16",
-        "--camera-path",
-        path.to_str().unwrap(),
-        "--background",
-        "transparent",
-    ]);
-    assert!(!o.status.success(), "orbit needs -o or --frames-dir");
-    let o = orbit(&[
-        "--size",
-        "16x16",
-        "--camera-path",
-        path.to_str().unwrap(),
-        "--background",
-        "transparent",
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let p = path.to_str().unwrap();
+    let args = ["--size", "16x16", "--camera-path", p, "--background", "transparent"];
+    assert!(!orbit(&args).status.success(), "orbit needs -o or --frames-dir");
+    let o = orbit(&[&args[..], &["-o", out.to_str().unwrap()]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(probe(&out).0, 11);
     // VP9 with alpha: ffprobe shows the alpha_mode tag.
@@ -150,22 +143,18 @@ fn frames_dir_writes_numbered_pngs_without_an_encoder() {
     let dir = tmp("orbit-frames");
     let _ = std::fs::remove_dir_all(&dir);
     // No ffmpeg on the PATH: PNG frames need none.
-    let o = Command::new(env!("CARGO_BIN_EXE_brickcast"))
-        .args([
-            "orbit",
-            "--phantom-size",
-            "32,32,32",
-            "--size",
-            "12x10",
-            "--frames",
-            "4",
-            "--bit-depth",
-            "16",
-        ])
-        .args(["--background", "transparent", "--frames-dir", dir.to_str().unwrap()])
-        .env("PATH", "")
-        .output()
-        .unwrap();
+    let d = dir.to_str().unwrap();
+    let frames = [
+        "--size",
+        "12x10",
+        "--frames",
+        "4",
+        "--bit-depth",
+        "16",
+        "--background",
+        "transparent",
+    ];
+    let o = orbit_with_path(Some(""), &[&frames[..], &["--frames-dir", d]].concat());
     assert!(o.status.success(), "{}", stderr(&o));
     let mut names = files_starting(&dir, "frame-");
     names.sort();
@@ -183,21 +172,7 @@ fn frames_dir_writes_numbered_pngs_without_an_encoder() {
 #[test]
 fn missing_ffmpeg_is_one_line_naming_the_fix() {
     let out = tmp("noffmpeg.mp4");
-    let o = Command::new(env!("CARGO_BIN_EXE_brickcast"))
-        .args([
-            "orbit",
-            "--phantom-size",
-            "32,32,32",
-            "--size",
-            "8x8",
-            "--frames",
-            "2",
-            "-o",
-            out.to_str().unwrap(),
-        ])
-        .env("PATH", "")
-        .output()
-        .unwrap();
+    let o = orbit_with_path(Some(""), &["--size", "8x8", "--frames", "2", "-o", out.to_str().unwrap()]);
     assert_clean_error(&o, &["install ffmpeg", "--frames-dir"]);
     assert_eq!(stderr(&o).trim().lines().count(), 1, "{}", stderr(&o));
     assert!(!out.exists());
@@ -220,21 +195,8 @@ fn an_encoder_failure_reports_its_words_and_leaves_nothing_behind() {
     let dir = tmp("fake-ffmpeg-out");
     std::fs::create_dir_all(&dir).unwrap();
     let out = dir.join("broken.mp4");
-    let o = Command::new(env!("CARGO_BIN_EXE_brickcast"))
-        .args([
-            "orbit",
-            "--phantom-size",
-            "32,32,32",
-            "--size",
-            "64x64",
-            "--frames",
-            "3",
-            "-o",
-            out.to_str().unwrap(),
-        ])
-        .env("PATH", format!("{}:/usr/bin:/bin", bin.display()))
-        .output()
-        .unwrap();
+    let path = format!("{}:/usr/bin:/bin", bin.display());
+    let o = orbit_with_path(Some(&path), &["--size", "64x64", "--frames", "3", "-o", out.to_str().unwrap()]);
     assert_clean_error(&o, &["ffmpeg", "Unknown encoder libx264"]);
     assert!(!out.exists());
     assert_eq!(files_starting(&dir, "broken"), Vec::<String>::new());
