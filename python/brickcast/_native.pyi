@@ -82,6 +82,8 @@ class Volume:
         """
     def info(self) -> Dict[str, Any]:
         """What ``brickcast info --json`` prints: format, dims, spacing, origin, direction, dtype, value_range, ..."""
+    def _repr_png_(self) -> bytes:
+        """Jupyter's picture of the volume: ``encode_png(brickcast.render(self, size=(256, 256)))``."""
 
 class TransferFunction:
     """Piecewise-linear colour and opacity over data values (HU for CT). Immutable.
@@ -184,7 +186,7 @@ class Renderer:
         size: Tuple[int, int] = (512, 512),
         mode: str = "composite",
         shading: bool = True,
-        background: Optional[_Vec3] = None,
+        background: Union[_Vec3, str, None] = None,
         transparent: bool = False,
         dtype: str = "uint8",
         sample_distance: Optional[float] = None,
@@ -203,7 +205,8 @@ class Renderer:
         * ``mode``: "composite", "mip", "minip" or "average".
         * ``background``: RGB in [0, 1] (default black) under an opaque uint8 image: then
           ``image[..., :3]`` is exactly what ``brickcast render`` writes to PNG.
-        * ``transparent=True``: uint8 RGBA with the accumulated opacity as alpha (straight colour).
+        * ``background="transparent"`` or ``transparent=True``: uint8 RGBA with the accumulated
+          opacity as alpha (straight colour), as ``brickcast render --background transparent``.
         * ``dtype="float32"``: the renderer's premultiplied RGBA, unclamped by 8-bit rounding.
         * ``sample_distance`` (mm; default half the smallest spacing), ``gradient``
           ("central" or "sobel"), ``ert`` (early ray termination, 1 = off), ``jitter``,

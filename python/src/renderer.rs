@@ -17,7 +17,7 @@ use std::time::Instant;
 use brickcast_core::ray::Clipping;
 use brickcast_core::settings::{AccelOptions, RenderOptions};
 use brickcast_core::transfer::presets;
-use brickcast_core::{BlendMode, BrickShape, LayoutChoice, Parallelism, RendererOptions, TransferFunction as CoreTf, Traversal};
+use brickcast_core::{Background, BlendMode, BrickShape, LayoutChoice, Parallelism, RendererOptions, TransferFunction as CoreTf, Traversal};
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -141,6 +141,45 @@ enum Output {
     Float,
 }
 
+/// `background` (None, an RGB colour or "transparent"), `transparent` and
+/// `dtype` as one output kind.
+fn output_kind(background: Option<&Bound<'_, PyAny>>, transparent: bool, dtype: &str) -> PyResult<Output> {
+    let background = background.filter(|b| !b.is_none());
+    let named_transparent = match background.map(|b| b.extract::<String>()) {
+        Some(Ok(name)) if name.eq_ignore_ascii_case("transparent") => true,
+        Some(Ok(name)) => {
+            return Err(PyValueError::new_err(format!(
+                "background must be (r, g, b) in [0, 1] or 'transparent', got '{name}'"
+            )))
+        }
+        _ => false,
+    };
+    let bg = match background {
+        Some(b) if !named_transparent => {
+            if transparent {
+                return Err(PyValueError::new_err(
+                    "background=(r, g, b) and transparent=True contradict each other: give one",
+                ));
+            }
+            let c = vec3(b, "background")?;
+            if c.iter().any(|x| !(0.0..=1.0).contains(x)) {
+                return Err(PyValueError::new_err(format!("background components must be in [0, 1], got {c:?}")));
+            }
+            c.map(|x| x as f32)
+        }
+        _ => [0.0; 3],
+    };
+    match (dtype, transparent || named_transparent) {
+        ("uint8", false) => Ok(Output::Opaque(bg)),
+        ("uint8", true) => Ok(Output::Transparent),
+        ("float32", false) => Ok(Output::Float),
+        ("float32", true) => Err(PyValueError::new_err(
+            "dtype='float32' is the premultiplied RGBA image: its alpha is already the opacity (drop the transparent background)",
+        )),
+        _ => Err(PyValueError::new_err(format!("dtype must be 'uint8' or 'float32', got '{dtype}'"))),
+    }
+}
+
 impl Renderer {
     /// The core renderer for `volume`, bricking it if it is not the cached one.
     /// Called with the GIL released.
@@ -218,8 +257,9 @@ impl Renderer {
     /// camera: a Camera (default: anterior view, head up).
     /// size: (width, height), each 1..16384. mode: composite, mip, minip or average.
     /// background: RGB in [0, 1] under an opaque uint8 image (default black): then
-    ///     image[..., :3] is exactly what `brickcast render` writes to PNG.
-    /// transparent=True: uint8 RGBA with the opacity as alpha (straight colour).
+    ///     image[..., :3] is exactly what `brickcast render` writes to PNG; or
+    ///     "transparent" (as transparent=True): uint8 RGBA with the opacity as alpha
+    ///     (straight colour), what `brickcast render --background transparent` writes.
     /// dtype="float32": the renderer's premultiplied RGBA.
     /// sample_distance (mm; default half the smallest spacing), gradient ("central" or
     ///     "sobel"), ert (early ray termination, 1 = off), jitter, crop (x0, y0, z0, x1, y1, z1
@@ -255,27 +295,7 @@ impl Renderer {
         let blend: BlendMode = mode.parse().map_err(value_error)?;
         let tf = resolve_tf(tf, &volume, blend)?;
         let gradient = gradient.parse().map_err(value_error)?;
-        let bg = match background {
-            Some(b) if !b.is_none() => {
-                let c = vec3(b, "background")?;
-                if c.iter().any(|x| !(0.0..=1.0).contains(x)) {
-                    return Err(PyValueError::new_err(format!("background components must be in [0, 1], got {c:?}")));
-                }
-                c.map(|x| x as f32)
-            }
-            _ => [0.0; 3],
-        };
-        let output = match (dtype, transparent) {
-            ("uint8", false) => Output::Opaque(bg),
-            ("uint8", true) => Output::Transparent,
-            ("float32", false) => Output::Float,
-            ("float32", true) => {
-                return Err(PyValueError::new_err(
-                    "dtype='float32' is the premultiplied RGBA image: its alpha is already the opacity (drop transparent=True)",
-                ))
-            }
-            _ => return Err(PyValueError::new_err(format!("dtype must be 'uint8' or 'float32', got '{dtype}'"))),
-        };
+        let output = output_kind(background, transparent, dtype)?;
         let crop = crop.filter(|c| !c.is_none()).map(|c| six(c, "crop")).transpose()?;
         let plane = clip.filter(|c| !c.is_none()).map(|c| six(c, "clip")).transpose()?;
         let settings = RenderOptions {
@@ -307,7 +327,7 @@ impl Renderer {
             let (w, h) = (image.width, image.height);
             let pixels = match output {
                 Output::Opaque(bg) => Pixels::U8(image.to_rgba8(bg)),
-                Output::Transparent => Pixels::U8(image.to_rgba8_transparent()),
+                Output::Transparent => Pixels::U8(image.try_to_u8(Background::Transparent).map_err(render_error)?),
                 Output::Float => Pixels::F32(image.pixels.into_flattened()),
             };
             let mut c = self.counters.lock().unwrap_or_else(|e| e.into_inner());

@@ -17,7 +17,7 @@ use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
 use numpy::{Element, PyArray1, PyArrayDescrMethods, PyArrayMethods, PyReadonlyArray3, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 
 use crate::errors::{io_error, value_error};
 use crate::intake::{self, Samples};
@@ -433,6 +433,19 @@ impl Volume {
         d.set_item("description", &self.source.description)?;
         d.set_item("notes", &self.source.notes)?;
         Ok(d)
+    }
+
+    /// Jupyter's picture of the volume (the last expression of a cell): a
+    /// 256×256 PNG rendered by the shared default renderer with the default
+    /// transfer function and view, as `brickcast.render(volume, size=(256, 256))`.
+    /// The renderer keeps the bricks, so rendering this volume next is quick.
+    fn _repr_png_<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyBytes>> {
+        let py = slf.py();
+        let brickcast = py.import("brickcast")?;
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("size", (256, 256))?;
+        let image = brickcast.call_method("render", (slf,), Some(&kwargs))?;
+        Ok(brickcast.call_method1("encode_png", (image,))?.cast_into::<PyBytes>()?)
     }
 
     fn __repr__(&self) -> String {

@@ -602,3 +602,30 @@ def test_cli_identity_real_ct(tmp_path, renderer, name):
     # The same voxels handed over as numpy keep the image.
     w = brickcast.Volume(v.array, spacing=v.spacing, origin=v.origin, direction=v.direction, modality=v.modality)
     _assert_same(renderer.render(w, None, brickcast.Camera(azimuth=20, elevation=10), size=(64, 48)), cli)
+
+
+def test_background_transparent_is_transparent_true(renderer):
+    v = ct_volume()
+    a = renderer.render(v, "ct-bone", size=(30, 20), background="transparent", ert=1.0)
+    b = renderer.render(v, "ct-bone", size=(30, 20), transparent=True, ert=1.0)
+    np.testing.assert_array_equal(a, b)
+    # Rays that see nothing are alpha 0 with no colour; rays through the bone
+    # core are opaque (no early termination, which would stop at 0.99).
+    nothing = a[..., 3] == 0
+    assert nothing.any() and (a[nothing][:, :3] == 0).all()
+    assert (a[..., 3] == 255).any()
+    with pytest.raises(ValueError, match="transparent"):
+        renderer.render(v, "ct-bone", size=(8, 8), background="clear")
+    with pytest.raises(ValueError, match="contradict"):
+        renderer.render(v, "ct-bone", size=(8, 8), background=(1, 1, 1), transparent=True)
+    with pytest.raises(ValueError, match="float32"):
+        renderer.render(v, "ct-bone", size=(8, 8), background="transparent", dtype="float32")
+
+
+def test_volume_repr_png_is_the_default_render(tmp_path):
+    v = ct_volume()
+    data = v._repr_png_()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n"
+    p = tmp_path / "thumb.png"
+    p.write_bytes(data)
+    np.testing.assert_array_equal(read_png(p), brickcast.render(v, size=(256, 256)))

@@ -158,6 +158,14 @@ def test_example_jupyter(tmp_path):
     assert read_png(tmp_path / "jupyter.png").shape[:2] == (48, 48)
 
 
+def test_jupyter_shows_a_volume_as_png():
+    # IPython's own PNG formatter, as a notebook cell ending in `vol` uses it.
+    formatters = pytest.importorskip("IPython.core.formatters")
+    vol = brickcast.phantom((24, 24, 24))
+    data = formatters.PNGFormatter()(vol)
+    assert data is not None and data[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 def _load_example(name):
     spec = importlib.util.spec_from_file_location(name.replace(".py", ""), EXAMPLES / name)
     mod = importlib.util.module_from_spec(spec)
