@@ -37,7 +37,7 @@ pub fn write_png16(path: &Path, width: u32, height: u32, channels: usize, pixels
             ))
         }
     };
-    check_buffer(path, width, height, channels, pixels.len())?;
+    check_buffer(path, width, height, channels, pixels.len(), "16-bit values")?;
     let row = width as usize * channels;
     write_atomic(path, |w| {
         let mut writer = header(w, width, height, color, png::BitDepth::Sixteen)?;
@@ -53,7 +53,7 @@ pub fn write_png16(path: &Path, width: u32, height: u32, channels: usize, pixels
 }
 
 fn write_png(path: &Path, width: u32, height: u32, pixels: &[u8], color: png::ColorType, channels: usize) -> Result<(), Error> {
-    check_buffer(path, width, height, channels, pixels.len())?;
+    check_buffer(path, width, height, channels, pixels.len(), "bytes")?;
     write_atomic(path, |w| {
         let mut writer = header(w, width, height, color, png::BitDepth::Eight)?;
         writer.write_image_data(pixels).map_err(to_io)?;
@@ -70,8 +70,9 @@ fn header<W: io::Write>(w: W, width: u32, height: u32, color: png::ColorType, de
     enc.write_header().map_err(to_io)
 }
 
-/// A `width × height` image of `channels` values per pixel holds `len` values.
-fn check_buffer(path: &Path, width: u32, height: u32, channels: usize, len: usize) -> Result<(), Error> {
+/// A `width × height` image of `channels` values per pixel holds `len`
+/// values (`unit`, for the message).
+fn check_buffer(path: &Path, width: u32, height: u32, channels: usize, len: usize, unit: &str) -> Result<(), Error> {
     if width == 0 || height == 0 {
         return Err(Error::invalid(
             path,
@@ -85,7 +86,7 @@ fn check_buffer(path: &Path, width: u32, height: u32, channels: usize, len: usiz
     if len != expected {
         return Err(Error::invalid(
             path,
-            format!("pixel buffer holds {len} values; a {width}×{height} image with {channels} channels needs {expected}"),
+            format!("pixel buffer holds {len} {unit}; a {width}×{height} image with {channels} channels needs {expected}"),
         ));
     }
     Ok(())
@@ -106,7 +107,7 @@ mod tests {
     fn rejects_bad_buffers() {
         let p = std::env::temp_dir().join(format!("brickcast-png-{}.png", std::process::id()));
         let e = write_png_rgba8(&p, 2, 2, &[0; 15]).unwrap_err();
-        assert!(e.to_string().contains("15 values"), "{e}");
+        assert!(e.to_string().contains("15 bytes"), "{e}");
         assert!(write_png_rgb8(&p, 0, 2, &[]).is_err());
         assert!(write_png_rgb8(&p, u32::MAX, u32::MAX, &[]).is_err());
         assert!(write_png16(&p, 2, 2, 4, &[0; 15]).is_err());
