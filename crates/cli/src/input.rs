@@ -13,7 +13,8 @@ use brickcast_core::shading::GradientEstimator;
 use brickcast_core::skip::GradientCache;
 use brickcast_core::transfer::{presets, slicer};
 use brickcast_core::{
-    BrickShape, LayoutChoice, Parallelism, RenderSettings, Renderer, RendererOptions, TransferFunction, Traversal, ViewSettings, Volume,
+    BrickShape, Image, LayoutChoice, Parallelism, RenderSettings, Renderer, RendererOptions, TransferFunction, Traversal, ViewSettings,
+    Volume,
 };
 use brickcast_io::{LoadOptions, RawOptions, SourceInfo};
 
@@ -160,6 +161,42 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
 /// in what the flags leave open), checked against the volume.
 pub fn settings(v: &ViewArgs, volume: &Volume, tf: &TransferFunction) -> Result<RenderSettings> {
     Ok(render_options(v).settings(&VolumeInfo::of(volume), tf)?)
+}
+
+/// The renderer the flags ask for (`--renderer`): the fast one, which owns
+/// the bricked volume, or the reference raycaster over the plain volume.
+pub enum Target {
+    Fast(Box<Renderer>),
+    Reference(Volume),
+}
+
+impl Target {
+    /// Takes the volume: the fast renderer moves its samples into its layout.
+    pub fn new(v: &ViewArgs, volume: Volume) -> Result<Target> {
+        Ok(match v.renderer {
+            RendererArg::Fast => Target::Fast(Box::new(fast_renderer(v, volume)?)),
+            RendererArg::Reference => Target::Reference(volume),
+        })
+    }
+
+    /// One frame, and the samples the fast renderer classified (0 for the reference).
+    pub fn render(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<(Image, u64)> {
+        Ok(match self {
+            Target::Fast(r) => {
+                let (image, stats) = r.render_with_stats(tf, settings)?;
+                (image, stats.samples())
+            }
+            Target::Reference(v) => (brickcast_core::reference::render(v, tf, settings)?, 0),
+        })
+    }
+
+    /// The fast renderer, if that is the one.
+    pub fn fast(&self) -> Option<&Renderer> {
+        match self {
+            Target::Fast(r) => Some(r),
+            Target::Reference(_) => None,
+        }
+    }
 }
 
 /// The fast renderer the flags ask for.

@@ -15,12 +15,14 @@
 //! ```
 
 pub mod camera;
+pub mod camera_path;
 pub mod composite;
 pub mod interpolate;
 pub mod kernel;
 pub mod math;
 pub mod memory;
 pub mod phantom;
+pub mod pixels;
 pub mod ray;
 pub mod reference;
 pub mod render;
@@ -38,6 +40,7 @@ pub mod volume;
 pub use camera::{Projection, ViewSettings};
 pub use composite::BlendMode;
 pub use memory::OutOfMemory;
+pub use pixels::Background;
 pub use render::{Image, RenderError, RenderSettings, VolumeInfo};
 pub use renderer::{LayoutChoice, Renderer, RendererError, RendererOptions, Traversal};
 pub use scheduler::Parallelism;
