@@ -126,7 +126,7 @@ fn face_bones(u: [f64; 3], layer: &mut impl FnMut(f64, f64)) {
         // Cheekbone: a bar from under the orbit back to the ear.
         let t = ((y + 0.62) / 0.62).clamp(0.0, 1.0);
         let cx = side * (0.38 + 0.22 * t);
-        layer((sq(x - cx) + sq(z - 0.1)).sqrt().max((y + 0.62) * -1.0).max(y) - 0.05, 1200.0);
+        layer((sq(x - cx) + sq(z - 0.1)).sqrt().max(-(y + 0.62)).max(y) - 0.05, 1200.0);
     }
     // Maxilla: a block under the nose, with the nasal cavity's air above.
     let maxilla = ellipsoid(u, [0.0, -0.55, -0.05], [0.3, 0.18, 0.1]);
