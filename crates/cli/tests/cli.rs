@@ -727,7 +727,7 @@ fn slicer_presets_are_listed_exported_and_read_back() {
     std::fs::write(&xml, include_str!("../../core/presets/slicer-presets.xml")).unwrap();
     assert_clean_error(
         &brickcast(&["render", "--tf", xml.to_str().unwrap(), "-o", "x.png"]),
-        &["pick one with --preset"],
+        &["pick one by name", "--preset NAME"],
     );
     assert_eq!(
         render(&["--tf", xml.to_str().unwrap(), "--preset", "CT-Bone"], "from-xml.png"),

@@ -136,7 +136,11 @@ struct VpFields<'a> {
 
 impl VpFields<'_> {
     fn build(&self, name: String) -> Result<SlicerPreset, TransferError> {
-        let at = |e: TransferError| bad(format!("{name}: {e}"));
+        // Name the property once, whether the error is ours or the transfer function's.
+        let at = |e: TransferError| match e {
+            TransferError::Slicer(why) => bad(format!("{name}: {why}")),
+            other => bad(format!("{name}: {other}")),
+        };
         let interpolation = match self.interpolation.trim() {
             "0" => "nearest",
             "1" => "linear",
@@ -206,7 +210,7 @@ pub fn parse_any(text: &str, file_name: &str, pick: Option<&str>) -> Result<Tran
         return match (pick, all.len()) {
             (None, 1) => Ok(all[0].tf.clone()),
             (None, n) => Err(bad(format!(
-                "the file holds {n} volume properties ({}): pick one with --preset",
+                "the file holds {n} volume properties ({}): pick one by name (on the command line: --preset NAME)",
                 names()
             ))),
             (Some(name), _) => all
@@ -523,6 +527,8 @@ mod tests {
     fn lying_counts_and_bad_values_are_errors() {
         let ok = "1\n1\n0.9\n0.1\n0.2\n10\n4 0 0 100 1\n4 0 1 255 1\n8 0 0 0 0 100 1 1 1\n";
         assert!(parse_vp(ok, "x").is_ok());
+        let twice = parse_vp(&ok.replace("4 0 0 100 1", "6 0 0 100 1"), "x").unwrap_err().to_string();
+        assert_eq!(twice.matches("Slicer volume property").count(), 1, "{twice}");
         for (bad, why) in [
             (ok.replace("4 0 0 100 1", "6 0 0 100 1"), "count says 6"),
             (ok.replace("4 0 0 100 1", "3 0 0 100"), "multiple of 2"),
@@ -547,7 +553,7 @@ mod tests {
         assert!(parse_any(two, "presets.xml", None)
             .unwrap_err()
             .to_string()
-            .contains("pick one with --preset"));
+            .contains("pick one by name"));
         let aaa = parse_any(two, "presets.xml", Some("ct-aaa")).unwrap();
         assert_eq!(aaa.opacities().len(), 6);
         assert!(parse_any(two, "presets.xml", Some("nope"))
