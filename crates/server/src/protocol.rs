@@ -10,12 +10,16 @@
 //!   {"type": "update", "seq": 7, "interactive": true, "size": [800, 600],
 //!    "view": {"projection": "orthographic", "zoom": 1.2, "orientation": [[1,0,0],[0,1,0],[0,0,1]], "pan": [0, 0]},
 //!    "tf": {"colors": [[-1000, 0, 0, 0], [300, 0.9, 0.8, 0.6]], "opacities": [[150, 0], [700, 0.8]], "unit_distance": 1},
-//!    "render": {"blend": "composite", "shading": true, "sample_distance": null, "background": [0, 0, 0]},
+//!    "render": {"blend": "composite", "shading": true, "sample_distance": null, "background": [0, 0, 0],
+//!               "lighting": {"ambient": 0.2, "diffuse": 0.8, "specular": 0.4, "specular_power": 32}},
 //!    "clipping": {"crop": [[-50, -50, -50], [50, 50, 50]], "plane": null},
 //!    "jpeg_quality": 85}
 //!   ```
 //!   `view` is core's `ViewSettings`, `clipping` core's `Clipping` (world
-//!   LPS mm), with the same field names and checks.
+//!   LPS mm), with the same field names and checks. `render.lighting`
+//!   (each coefficient optional, VTK's ranges: [`MAX_COEFFICIENT`],
+//!   [`MAX_SPECULAR_POWER`]) overrides the transfer function's material;
+//!   what it leaves out comes from the function, else core's default.
 //! * `still`: `{"type": "still", "seq": 8, "size": [2048, 2048]}` renders
 //!   the current state at full quality (`size` defaults to the tab's) as PNG.
 //!
@@ -28,6 +32,7 @@ use brickcast_core::ray::Clipping;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::settings;
 use brickcast_core::shading::GradientEstimator;
+use brickcast_core::transfer::LightingOptions;
 use brickcast_core::{BlendMode, RenderSettings, TransferFunction, ViewSettings};
 use serde::{Deserialize, Serialize};
 
@@ -39,6 +44,11 @@ pub const MAX_EDGE: usize = 4096;
 pub const MAX_TF_POINTS: usize = 256;
 /// Sample distances are accepted within these multiples of the smallest voxel spacing.
 pub const SAMPLE_DISTANCE_RANGE: (f64, f64) = (1.0 / 16.0, 16.0);
+
+/// Largest ambient, diffuse and specular coefficient (VTK's `vtkVolumeProperty` range).
+pub const MAX_COEFFICIENT: f32 = 1.0;
+/// Largest specular power (VTK's range).
+pub const MAX_SPECULAR_POWER: f32 = 128.0;
 
 /// One client message.
 #[derive(Debug, Deserialize)]
@@ -98,6 +108,26 @@ pub struct RenderOptions {
     pub jitter: bool,
     /// Colour behind the volume, components in [0, 1].
     pub background: [f32; 3],
+    /// Lighting the user set; what is `None` comes from the transfer function.
+    pub lighting: LightingOptions,
+}
+
+/// Checks a tab's lighting against VTK's ranges.
+fn check_lighting(l: &LightingOptions) -> Result<(), String> {
+    let fields = [
+        ("ambient", l.ambient, MAX_COEFFICIENT),
+        ("diffuse", l.diffuse, MAX_COEFFICIENT),
+        ("specular", l.specular, MAX_COEFFICIENT),
+        ("specular_power", l.specular_power, MAX_SPECULAR_POWER),
+    ];
+    for (name, value, max) in fields {
+        if let Some(v) = value {
+            if !(v.is_finite() && (0.0..=max).contains(&v)) {
+                return Err(format!("render.lighting.{name} {v} is outside [0, {max}]"));
+            }
+        }
+    }
+    Ok(())
 }
 
 impl Default for RenderOptions {
@@ -110,6 +140,7 @@ impl Default for RenderOptions {
             sample_distance: s.sample_distance,
             jitter: s.jitter,
             background: [0.0; 3],
+            lighting: LightingOptions::default(),
         }
     }
 }
@@ -150,6 +181,7 @@ impl TabState {
             blend: self.render.blend,
             sample_distance: self.render.sample_distance,
             shading: Some(self.render.shading),
+            lighting: self.render.lighting,
             gradient: self.render.gradient,
             jitter: self.render.jitter,
             clipping: self.clipping,
@@ -174,6 +206,7 @@ impl TabState {
             if !render.background.iter().all(|c| c.is_finite() && (0.0..=1.0).contains(c)) {
                 return Err("render.background: components must be in [0, 1]".into());
             }
+            check_lighting(&render.lighting)?;
             next.render = render;
         }
         if let Some(clipping) = u.clipping {
@@ -294,6 +327,27 @@ mod tests {
     }
 
     #[test]
+    fn lighting_overrides_the_tfs_material_field_by_field() {
+        let tf = r#""tf":{"colors":[[0,1,1,1]],"opacities":[[0,0],[100,1]],"shading":false,
+            "lighting":{"ambient":0.1,"diffuse":0.6,"specular":0.5,"specular_power":40}}"#;
+        // Without render.lighting: the function's material.
+        let s = update(&format!(r#"{{"type":"update",{tf}}}"#)).unwrap();
+        let l = s.settings(s.size).lighting;
+        assert_eq!((l.ambient, l.specular_power), (0.1, 40.0));
+        let json = format!(
+            r#"{{"type":"update",{tf},"render":{{"shading":true,"lighting":{{"ambient":0.9,"specular_power":128}}}}}}"#
+        );
+        let s = update(&json).unwrap();
+        let r = s.settings(s.size);
+        assert!(r.shading, "the tab's shading wins over the function's");
+        let l = r.lighting;
+        assert_eq!((l.ambient, l.diffuse, l.specular, l.specular_power), (0.9, 0.6, 0.5, 128.0));
+        let s = update(r#"{"type":"update","render":{"lighting":{"ambient":0,"diffuse":1,"specular":0,"specular_power":1}}}"#)
+            .unwrap();
+        assert_eq!(s.settings(s.size).lighting.diffuse, 1.0);
+    }
+
+    #[test]
     fn bad_updates_are_rejected_with_a_reason() {
         for (json, want) in [
             (r#"{"type":"update","bogus":1}"#, "unknown field"),
@@ -308,6 +362,12 @@ mod tests {
             (r#"{"type":"update","render":{"sample_distance":1e9}}"#, "sample_distance"),
             (r#"{"type":"update","render":{"background":[2,0,0]}}"#, "background"),
             (r#"{"type":"update","jpeg_quality":0}"#, "jpeg_quality"),
+            (r#"{"type":"update","render":{"lighting":{"ambient":-0.1}}}"#, "render.lighting.ambient"),
+            (r#"{"type":"update","render":{"lighting":{"diffuse":1.5}}}"#, "render.lighting.diffuse"),
+            (r#"{"type":"update","render":{"lighting":{"specular":2}}}"#, "render.lighting.specular"),
+            (r#"{"type":"update","render":{"lighting":{"specular_power":129}}}"#, "specular_power 129"),
+            (r#"{"type":"update","render":{"lighting":{"specular_power":1e39}}}"#, "specular_power"),
+            (r#"{"type":"update","render":{"lighting":{"shininess":3}}}"#, "unknown field"),
             (r#"{"type":"update","clipping":{"crop":[[1,1,1],[0,0,0]]}}"#, "crop"),
             (
                 r#"{"type":"update","tf":{"colors":[[0,1,1,1]],"opacities":[[5,1],[1,1]]}}"#,
