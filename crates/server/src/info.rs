@@ -3,11 +3,12 @@
 //! `GET /api/presets` (every preset's control points for this volume).
 
 use brickcast_core::render::VolumeInfo;
+use brickcast_core::shading::Lighting;
 use brickcast_core::transfer::presets;
 use brickcast_core::{BlendMode, Volume};
 use serde::Serialize;
 
-use crate::protocol::{TransferJson, MAX_EDGE, MAX_MESSAGE_BYTES, SAMPLE_DISTANCE_RANGE};
+use crate::protocol::{TransferJson, MAX_COEFFICIENT, MAX_EDGE, MAX_MESSAGE_BYTES, MAX_SPECULAR_POWER, SAMPLE_DISTANCE_RANGE};
 use crate::Source;
 
 /// Bins of the histogram sent to the transfer-function editor.
@@ -70,6 +71,12 @@ pub struct Info {
     /// viewer switches to it when the user changes the mode.
     pub default_presets: DefaultPresets,
     pub histogram: Histogram,
+    /// Core's lighting when neither the user nor the transfer function sets it.
+    pub default_lighting: Lighting,
+    /// Largest ambient / diffuse / specular and specular power a tab may set.
+    pub max_lighting: [f32; 2],
+    /// Largest transfer-function file `/api/tf/import` takes, bytes.
+    pub max_tf_file_bytes: usize,
     pub max_edge: usize,
     pub max_message_bytes: usize,
     pub jpeg_quality: u8,
@@ -99,6 +106,9 @@ impl Info {
             default_preset: default_preset(volume, source, BlendMode::Composite),
             default_presets: DefaultPresets::of(volume, source),
             histogram: Histogram::of(volume, HISTOGRAM_BINS),
+            default_lighting: Lighting::default(),
+            max_lighting: [MAX_COEFFICIENT, MAX_SPECULAR_POWER],
+            max_tf_file_bytes: crate::tf_files::MAX_TF_FILE_BYTES,
             max_edge: MAX_EDGE,
             max_message_bytes: MAX_MESSAGE_BYTES,
             jpeg_quality,

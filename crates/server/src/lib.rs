@@ -9,6 +9,7 @@
 //! | `GET /`, `/app.js`, `/style.css` | the viewer page (built from `web/`) |
 //! | `GET /api/info` | dims, spacing, world bounds, value range, modality, 256-bin histogram, limits |
 //! | `GET /api/presets` | every transfer-function preset's control points for this volume |
+//! | `POST /api/tf/import`, `/api/tf/names`, `/api/tf/export` | transfer-function files in brickcast's and Slicer's formats, read and written by core ([`tf_files`]) |
 //! | `GET /ws` | one tab's WebSocket: JSON updates in, JPEG frames and PNG stills out ([`protocol`]) |
 //!
 //! Nothing else is served: no file on disk other than the loaded volume
@@ -31,6 +32,7 @@ pub mod net;
 pub mod pacing;
 pub mod protocol;
 pub mod session;
+pub mod tf_files;
 
 pub use access::{Access, Token, TokenError};
 pub use net::Limits;
@@ -206,6 +208,7 @@ impl Viewer {
                 "/api/presets",
                 get(|State(s): State<Arc<Shared>>| async move { json(s.presets_json.clone()) }),
             )
+            .merge(tf_files::routes())
             .route("/ws", get(websocket))
             .fallback(|| async { (StatusCode::NOT_FOUND, "not found\n") })
             .layer(middleware::from_fn_with_state(guard, check_request))

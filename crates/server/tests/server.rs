@@ -733,3 +733,122 @@ async fn buffers_of_a_burst_of_4096_stills_are_handed_back() {
     assert!(kept <= Buffers::MAX_KEPT * Buffers::MAX_KEPT_CAPACITY, "{kept}");
     assert!(kept < 4096 * 4096 * 3, "a still's buffer was kept: {kept} bytes");
 }
+
+/// A raw HTTP/1.1 POST of `body` with `extra` header lines: status and body.
+async fn post(addr: SocketAddr, path: &str, extra: &str, body: &[u8]) -> (u16, String) {
+    let head = format!(
+        "POST {path} HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {}\r\n{extra}Connection: close\r\n\r\n",
+        body.len()
+    );
+    let mut request = head.into_bytes();
+    request.extend_from_slice(body);
+    let (status, _, body) = raw_bytes(addr, &request).await;
+    (status, body)
+}
+
+/// Like [`raw`], for a request that is not text.
+async fn raw_bytes(addr: SocketAddr, request: &[u8]) -> (u16, String, String) {
+    let s = TcpStream::connect(addr).await.unwrap();
+    let (mut r, mut w) = s.into_split();
+    // The server may answer (413) before it has read everything: write on
+    // the side, and read the answer whatever becomes of the rest.
+    let request = request.to_vec();
+    let writer = tokio::spawn(async move {
+        let _ = w.write_all(&request).await;
+        w
+    });
+    let mut out = Vec::new();
+    let _ = tokio::time::timeout(WAIT, r.read_to_end(&mut out)).await.expect("answer in time");
+    drop(writer.await);
+    let text = String::from_utf8_lossy(&out).to_string();
+    let status = text.split(' ').nth(1).unwrap().parse().unwrap();
+    let (head, body) = text.split_once("\r\n\r\n").unwrap_or((&text, ""));
+    (status, head.to_string(), body.to_string())
+}
+
+/// A `.vp` file (Slicer's legacy text) with lighting and a gradient opacity.
+const VP: &str = "1\n1\n0.9\n0.1\n0.2\n10\n4 0 0 100 1\n4 0 1 255 0.5\n8 0 0 0 0 100 1 1 1\n";
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tf_files_are_imported_and_exported_by_core() {
+    let addr = start(20.0).await;
+    // A .vp file: read by its extension, with its material.
+    let (status, body) = post(addr, "/api/tf/import?name=mine.vp", "", VP.as_bytes()).await;
+    assert_eq!(status, 200, "{body}");
+    let tf: Value = serde_json::from_str(&body).unwrap();
+    assert_eq!(tf["opacities"], json!([[0.0, 0.0], [100.0, 1.0]]));
+    assert_eq!(tf["gradient_opacities"], json!([[0.0, 1.0], [255.0, 0.5]]));
+    assert_eq!(tf["shading"], true);
+    assert_eq!(tf["lighting"]["specular_power"], 10.0);
+    // Exported as .vp.json and imported back: the same function.
+    let (status, vp_json) = post(addr, "/api/tf/export?format=vp.json&name=mine", "", body.as_bytes()).await;
+    assert_eq!(status, 200, "{vp_json}");
+    assert!(vp_json.contains("\"volumeProperties\""), "{vp_json}");
+    let (status, back) = post(addr, "/api/tf/import?name=mine.vp.json", "", vp_json.as_bytes()).await;
+    assert_eq!(status, 200, "{back}");
+    assert_eq!(serde_json::from_str::<Value>(&back).unwrap(), tf);
+    // brickcast's own JSON, both ways.
+    let (status, own) = post(addr, "/api/tf/export?format=json", "", body.as_bytes()).await;
+    assert_eq!(status, 200, "{own}");
+    let (status, again) = post(addr, "/api/tf/import?name=mine.json", "", own.as_bytes()).await;
+    assert_eq!((status, serde_json::from_str::<Value>(&again).unwrap()), (200, tf));
+    // An MRML file of several: its names, then one picked.
+    let vp_xml = |name: &str| {
+        format!(
+            r#"<VolumeProperty name="{name}" interpolation="1" shade="0" ambient="0.1" diffuse="0.9" specular="0.2" specularPower="10"
+               scalarOpacity="4 0 0 100 1" gradientOpacity="4 0 1 255 1" colorTransfer="8 0 0 0 0 100 1 1 1"/>"#
+        )
+    };
+    let mrml = format!("<MRML>{}{}</MRML>", vp_xml("First"), vp_xml("Second"));
+    let (status, names) = post(addr, "/api/tf/names", "", mrml.as_bytes()).await;
+    assert_eq!((status, serde_json::from_str::<Value>(&names).unwrap()), (200, json!(["First", "Second"])));
+    let (status, why) = post(addr, "/api/tf/import?name=presets.xml", "", mrml.as_bytes()).await;
+    assert_eq!(status, 400);
+    assert!(why.contains("presets.xml") && why.contains("2 volume properties"), "{why}");
+    let (status, picked) = post(addr, "/api/tf/import?name=presets.xml&pick=second", "", mrml.as_bytes()).await;
+    assert_eq!(status, 200, "{picked}");
+    assert_eq!(serde_json::from_str::<Value>(&picked).unwrap()["shading"], false);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_tf_files_get_a_clear_400_and_big_ones_413() {
+    let addr = start(20.0).await;
+    let lying = VP.replace("4 0 0 100 1", "6 0 0 100 1");
+    let (status, why) = post(addr, "/api/tf/import?name=lying.vp", "", lying.as_bytes()).await;
+    assert_eq!(status, 400);
+    assert!(why.starts_with("lying.vp: ") && why.contains("count says 6"), "{why}");
+    assert_eq!(why.lines().count(), 1, "{why}");
+    for (path, body, want) in [
+        ("/api/tf/import?name=x.json", "{\"colors\": [", "x.json"),
+        ("/api/tf/import?name=x.vp&pick=CT-AAA", VP, "picks a volume property"),
+        ("/api/tf/names", "<MRML/>", "no <VolumeProperty>"),
+        ("/api/tf/export?format=png", r#"{"colors":[[0,1,1,1]],"opacities":[[0,1]]}"#, "format 'png'"),
+        ("/api/tf/export", r#"{"colors":[[0,1,1,1]],"opacities":[[5,1],[1,1]]}"#, "sorted"),
+    ] {
+        let (status, why) = post(addr, path, "", body.as_bytes()).await;
+        assert_eq!(status, 400, "{path}: {why}");
+        assert!(why.contains(want), "{path}: {why}");
+    }
+    let big = vec![b' '; brickcast_server::tf_files::MAX_TF_FILE_BYTES + 1];
+    assert_eq!(post(addr, "/api/tf/import?name=big.json", "", &big).await.0, 413);
+    // Another site's page may not post to it.
+    let (status, _) = post(addr, "/api/tf/import?name=mine.vp", "Origin: http://evil.example\r\n", VP.as_bytes()).await;
+    assert_eq!(status, 403);
+    // Only POST.
+    assert_eq!(get(addr, "/api/tf/import", &addr.to_string()).await.0, 405);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tf_files_need_the_token_when_the_viewer_does() {
+    let token = "0123456789abcdef-token";
+    let (addr, _) = start_with(ViewerConfig::default(), Access::Token(Token::new(token).unwrap())).await;
+    for path in ["/api/tf/import?name=mine.vp", "/api/tf/names", "/api/tf/export"] {
+        let (status, body) = post(addr, path, "", VP.as_bytes()).await;
+        assert_eq!(status, 403, "{path}");
+        assert!(body.contains("token"), "{body}");
+    }
+    let cookie = format!("Cookie: brickcast-token-{}={token}\r\n", addr.port());
+    assert_eq!(post(addr, "/api/tf/import?name=mine.vp", &cookie, VP.as_bytes()).await.0, 200);
+    let wrong = cookie.replace(token, "0123456789abcdef-tokem");
+    assert_eq!(post(addr, "/api/tf/import?name=mine.vp", &wrong, VP.as_bytes()).await.0, 403);
+}
