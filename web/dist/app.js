@@ -10,6 +10,12 @@ async function fetchJson(path) {
   if (!r.ok) throw new Error(`${path}: HTTP ${r.status}`);
   return await r.json();
 }
+async function postText(path, body) {
+  const r = await fetch(path, { method: "POST", body, headers: { "content-type": "text/plain; charset=utf-8" } });
+  const text = await r.text();
+  if (!r.ok) throw new Error(text.trim() || `${path}: HTTP ${r.status}`);
+  return text;
+}
 
 // src/api/connection.ts
 var Connection = class {
@@ -237,6 +243,96 @@ function button(text, title, onClick, attrs = {}) {
   b.addEventListener("click", onClick);
   return b;
 }
+var REVOKE_AFTER_MS = 1e4;
+function download(blob, name) {
+  const a = el("a", { href: URL.createObjectURL(blob), download: name });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(a.href), REVOKE_AFTER_MS);
+}
+function fileStem(text) {
+  return text.replace(/[^\w.-]+/g, "_");
+}
+
+// src/transfer-editor/files.ts
+var TransferFiles = class {
+  constructor(info, on) {
+    this.info = info;
+    this.on = on;
+    this.fileInput = el("input", { type: "file", id: "tf-file", class: "hidden", accept: ".json,.vp,.xml,.mrml" });
+    this.fileInput.addEventListener("change", () => {
+      const f = this.fileInput.files?.[0];
+      this.fileInput.value = "";
+      if (f) this.report(this.load(f));
+    });
+    this.pick = el("select", { id: "tf-pick", title: "volume property of the loaded file" });
+    this.pick.addEventListener("change", () => {
+      const p = this.pending;
+      if (p && this.pick.value) this.report(this.apply(p.name, p.text, this.pick.value));
+    });
+    this.pickRow = row("Property", this.pick);
+    this.pickRow.classList.add("hidden");
+    const save = (format, text, title) => button(text, title, () => this.report(this.save(format)), { id: `tf-save-${format === "json" ? "json" : "vp"}` });
+    this.elements = [
+      el(
+        "div",
+        { class: "buttons" },
+        save("json", "Save JSON", "download the transfer function as brickcast JSON"),
+        save("vp.json", "Save .vp.json", "download the transfer function as a 3D Slicer volume property"),
+        button("Load…", "load a transfer function: brickcast .json, Slicer .vp.json, .vp or presets .xml", () => this.fileInput.click(), { id: "tf-load" }),
+        this.fileInput
+      ),
+      this.pickRow
+    ];
+  }
+  info;
+  on;
+  elements;
+  fileInput;
+  pick;
+  pickRow;
+  /** The MRML file whose volume properties `pick` lists. */
+  pending = null;
+  report(p) {
+    p.catch((e) => this.on.error(e instanceof Error ? e.message : String(e)));
+  }
+  async save(format) {
+    const { tf, name: label } = this.on.current();
+    const name = label.replace(/\.(vp\.json|json|vp|xml|mrml)$/i, "") || "transfer-function";
+    const q = new URLSearchParams({ format, name });
+    const text = await postText(`/api/tf/export?${q}`, JSON.stringify(tf));
+    download(new Blob([text], { type: "application/json" }), `${fileStem(name)}.${format}`);
+  }
+  async load(f) {
+    const max = this.info.max_tf_file_bytes;
+    if (f.size > max) throw new Error(`${f.name}: ${f.size} bytes is over the limit of ${max} for a transfer function`);
+    const text = await f.text();
+    this.pending = null;
+    this.pickRow.classList.add("hidden");
+    if (text.trimStart().startsWith("<")) {
+      const names = JSON.parse(await postText("/api/tf/names", text).catch((e) => Promise.reject(new Error(`${f.name}: ${e.message}`))));
+      if (names.length > 1) {
+        this.offer(f.name, text, names);
+        return;
+      }
+    }
+    await this.apply(f.name, text, null);
+  }
+  /** Lists the volume properties of an MRML file; choosing one applies it. */
+  offer(name, text, names) {
+    this.pending = { name, text };
+    this.pick.replaceChildren(el("option", { value: "", text: `${names.length} in ${name}: pick one` }), ...names.map((n) => el("option", { value: n, text: n })));
+    this.pick.value = "";
+    this.pickRow.classList.remove("hidden");
+  }
+  async apply(name, text, pick) {
+    const q = new URLSearchParams({ name });
+    if (pick) q.set("pick", pick);
+    const tf = JSON.parse(await postText(`/api/tf/import?${q}`, text));
+    this.on.loaded(tf, pick ?? name);
+  }
+};
 
 // src/transfer-editor/editor.ts
 var CURVE_H = 132;
@@ -439,9 +535,9 @@ var TransferEditor = class {
     const centre = (pts[0][0] + pts[pts.length - 1][0]) / 2;
     const map = (v) => centre + shift + (v - centre) * spread;
     this.tf = {
+      ...clone(start),
       colors: start.colors.map((c) => [map(c[0]), c[1], c[2], c[3]]),
-      opacities: start.opacities.map((o) => [map(o[0]), o[1]]),
-      unit_distance: start.unit_distance
+      opacities: start.opacities.map((o) => [map(o[0]), o[1]])
     };
     this.readout.textContent = `level ${fmt(centre + shift)} · window ×${spread.toFixed(2)}`;
     this.changed(true);
@@ -557,9 +653,11 @@ var TransferEditor = class {
 };
 function clone(tf) {
   return {
+    ...tf,
     colors: tf.colors.map((c) => [c[0], c[1], c[2], c[3]]),
     opacities: tf.opacities.map((o) => [o[0], o[1]]),
-    unit_distance: tf.unit_distance
+    ...tf.gradient_opacities && { gradient_opacities: tf.gradient_opacities.map((g) => [g[0], g[1]]) },
+    ...tf.lighting && { lighting: { ...tf.lighting } }
   };
 }
 function insertionIndex(list, v) {
@@ -604,23 +702,25 @@ function windowRamp(window2, level) {
 }
 
 // src/transfer-editor/panel.ts
+var GROUPS = [
+  ["brickcast", "brickcast"],
+  ["slicer", "3D Slicer"]
+];
 var TransferPanel = class {
-  constructor(info, presets, onChange) {
+  constructor(info, presets, on) {
     this.info = info;
     this.presets = presets;
-    this.onChange = onChange;
+    this.on = on;
     this.name = info.default_preset;
     this.current = presets.find((p) => p.name === this.name)?.tf ?? presets[0].tf;
-    const options = [...presets.map((p) => [p.name, p.name]), ["custom", "custom"]];
-    this.presetSelect = select("preset", options, this.name, (name) => {
-      if (this.choose(name)) this.onChange(this.current, false);
-    });
-    this.presetSelect.title = "transfer-function preset";
+    this.customOption = el("option", { value: "custom", text: "custom" });
+    this.presetSelect = this.presetList();
+    this.describe();
     const editorHost = el("div", { class: "tf-host" });
     this.editor = new TransferEditor(editorHost, info.histogram, this.current, (next, interactive) => {
       this.current = next;
       this.markCustom();
-      this.onChange(next, interactive);
+      this.on.change(next, interactive);
     });
     this.elements = [
       row("Preset", this.presetSelect),
@@ -631,16 +731,51 @@ var TransferPanel = class {
   }
   info;
   presets;
-  onChange;
+  on;
   /** The section's contents, in order. */
   elements;
   name;
   current;
   presetSelect;
+  customOption;
   editor;
   /** The current transfer function. */
   get tf() {
     return this.current;
+  }
+  /** The current preset's name, "custom" once edited, or the loaded file's name. */
+  get label() {
+    return this.name === "custom" ? this.customOption.text : this.name;
+  }
+  /** Applies a function read from a file (`label`: the file or the volume property it came from). */
+  load(tf, label) {
+    this.current = tf;
+    this.editor.value = tf;
+    this.markCustom(label);
+    this.on.material(tf);
+    this.on.change(tf, false);
+  }
+  /** The preset list: one group per origin, and "custom". */
+  presetList() {
+    const s = el("select", { id: "preset", title: "transfer-function preset" });
+    for (const [origin, label] of GROUPS) {
+      const group = el("optgroup", { label });
+      for (const p of this.presets.filter((q) => q.origin === origin)) {
+        group.append(el("option", { value: p.name, text: p.name, title: p.description }));
+      }
+      if (group.children.length) s.append(group);
+    }
+    s.append(this.customOption);
+    s.value = this.name;
+    s.addEventListener("change", () => {
+      if (this.choose(s.value)) this.on.change(this.current, false);
+    });
+    return s;
+  }
+  /** The list's tooltip: the chosen preset's description. */
+  describe() {
+    const p = this.presets.find((q) => q.name === this.name);
+    this.presetSelect.title = p ? `${p.name}: ${p.description}` : "transfer-function preset (edited or loaded)";
   }
   /**
    * The blend mode went from `from` to `to`: a preset follows the new mode's
@@ -657,13 +792,19 @@ var TransferPanel = class {
     if (!p) return false;
     this.name = name;
     this.presetSelect.value = name;
+    this.describe();
     this.current = p.tf;
     this.editor.value = p.tf;
+    this.on.material(p.tf);
     return true;
   }
-  markCustom() {
+  /** An edited function keeps the label of the file it came from, if any. */
+  markCustom(label) {
+    if (label !== void 0) this.customOption.text = label;
+    else if (this.name !== "custom") this.customOption.text = "custom";
     this.name = "custom";
     this.presetSelect.value = "custom";
+    this.describe();
   }
   /** W / L inputs over the value range and the button that applies them as a grey ramp. */
   windowLevel() {
@@ -674,7 +815,7 @@ var TransferPanel = class {
       this.current = windowRamp(Number(wInput.value), Number(lInput.value));
       this.editor.value = this.current;
       this.markCustom();
-      this.onChange(this.current, false);
+      this.on.change(this.current, false);
     };
     wInput.addEventListener("change", apply);
     lInput.addEventListener("change", apply);
@@ -1018,16 +1159,72 @@ function helpPanel() {
   );
 }
 
+// src/viewer/lighting.ts
+var FIELDS = [
+  // key, label, min, VTK's max, step
+  ["ambient", "Ambient", 0, 1, 0.01],
+  ["diffuse", "Diffuse", 0, 1, 0.01],
+  ["specular", "Specular", 0, 1, 0.01],
+  ["specular_power", "Spec. power", 1, 128, 1]
+];
+var LightingControls = class {
+  constructor(initial, max, onChange) {
+    this.onChange = onChange;
+    this.current = { ...initial };
+    this.rows = FIELDS.map(([key, label, min, vtkMax, step]) => {
+      const hi = Math.min(vtkMax, key === "specular_power" ? max[1] : max[0]);
+      const range = el("input", { type: "range", id: `light-${key.replace("_", "-")}`, min, max: hi, step, title: `${label.toLowerCase()} (${min}–${hi})` });
+      const readout = el("span", { class: "readout" });
+      this.inputs.set(key, { range, readout });
+      const changed = (interactive) => {
+        this.current = { ...this.current, [key]: Number(range.value) };
+        readout.textContent = fmt2(key, this.current[key]);
+        this.onChange(this.current, interactive);
+      };
+      range.addEventListener("input", () => changed(true));
+      range.addEventListener("change", () => changed(false));
+      return row(label, range, readout);
+    });
+    this.show();
+  }
+  onChange;
+  /** One row per coefficient. */
+  rows;
+  inputs = /* @__PURE__ */ new Map();
+  current;
+  get value() {
+    return this.current;
+  }
+  /** Sets the sliders (without reporting a change). */
+  set value(l) {
+    this.current = { ...l };
+    this.show();
+  }
+  show() {
+    for (const [key, { range, readout }] of this.inputs) {
+      range.value = String(this.current[key]);
+      readout.textContent = fmt2(key, this.current[key]);
+    }
+  }
+};
+function fmt2(key, v) {
+  return key === "specular_power" ? v.toFixed(0) : v.toFixed(2);
+}
+
 // src/viewer/rendering.ts
 var QUALITY = { fast: 2, normal: 1, fine: 0.5 };
 var BLENDS = ["composite", "mip", "minip", "average"];
 var QUALITIES = ["fast", "normal", "fine"];
 var RenderingControls = class {
-  constructor(camera, defaultSampleDistance, background, on) {
+  constructor(camera, info, background, on) {
     this.camera = camera;
-    this.defaultSampleDistance = defaultSampleDistance;
+    this.info = info;
     this.on = on;
-    this.render = { blend: "composite", shading: true, sample_distance: null, background };
+    this.render = { blend: "composite", shading: true, sample_distance: null, background, lighting: { ...info.default_lighting } };
+    this.lighting = new LightingControls(this.render.lighting, info.max_lighting, (l, interactive) => {
+      this.render.lighting = { ...l };
+      this.on.lighting(interactive);
+    });
     const blends = [
       ["composite", "composite"],
       ["mip", "MIP"],
@@ -1049,13 +1246,14 @@ var RenderingControls = class {
     this.qualitySelect = select("quality", qualities, this.quality, (q) => this.setQuality(q));
   }
   camera;
-  defaultSampleDistance;
+  info;
   on;
   render;
   blendSelect;
   shadingBox;
   projectionSelect;
   qualitySelect;
+  lighting;
   quality = "normal";
   setBlend(b) {
     const from = this.render.blend;
@@ -1071,6 +1269,16 @@ var RenderingControls = class {
     this.shadingBox.checked = on;
     this.on.render();
   }
+  /**
+   * Takes the shading and lighting `tf` asks for (core's defaults where it
+   * says nothing), without sending them: the caller sends them with `tf`.
+   */
+  applyMaterial(tf) {
+    this.render.shading = tf.shading ?? true;
+    this.shadingBox.checked = this.render.shading;
+    this.render.lighting = { ...tf.lighting ?? this.info.default_lighting };
+    this.lighting.value = this.render.lighting;
+  }
   setProjection(p) {
     this.camera.projection = p;
     this.projectionSelect.value = p;
@@ -1082,7 +1290,7 @@ var RenderingControls = class {
   setQuality(q) {
     this.quality = q;
     this.qualitySelect.value = q;
-    this.render.sample_distance = q === "normal" ? null : this.defaultSampleDistance * QUALITY[q];
+    this.render.sample_distance = q === "normal" ? null : this.info.default_sample_distance * QUALITY[q];
     this.on.render();
   }
   nextQuality() {
@@ -1137,7 +1345,7 @@ var StatusView = class {
   }
 };
 function volumeInfo(info) {
-  const fmt2 = (v, d = 2) => v.map((x) => +x.toFixed(d)).join(" × ");
+  const fmt3 = (v, d = 2) => v.map((x) => +x.toFixed(d)).join(" × ");
   const [vlo, vhi] = info.value_range;
   return el(
     "dl",
@@ -1147,14 +1355,13 @@ function volumeInfo(info) {
     el("dt", { text: "dims" }),
     el("dd", { id: "info-dims", text: info.dims.join(" × ") }),
     el("dt", { text: "spacing" }),
-    el("dd", { text: `${fmt2(info.spacing, 3)} mm` }),
+    el("dd", { text: `${fmt3(info.spacing, 3)} mm` }),
     el("dt", { text: "values" }),
     el("dd", { text: `${vlo.toFixed(0)} … ${vhi.toFixed(0)}${info.modality === "CT" ? " HU" : ""}` })
   );
 }
 
 // src/viewer/still.ts
-var REVOKE_AFTER_MS = 1e4;
 var StillControls = class {
   constructor(info, size, still) {
     this.info = info;
@@ -1183,12 +1390,7 @@ var StillControls = class {
     b.textContent = "Rendering…";
     try {
       const { image } = await this.still(size);
-      const name = `brickcast-${this.info.name.replace(/[^\w.-]+/g, "_")}.png`;
-      const a = el("a", { href: URL.createObjectURL(image), download: name });
-      document.body.append(a);
-      a.click();
-      a.remove();
-      setTimeout(() => URL.revokeObjectURL(a.href), REVOKE_AFTER_MS);
+      download(image, `brickcast-${fileStem(this.info.name)}.png`);
     } finally {
       b.disabled = false;
       b.textContent = "Save PNG";
@@ -1212,23 +1414,34 @@ function warningBanner(warnings) {
 
 // src/main.ts
 var BACKGROUND = [0.043, 0.047, 0.059];
-function buildControls(info, presets, viewport, conn) {
+function buildControls(info, presets, viewport, status, conn) {
   const camera = new Trackball();
   const sendView = (interactive) => conn().update({ view: camera.json() }, interactive);
   const canvas = new ImageCanvas(viewport, camera, sendView, (w, h) => conn()?.update({ size: [w, h] }, false));
-  const transfer = new TransferPanel(info, presets, (tf, interactive) => conn().update({ tf }, interactive));
-  const rendering = new RenderingControls(camera, info.default_sample_distance, BACKGROUND, {
-    render: () => conn().update({ render: { ...rendering.render } }, false),
+  const render = () => ({ ...rendering.render });
+  const rendering = new RenderingControls(camera, info, BACKGROUND, {
+    render: () => conn().update({ render: render() }, false),
+    lighting: (interactive) => conn().update({ render: render() }, interactive),
     view: () => sendView(false),
     // Projections and composite start from different presets: the new mode's goes out with it.
     blend: (from) => {
-      const render = { ...rendering.render };
-      conn().update(transfer.followBlend(from, render.blend) ? { tf: transfer.tf, render } : { render }, false);
+      const followed = transfer.followBlend(from, rendering.render.blend);
+      conn().update(followed ? { tf: transfer.tf, render: render() } : { render: render() }, false);
     }
   });
+  const transfer = new TransferPanel(info, presets, {
+    change: (tf, interactive) => conn().update({ tf, render: render() }, interactive),
+    material: (tf) => rendering.applyMaterial(tf)
+  });
+  const files = new TransferFiles(info, {
+    current: () => ({ tf: { ...transfer.tf, shading: rendering.render.shading, lighting: { ...rendering.render.lighting } }, name: transfer.label }),
+    loaded: (tf, label) => transfer.load(tf, label),
+    error: (m) => status.error(m)
+  });
+  rendering.applyMaterial(transfer.tf);
   const clipping = new ClippingControls(info.world_bounds, () => camera.direction(), (c, interactive) => conn().update({ clipping: c }, interactive));
   const still = new StillControls(info, () => canvas.size(), (size) => conn().still(size));
-  return { camera, canvas, transfer, rendering, clipping, still };
+  return { camera, canvas, transfer, files, rendering, clipping, still };
 }
 function fillPanel(panel, c, info, status, toggleHelp, act) {
   const views = Object.keys(STANDARD_VIEWS).map(
@@ -1238,11 +1451,12 @@ function fillPanel(panel, c, info, status, toggleHelp, act) {
   panel.append(
     el("header", { class: "panel-header" }, el("h1", { text: "brickcast" }), status.dot, button("?", "keyboard shortcuts (?)", toggleHelp)),
     section("View", el("div", { class: "buttons views" }, ...views, button("Reset", "reset the camera (0)", act.reset, { id: "reset" })), row("Projection", r.projectionSelect)),
-    section("Transfer function", ...c.transfer.elements),
+    section("Transfer function", ...c.transfer.elements, ...c.files.elements),
     section(
       "Rendering",
       row("Mode", r.blendSelect),
       row("Shading", r.shadingBox),
+      ...r.lighting.rows,
       row("Quality", r.qualitySelect),
       el("div", { class: "buttons" }, c.still.saveButton, c.still.scale)
     ),
@@ -1284,7 +1498,7 @@ async function main() {
   const panel = el("aside", { class: "panel" });
   document.body.append(el("main", { class: "app" }, stage, panel));
   let conn;
-  const c = buildControls(info, presets, viewport, () => conn);
+  const c = buildControls(info, presets, viewport, status, () => conn);
   const toggleHelp = () => help.classList.toggle("hidden");
   const act = actions(c, () => conn.update({ view: c.camera.json() }, false), toggleHelp);
   fillPanel(panel, c, info, status, toggleHelp, act);
@@ -1296,6 +1510,7 @@ async function main() {
     clipping: c.clipping.value(),
     jpeg_quality: info.jpeg_quality
   });
+  status.debug.state = sections;
   conn = new Connection(`ws://${location.host}/ws`, sections, {
     frame: (h, image) => {
       status.received(h);

@@ -256,6 +256,88 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
       assert.equal(await page.inputValue("#preset"), "bone");
     });
 
+    /** The tab's state as the page holds it (window.brickcast.state). */
+    const state = () => page.evaluate(() => window.brickcast.state());
+    /** Runs `act`, then waits for the full-quality frame after it. */
+    const framed = async (act) => {
+      const t0 = await now(page);
+      await act();
+      return fullFrameAfter(page, t0);
+    };
+
+    await t.test("the preset list groups brickcast's and 3D Slicer's; a Slicer preset sets shading and lighting", async () => {
+      const presets = await page.evaluate(() => fetch("/api/presets").then((r) => r.json()));
+      const slicer = presets.filter((p) => p.origin === "slicer");
+      assert.equal(slicer.length, 25);
+      const listed = await page.$$eval('#preset optgroup[label="3D Slicer"] option', (os) => os.map((o) => [o.value, o.title]));
+      assert.deepEqual(listed, slicer.map((p) => [p.name, p.description]));
+      assert.equal(await page.locator('#preset optgroup[label="brickcast"] option').count(), presets.length - 25);
+      for (const name of ["CT-Coronary-Arteries", "CT-AAA"]) {
+        const p = slicer.find((q) => q.name === name);
+        const before = await snapshot(page);
+        await framed(() => page.selectOption("#preset", name));
+        assert.equal(await page.isChecked("#shading"), p.tf.shading, `${name}: the shading box`);
+        const s = await state();
+        assert.equal(s.render.shading, p.tf.shading);
+        assert.deepEqual(s.render.lighting, p.tf.lighting);
+        assert.deepEqual(s.tf, p.tf);
+        assert.equal(await page.inputValue("#light-specular-power"), String(p.tf.lighting.specular_power));
+        assert.ok(difference(before, await snapshot(page)) > 1, `${name} changed the image`);
+        await page.screenshot({ path: join(shots, `6b-slicer-${name}.png`) });
+      }
+      // The user may still toggle shading after.
+      await framed(() => page.click("#shading"));
+      assert.equal((await state()).render.shading, false);
+    });
+
+    await t.test("a lighting slider sends the lighting and a new frame follows", async () => {
+      const before = await snapshot(page);
+      const header = await framed(() =>
+        page.$eval("#light-ambient", (e) => {
+          e.value = "1";
+          e.dispatchEvent(new Event("input"));
+          e.dispatchEvent(new Event("change"));
+        }),
+      );
+      assert.equal(header.type, "frame");
+      assert.equal((await state()).render.lighting.ambient, 1);
+      assert.ok(difference(before, await snapshot(page)) > 1, "ambient 1 changed the image");
+    });
+
+    await t.test("Save .vp.json and JSON, then Load them back: the same function, shading and lighting", async () => {
+      for (const [button, ext] of [
+        ["#tf-save-vp", ".vp.json"],
+        ["#tf-save-json", ".json"],
+      ]) {
+        const saved = await state();
+        const [download] = await Promise.all([page.waitForEvent("download"), page.click(button)]);
+        assert.equal(download.suggestedFilename(), `CT-AAA${ext}`);
+        const path = join(shots, `CT-AAA${ext}`);
+        await download.saveAs(path);
+        await framed(() => page.selectOption("#preset", "bone"));
+        assert.notDeepEqual((await state()).tf.opacities, saved.tf.opacities);
+        await framed(() => page.setInputFiles("#tf-file", path));
+        const s = await state();
+        for (const k of ["colors", "opacities", "gradient_opacities", "unit_distance"]) assert.deepEqual(s.tf[k], saved.tf[k], `${ext}: ${k}`);
+        assert.equal(s.render.shading, false, `${ext}: the shading as it was set`);
+        assert.deepEqual(s.render.lighting, saved.render.lighting, `${ext}: the lighting as it was set`);
+        assert.equal(await page.inputValue("#preset"), "custom");
+        assert.equal(await page.textContent('#preset option[value="custom"]'), `CT-AAA${ext}`);
+      }
+    });
+
+    await t.test("Load of a presets .xml with several volume properties offers them to pick from", async () => {
+      const presets = await page.evaluate(() => fetch("/api/presets").then((r) => r.json()));
+      await page.setInputFiles("#tf-file", join(repo, "crates/core/presets/slicer-presets.xml"));
+      await page.waitForSelector("#tf-pick", { state: "visible" });
+      assert.equal(await page.locator("#tf-pick option").count(), 26);
+      await framed(() => page.selectOption("#tf-pick", "CT-Bone"));
+      assert.deepEqual((await state()).tf, presets.find((p) => p.name === "CT-Bone").tf);
+      assert.equal(await page.textContent('#preset option[value="custom"]'), "CT-Bone");
+      await framed(() => page.selectOption("#preset", "bone"));
+      assert.deepEqual((await state()).render.lighting, (await page.evaluate(() => fetch("/api/info").then((r) => r.json()))).default_lighting);
+    });
+
     await t.test("crop slider and clip plane cut the volume", async () => {
       const before = await snapshot(page);
       let t0 = await now(page);
@@ -297,6 +379,16 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
 
     await t.test("the console shows no errors", () => {
       assert.deepEqual(consoleErrors, []);
+    });
+
+    await t.test("a .vp file with a lying count is refused with core's reason, and nothing changes", async () => {
+      const path = join(shots, "lying.vp");
+      writeFileSync(path, "1\n1\n0.9\n0.1\n0.2\n10\n6 0 0 100 1\n4 0 1 255 1\n8 0 0 0 0 100 1 1 1\n");
+      const before = await state();
+      await page.setInputFiles("#tf-file", path);
+      await page.waitForFunction(() => window.brickcast.errors.length > 0, null, { timeout: 10_000 });
+      assert.match(await page.evaluate(() => window.brickcast.errors.at(-1)), /^lying\.vp: .*count says 6/);
+      assert.deepEqual((await state()).tf, before.tf);
     });
   } finally {
     writeFileSync(join(shots, "metrics.json"), JSON.stringify(metrics, null, 2) + "\n");

@@ -6,6 +6,7 @@
 import { Connection } from "./api/connection";
 import { Info, Preset, Sections, TransferJson, Vec3, fetchJson } from "./api/protocol";
 import { StandardView, STANDARD_VIEWS, Trackball } from "./camera/trackball";
+import { TransferFiles } from "./transfer-editor/files";
 import { TransferPanel } from "./transfer-editor/panel";
 import { ImageCanvas } from "./viewer/canvas";
 import { ClippingControls } from "./viewer/clipping";
@@ -24,29 +25,42 @@ interface Controls {
   camera: Trackball;
   canvas: ImageCanvas;
   transfer: TransferPanel;
+  files: TransferFiles;
   rendering: RenderingControls;
   clipping: ClippingControls;
   still: StillControls;
 }
 
 /** The controls; `conn()` is the connection, which is opened after them. */
-function buildControls(info: Info, presets: Preset[], viewport: HTMLElement, conn: () => Connection): Controls {
+function buildControls(info: Info, presets: Preset[], viewport: HTMLElement, status: StatusView, conn: () => Connection): Controls {
   const camera = new Trackball();
   const sendView = (interactive: boolean) => conn().update({ view: camera.json() }, interactive);
   const canvas = new ImageCanvas(viewport, camera, sendView, (w, h) => conn()?.update({ size: [w, h] }, false));
-  const transfer = new TransferPanel(info, presets, (tf: TransferJson, interactive) => conn().update({ tf }, interactive));
-  const rendering: RenderingControls = new RenderingControls(camera, info.default_sample_distance, BACKGROUND, {
-    render: () => conn().update({ render: { ...rendering.render } }, false),
+  const render = () => ({ ...rendering.render });
+  const rendering: RenderingControls = new RenderingControls(camera, info, BACKGROUND, {
+    render: () => conn().update({ render: render() }, false),
+    lighting: (interactive) => conn().update({ render: render() }, interactive),
     view: () => sendView(false),
     // Projections and composite start from different presets: the new mode's goes out with it.
     blend: (from) => {
-      const render = { ...rendering.render };
-      conn().update(transfer.followBlend(from, render.blend) ? { tf: transfer.tf, render } : { render }, false);
+      const followed = transfer.followBlend(from, rendering.render.blend);
+      conn().update(followed ? { tf: transfer.tf, render: render() } : { render: render() }, false);
     },
   });
+  // A preset's shading and lighting go out with it.
+  const transfer = new TransferPanel(info, presets, {
+    change: (tf: TransferJson, interactive) => conn().update({ tf, render: render() }, interactive),
+    material: (tf) => rendering.applyMaterial(tf),
+  });
+  const files = new TransferFiles(info, {
+    current: () => ({ tf: { ...transfer.tf, shading: rendering.render.shading, lighting: { ...rendering.render.lighting } }, name: transfer.label }),
+    loaded: (tf, label) => transfer.load(tf, label),
+    error: (m) => status.error(m),
+  });
+  rendering.applyMaterial(transfer.tf);
   const clipping = new ClippingControls(info.world_bounds, () => camera.direction(), (c, interactive) => conn().update({ clipping: c }, interactive));
   const still = new StillControls(info, () => canvas.size(), (size) => conn().still(size));
-  return { camera, canvas, transfer, rendering, clipping, still };
+  return { camera, canvas, transfer, files, rendering, clipping, still };
 }
 
 /** Fills the panel on the right: one section per concept. */
@@ -58,11 +72,12 @@ function fillPanel(panel: HTMLElement, c: Controls, info: Info, status: StatusVi
   panel.append(
     el("header", { class: "panel-header" }, el("h1", { text: "brickcast" }), status.dot, button("?", "keyboard shortcuts (?)", toggleHelp)),
     section("View", el("div", { class: "buttons views" }, ...views, button("Reset", "reset the camera (0)", act.reset, { id: "reset" })), row("Projection", r.projectionSelect)),
-    section("Transfer function", ...c.transfer.elements),
+    section("Transfer function", ...c.transfer.elements, ...c.files.elements),
     section(
       "Rendering",
       row("Mode", r.blendSelect),
       row("Shading", r.shadingBox),
+      ...r.lighting.rows,
       row("Quality", r.qualitySelect),
       el("div", { class: "buttons" }, c.still.saveButton, c.still.scale),
     ),
@@ -112,7 +127,7 @@ async function main(): Promise<void> {
   document.body.append(el("main", { class: "app" }, stage, panel));
 
   let conn: Connection | undefined;
-  const c = buildControls(info, presets, viewport, () => conn!);
+  const c = buildControls(info, presets, viewport, status, () => conn!);
   const toggleHelp = () => help.classList.toggle("hidden");
   const act = actions(c, () => conn!.update({ view: c.camera.json() }, false), toggleHelp);
   fillPanel(panel, c, info, status, toggleHelp, act);
@@ -125,6 +140,7 @@ async function main(): Promise<void> {
     clipping: c.clipping.value(),
     jpeg_quality: info.jpeg_quality,
   });
+  status.debug.state = sections;
   conn = new Connection(`ws://${location.host}/ws`, sections, {
     frame: (h, image) => {
       status.received(h);

@@ -29,6 +29,12 @@ export interface Info {
   /** core's default preset per blend mode (`presets::default_for`). */
   default_presets: Record<Blend, string>;
   histogram: Histogram;
+  /** core's lighting when neither the user nor the transfer function sets it. */
+  default_lighting: Lighting;
+  /** Largest ambient / diffuse / specular, and specular power, a tab may set. */
+  max_lighting: [number, number];
+  /** Largest file `POST /api/tf/import` takes, bytes. */
+  max_tf_file_bytes: number;
   max_edge: number;
   max_message_bytes: number;
   jpeg_quality: number;
@@ -37,16 +43,33 @@ export interface Info {
   version: string;
 }
 
-/** A transfer function in data values (HU for CT): `[value, r, g, b]` and `[value, alpha]`. */
+/** Lighting coefficients (core's `Lighting`, VTK's `vtkVolumeProperty` names). */
+export interface Lighting {
+  ambient: number;
+  diffuse: number;
+  specular: number;
+  specular_power: number;
+}
+
+/**
+ * A transfer function in data values (HU for CT): `[value, r, g, b]`,
+ * `[value, alpha]`, optional `[gradient magnitude, factor]`, and the
+ * shading and lighting it asks for (core's `TransferJson`).
+ */
 export interface TransferJson {
   colors: [number, number, number, number][];
   opacities: [number, number][];
   unit_distance: number;
+  gradient_opacities?: [number, number][];
+  shading?: boolean;
+  lighting?: Lighting;
 }
 
 export interface Preset {
   name: string;
   description: string;
+  /** brickcast's own, or one of 3D Slicer's. */
+  origin: "brickcast" | "slicer";
   tf: TransferJson;
 }
 
@@ -67,6 +90,8 @@ export interface RenderJson {
   shading: boolean;
   sample_distance: number | null;
   background: Vec3;
+  /** Overrides the transfer function's lighting. */
+  lighting: Lighting;
 }
 
 /** core's Clipping: crop box `[lo, hi]` and plane `[point, normal]`, world mm. */
@@ -115,4 +140,12 @@ export async function fetchJson<T>(path: string): Promise<T> {
   const r = await fetch(path);
   if (!r.ok) throw new Error(`${path}: HTTP ${r.status}`);
   return (await r.json()) as T;
+}
+
+/** POSTs `body` as text; the answer's text, or an Error with the server's reason. */
+export async function postText(path: string, body: string): Promise<string> {
+  const r = await fetch(path, { method: "POST", body, headers: { "content-type": "text/plain; charset=utf-8" } });
+  const text = await r.text();
+  if (!r.ok) throw new Error(text.trim() || `${path}: HTTP ${r.status}`);
+  return text;
 }

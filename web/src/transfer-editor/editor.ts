@@ -231,9 +231,9 @@ export class TransferEditor {
     const centre = (pts[0][0] + pts[pts.length - 1][0]) / 2;
     const map = (v: number) => centre + shift + (v - centre) * spread;
     this.tf = {
+      ...clone(start),
       colors: start.colors.map((c) => [map(c[0]), c[1], c[2], c[3]]),
       opacities: start.opacities.map((o) => [map(o[0]), o[1]]),
-      unit_distance: start.unit_distance,
     };
     this.readout.textContent = `level ${fmt(centre + shift)} · window ×${spread.toFixed(2)}`;
     this.changed(true);
@@ -355,11 +355,14 @@ export class TransferEditor {
   }
 }
 
+/** A deep copy; the gradient opacity, shading and lighting (not edited here) are kept. */
 function clone(tf: TransferJson): TransferJson {
   return {
+    ...tf,
     colors: tf.colors.map((c) => [c[0], c[1], c[2], c[3]]),
     opacities: tf.opacities.map((o) => [o[0], o[1]]),
-    unit_distance: tf.unit_distance,
+    ...(tf.gradient_opacities && { gradient_opacities: tf.gradient_opacities.map((g) => [g[0], g[1]] as [number, number]) }),
+    ...(tf.lighting && { lighting: { ...tf.lighting } }),
   };
 }
 

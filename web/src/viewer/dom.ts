@@ -46,3 +46,20 @@ export function button(text: string, title: string, onClick: () => void, attrs: 
   b.addEventListener("click", onClick);
   return b;
 }
+
+/** How long a download's object URL stays valid. */
+const REVOKE_AFTER_MS = 10_000;
+
+/** Downloads `blob` as a file called `name`. */
+export function download(blob: Blob, name: string): void {
+  const a = el("a", { href: URL.createObjectURL(blob), download: name });
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(a.href), REVOKE_AFTER_MS);
+}
+
+/** `text` as a file-name stem: letters, digits, '.', '-' and '_'. */
+export function fileStem(text: string): string {
+  return text.replace(/[^\w.-]+/g, "_");
+}

@@ -1,10 +1,13 @@
 // The "Rendering" section and the projection choice: blend mode, shading,
-// quality (the sample distance) and orthographic/perspective. Holds the
-// `render` section of the tab's state.
+// lighting, quality (the sample distance) and orthographic/perspective.
+// Holds the `render` section of the tab's state. A transfer function's
+// material (a preset's or a loaded file's shading and lighting) sets the
+// shading box and the lighting sliders; the user may change them after.
 
-import { Blend, Projection, RenderJson, Vec3 } from "../api/protocol";
+import { Blend, Info, Projection, RenderJson, TransferJson, Vec3 } from "../api/protocol";
 import { Trackball } from "../camera/trackball";
 import { checkbox, select } from "./dom";
+import { LightingControls } from "./lighting";
 
 export type Quality = "fast" | "normal" | "fine";
 /** Sample distance as a multiple of the default (half the smallest spacing). */
@@ -19,6 +22,8 @@ export interface RenderingEvents {
   blend(from: Blend): void;
   /** The camera's projection changed. */
   view(): void;
+  /** A lighting slider moved; `interactive` while it is dragged. */
+  lighting(interactive: boolean): void;
 }
 
 export class RenderingControls {
@@ -27,16 +32,21 @@ export class RenderingControls {
   readonly shadingBox: HTMLInputElement;
   readonly projectionSelect: HTMLSelectElement;
   readonly qualitySelect: HTMLSelectElement;
+  readonly lighting: LightingControls;
   private quality: Quality = "normal";
 
   constructor(
     private camera: Trackball,
-    /** Half the smallest spacing, mm (/api/info). */
-    private defaultSampleDistance: number,
+    /** /api/info: the default sample distance and lighting. */
+    private info: Info,
     background: Vec3,
     private on: RenderingEvents,
   ) {
-    this.render = { blend: "composite", shading: true, sample_distance: null, background };
+    this.render = { blend: "composite", shading: true, sample_distance: null, background, lighting: { ...info.default_lighting } };
+    this.lighting = new LightingControls(this.render.lighting, info.max_lighting, (l, interactive) => {
+      this.render.lighting = { ...l };
+      this.on.lighting(interactive);
+    });
     const blends: [Blend, string][] = [
       ["composite", "composite"],
       ["mip", "MIP"],
@@ -75,6 +85,17 @@ export class RenderingControls {
     this.on.render();
   }
 
+  /**
+   * Takes the shading and lighting `tf` asks for (core's defaults where it
+   * says nothing), without sending them: the caller sends them with `tf`.
+   */
+  applyMaterial(tf: TransferJson): void {
+    this.render.shading = tf.shading ?? true;
+    this.shadingBox.checked = this.render.shading;
+    this.render.lighting = { ...(tf.lighting ?? this.info.default_lighting) };
+    this.lighting.value = this.render.lighting;
+  }
+
   setProjection(p: Projection): void {
     this.camera.projection = p;
     this.projectionSelect.value = p;
@@ -88,7 +109,7 @@ export class RenderingControls {
   setQuality(q: Quality): void {
     this.quality = q;
     this.qualitySelect.value = q;
-    this.render.sample_distance = q === "normal" ? null : this.defaultSampleDistance * QUALITY[q];
+    this.render.sample_distance = q === "normal" ? null : this.info.default_sample_distance * QUALITY[q];
     this.on.render();
   }
 

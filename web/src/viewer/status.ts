@@ -3,7 +3,7 @@
 // which the end-to-end test (and a curious user, in the console) reads.
 
 import { Status } from "../api/connection";
-import { FrameHeader, Info } from "../api/protocol";
+import { FrameHeader, Info, Sections } from "../api/protocol";
 import { el } from "./dom";
 
 /** What `window.brickcast` holds. */
@@ -14,6 +14,8 @@ export interface Debug {
   firstFrameMs: number | null;
   errors: string[];
   status: Status;
+  /** The tab's whole state, as the next reconnect would send it. */
+  state?: () => Sections;
 }
 
 declare global {

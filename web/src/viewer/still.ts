@@ -2,10 +2,7 @@
 // canvas size (at most the server's largest edge), downloaded as a file.
 
 import { FrameHeader, Info } from "../api/protocol";
-import { button, el, select } from "./dom";
-
-/** How long the download's object URL stays valid. */
-const REVOKE_AFTER_MS = 10_000;
+import { button, download, fileStem, select } from "./dom";
 
 export class StillControls {
   readonly saveButton: HTMLButtonElement;
@@ -36,12 +33,7 @@ export class StillControls {
     b.textContent = "Rendering…";
     try {
       const { image } = await this.still(size);
-      const name = `brickcast-${this.info.name.replace(/[^\w.-]+/g, "_")}.png`;
-      const a = el("a", { href: URL.createObjectURL(image), download: name });
-      document.body.append(a);
-      a.click();
-      a.remove();
-      setTimeout(() => URL.revokeObjectURL(a.href), REVOKE_AFTER_MS);
+      download(image, `brickcast-${fileStem(this.info.name)}.png`);
     } finally {
       b.disabled = false;
       b.textContent = "Save PNG";
