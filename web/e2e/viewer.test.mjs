@@ -291,6 +291,8 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
     });
 
     await t.test("a lighting slider sends the lighting and a new frame follows", async () => {
+      await framed(() => page.click("#shading")); // lighting shows only when shaded
+      assert.equal((await state()).render.shading, true);
       const before = await snapshot(page);
       const header = await framed(() =>
         page.$eval("#light-ambient", (e) => {
@@ -305,6 +307,8 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
     });
 
     await t.test("Save .vp.json and JSON, then Load them back: the same function, shading and lighting", async () => {
+      // Shading off, unlike CT-AAA: what is saved is what is set.
+      await framed(() => page.click("#shading"));
       for (const [button, ext] of [
         ["#tf-save-vp", ".vp.json"],
         ["#tf-save-json", ".json"],
@@ -319,6 +323,7 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
         await framed(() => page.setInputFiles("#tf-file", path));
         const s = await state();
         for (const k of ["colors", "opacities", "gradient_opacities", "unit_distance"]) assert.deepEqual(s.tf[k], saved.tf[k], `${ext}: ${k}`);
+        assert.equal(saved.render.shading, false);
         assert.equal(s.render.shading, false, `${ext}: the shading as it was set`);
         assert.deepEqual(s.render.lighting, saved.render.lighting, `${ext}: the lighting as it was set`);
         assert.equal(await page.inputValue("#preset"), "custom");
