@@ -334,16 +334,13 @@ mod tests {
         let s = update(&format!(r#"{{"type":"update",{tf}}}"#)).unwrap();
         let l = s.settings(s.size).lighting;
         assert_eq!((l.ambient, l.specular_power), (0.1, 40.0));
-        let json = format!(
-            r#"{{"type":"update",{tf},"render":{{"shading":true,"lighting":{{"ambient":0.9,"specular_power":128}}}}}}"#
-        );
+        let json = format!(r#"{{"type":"update",{tf},"render":{{"shading":true,"lighting":{{"ambient":0.9,"specular_power":128}}}}}}"#);
         let s = update(&json).unwrap();
         let r = s.settings(s.size);
         assert!(r.shading, "the tab's shading wins over the function's");
         let l = r.lighting;
         assert_eq!((l.ambient, l.diffuse, l.specular, l.specular_power), (0.9, 0.6, 0.5, 128.0));
-        let s = update(r#"{"type":"update","render":{"lighting":{"ambient":0,"diffuse":1,"specular":0,"specular_power":1}}}"#)
-            .unwrap();
+        let s = update(r#"{"type":"update","render":{"lighting":{"ambient":0,"diffuse":1,"specular":0,"specular_power":1}}}"#).unwrap();
         assert_eq!(s.settings(s.size).lighting.diffuse, 1.0);
     }
 
@@ -362,11 +359,26 @@ mod tests {
             (r#"{"type":"update","render":{"sample_distance":1e9}}"#, "sample_distance"),
             (r#"{"type":"update","render":{"background":[2,0,0]}}"#, "background"),
             (r#"{"type":"update","jpeg_quality":0}"#, "jpeg_quality"),
-            (r#"{"type":"update","render":{"lighting":{"ambient":-0.1}}}"#, "render.lighting.ambient"),
-            (r#"{"type":"update","render":{"lighting":{"diffuse":1.5}}}"#, "render.lighting.diffuse"),
-            (r#"{"type":"update","render":{"lighting":{"specular":2}}}"#, "render.lighting.specular"),
-            (r#"{"type":"update","render":{"lighting":{"specular_power":129}}}"#, "specular_power 129"),
-            (r#"{"type":"update","render":{"lighting":{"specular_power":1e39}}}"#, "specular_power"),
+            (
+                r#"{"type":"update","render":{"lighting":{"ambient":-0.1}}}"#,
+                "render.lighting.ambient",
+            ),
+            (
+                r#"{"type":"update","render":{"lighting":{"diffuse":1.5}}}"#,
+                "render.lighting.diffuse",
+            ),
+            (
+                r#"{"type":"update","render":{"lighting":{"specular":2}}}"#,
+                "render.lighting.specular",
+            ),
+            (
+                r#"{"type":"update","render":{"lighting":{"specular_power":129}}}"#,
+                "specular_power 129",
+            ),
+            (
+                r#"{"type":"update","render":{"lighting":{"specular_power":1e39}}}"#,
+                "specular_power",
+            ),
             (r#"{"type":"update","render":{"lighting":{"shininess":3}}}"#, "unknown field"),
             (r#"{"type":"update","clipping":{"crop":[[1,1,1],[0,0,0]]}}"#, "crop"),
             (

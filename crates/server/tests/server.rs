@@ -801,7 +801,10 @@ async fn tf_files_are_imported_and_exported_by_core() {
     };
     let mrml = format!("<MRML>{}{}</MRML>", vp_xml("First"), vp_xml("Second"));
     let (status, names) = post(addr, "/api/tf/names", "", mrml.as_bytes()).await;
-    assert_eq!((status, serde_json::from_str::<Value>(&names).unwrap()), (200, json!(["First", "Second"])));
+    assert_eq!(
+        (status, serde_json::from_str::<Value>(&names).unwrap()),
+        (200, json!(["First", "Second"]))
+    );
     let (status, why) = post(addr, "/api/tf/import?name=presets.xml", "", mrml.as_bytes()).await;
     assert_eq!(status, 400);
     assert!(why.contains("presets.xml") && why.contains("2 volume properties"), "{why}");
@@ -822,7 +825,11 @@ async fn bad_tf_files_get_a_clear_400_and_big_ones_413() {
         ("/api/tf/import?name=x.json", "{\"colors\": [", "x.json"),
         ("/api/tf/import?name=x.vp&pick=CT-AAA", VP, "picks a volume property"),
         ("/api/tf/names", "<MRML/>", "no <VolumeProperty>"),
-        ("/api/tf/export?format=png", r#"{"colors":[[0,1,1,1]],"opacities":[[0,1]]}"#, "format 'png'"),
+        (
+            "/api/tf/export?format=png",
+            r#"{"colors":[[0,1,1,1]],"opacities":[[0,1]]}"#,
+            "format 'png'",
+        ),
         ("/api/tf/export", r#"{"colors":[[0,1,1,1]],"opacities":[[5,1],[1,1]]}"#, "sorted"),
     ] {
         let (status, why) = post(addr, path, "", body.as_bytes()).await;
@@ -832,7 +839,13 @@ async fn bad_tf_files_get_a_clear_400_and_big_ones_413() {
     let big = vec![b' '; brickcast_server::tf_files::MAX_TF_FILE_BYTES + 1];
     assert_eq!(post(addr, "/api/tf/import?name=big.json", "", &big).await.0, 413);
     // Another site's page may not post to it.
-    let (status, _) = post(addr, "/api/tf/import?name=mine.vp", "Origin: http://evil.example\r\n", VP.as_bytes()).await;
+    let (status, _) = post(
+        addr,
+        "/api/tf/import?name=mine.vp",
+        "Origin: http://evil.example\r\n",
+        VP.as_bytes(),
+    )
+    .await;
     assert_eq!(status, 403);
     // Only POST.
     assert_eq!(get(addr, "/api/tf/import", &addr.to_string()).await.0, 405);
