@@ -392,7 +392,7 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
       const before = await state();
       await page.setInputFiles("#tf-file", path);
       await page.waitForFunction(() => window.brickcast.errors.length > 0, null, { timeout: 10_000 });
-      assert.match(await page.evaluate(() => window.brickcast.errors.at(-1)), /^lying\.vp: .*count says 6/);
+      assert.match(await page.evaluate(() => window.brickcast.errors.at(-1)), /lying\.vp: .*count says 6/);
       assert.deepEqual((await state()).tf, before.tf);
     });
   } finally {

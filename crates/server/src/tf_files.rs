@@ -12,7 +12,7 @@
 //! [`MAX_TF_FILE_BYTES`] (413 above it) and must arrive within
 //! [`BODY_TIMEOUT`] (408 after it: a trickled body does not hold a
 //! connection for good); a file core refuses is a 400 with
-//! core's one-line reason, prefixed by the file's name. The routes sit
+//! core's one-line reason, naming the file. The routes sit
 //! behind the same [`crate::access`] checks as every other route.
 
 use std::time::Duration;
@@ -108,6 +108,8 @@ async fn import(Query(q): Query<ImportQuery>, req: Request) -> Response {
     let parsed = blocking(move || slicer::parse_any(&body, &file, pick.as_deref())).await;
     match parsed {
         Err(r) => r,
+        // Core names the file in some messages (a .vp file's) already.
+        Ok(Err(e)) if e.to_string().contains(name.as_str()) => refuse(e.to_string()),
         Ok(Err(e)) => refuse(format!("{name}: {e}")),
         Ok(Ok(tf)) => json(serde_json::to_string(&TransferJson::of(&tf)).expect("plain fields serialize")),
     }

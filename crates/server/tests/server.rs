@@ -819,7 +819,8 @@ async fn bad_tf_files_get_a_clear_400_and_big_ones_413() {
     let lying = VP.replace("4 0 0 100 1", "6 0 0 100 1");
     let (status, why) = post(addr, "/api/tf/import?name=lying.vp", "", lying.as_bytes()).await;
     assert_eq!(status, 400);
-    assert!(why.starts_with("lying.vp: ") && why.contains("count says 6"), "{why}");
+    assert!(why.contains("lying.vp") && why.contains("count says 6"), "{why}");
+    assert_eq!(why.matches("lying.vp").count(), 1, "{why}");
     assert_eq!(why.lines().count(), 1, "{why}");
     for (path, body, want) in [
         ("/api/tf/import?name=x.json", "{\"colors\": [", "x.json"),
