@@ -183,10 +183,13 @@ fn debug_pixel_prints_every_sample() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        out.contains("pixel 8,8:") && out.contains("case") && out.lines().count() > 10,
-        "{out}"
-    );
+    // "pixel 8,8: N samples, ...", a header, then one line per sample.
+    let n: usize = out
+        .strip_prefix("pixel 8,8: ")
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no sample count: {out}"));
+    assert!(n > 0 && out.contains("case") && out.lines().count() == n + 2, "{out}");
 }
 
 #[test]
