@@ -550,9 +550,14 @@ fn brick_4096_is_clamped_to_the_volume_not_aborted() {
 }
 
 /// Runs brickcast with its address space limited to `mib` MiB (`ulimit -v`).
+/// One malloc arena: glibc reserves 64 MiB of address space per arena and
+/// makes one per thread that meets contention, so without it the space
+/// left depends on how the threads happened to interleave (CI saw the 46
+/// MiB case below fail under 320 MiB on a loaded machine).
 fn brickcast_limited(mib: u64, args: &[&str]) -> Output {
     let cmd = format!("ulimit -v {} && exec \"$0\" \"$@\"", mib << 10);
     Command::new("sh")
+        .env("MALLOC_ARENA_MAX", "1")
         .arg("-c")
         .arg(cmd)
         .arg(env!("CARGO_BIN_EXE_brickcast"))
@@ -587,9 +592,10 @@ fn image_too_large_for_memory_is_a_one_line_error_not_an_abort() {
 
 /// Issue 14, item 5: the bricked copy of the volume (and its §5 structures)
 /// is allocated fallibly. A 257³ volume (34 MB) in 256³ bricks pads to 512³
-/// (256 MiB of bricks): under a 320 MiB address space (the process itself
-/// reserves ~100 MiB: thread stacks and malloc arenas) the bricks cannot be
-/// had, which is a one-line error naming them, not an abort.
+/// (256 MiB of bricks): under a 240 MiB address space the bricks cannot be
+/// had, which is a one-line error naming them, not an abort. (With one
+/// malloc arena the 256³ bricks first fit at 320 MiB, the 32³ ones fit at
+/// 180 MiB: 80 and 60 MiB of margin.)
 #[test]
 fn bricks_too_large_for_memory_are_a_one_line_error_not_an_abort() {
     let out = tmp("huge-bricks.png");
@@ -602,12 +608,12 @@ fn bricks_too_large_for_memory_are_a_one_line_error_not_an_abort() {
         "-o",
         out.to_str().unwrap(),
     ];
-    let o = brickcast_limited(320, &[&args[..], &["--brick", "256"]].concat());
+    let o = brickcast_limited(240, &[&args[..], &["--brick", "256"]].concat());
     assert_clean_error(&o, &["out of memory", "257x257x257 volume's 256x256x256 bricks needs 257 MiB"]);
     assert_eq!(stderr(&o).lines().count(), 1, "{}", stderr(&o));
     assert!(!out.exists());
     // The same volume in the default 32³ bricks (288³, 46 MiB) fits.
-    let o = brickcast_limited(320, &args);
+    let o = brickcast_limited(240, &args);
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
