@@ -5,7 +5,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use brickcast_core::phantom::phantom;
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{reference, Background, BrickShape, Image, RenderSettings, TransferFunction, Volume};
+use brickcast_core::{reference, Background, Image, RenderSettings, TransferFunction};
 
 use crate::args::*;
 use crate::input::{load_input, settings, transfer_function, Target};
@@ -30,11 +30,12 @@ fn render(a: RenderArgs) -> Result<()> {
     let tf = transfer_function(&a.view, &volume, &src)?;
     let settings = settings(&a.view, &volume, &tf)?;
     let load_s = t0.elapsed().as_secs_f64();
-    if let Some((x, y)) = a.debug_pixel {
-        debug_pixel(&volume, &tf, &settings, &a.view, x, y)?;
+    let target = Target::new(&a.view, volume)?;
+    if let Some(pixel) = a.debug_pixel {
+        debug_pixel(&target, &tf, &settings, pixel)?;
     }
     let t1 = Instant::now();
-    let (image, _) = Target::new(&a.view, volume)?.render(&tf, &settings)?;
+    let (image, _) = target.render(&tf, &settings)?;
     let render_s = t1.elapsed().as_secs_f64();
     write_png(&a.output, &image, a.view.background.to_core(), a.bit_depth)?;
     eprintln!(
@@ -68,35 +69,115 @@ pub fn write_png(path: &std::path::Path, image: &Image, background: Background, 
     Ok(())
 }
 
-fn debug_pixel(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings, v: &ViewArgs, x: usize, y: usize) -> Result<()> {
+/// `--debug-pixel`: what the chosen renderer did on one pixel's ray.
+fn debug_pixel(target: &Target, tf: &TransferFunction, settings: &RenderSettings, (x, y): (usize, usize)) -> Result<()> {
     if x >= settings.width || y >= settings.height {
         bail!("--debug-pixel {x},{y} is outside the {}x{} image", settings.width, settings.height);
     }
-    let frame = brickcast_core::render::Frame::new(&VolumeInfo::of(volume), tf, settings)?;
-    let mut samples = Vec::new();
-    let rgba = reference::render_pixel(volume, &frame, x, y, Some(&mut samples));
-    let shape = BrickShape::new(v.brick)?.clamped_to(volume.dims());
-    let layout = brickcast_core::volume::BrickedLayout::new(volume, shape)?;
-    println!("pixel {x},{y}: {} samples, final premultiplied RGBA {:?}", samples.len(), rgba);
-    println!(
-        "{:>6} {:>28} {:>18} {:>6} {:>4} {:>9} {:>32} {:>8}",
-        "m", "position (voxel)", "cell", "brick", "case", "value", "rgba", "acc_a"
-    );
-    for s in &samples {
-        let [i, j, k] = s.cell;
-        println!(
-            "{:>6} {:>28} {:>18} {:>6} {:>4} {:>9.2} {:>32} {:>8.5}",
-            s.m,
-            format!("{:.3},{:.3},{:.3}", s.position[0], s.position[1], s.position[2]),
-            format!("{i},{j},{k}"),
-            layout.brick_of(i, j, k),
-            layout.case_of(i, j, k),
-            s.value,
-            format!("{:.3},{:.3},{:.3},{:.4}", s.rgba[0], s.rgba[1], s.rgba[2], s.rgba[3]),
-            s.accumulated_alpha
-        );
+    match target {
+        Target::Fast(r) => print_trace(r, &r.trace_pixel(tf, settings, x, y)?),
+        Target::Reference(volume) => {
+            let frame = brickcast_core::render::Frame::new(&VolumeInfo::of(volume), tf, settings)?;
+            let mut samples = Vec::new();
+            let rgba = reference::render_pixel(volume, &frame, x, y, Some(&mut samples));
+            println!(
+                "pixel {x},{y}: {} samples, final premultiplied RGBA {:?} (reference renderer)",
+                samples.len(),
+                rgba
+            );
+            println!("{}", trace_header());
+            for s in &samples {
+                println!(
+                    "{}",
+                    sample_row(s.m, s.position, s.cell, None, s.value, s.rgba, s.accumulated_alpha)
+                );
+            }
+        }
     }
     Ok(())
+}
+
+fn print_trace(r: &brickcast_core::Renderer, t: &brickcast_core::PixelTrace) {
+    use brickcast_core::kernel::TraceEvent as E;
+    let [x, y] = t.pixel;
+    println!("pixel {x},{y}: {} samples, final premultiplied RGBA {:?}", t.samples(), t.rgba);
+    let blocks: Vec<String> = t.blocks.iter().map(|b| b.to_string()).collect();
+    let start = match (t.missed_by_entry_points, t.start) {
+        (true, _) => "never started: the entry points see no visible node".to_string(),
+        (false, 0) => "march from sample 0".to_string(),
+        (false, m) => format!("march from sample {m} (entry point)"),
+    };
+    let blocks = if blocks.is_empty() {
+        String::new()
+    } else {
+        format!("; blocks {}", blocks.join(" > "))
+    };
+    println!("ray: {} samples in the volume; {start}{blocks}", t.ray_samples);
+    println!("{}", trace_header());
+    let mapping = r.info().mapping;
+    let lut = |c: [usize; 3]| r.bricked().map(|l| (l.brick_of(c[0], c[1], c[2]), l.case_of(c[0], c[1], c[2])));
+    for e in &t.events {
+        match *e {
+            E::Sample {
+                m,
+                position,
+                cell,
+                stored,
+                rgba,
+                accumulated_alpha,
+            } => {
+                println!(
+                    "{}",
+                    sample_row(
+                        m,
+                        position,
+                        cell,
+                        lut(cell),
+                        mapping.to_value(stored as f64),
+                        rgba,
+                        accumulated_alpha
+                    )
+                )
+            }
+            E::NodeSkip { from, to, level, lo, hi } => println!(
+                "{:>10} {:>6} samples {from}..{to}: invisible min-max node at level {level}, voxels {lo:?}..{hi:?}",
+                "node-skip", from
+            ),
+            E::CachedInvisible { m, cell } => println!("{:>10} {m:>6} cell {cell:?} is in the invisibility cache", "cached"),
+            E::SatInvisible { m, cell } => println!("{:>10} {m:>6} cell {cell:?} has no visible value (opacity SAT): cached", "sat-skip"),
+            E::Leave { m, to } => println!("{:>10} {m:>6} cell is in block {to}: the ray moves to its list", "leave"),
+            E::Terminated { m, accumulated_alpha } => {
+                println!(
+                    "{:>10} {m:>6} early ray termination at opacity {accumulated_alpha:.5}",
+                    "terminated"
+                )
+            }
+        }
+    }
+}
+
+fn trace_header() -> String {
+    format!(
+        "{:>10} {:>6} {:>28} {:>18} {:>6} {:>4} {:>9} {:>32} {:>8}",
+        "event", "m", "position (voxel)", "cell", "brick", "case", "value", "rgba", "acc_a"
+    )
+}
+
+/// One resampled sample; `lut` is its brick and LUT case on a bricked layout.
+fn sample_row(m: u32, p: [f32; 3], [i, j, k]: [usize; 3], lut: Option<(usize, usize)>, value: f64, rgba: [f32; 4], acc_a: f32) -> String {
+    let (brick, case) = lut.map_or(("-".into(), "-".into()), |(b, c)| (b.to_string(), c.to_string()));
+    format!(
+        "{:>10} {:>6} {:>28} {:>18} {:>6} {:>4} {:>9.2} {:>32} {:>8.5}",
+        "sample",
+        m,
+        format!("{:.3},{:.3},{:.3}", p[0], p[1], p[2]),
+        format!("{i},{j},{k}"),
+        brick,
+        case,
+        value,
+        format!("{:.3},{:.3},{:.3},{:.4}", rgba[0], rgba[1], rgba[2], rgba[3]),
+        acc_a
+    )
 }
 
 fn info(a: InfoArgs) -> Result<()> {

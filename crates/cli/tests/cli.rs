@@ -168,9 +168,11 @@ fn phantom_then_info_json() {
     assert!(vr[0].as_f64().unwrap() <= -1000.0 && vr[1].as_f64().unwrap() >= 500.0, "{vr:?}");
 }
 
-#[test]
-fn debug_pixel_prints_every_sample() {
-    let o = brickcast(&[
+/// `--debug-pixel` with `extra` flags: its stdout, and the sample count
+/// and final RGBA of its first line.
+fn debug_pixel(extra: &[&str]) -> (String, usize, String) {
+    let out = tmp(&format!("dbg{}.png", extra.join("").replace('-', "")));
+    let mut args = vec![
         "render",
         "--phantom-size",
         "32,32,32",
@@ -179,17 +181,55 @@ fn debug_pixel_prints_every_sample() {
         "--debug-pixel",
         "8,8",
         "-o",
-        tmp("dbg.png").to_str().unwrap(),
-    ]);
+    ];
+    args.push(out.to_str().unwrap());
+    args.extend_from_slice(extra);
+    let o = brickcast(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    let out = String::from_utf8_lossy(&o.stdout);
-    // "pixel 8,8: N samples, ...", a header, then one line per sample.
-    let n: usize = out
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    // "pixel 8,8: N samples, final premultiplied RGBA [...]".
+    let first = out.lines().next().unwrap_or_default().to_string();
+    let n: usize = first
         .strip_prefix("pixel 8,8: ")
         .and_then(|r| r.split_whitespace().next())
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("no sample count: {out}"));
-    assert!(n > 0 && out.contains("case") && out.lines().count() == n + 2, "{out}");
+    let rgba = first
+        .split("RGBA ")
+        .nth(1)
+        .and_then(|r| r.split(']').next())
+        .unwrap_or_else(|| panic!("no RGBA: {out}"));
+    (out, n, rgba.to_string())
+}
+
+#[test]
+fn debug_pixel_prints_every_sample() {
+    for extra in [
+        &[][..],
+        &["--traversal", "ray"],
+        &["--layout", "linear"],
+        &["--renderer", "reference"],
+    ] {
+        let (out, n, _) = debug_pixel(extra);
+        let rows = out.lines().filter(|l| l.split_whitespace().next() == Some("sample")).count();
+        assert!(n > 0 && out.contains("case") && rows == n, "{extra:?}: {out}");
+    }
+    // The fast renderer's trace: where the ray started and the blocks it was marched in.
+    let (out, _, _) = debug_pixel(&[]);
+    assert!(
+        out.lines().nth(1).is_some_and(|l| l.starts_with("ray: ") && l.contains("blocks")),
+        "{out}"
+    );
+}
+
+#[test]
+fn debug_pixel_of_the_fast_renderer_ends_where_the_reference_does() {
+    // The fast renderer skips invisible samples, so it lists fewer, but its
+    // pixel is the reference's bit for bit ({:?} of f32 round-trips).
+    let (_, fast_n, fast) = debug_pixel(&[]);
+    let (_, ref_n, reference) = debug_pixel(&["--renderer", "reference"]);
+    assert_eq!(fast, reference);
+    assert!(fast_n <= ref_n, "{fast_n} > {ref_n}");
 }
 
 #[test]

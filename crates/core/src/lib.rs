@@ -42,7 +42,7 @@ pub use composite::BlendMode;
 pub use memory::OutOfMemory;
 pub use pixels::Background;
 pub use render::{Image, RenderError, RenderSettings, VolumeInfo};
-pub use renderer::{LayoutChoice, Renderer, RendererError, RendererOptions, Traversal};
+pub use renderer::{LayoutChoice, PixelTrace, Renderer, RendererError, RendererOptions, Traversal};
 pub use scheduler::Parallelism;
 pub use settings::{RenderOptions, SettingsError};
 pub use transfer::{TransferError, TransferFunction};

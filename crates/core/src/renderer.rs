@@ -14,11 +14,19 @@
 //! Every combination gives the reference image bit for bit: each ray takes
 //! the same samples in the same order with the same arithmetic, whichever
 //! thread takes them and in whichever block order.
+//! [`Renderer::trace_pixel`] (`trace`) walks one ray through the same
+//! preparation and kernel and lists what it did (`--debug-pixel`).
+
+mod trace;
+
+pub use trace::PixelTrace;
 
 use crate::camera::Projection;
 use crate::composite;
 use crate::kernel::packet::{self, Packet};
-use crate::kernel::{march, BlockGradientCache, CellGradientCache, Exit, Gradients, InBlock, NoGradientCache, RayState, Skip, Unbounded};
+use crate::kernel::{
+    march, BlockGradientCache, CellGradientCache, Exit, Gradients, InBlock, MarchCtx, NoGradientCache, NoTrace, RayState, Skip, Unbounded,
+};
 use crate::math::Point3;
 use crate::memory::OutOfMemory;
 use crate::ray::{locate, OrthoBasis};
@@ -374,38 +382,66 @@ impl Renderer {
         // A poisoned lock only means another frame panicked; this one starts afresh.
         let _one_frame_at_a_time = self.frame_lock.lock().unwrap_or_else(|e| e.into_inner());
         let stats = FrameStats::default();
-        match &self.storage {
-            Storage::Linear(l) => self.render_rays(l, &frame, &stats, &Skip::OFF, &Setup { entry: None }, &mut image),
-            Storage::Bricked(b, lists, accel) => {
-                let mut classified = accel.classified.lock().unwrap_or_else(|e| e.into_inner());
-                let key = (tf.revision(), frame.sample_distance_mm.to_bits());
-                if classified.as_ref().map(|c| c.key) != Some(key) {
-                    // The classification changed: reclassify nodes, forget invisible cells (§5.3).
-                    let sat = OpacitySat::new(&frame.table);
-                    let nodes = NodeVisibility::classify(&accel.octree, &sat, b.brick_count())?;
-                    accel.cells.clear();
-                    *classified = Some(Classified { key, sat, nodes });
-                }
-                let c = classified.as_ref().expect("just set");
-                let skip = skip_for(&frame, b, &accel.octree, c, &accel.cells);
-                let entry = match (frame.accel.entry_points, skip.nodes, frame.rays.ortho_basis()) {
-                    (true, Some((nodes, lo, hi)), Some(basis)) => self.templates(&basis, b, hi).and_then(|t| {
-                        let (w, rows) = (frame.rays.width(), (frame.rays.first_row(), frame.rays.height()));
-                        self.pool.install(|| entry::build(&t, &basis, w, rows, b.grid(), nodes, (lo, hi)))
-                    }),
-                    _ => None,
-                };
-                let setup = Setup { entry: entry.as_ref() };
-                match self.traversal {
-                    Traversal::RayByRay => self.render_rays(b, &frame, &stats, &skip, &setup, &mut image),
+        self.prepare(&frame, tf, |p| {
+            match p {
+                Prepared::Linear(l) => self.render_rays(l, &frame, &stats, &Skip::OFF, &Setup { entry: None }, &mut image),
+                Prepared::Bricked {
+                    layout,
+                    lists,
+                    skip,
+                    setup,
+                } => match self.traversal {
+                    Traversal::RayByRay => self.render_rays(layout, &frame, &stats, &skip, &setup, &mut image),
                     Traversal::Auto | Traversal::BlockWise => {
-                        let order = self.block_order(b, lists, &frame);
-                        self.render_blocks(b, &order, &frame, &stats, &skip, &setup, &mut image)?;
+                        let order = self.block_order(layout, lists, &frame);
+                        self.render_blocks(layout, &order, &frame, &stats, &skip, &setup, &mut image)?;
                     }
-                }
+                },
             }
-        }
+            Ok(())
+        })?;
         Ok((image, stats))
+    }
+
+    /// Calls `f` with this renderer's storage made ready for `frame`: for
+    /// bricks, the classification of the nodes (redone when the transfer
+    /// function or sample distance changed, §5.2–5.3), the skipping
+    /// structures and the entry points (§5.1). Callers hold `frame_lock`.
+    fn prepare<R>(
+        &self,
+        frame: &Frame,
+        tf: &TransferFunction,
+        f: impl FnOnce(Prepared<'_>) -> Result<R, RenderError>,
+    ) -> Result<R, RenderError> {
+        let (b, lists, accel) = match &self.storage {
+            Storage::Linear(l) => return f(Prepared::Linear(l)),
+            Storage::Bricked(b, lists, accel) => (b, lists, accel),
+        };
+        let mut classified = accel.classified.lock().unwrap_or_else(|e| e.into_inner());
+        let key = (tf.revision(), frame.sample_distance_mm.to_bits());
+        if classified.as_ref().map(|c| c.key) != Some(key) {
+            // The classification changed: reclassify nodes, forget invisible cells (§5.3).
+            let sat = OpacitySat::new(&frame.table);
+            let nodes = NodeVisibility::classify(&accel.octree, &sat, b.brick_count())?;
+            accel.cells.clear();
+            *classified = Some(Classified { key, sat, nodes });
+        }
+        let c = classified.as_ref().expect("just set");
+        let skip = skip_for(frame, b, &accel.octree, c, &accel.cells);
+        let entry = match (frame.accel.entry_points, skip.nodes, frame.rays.ortho_basis()) {
+            (true, Some((nodes, lo, hi)), Some(basis)) => self.templates(&basis, b, hi).and_then(|t| {
+                let (w, rows) = (frame.rays.width(), (frame.rays.first_row(), frame.rays.height()));
+                self.pool.install(|| entry::build(&t, &basis, w, rows, b.grid(), nodes, (lo, hi)))
+            }),
+            _ => None,
+        };
+        let setup = Setup { entry: entry.as_ref() };
+        f(Prepared::Bricked {
+            layout: b,
+            lists,
+            skip,
+            setup,
+        })
     }
 
     /// The entry-point templates of `basis` down to level `fine`: kept ones,
@@ -471,7 +507,13 @@ impl Renderer {
                 for (px, out) in row.iter_mut().enumerate() {
                     let mut s = setup.state(frame, px, py, w);
                     grads.start_ray();
-                    march(layout, frame, &mut s, &Unbounded, skip, &mut grads, &mut samples);
+                    let cx = MarchCtx {
+                        skip,
+                        grads: &mut grads,
+                        processed: &mut samples,
+                        trace: &mut NoTrace,
+                    };
+                    march(layout, frame, &mut s, &Unbounded, cx);
                     *out = composite::finish(s.acc, frame.blend, &frame.table);
                 }
                 stats.add_samples(samples);
@@ -586,6 +628,17 @@ fn skip_for<'a>(frame: &Frame, b: &BrickedLayout, octree: &MinMaxOctree, c: &'a 
     }
 }
 
+/// The renderer's storage made ready for one frame ([`Renderer::prepare`]).
+enum Prepared<'a> {
+    Linear(&'a LinearLayout),
+    Bricked {
+        layout: &'a BrickedLayout,
+        lists: &'a BlockLists,
+        skip: Skip<'a>,
+        setup: Setup<'a>,
+    },
+}
+
 /// How rays start: at sample 0, or at their entry point.
 struct Setup<'a> {
     entry: Option<&'a EntryPoints>,
@@ -686,7 +739,13 @@ unsafe impl<G: Gradients, F: Fn() -> G + Sync> BlockMarcher for BlockWise<'_, F>
                 let bound = InBlock { grid, current: block };
                 for mut s in rays {
                     l.grads.start_ray();
-                    let exit = march(self.layout, self.frame, &mut s, &bound, self.skip, &mut l.grads, &mut l.samples);
+                    let cx = MarchCtx {
+                        skip: self.skip,
+                        grads: &mut l.grads,
+                        processed: &mut l.samples,
+                        trace: &mut NoTrace,
+                    };
+                    let exit = march(self.layout, self.frame, &mut s, &bound, cx);
                     out(s, exit);
                 }
             }

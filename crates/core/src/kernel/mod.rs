@@ -23,6 +23,7 @@
 
 pub mod gradients;
 pub mod packet;
+pub mod trace;
 
 use crate::composite::{self, BlendMode};
 use crate::interpolate::{trilinear, trilinear3, widen};
@@ -33,6 +34,7 @@ use crate::transfer::visibility::OpacitySat;
 use crate::volume::{BrickGrid, BrickShape, VoxelLayout, FACE_MARGIN};
 
 pub use gradients::{BlockGradientCache, CellGradientCache, Gradients, NoGradientCache};
+pub use trace::{NoTrace, RayTrace, Trace, TraceEvent};
 
 /// The state of one ray between marches: 64 bytes, one cache line. The ray
 /// (origin, step, count, light direction: 40 bytes) is stored rather than
@@ -109,10 +111,10 @@ impl Skip<'_> {
         grid: BrickGrid::new([2; 3], BrickShape::DEFAULT),
     };
 
-    /// The voxel box `[lo, hi]` of the coarsest invisible node holding cell
-    /// (i, j, k), or `None` when the finest tested node is visible.
+    /// The level and voxel box `[lo, hi]` of the coarsest invisible node
+    /// holding cell (i, j, k), or `None` when the finest tested node is visible.
     #[inline(always)]
-    fn invisible_node(&self, i: usize, j: usize, k: usize) -> Option<([f32; 3], [f32; 3])> {
+    fn invisible_node(&self, i: usize, j: usize, k: usize) -> Option<(u32, [f32; 3], [f32; 3])> {
         let (nodes, coarse, fine) = self.nodes?;
         let g = &self.grid;
         let block = g.block_of(i, j, k);
@@ -137,7 +139,7 @@ impl Skip<'_> {
         let edge = g.node_edge(level);
         let lo: [f32; 3] = std::array::from_fn(|a| node[a] as f32);
         let hi: [f32; 3] = std::array::from_fn(|a| lo[a] + edge[a] as f32);
-        Some((lo, hi))
+        Some((level, lo, hi))
     }
 }
 
@@ -169,36 +171,73 @@ fn skip_past(ray: &Ray, m: u32, lo: [f32; 3], hi: [f32; 3]) -> u32 {
     (next as u32).max(m + 1)
 }
 
+impl Skip<'_> {
+    /// §5.3: whether cell `c` (its `corners`) is invisible: in the cell
+    /// cache, or found so by the opacity SAT and cached now. `false`
+    /// without the cache.
+    #[inline(always)]
+    fn invisible_cell<L: VoxelLayout, T: Trace>(&self, layout: &L, c: [usize; 3], corners: &[u16; 8], m: u32, trace: &mut T) -> bool {
+        let (Some(cells), Some(sat)) = (self.cells, self.sat) else {
+            return false;
+        };
+        let address = layout.address(c[0], c[1], c[2]);
+        if cells.is_invisible(address) {
+            if T::ON {
+                trace.event(TraceEvent::CachedInvisible { m, cell: c });
+            }
+            return true;
+        }
+        let (lo, hi) = corners.iter().fold((u16::MAX, 0u16), |(a, b), &v| (a.min(v), b.max(v)));
+        if sat.any_visible(lo, hi) {
+            return false;
+        }
+        cells.mark_invisible(address);
+        if T::ON {
+            trace.event(TraceEvent::SatInvisible { m, cell: c });
+        }
+        true
+    }
+}
+
+/// What a march works with besides the ray: the frame's skipping
+/// structures, a gradient source, the sample counter and a trace sink.
+pub struct MarchCtx<'a, 's, G, T> {
+    pub skip: &'a Skip<'s>,
+    pub grads: &'a mut G,
+    /// Increased by the samples actually resampled (skipped ones are not counted).
+    pub processed: &'a mut u64,
+    pub trace: &'a mut T,
+}
+
 /// Marches `s` from sample `s.m` until it finishes or leaves the block.
 #[inline]
-///
-/// `processed` is increased by the samples actually resampled (skipped ones
-/// are not counted).
-pub fn march<L: VoxelLayout, B: BlockBound, G: Gradients>(
+pub fn march<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
     layout: &L,
     frame: &Frame,
     s: &mut RayState,
     bound: &B,
-    skip: &Skip,
-    grads: &mut G,
-    processed: &mut u64,
+    cx: MarchCtx<'_, '_, G, T>,
 ) -> Exit {
     match frame.blend {
-        BlendMode::Composite => march_composite(layout, frame, s, bound, skip, grads, processed),
-        mode => march_projection(layout, s, bound, mode, processed),
+        BlendMode::Composite => march_composite(layout, frame, s, bound, cx),
+        mode => march_projection(layout, s, bound, mode, cx.processed, cx.trace),
     }
 }
 
 #[inline(always)]
-fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients>(
+fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
     layout: &L,
     frame: &Frame,
     s: &mut RayState,
     bound: &B,
-    skip: &Skip,
-    grads: &mut G,
-    processed: &mut u64,
+    cx: MarchCtx<'_, '_, G, T>,
 ) -> Exit {
+    let MarchCtx {
+        skip,
+        grads,
+        processed,
+        trace,
+    } = cx;
     let dims = layout.dims();
     let ray = s.ray;
     let mut acc = s.acc;
@@ -213,26 +252,30 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients>(
         let (i, fx) = locate(p[0], dims[0]);
         let (j, fy) = locate(p[1], dims[1]);
         let (k, fz) = locate(p[2], dims[2]);
-        if let Some((lo, hi)) = skip.invisible_node(i, j, k) {
+        if let Some((level, lo, hi)) = skip.invisible_node(i, j, k) {
+            let from = m;
             m = skip_past(&ray, m, lo, hi);
+            if T::ON {
+                trace.event(TraceEvent::NodeSkip {
+                    from,
+                    to: m,
+                    level,
+                    lo,
+                    hi,
+                });
+            }
             continue;
         }
         if let Some(b) = bound.left(i, j, k) {
+            if T::ON {
+                trace.event(TraceEvent::Leave { m, to: b });
+            }
             break Exit::Left(b);
         }
         let corners = layout.cell(i, j, k);
-        if let (Some(cells), Some(sat)) = (skip.cells, skip.sat) {
-            let address = layout.address(i, j, k);
-            if cells.is_invisible(address) {
-                m += 1;
-                continue;
-            }
-            let (lo, hi) = corners.iter().fold((u16::MAX, 0u16), |(a, b), &v| (a.min(v), b.max(v)));
-            if !sat.any_visible(lo, hi) {
-                cells.mark_invisible(address);
-                m += 1;
-                continue;
-            }
+        if skip.invisible_cell(layout, [i, j, k], &corners, m, trace) {
+            m += 1;
+            continue;
         }
         let f = [fx, fy, fz];
         *processed += 1;
@@ -244,10 +287,26 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients>(
                 rgba = frame.light(rgba, g, ray.to_eye);
             }
             composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
-            if composite::terminated(acc[3], frame.ert_threshold) {
-                m = ray.count;
-                break Exit::Done;
+        }
+        if T::ON {
+            trace.event(TraceEvent::Sample {
+                m,
+                position: p,
+                cell: [i, j, k],
+                stored: value,
+                rgba,
+                accumulated_alpha: acc[3],
+            });
+        }
+        if rgba[3] > 0.0 && composite::terminated(acc[3], frame.ert_threshold) {
+            if T::ON {
+                trace.event(TraceEvent::Terminated {
+                    m,
+                    accumulated_alpha: acc[3],
+                });
             }
+            m = ray.count;
+            break Exit::Done;
         }
         m += 1;
     };
@@ -257,7 +316,14 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients>(
 }
 
 #[inline(always)]
-fn march_projection<L: VoxelLayout, B: BlockBound>(layout: &L, s: &mut RayState, bound: &B, mode: BlendMode, processed: &mut u64) -> Exit {
+fn march_projection<L: VoxelLayout, B: BlockBound, T: Trace>(
+    layout: &L,
+    s: &mut RayState,
+    bound: &B,
+    mode: BlendMode,
+    processed: &mut u64,
+    trace: &mut T,
+) -> Exit {
     let dims = layout.dims();
     let ray = s.ray;
     let mut acc = s.acc;
@@ -271,11 +337,25 @@ fn march_projection<L: VoxelLayout, B: BlockBound>(layout: &L, s: &mut RayState,
         let (j, fy) = locate(p[1], dims[1]);
         let (k, fz) = locate(p[2], dims[2]);
         if let Some(b) = bound.left(i, j, k) {
+            if T::ON {
+                trace.event(TraceEvent::Leave { m, to: b });
+            }
             break Exit::Left(b);
         }
         let value = trilinear(widen(layout.cell(i, j, k)), [fx, fy, fz]);
         *processed += 1;
         composite::project(&mut acc, value, mode);
+        if T::ON {
+            // The accumulator after the sample stands in for the colour.
+            trace.event(TraceEvent::Sample {
+                m,
+                position: p,
+                cell: [i, j, k],
+                stored: value,
+                rgba: acc,
+                accumulated_alpha: acc[3],
+            });
+        }
         m += 1;
     };
     s.acc = acc;

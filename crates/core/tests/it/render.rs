@@ -460,3 +460,50 @@ fn strips_of_the_phantom_equal_the_whole_frame_and_bad_rows_are_errors() {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, .. ProptestConfig::default() })]
+
+    /// `trace_pixel` walks the frame's own ray: its colour is the rendered
+    /// pixel bit for bit, and with the scalar kernel its samples, summed over
+    /// every pixel, are the frame's count — on both layouts, both traversals.
+    #[test]
+    fn a_pixel_trace_is_the_frames_ray(
+        seed in 0u64..1_000_000,
+        dims in prop::array::uniform3(5usize..40),
+        az in -180.0f64..180.0, el in -89.0f64..89.0,
+        zoom in 0.5f64..3.0,
+        persp in any::<bool>(),
+        mode in 0usize..4,
+        shading in any::<bool>(),
+        ert in prop::sample::select(vec![0.9f32, 1.0]),
+    ) {
+        let volume = random_volume(dims, seed, [1.0, 0.8, 1.3]);
+        let tf = random_tf(seed ^ 0x7e57);
+        let settings = RenderSettings {
+            width: 13, height: 11,
+            blend: [BlendMode::Composite, BlendMode::Mip, BlendMode::MinIp, BlendMode::Average][mode],
+            shading,
+            ert_threshold: ert,
+            view: ViewSettings { azimuth: az, elevation: el, zoom, projection: if persp { Projection::Perspective } else { Projection::Orthographic }, ..Default::default() },
+            ..Default::default()
+        };
+        let bricked = LayoutChoice::Bricked(BrickShape::new([8, 4, 16]).unwrap());
+        for (layout, traversal) in [(bricked, Traversal::BlockWise), (bricked, Traversal::RayByRay), (LayoutChoice::Linear, Traversal::RayByRay)] {
+            let options = RendererOptions { layout, traversal, isa: brickcast_core::simd::Isa::Scalar, ..Default::default() };
+            let r = Renderer::with_options(&volume, options).unwrap();
+            let (image, stats) = r.render_with_stats(&tf, &settings).unwrap();
+            let mut samples = 0;
+            for py in 0..settings.height {
+                for px in 0..settings.width {
+                    let t = r.trace_pixel(&tf, &settings, px, py).unwrap();
+                    prop_assert_eq!(t.rgba, image.pixels[py * settings.width + px], "{:?} {:?} pixel {},{}", layout, traversal, px, py);
+                    samples += t.samples() as u64;
+                }
+            }
+            prop_assert_eq!(samples, stats.samples(), "{:?} {:?}", layout, traversal);
+        }
+        let r = Renderer::new(&volume, bricked);
+        prop_assert!(r.trace_pixel(&tf, &settings, settings.width, 0).is_err());
+    }
+}
