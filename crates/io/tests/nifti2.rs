@@ -9,17 +9,22 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use brickcast_io::{ErrorKind, LoadOptions, Loaded};
+use brickcast_io::{ErrorKind, LoadOptions, Loaded, NiftiTransform};
 
 fn load(p: &Path) -> Result<Loaded, brickcast_io::Error> {
     brickcast_io::load(p, &LoadOptions::default())
 }
 
 fn load_frame(p: &Path, frame: usize) -> Result<Loaded, brickcast_io::Error> {
+    load_frame_by(p, frame, NiftiTransform::default())
+}
+
+fn load_frame_by(p: &Path, frame: usize, rule: NiftiTransform) -> Result<Loaded, brickcast_io::Error> {
     brickcast_io::load(
         p,
         &LoadOptions {
             frame: Some(frame),
+            nifti_transform: rule,
             ..Default::default()
         },
     )
@@ -83,7 +88,8 @@ fn nibabel_nifti2_files_load_to_nibabels_values_and_affine() {
         let text = fs::read_to_string(x.join(format!("{json}.json"))).unwrap();
         let shape = json_list(&text, "shape");
         let frame = json_number(&text, "frame") as usize;
-        let l = load_frame(&x.join(file), frame).unwrap_or_else(|e| panic!("{file}: {e}"));
+        // nibabel's rule: the sform as it is (ITK's differs below).
+        let l = load_frame_by(&x.join(file), frame, NiftiTransform::Nibabel).unwrap_or_else(|e| panic!("{file}: {e}"));
         let v = &l.volume;
         let dims = v.dims();
         assert_eq!(dims.map(|d| d as f64), [shape[0], shape[1], shape[2]], "{file}");
@@ -121,6 +127,18 @@ fn nibabel_nifti2_files_load_to_nibabels_values_and_affine() {
         assert!(l.info.notes.iter().any(|n| n.contains(method)), "{file}: {:?}", l.info.notes);
         assert!(l.info.has_patient_orientation, "{file}");
     }
+    // ITK's rule (the default) on int16_scl.nii, whose header nibabel wrote
+    // with an sform of 0.8 x 0.8 x 1.25 mm voxels and pixdim left at 1: ITK
+    // takes the sform's direction and origin but spacing from pixdim
+    // (itkNiftiImageIO.cxx, ReadImageInformation: SetSpacing(dx, dy, dz)).
+    let itk = load_frame(&x.join("int16_scl.nii"), 0).unwrap().volume;
+    let g = itk.geometry();
+    assert_eq!(g.spacing, [1.0; 3]);
+    let p = itk.world_from_index([4.0, 0.0, 0.0]);
+    assert!(
+        (p.x - 96.0).abs() < 1e-9 && (p.y - 120.0).abs() < 1e-9 && (p.z - 50.0).abs() < 1e-9,
+        "{p:?}"
+    );
     // The other frames of the 4D file, and one past the end.
     let four = x.join("four_d.nii");
     for t in 0..3 {
