@@ -4,7 +4,7 @@
 The LIDC-IDRI-0001 series (data/lidc-idri-0001, from scripts/fetch-sample-data.sh)
 is read with SimpleITK's DICOM series reader and saved as NIfTI (.nii, .nii.gz,
 .hdr/.img), NRRD and MetaImage (.mhd + .raw, .mhd + compressed .zraw, .mha), so
-crates/io/tests/nifti_mhd.rs can check that every format loads to the same voxels
+crates/io/tests/it/nifti_mhd.rs can check that every format loads to the same voxels
 and geometry as the DICOM series. A small oblique, anisotropic volume (and a 4D
 one) is written the same way, with its geometry as SimpleITK reports it in
 oblique.json, to pin down the direction conventions (NIfTI RAS vs LPS, MetaImage's

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Writes NIfTI-2 test volumes into data/nifti2/ with nibabel (Nifti2Image).
 
-For crates/io/tests/nifti2.rs. Each volume NAME.* gets NAME.json beside it with
+For crates/io/tests/it/nifti2.rs. Each volume NAME.* gets NAME.json beside it with
 what nibabel reads back: "shape" (x, y, z[, t]), "affine" (the 4x4 RAS affine,
 row-major, from nibabel's get_best_affine: the sform if sform_code > 0, else
 the qform), "frame" (the 4D volume the values are from) and "values" (the

@@ -1,4 +1,4 @@
-"""Expected values for the transfer-syntax tests in crates/io/tests/dicom.rs.
+"""Expected values for the transfer-syntax tests in crates/io/tests/it/dicom.rs.
 
 pydicom 3.0.2 + numpy, with pylibjpeg, pylibjpeg-openjpeg, pylibjpeg-libjpeg
 and pyjpegls for the compressed files. Prints, per file: transfer syntax,

@@ -1,4 +1,4 @@
-"""Expected values for crates/io/tests/dicom.rs, from pydicom 3.0.2 + numpy.
+"""Expected values for crates/io/tests/it/dicom.rs, from pydicom 3.0.2 + numpy.
 
 Usage: python3 pydicom_expected.py DIR   (DIR = data/lidc-idri-0001)
 Sorts slices by ImagePositionPatient . (row x col) and prints geometry and HU

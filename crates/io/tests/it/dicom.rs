@@ -12,7 +12,7 @@ use std::fs;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
-mod support;
+use crate::support;
 
 use brickcast_io::{dicom, ErrorKind, LoadOptions, Loaded};
 use dicom_core::{DataElement, PrimitiveValue, VR};

@@ -12,7 +12,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-mod support;
+use crate::support;
 
 use brickcast_io::{ErrorKind, LoadOptions, Loaded};
 
