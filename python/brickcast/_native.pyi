@@ -253,6 +253,7 @@ class Renderer:
         dtype: str = "uint8",
         sample_distance: Optional[float] = None,
         gradient: str = "central",
+        interpolation: str = "linear",
         ert: float = 0.99,
         jitter: bool = True,
         crop: Optional[Sequence[float]] = None,

@@ -325,6 +325,7 @@ impl Renderer {
     ///     "transparent" (as transparent=True): uint8 RGBA with the opacity as alpha
     ///     (straight colour), what `brickcast render --background transparent` writes.
     /// dtype="float32": the renderer's premultiplied RGBA.
+    /// interpolation: "linear" (trilinear, default) or "nearest" (true voxels).
     /// sample_distance (mm; default half the smallest spacing), gradient ("central" or
     ///     "sobel"), ert (early ray termination, 1 = off), jitter, crop (x0, y0, z0, x1, y1, z1
     ///     world mm), clip (px, py, pz, nx, ny, nz; the side the normal points to is kept): as the
@@ -333,9 +334,9 @@ impl Renderer {
     ///     image is the same either way.
     /// Bad values raise ValueError, wrong argument types TypeError.
     #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode=None, shading=None, background=None,
-        transparent=false, dtype="uint8", sample_distance=None, gradient="central", ert=0.99, jitter=true, crop=None, clip=None, accel=None,
+        transparent=false, dtype="uint8", sample_distance=None, gradient="central", interpolation="linear", ert=0.99, jitter=true, crop=None, clip=None, accel=None,
         space="lps", blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None),
-        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=None, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', ert=0.99, jitter=True, crop=None, clip=None, accel=None, space='lps', blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None)")]
+        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=None, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', interpolation='linear', ert=0.99, jitter=True, crop=None, clip=None, accel=None, space='lps', blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None)")]
     fn render<'py>(
         &self,
         py: Python<'py>,
@@ -350,6 +351,7 @@ impl Renderer {
         dtype: &str,
         sample_distance: Option<f64>,
         gradient: &str,
+        interpolation: &str,
         ert: f32,
         jitter: bool,
         crop: Option<&Bound<'py, PyAny>>,
@@ -369,6 +371,7 @@ impl Renderer {
         let view = view_of(camera, space)?;
         let tf = resolve_tf(tf, &volume, blend)?;
         let gradient = gradient.parse().map_err(value_error)?;
+        let interpolation = interpolation.parse().map_err(value_error)?;
         let output = output_kind(background, transparent, dtype)?;
         let clipping = clipping(crop, clip, space)?;
         let settings = RenderOptions {
@@ -383,6 +386,7 @@ impl Renderer {
                 specular_power,
             },
             gradient,
+            interpolation,
             ert,
             jitter,
             clipping,

@@ -340,6 +340,14 @@ def test_cli_identity_quality_flags_and_tf_json(tmp_path, renderer):
         ct_volume(a), size=(36, 36), crop=[float(x) for x in crop.split(",")], clip=[float(x) for x in clip.split(",")]
     )
     _assert_same(py, cli)
+    # Nearest-neighbour sampling: the CLI's --interpolation nearest, not the linear image.
+    if "--interpolation" in run_cli("render", "--help").stdout:
+        cli = _cli_png(tmp_path, nrrd, "--size", "36x36", "--interpolation", "nearest")
+        py = renderer.render(ct_volume(a), size=(36, 36), interpolation="nearest")
+        _assert_same(py, cli)
+        assert not np.array_equal(py, renderer.render(ct_volume(a), size=(36, 36)))
+    with pytest.raises(ValueError, match="interpolation"):
+        renderer.render(ct_volume(a), size=(8, 8), interpolation="cubic")
 
 
 def test_cli_identity_float32_raw(tmp_path, renderer):

@@ -173,6 +173,9 @@ pub struct ViewArgs {
     /// Gradient estimator for shading.
     #[arg(long, value_enum, default_value_t = GradientArg::Central)]
     pub gradient: GradientArg,
+    /// Sampling between voxels: linear (trilinear) or nearest (true voxels, as VTK's nearest interpolation).
+    #[arg(long, value_name = "MODE", default_value = "linear")]
+    pub interpolation: brickcast_core::interpolate::Interpolation,
     /// Early ray termination threshold in (0, 1]; 1 switches it off.
     #[arg(long, value_name = "THRESHOLD", default_value_t = 0.99, allow_hyphen_values = true)]
     pub ert: f32,

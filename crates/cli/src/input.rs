@@ -118,6 +118,7 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
             GradientArg::Central => GradientEstimator::CentralDifference,
             GradientArg::Sobel => GradientEstimator::Sobel26,
         },
+        interpolation: v.interpolation,
         ert: v.ert,
         jitter: v.jitter == OnOff::On,
         // What the user typed in --space, in brickcast's LPS world.

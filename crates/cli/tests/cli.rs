@@ -233,6 +233,23 @@ fn debug_pixel_of_the_fast_renderer_ends_where_the_reference_does() {
 }
 
 #[test]
+fn interpolation_nearest_renders_true_voxels_and_the_reference_agrees() {
+    let png = |name: &str, extra: &[&str]| {
+        let out = tmp(name);
+        let mut args = vec!["render", "--phantom-size", "24,24,24", "--size", "48x48", "-o"];
+        args.push(out.to_str().unwrap());
+        args.extend_from_slice(extra);
+        let o = brickcast(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(out).unwrap()
+    };
+    let nearest = png("nearest.png", &["--interpolation", "nearest"]);
+    assert_eq!(nearest, png("nearest-ref.png", &["--interpolation", "nearest", "--renderer", "reference"]));
+    assert_ne!(nearest, png("linear.png", &["--interpolation", "linear"]));
+    assert_eq!(png("trilinear.png", &["--interpolation", "trilinear"]), png("default.png", &[]));
+}
+
+#[test]
 fn bad_flags_are_clear_errors() {
     let out = tmp("x.png");
     let o = out.to_str().unwrap();
@@ -277,6 +294,10 @@ fn bad_flags_are_clear_errors() {
         &["outside"],
     );
     assert_clean_error(&brickcast(&["render", "--background", "2,0,0", "-o", o]), &["[0, 1]"]);
+    assert_clean_error(
+        &brickcast(&["render", "--interpolation", "cubic", "-o", o, "--phantom-size", "8,8,8"]),
+        &["interpolation", "linear, nearest"],
+    );
 }
 
 #[test]

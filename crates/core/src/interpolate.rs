@@ -1,5 +1,17 @@
 //! Trilinear interpolation: the one formula every renderer uses, so that
-//! layouts which fetch the same eight values give the same sample.
+//! layouts which fetch the same eight values give the same sample; and
+//! nearest-neighbour sampling ([`Interpolation::Nearest`]) as the same
+//! formula at snapped fractions.
+//!
+//! Nearest snaps each cell fraction to 0 or 1 (`f >= 0.5` → 1: halfway
+//! rounds up) and then interpolates as usual. Stored values are integers
+//! below 2¹⁶, so `a + (b - a)·1 = b` and `a + (b - a)·0 = a` are exact in
+//! `f32`: the sample is the nearest voxel's value exactly. Gradients go
+//! through the same formula, so they are the nearest voxel's corner
+//! gradient to within one rounding per axis, identically in every kernel
+//! (the lanes snap the same way). The sample is still one of the cell's
+//! eight values, inside the cell's min-max range, so every §5 skipping
+//! structure stays exact.
 
 /// Trilinear interpolation of the 8 corners `c` (corner n at
 /// `(n&1, n>>1&1, n>>2&1)`) at fractions `f` ∈ [0, 1]³.
@@ -20,6 +32,37 @@ pub fn trilinear3(g: &[[f32; 3]; 8], f: [f32; 3]) -> [f32; 3] {
     std::array::from_fn(|a| trilinear(std::array::from_fn(|n| g[n][a]), f))
 }
 
+/// How samples are reconstructed between voxels.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Interpolation {
+    /// Trilinear (the paper's, VTK's `LINEAR_INTERPOLATION`).
+    #[default]
+    Linear,
+    /// The nearest voxel's value: true voxels, as VTK's `NEAREST_INTERPOLATION`.
+    Nearest,
+}
+
+/// Fraction `f` ∈ [0, 1] snapped to the nearest corner (0 or 1; 0.5 → 1).
+#[inline(always)]
+pub fn snap(f: f32) -> f32 {
+    if f >= 0.5 {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// The fractions a sample at cell fractions `f` interpolates at.
+#[inline(always)]
+pub fn fractions(f: [f32; 3], nearest: bool) -> [f32; 3] {
+    if nearest {
+        f.map(snap)
+    } else {
+        f
+    }
+}
+
 /// Widens 8 stored values.
 #[inline(always)]
 pub fn widen(c: [u16; 8]) -> [f32; 8] {
@@ -36,5 +79,18 @@ mod tests {
         for f in [[0.25, 0.5, 0.75], [0.0, 1.0, 0.125], [0.5, 0.5, 0.5]] {
             assert_eq!(trilinear(c, f), 7.0 + 2.0 * f[0] + 3.0 * f[1] + 5.0 * f[2]);
         }
+    }
+
+    #[test]
+    fn snapped_fractions_give_the_nearest_corner_exactly() {
+        // Extreme stored values: the exactness argument needs b - a exact.
+        let c: [f32; 8] = [0.0, 65535.0, 1.0, 65534.0, 32768.0, 7.0, 12345.0, 54321.0];
+        for n in 0..8 {
+            for (lo, hi) in [(0.0, 0.5), (0.4999, 0.75), (0.25, 0.999)] {
+                let f: [f32; 3] = std::array::from_fn(|a| if n >> a & 1 == 1 { hi } else { lo });
+                assert_eq!(trilinear(c, fractions(f, true)), c[n], "corner {n} at {f:?}");
+            }
+        }
+        assert_eq!(fractions([0.3, 0.5, 0.7], false), [0.3, 0.5, 0.7]);
     }
 }

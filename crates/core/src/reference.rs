@@ -20,7 +20,7 @@
 //!    average).
 
 use crate::composite::{self, BlendMode};
-use crate::interpolate::{trilinear, trilinear3, widen};
+use crate::interpolate::{fractions, trilinear, trilinear3, widen};
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::shading::gradient::gradient;
@@ -70,7 +70,7 @@ pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut de
         let (i, fx) = locate(p[0], dims[0]);
         let (j, fy) = locate(p[1], dims[1]);
         let (k, fz) = locate(p[2], dims[2]);
-        let f = [fx, fy, fz];
+        let f = fractions([fx, fy, fz], frame.nearest);
         let corners: [u16; 8] = std::array::from_fn(|n| volume.get(i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1)));
         let value = trilinear(widen(corners), f);
         let mut rgba = [0.0f32; 4];

@@ -7,6 +7,7 @@
 
 use crate::camera::{Camera, CameraError, ViewSettings};
 use crate::composite::BlendMode;
+use crate::interpolate::Interpolation;
 use crate::math::Point3;
 use crate::memory::{self, OutOfMemory};
 use crate::pixels::{q8, Background};
@@ -60,6 +61,8 @@ pub struct RenderSettings {
     pub sample_distance: Option<f64>,
     pub shading: bool,
     pub gradient: GradientEstimator,
+    /// Trilinear or nearest-neighbour sampling ([`crate::interpolate`]).
+    pub interpolation: Interpolation,
     pub lighting: Lighting,
     /// Early ray termination threshold; 1.0 is off.
     pub ert_threshold: f32,
@@ -82,6 +85,7 @@ impl Default for RenderSettings {
             sample_distance: None,
             shading: true,
             gradient: GradientEstimator::CentralDifference,
+            interpolation: Interpolation::Linear,
             lighting: Lighting::default(),
             ert_threshold: 0.99,
             jitter: true,
@@ -176,6 +180,8 @@ pub struct Frame {
     pub blend: BlendMode,
     pub shading: bool,
     pub gradient: GradientEstimator,
+    /// Nearest-neighbour sampling: fractions snapped ([`crate::interpolate::fractions`]).
+    pub nearest: bool,
     pub lighting: Lighting,
     /// The transfer function's gradient opacity, when it lowers any opacity.
     pub gradient_opacity: Option<GradientOpacityTable>,
@@ -207,6 +213,7 @@ impl Frame {
             blend: settings.blend,
             shading: settings.shading,
             gradient: settings.gradient,
+            nearest: settings.interpolation == Interpolation::Nearest,
             lighting: settings.lighting,
             gradient_opacity: GradientOpacityTable::new(tf, info.mapping),
             ert_threshold: settings.ert_threshold,

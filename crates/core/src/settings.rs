@@ -16,6 +16,7 @@ use std::str::FromStr;
 
 use crate::camera::{Projection, ViewSettings};
 use crate::composite::BlendMode;
+use crate::interpolate::Interpolation;
 use crate::ray::Clipping;
 use crate::render::{RenderError, RenderSettings, VolumeInfo};
 use crate::shading::GradientEstimator;
@@ -41,6 +42,8 @@ pub struct RenderOptions {
     /// transfer function's material, else [`crate::shading::Lighting::default`].
     pub lighting: LightingOptions,
     pub gradient: GradientEstimator,
+    /// Trilinear (default) or nearest-neighbour sampling.
+    pub interpolation: Interpolation,
     /// Early ray termination threshold in (0, 1]; 1 is off.
     pub ert: f32,
     pub jitter: bool,
@@ -59,6 +62,7 @@ impl Default for RenderOptions {
             shading: None,
             lighting: LightingOptions::default(),
             gradient: s.gradient,
+            interpolation: s.interpolation,
             ert: s.ert_threshold,
             jitter: s.jitter,
             clipping: s.clipping,
@@ -92,6 +96,7 @@ impl RenderOptions {
             shading,
             lighting,
             gradient: self.gradient,
+            interpolation: self.interpolation,
             ert_threshold: self.ert,
             jitter: self.jitter,
             clipping: self.clipping,
@@ -217,6 +222,19 @@ impl FromStr for GradientEstimator {
             ("sobel", GradientEstimator::Sobel26),
         ];
         by_name("gradient", "central, sobel", &table, s)
+    }
+}
+
+impl FromStr for Interpolation {
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        // VTK's and Slicer's names too (`trilinear`, as in VTK's docs).
+        let table = [
+            ("linear", Interpolation::Linear),
+            ("trilinear", Interpolation::Linear),
+            ("nearest", Interpolation::Nearest),
+        ];
+        by_name("interpolation", "linear, nearest", &table, s)
     }
 }
 

@@ -28,6 +28,7 @@
 //! `{"type": "error", "seq": 7, "message": "…"}`. A rejected message changes
 //! nothing; the tab keeps its previous state and its connection.
 
+use brickcast_core::interpolate::Interpolation;
 use brickcast_core::ray::Clipping;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::settings;
@@ -103,6 +104,8 @@ pub struct RenderOptions {
     pub blend: BlendMode,
     pub shading: bool,
     pub gradient: GradientEstimator,
+    /// `"linear"` or `"nearest"`.
+    pub interpolation: Interpolation,
     /// Millimetres; `None`: half the smallest voxel spacing.
     pub sample_distance: Option<f64>,
     pub jitter: bool,
@@ -137,6 +140,7 @@ impl Default for RenderOptions {
             blend: s.blend,
             shading: s.shading,
             gradient: s.gradient,
+            interpolation: s.interpolation,
             sample_distance: s.sample_distance,
             jitter: s.jitter,
             background: [0.0; 3],
@@ -183,6 +187,7 @@ impl TabState {
             shading: Some(self.render.shading),
             lighting: self.render.lighting,
             gradient: self.render.gradient,
+            interpolation: self.render.interpolation,
             jitter: self.render.jitter,
             clipping: self.clipping,
             view: self.view,

@@ -26,7 +26,7 @@ pub mod packet;
 pub mod trace;
 
 use crate::composite::{self, BlendMode};
-use crate::interpolate::{trilinear, trilinear3, widen};
+use crate::interpolate::{fractions, trilinear, trilinear3, widen};
 use crate::ray::{locate, Ray};
 use crate::render::Frame;
 use crate::skip::{InvisibilityCache, NodeVisibility};
@@ -220,7 +220,7 @@ pub fn march<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
 ) -> Exit {
     match frame.blend {
         BlendMode::Composite => march_composite(layout, frame, s, bound, cx),
-        mode => march_projection(layout, s, bound, mode, cx.processed, cx.trace),
+        mode => march_projection(layout, s, bound, (mode, frame.nearest), cx.processed, cx.trace),
     }
 }
 
@@ -243,7 +243,7 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
     let mut acc = s.acc;
     let mut m = s.m;
     // Per-frame choices, read once (the loop's stores could alias them for the optimizer).
-    let needs_gradients = frame.needs_gradients();
+    let (needs_gradients, nearest) = (frame.needs_gradients(), frame.nearest);
     let exit = loop {
         if m >= ray.count {
             break Exit::Done;
@@ -277,7 +277,7 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
             m += 1;
             continue;
         }
-        let f = [fx, fy, fz];
+        let f = fractions([fx, fy, fz], nearest);
         *processed += 1;
         let value = trilinear(widen(corners), f);
         let mut rgba = frame.table.classify(value);
@@ -320,7 +320,7 @@ fn march_projection<L: VoxelLayout, B: BlockBound, T: Trace>(
     layout: &L,
     s: &mut RayState,
     bound: &B,
-    mode: BlendMode,
+    (mode, nearest): (BlendMode, bool),
     processed: &mut u64,
     trace: &mut T,
 ) -> Exit {
@@ -342,7 +342,7 @@ fn march_projection<L: VoxelLayout, B: BlockBound, T: Trace>(
             }
             break Exit::Left(b);
         }
-        let value = trilinear(widen(layout.cell(i, j, k)), [fx, fy, fz]);
+        let value = trilinear(widen(layout.cell(i, j, k)), fractions([fx, fy, fz], nearest));
         *processed += 1;
         composite::project(&mut acc, value, mode);
         if T::ON {

@@ -2,6 +2,7 @@
 //! against known answers on procedural volumes.
 
 use brickcast_core::camera::ViewSettings;
+use brickcast_core::interpolate::Interpolation;
 use brickcast_core::math::Mat3;
 use brickcast_core::shading::GradientEstimator;
 use brickcast_core::*;
@@ -93,6 +94,7 @@ proptest! {
         power in prop::sample::select(vec![24.0f32, 10.0, 0.0, 1.0, 7.5, 128.0, 200.0]),
         isa in prop::sample::select(brickcast_core::simd::Isa::available()),
         gradient_opacity in any::<bool>(),
+        nearest in any::<bool>(),
     ) {
         let volume = random_volume(dims, seed, spacing);
         let mut tf = random_tf(seed ^ 0xabcdef);
@@ -104,6 +106,7 @@ proptest! {
             blend: [BlendMode::Composite, BlendMode::Mip, BlendMode::MinIp, BlendMode::Average][mode],
             shading,
             gradient: if sobel { GradientEstimator::Sobel26 } else { GradientEstimator::CentralDifference },
+            interpolation: if nearest { Interpolation::Nearest } else { Interpolation::Linear },
             ert_threshold: ert,
             // Whole powers take the lanes' powi, others powf per lane.
             lighting: brickcast_core::shading::lighting::Lighting { specular_power: power, ..Default::default() },
@@ -253,6 +256,63 @@ fn mip_of_one_bright_voxel() {
     assert_eq!((px, py), (bi, 30 - bk), "brightest pixel");
     // Exactly on the voxel the sampled maximum is the voxel's value (up to sampling).
     assert!(best > 0.5, "peak opacity {best}");
+}
+
+/// Nearest-neighbour sampling shows true voxels: the MIP of one bright voxel
+/// in air has only the two voxel values (a sharp square about the voxel),
+/// where trilinear blurs it into a ramp; every renderer agrees.
+#[test]
+fn nearest_mip_of_one_bright_voxel_is_a_sharp_square() {
+    let dims = [31, 31, 31];
+    let mut data = vec![-1000i16; 31 * 31 * 31];
+    let (bi, bj, bk) = (20usize, 15usize, 9usize);
+    data[bi + 31 * (bj + 31 * bk)] = 2000;
+    let v = Volume::from_i16(dims, &data, geometry([1.0; 3])).unwrap();
+    let tf = TransferFunction::new(
+        vec![(-1000.0, [0.0; 3]), (2000.0, [1.0; 3])],
+        vec![(-1000.0, 0.0), (2000.0, 1.0)],
+        1.0,
+    )
+    .unwrap();
+    let radius = (3.0f64 * 30.0 * 30.0).sqrt() / 2.0;
+    let settings = |interpolation| RenderSettings {
+        // Four pixels per voxel.
+        width: 124,
+        height: 124,
+        blend: BlendMode::Mip,
+        interpolation,
+        jitter: false,
+        view: ViewSettings {
+            zoom: 2.0 * radius / 31.0,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let distinct = |img: &Image| {
+        let mut a: Vec<u32> = img.pixels.iter().map(|p| p[3].to_bits()).collect();
+        a.sort_unstable();
+        a.dedup();
+        a.len()
+    };
+    let nearest = reference::render(&v, &tf, &settings(Interpolation::Nearest)).unwrap();
+    let linear = reference::render(&v, &tf, &settings(Interpolation::Linear)).unwrap();
+    assert_eq!(distinct(&nearest), 2, "nearest shows only air and the voxel");
+    assert!(distinct(&linear) > 10, "trilinear ramps");
+    // The bright square: about one voxel (4×4 pixels) where the voxel projects.
+    let bright: Vec<(usize, usize)> = (0..124 * 124)
+        .filter(|&n| nearest.pixels[n][3] > 0.5)
+        .map(|n| (n % 124, n / 124))
+        .collect();
+    assert!((9..=25).contains(&bright.len()), "{} bright pixels", bright.len());
+    for &(x, y) in &bright {
+        assert!(x / 4 == bi && y / 4 == 30 - bk, "bright pixel {x},{y} is not on voxel {bi},{bk}");
+    }
+    for layout in [LayoutChoice::Linear, LayoutChoice::Bricked(BrickShape::new([8, 8, 8]).unwrap())] {
+        assert_eq!(
+            Renderer::new(&v, layout).render(&tf, &settings(Interpolation::Nearest)).unwrap(),
+            nearest
+        );
+    }
 }
 
 /// Anisotropic spacing scales the image: a cube of voxels with spacing
