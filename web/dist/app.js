@@ -1220,7 +1220,14 @@ var RenderingControls = class {
     this.camera = camera;
     this.info = info;
     this.on = on;
-    this.render = { blend: "composite", shading: true, sample_distance: null, background, lighting: { ...info.default_lighting } };
+    this.render = {
+      blend: "composite",
+      shading: true,
+      interpolation: "linear",
+      sample_distance: null,
+      background,
+      lighting: { ...info.default_lighting }
+    };
     this.lighting = new LightingControls(this.render.lighting, info.max_lighting, (l, interactive) => {
       this.render.lighting = { ...l };
       this.on.lighting(interactive);
@@ -1244,6 +1251,16 @@ var RenderingControls = class {
       ["fine", "fine (4 / voxel)"]
     ];
     this.qualitySelect = select("quality", qualities, this.quality, (q) => this.setQuality(q));
+    const interpolations = [
+      ["linear", "trilinear"],
+      ["nearest", "nearest (true voxels)"]
+    ];
+    this.interpolationSelect = select(
+      "interpolation",
+      interpolations,
+      this.render.interpolation,
+      (i) => this.setInterpolation(i)
+    );
   }
   camera;
   info;
@@ -1253,8 +1270,14 @@ var RenderingControls = class {
   shadingBox;
   projectionSelect;
   qualitySelect;
+  interpolationSelect;
   lighting;
   quality = "normal";
+  setInterpolation(i) {
+    this.render.interpolation = i;
+    this.interpolationSelect.value = i;
+    this.on.render();
+  }
   setBlend(b) {
     const from = this.render.blend;
     this.render.blend = b;
@@ -1458,6 +1481,7 @@ function fillPanel(panel, c, info, status, toggleHelp, act) {
       row("Shading", r.shadingBox),
       ...r.lighting.rows,
       row("Quality", r.qualitySelect),
+      row("Voxels", r.interpolationSelect),
       el("div", { class: "buttons" }, c.still.saveButton, c.still.scale)
     ),
     section("Crop & clip", c.clipping.element),

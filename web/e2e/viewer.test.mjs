@@ -265,6 +265,18 @@ test("brickcast view in headless Chromium", { timeout: 600_000 }, async (t) => {
       return fullFrameAfter(page, t0);
     };
 
+    await t.test("nearest interpolation sends render.interpolation and changes the image; trilinear brings it back", async () => {
+      const before = await snapshot(page);
+      await framed(() => page.selectOption("#interpolation", "nearest"));
+      assert.equal((await state()).render.interpolation, "nearest");
+      const nearest = await snapshot(page);
+      assert.ok(difference(before, nearest) > 0.1, "nearest changed the image");
+      await page.screenshot({ path: join(shots, "6a-nearest.png") });
+      await framed(() => page.selectOption("#interpolation", "linear"));
+      assert.equal((await state()).render.interpolation, "linear");
+      assert.ok(difference(before, await snapshot(page)) < 0.1, "trilinear is the first image again");
+    });
+
     await t.test("the preset list groups brickcast's and 3D Slicer's; a Slicer preset sets shading and lighting", async () => {
       const presets = await page.evaluate(() => fetch("/api/presets").then((r) => r.json()));
       const slicer = presets.filter((p) => p.origin === "slicer");

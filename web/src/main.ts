@@ -79,6 +79,7 @@ function fillPanel(panel: HTMLElement, c: Controls, info: Info, status: StatusVi
       row("Shading", r.shadingBox),
       ...r.lighting.rows,
       row("Quality", r.qualitySelect),
+      row("Voxels", r.interpolationSelect),
       el("div", { class: "buttons" }, c.still.saveButton, c.still.scale),
     ),
     section("Crop & clip", c.clipping.element),

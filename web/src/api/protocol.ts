@@ -85,9 +85,13 @@ export interface ViewJson {
   view_angle: number;
 }
 
+/** core's `Interpolation`: trilinear, or the nearest voxel (true voxels). */
+export type Interpolation = "linear" | "nearest";
+
 export interface RenderJson {
   blend: Blend;
   shading: boolean;
+  interpolation: Interpolation;
   sample_distance: number | null;
   background: Vec3;
   /** Overrides the transfer function's lighting. */

@@ -1,10 +1,11 @@
 // The "Rendering" section and the projection choice: blend mode, shading,
-// lighting, quality (the sample distance) and orthographic/perspective.
+// lighting, quality (the sample distance), interpolation (trilinear or true
+// voxels) and orthographic/perspective.
 // Holds the `render` section of the tab's state. A transfer function's
 // material (a preset's or a loaded file's shading and lighting) sets the
 // shading box and the lighting sliders; the user may change them after.
 
-import { Blend, Info, Projection, RenderJson, TransferJson, Vec3 } from "../api/protocol";
+import { Blend, Info, Interpolation, Projection, RenderJson, TransferJson, Vec3 } from "../api/protocol";
 import { Trackball } from "../camera/trackball";
 import { checkbox, select } from "./dom";
 import { LightingControls } from "./lighting";
@@ -32,6 +33,7 @@ export class RenderingControls {
   readonly shadingBox: HTMLInputElement;
   readonly projectionSelect: HTMLSelectElement;
   readonly qualitySelect: HTMLSelectElement;
+  readonly interpolationSelect: HTMLSelectElement;
   readonly lighting: LightingControls;
   private quality: Quality = "normal";
 
@@ -42,7 +44,14 @@ export class RenderingControls {
     background: Vec3,
     private on: RenderingEvents,
   ) {
-    this.render = { blend: "composite", shading: true, sample_distance: null, background, lighting: { ...info.default_lighting } };
+    this.render = {
+      blend: "composite",
+      shading: true,
+      interpolation: "linear",
+      sample_distance: null,
+      background,
+      lighting: { ...info.default_lighting },
+    };
     this.lighting = new LightingControls(this.render.lighting, info.max_lighting, (l, interactive) => {
       this.render.lighting = { ...l };
       this.on.lighting(interactive);
@@ -66,6 +75,19 @@ export class RenderingControls {
       ["fine", "fine (4 / voxel)"],
     ];
     this.qualitySelect = select<Quality>("quality", qualities, this.quality, (q) => this.setQuality(q));
+    const interpolations: [Interpolation, string][] = [
+      ["linear", "trilinear"],
+      ["nearest", "nearest (true voxels)"],
+    ];
+    this.interpolationSelect = select<Interpolation>("interpolation", interpolations, this.render.interpolation, (i) =>
+      this.setInterpolation(i),
+    );
+  }
+
+  setInterpolation(i: Interpolation): void {
+    this.render.interpolation = i;
+    this.interpolationSelect.value = i;
+    this.on.render();
   }
 
   setBlend(b: Blend): void {
