@@ -18,7 +18,9 @@
 //! than the linear midpoint 0.5, sharpness 0) are resampled into
 //! [`SHAPED_SEGMENT_POINTS`] linear pieces per segment with VTK's
 //! `vtkPiecewiseFunction` curve; interpolation `nearest` is recorded in
-//! [`SlicerPreset::interpolation`] (brickcast renders trilinear). Values a
+//! [`SlicerPreset::interpolation`] but not applied: the transfer function
+//! carries no interpolation, so a frame samples as its settings say
+//! (trilinear unless `--interpolation nearest`). Values a
 //! file gives are validated like any transfer function's, and counts are
 //! checked against the numbers actually present before anything is kept.
 
