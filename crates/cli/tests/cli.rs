@@ -244,7 +244,10 @@ fn interpolation_nearest_renders_true_voxels_and_the_reference_agrees() {
         std::fs::read(out).unwrap()
     };
     let nearest = png("nearest.png", &["--interpolation", "nearest"]);
-    assert_eq!(nearest, png("nearest-ref.png", &["--interpolation", "nearest", "--renderer", "reference"]));
+    assert_eq!(
+        nearest,
+        png("nearest-ref.png", &["--interpolation", "nearest", "--renderer", "reference"])
+    );
     assert_ne!(nearest, png("linear.png", &["--interpolation", "linear"]));
     assert_eq!(png("trilinear.png", &["--interpolation", "trilinear"]), png("default.png", &[]));
 }

@@ -218,22 +218,27 @@ fn gradient_opacity_follows_the_gradient_magnitude_in_hu_per_mm() {
 }
 
 /// MIP of a volume with one bright voxel puts its value at that voxel's projection.
-#[test]
-fn mip_of_one_bright_voxel() {
-    let dims = [31, 31, 31];
+/// A 31³ volume of air (−1000) with one 2000 voxel at (20, 15, 9), a grey
+/// ramp over that range, and the radius of its bounding sphere. Anterior
+/// view: image x ↔ +i (patient left on the right), image y ↔ −k; zoom
+/// 2·radius/31 shows one voxel per pixel on a 31-pixel image.
+fn one_bright_voxel() -> (Volume, TransferFunction, [usize; 3], f64) {
     let mut data = vec![-1000i16; 31 * 31 * 31];
     let (bi, bj, bk) = (20usize, 15usize, 9usize);
     data[bi + 31 * (bj + 31 * bk)] = 2000;
-    let v = Volume::from_i16(dims, &data, geometry([1.0; 3])).unwrap();
+    let v = Volume::from_i16([31; 3], &data, geometry([1.0; 3])).unwrap();
     let tf = TransferFunction::new(
         vec![(-1000.0, [0.0; 3]), (2000.0, [1.0; 3])],
         vec![(-1000.0, 0.0), (2000.0, 1.0)],
         1.0,
     )
     .unwrap();
-    // Anterior view: image x ↔ +i (patient left on the right), image y ↔ −k.
-    // Zoom so that one pixel is one voxel: visible height = 2·radius/zoom.
-    let radius = (3.0f64 * 30.0 * 30.0).sqrt() / 2.0;
+    (v, tf, [bi, bj, bk], (3.0f64 * 30.0 * 30.0).sqrt() / 2.0)
+}
+
+#[test]
+fn mip_of_one_bright_voxel() {
+    let (v, tf, [bi, _, bk], radius) = one_bright_voxel();
     let s = RenderSettings {
         width: 31,
         height: 31,
@@ -263,18 +268,7 @@ fn mip_of_one_bright_voxel() {
 /// where trilinear blurs it into a ramp; every renderer agrees.
 #[test]
 fn nearest_mip_of_one_bright_voxel_is_a_sharp_square() {
-    let dims = [31, 31, 31];
-    let mut data = vec![-1000i16; 31 * 31 * 31];
-    let (bi, bj, bk) = (20usize, 15usize, 9usize);
-    data[bi + 31 * (bj + 31 * bk)] = 2000;
-    let v = Volume::from_i16(dims, &data, geometry([1.0; 3])).unwrap();
-    let tf = TransferFunction::new(
-        vec![(-1000.0, [0.0; 3]), (2000.0, [1.0; 3])],
-        vec![(-1000.0, 0.0), (2000.0, 1.0)],
-        1.0,
-    )
-    .unwrap();
-    let radius = (3.0f64 * 30.0 * 30.0).sqrt() / 2.0;
+    let (v, tf, [bi, _, bk], radius) = one_bright_voxel();
     let settings = |interpolation| RenderSettings {
         // Four pixels per voxel.
         width: 124,

@@ -310,19 +310,7 @@ fn bad_nifti2_files_are_clear_errors() {
         ("bomb.nii.gz", gzip(&bomb), "compressed bytes can hold"),
         ("not-gzip.nii.gz", [&[0x1f, 0x8b][..], &good[2..]].concat(), "gzip"),
     ];
-    for (name, bytes, want) in cases {
-        let p = dir.join(name);
-        fs::write(&p, bytes).unwrap();
-        let r = std::panic::catch_unwind(|| load(&p));
-        let e = match r {
-            Ok(Ok(_)) => panic!("{name}: loaded a bad file"),
-            Ok(Err(e)) => e,
-            Err(_) => panic!("{name}: panicked"),
-        };
-        let msg = e.to_string();
-        assert!(msg.contains(want), "{name}: {msg}");
-        assert!(msg.contains(name), "{name}: the error does not name the file: {msg}");
-    }
+    crate::support::assert_clear_errors(&dir, cases);
     // A header that promises 32 MiB, in a gzip that really inflates to 64 MiB:
     // only the promised bytes are read.
     let mut tail = n2_header(&[512, 512, 64], 4, 16, [1.0, 1.0, 1.0]);

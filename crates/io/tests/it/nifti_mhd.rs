@@ -310,19 +310,7 @@ fn bad_nifti_files_are_clear_errors() {
         ("bomb.nii.gz", gzip(&huge), "compressed bytes can hold"),
         ("not-gzip.nii.gz", [&[0x1f, 0x8b][..], &good[2..]].concat(), "gzip"),
     ];
-    for (name, bytes, want) in cases {
-        let p = dir.join(name);
-        fs::write(&p, bytes).unwrap();
-        let r = std::panic::catch_unwind(|| load(&p));
-        let e = match r {
-            Ok(Ok(_)) => panic!("{name}: loaded a bad file"),
-            Ok(Err(e)) => e,
-            Err(_) => panic!("{name}: panicked"),
-        };
-        let msg = e.to_string();
-        assert!(msg.contains(want), "{name}: {msg}");
-        assert!(msg.contains(name), "{name}: the error does not name the file: {msg}");
-    }
+    crate::support::assert_clear_errors(&dir, cases);
     // A sane header followed by 64 MiB of junk: only the promised bytes are read.
     let mut tail = good.clone();
     tail.extend(vec![0u8; 64 << 20]);

@@ -1,4 +1,25 @@
-//! Shared by the integration tests: deterministic byte-level mutation of files.
+//! Shared by the integration tests: deterministic byte-level mutation of
+//! files, and the check that a list of bad files are clear errors.
+
+use std::path::Path;
+
+/// Writes each `(name, bytes, want)` into `dir` and loads it with the
+/// default options: each must be an error (not a volume, not a panic) whose
+/// message says `want` and names the file.
+pub fn assert_clear_errors(dir: &Path, cases: Vec<(&str, Vec<u8>, &str)>) {
+    for (name, bytes, want) in cases {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let e = match std::panic::catch_unwind(|| brickcast_io::load(&p, &brickcast_io::LoadOptions::default())) {
+            Ok(Ok(_)) => panic!("{name}: loaded a bad file"),
+            Ok(Err(e)) => e,
+            Err(_) => panic!("{name}: panicked"),
+        };
+        let msg = e.to_string();
+        assert!(msg.contains(want), "{name}: {msg}");
+        assert!(msg.contains(name), "{name}: the error does not name the file: {msg}");
+    }
+}
 
 /// xorshift64*: a tiny deterministic generator, so failures reproduce.
 pub struct Rng(pub u64);
