@@ -8,10 +8,12 @@
 //! below 2¹⁶, so `a + (b - a)·1 = b` and `a + (b - a)·0 = a` are exact in
 //! `f32`: the sample is the nearest voxel's value exactly. Gradients go
 //! through the same formula, so they are the nearest voxel's corner
-//! gradient to within one rounding per axis, identically in every kernel
-//! (the lanes snap the same way). The sample is still one of the cell's
-//! eight values, inside the cell's min-max range, so every §5 skipping
-//! structure stays exact.
+//! gradient to within one rounding per axis, as in the reference. The
+//! scalar march takes nearest as a const parameter; nearest frames run the
+//! scalar kernel at every kernel level (the lanes stay linear-only, so
+//! they test nothing for it). The sample is still one of the cell's eight
+//! values, inside the cell's min-max range, so every §5 skipping structure
+//! stays exact.
 
 /// Trilinear interpolation of the 8 corners `c` (corner n at
 /// `(n&1, n>>1&1, n>>2&1)`) at fractions `f` ∈ [0, 1]³.

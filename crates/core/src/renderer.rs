@@ -557,8 +557,15 @@ impl Renderer {
         make: impl Fn() -> G + Sync,
         image: &mut Image,
     ) -> Result<(), OutOfMemory> {
-        // The lane token, obtained once per frame (`None` for the scalar kernel).
-        let packet = self.isa.level().and_then(|level| Some((level, Packet::new(layout, frame, skip)?)));
+        // The lane token, obtained once per frame (`None` for the scalar
+        // kernel). Nearest-neighbour frames run the scalar kernel at every
+        // level: a lane instance per interpolation would double the packet
+        // kernel's instances, and a per-sample test cost the linear lanes
+        // 0.3–1.2 % of their instructions (BENCHMARKS.md).
+        let packet = match frame.nearest {
+            true => None,
+            false => self.isa.level().and_then(|level| Some((level, Packet::new(layout, frame, skip)?))),
+        };
         let marcher = BlockWise {
             layout,
             frame,

@@ -111,10 +111,10 @@ impl Skip<'_> {
         grid: BrickGrid::new([2; 3], BrickShape::DEFAULT),
     };
 
-    /// The level and voxel box `[lo, hi]` of the coarsest invisible node
-    /// holding cell (i, j, k), or `None` when the finest tested node is visible.
+    /// The voxel box `[lo, hi]` of the coarsest invisible node holding cell
+    /// (i, j, k), or `None` when the finest tested node is visible.
     #[inline(always)]
-    fn invisible_node(&self, i: usize, j: usize, k: usize) -> Option<(u32, [f32; 3], [f32; 3])> {
+    fn invisible_node(&self, i: usize, j: usize, k: usize) -> Option<([f32; 3], [f32; 3])> {
         let (nodes, coarse, fine) = self.nodes?;
         let g = &self.grid;
         let block = g.block_of(i, j, k);
@@ -139,7 +139,14 @@ impl Skip<'_> {
         let edge = g.node_edge(level);
         let lo: [f32; 3] = std::array::from_fn(|a| node[a] as f32);
         let hi: [f32; 3] = std::array::from_fn(|a| lo[a] + edge[a] as f32);
-        Some((level, lo, hi))
+        Some((lo, hi))
+    }
+
+    /// The octree level of an invisible node `[lo, hi]` (0 = the block),
+    /// from its edge: for traces only (returning the level from
+    /// [`Self::invisible_node`] cost the scalar march 3 % more instructions).
+    fn node_level(&self, lo: [f32; 3], hi: [f32; 3]) -> u32 {
+        self.grid.log2()[0] - ((hi[0] - lo[0]) as usize).trailing_zeros()
     }
 }
 
@@ -218,14 +225,18 @@ pub fn march<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
     bound: &B,
     cx: MarchCtx<'_, '_, G, T>,
 ) -> Exit {
-    match frame.blend {
-        BlendMode::Composite => march_composite(layout, frame, s, bound, cx),
-        mode => march_projection(layout, s, bound, (mode, frame.nearest), cx.processed, cx.trace),
+    // Nearest-neighbour sampling is a const parameter: the linear march
+    // tests nothing per sample for it.
+    match (frame.blend, frame.nearest) {
+        (BlendMode::Composite, false) => march_composite::<L, B, G, T, false>(layout, frame, s, bound, cx),
+        (BlendMode::Composite, true) => march_composite::<L, B, G, T, true>(layout, frame, s, bound, cx),
+        (mode, false) => march_projection::<L, B, T, false>(layout, s, bound, mode, cx.processed, cx.trace),
+        (mode, true) => march_projection::<L, B, T, true>(layout, s, bound, mode, cx.processed, cx.trace),
     }
 }
 
 #[inline(always)]
-fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
+fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace, const NEAREST: bool>(
     layout: &L,
     frame: &Frame,
     s: &mut RayState,
@@ -243,7 +254,7 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
     let mut acc = s.acc;
     let mut m = s.m;
     // Per-frame choices, read once (the loop's stores could alias them for the optimizer).
-    let (needs_gradients, nearest) = (frame.needs_gradients(), frame.nearest);
+    let needs_gradients = frame.needs_gradients();
     let exit = loop {
         if m >= ray.count {
             break Exit::Done;
@@ -252,10 +263,11 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
         let (i, fx) = locate(p[0], dims[0]);
         let (j, fy) = locate(p[1], dims[1]);
         let (k, fz) = locate(p[2], dims[2]);
-        if let Some((level, lo, hi)) = skip.invisible_node(i, j, k) {
+        if let Some((lo, hi)) = skip.invisible_node(i, j, k) {
             let from = m;
             m = skip_past(&ray, m, lo, hi);
             if T::ON {
+                let level = skip.node_level(lo, hi);
                 trace.event(TraceEvent::NodeSkip {
                     from,
                     to: m,
@@ -277,36 +289,43 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
             m += 1;
             continue;
         }
-        let f = fractions([fx, fy, fz], nearest);
+        let f = fractions([fx, fy, fz], NEAREST);
         *processed += 1;
         let value = trilinear(widen(corners), f);
         let mut rgba = frame.table.classify(value);
+        // The trace's record of this sample (compiled out without a trace).
+        let mut traced = |acc: &[f32; 4], rgba: [f32; 4]| {
+            if T::ON {
+                let e = TraceEvent::Sample {
+                    m,
+                    position: p,
+                    cell: [i, j, k],
+                    stored: value,
+                    rgba,
+                    accumulated_alpha: acc[3],
+                };
+                trace.event(e);
+            }
+        };
         if rgba[3] > 0.0 {
             if needs_gradients {
                 let g = trilinear3(&grads.corners(layout, i, j, k, frame.gradient), f);
                 rgba = frame.light(rgba, g, ray.to_eye);
             }
             composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
-        }
-        if T::ON {
-            trace.event(TraceEvent::Sample {
-                m,
-                position: p,
-                cell: [i, j, k],
-                stored: value,
-                rgba,
-                accumulated_alpha: acc[3],
-            });
-        }
-        if rgba[3] > 0.0 && composite::terminated(acc[3], frame.ert_threshold) {
-            if T::ON {
-                trace.event(TraceEvent::Terminated {
-                    m,
-                    accumulated_alpha: acc[3],
-                });
+            traced(&acc, rgba);
+            if composite::terminated(acc[3], frame.ert_threshold) {
+                if T::ON {
+                    trace.event(TraceEvent::Terminated {
+                        m,
+                        accumulated_alpha: acc[3],
+                    });
+                }
+                m = ray.count;
+                break Exit::Done;
             }
-            m = ray.count;
-            break Exit::Done;
+        } else {
+            traced(&acc, rgba);
         }
         m += 1;
     };
@@ -316,11 +335,11 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
 }
 
 #[inline(always)]
-fn march_projection<L: VoxelLayout, B: BlockBound, T: Trace>(
+fn march_projection<L: VoxelLayout, B: BlockBound, T: Trace, const NEAREST: bool>(
     layout: &L,
     s: &mut RayState,
     bound: &B,
-    (mode, nearest): (BlendMode, bool),
+    mode: BlendMode,
     processed: &mut u64,
     trace: &mut T,
 ) -> Exit {
@@ -342,7 +361,7 @@ fn march_projection<L: VoxelLayout, B: BlockBound, T: Trace>(
             }
             break Exit::Left(b);
         }
-        let value = trilinear(widen(layout.cell(i, j, k)), fractions([fx, fy, fz], nearest));
+        let value = trilinear(widen(layout.cell(i, j, k)), fractions([fx, fy, fz], NEAREST));
         *processed += 1;
         composite::project(&mut acc, value, mode);
         if T::ON {

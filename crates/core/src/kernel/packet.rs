@@ -202,10 +202,6 @@ fn locate<V: Lanes>(v: V, p: &Packet, st: &LaneState) -> Cells<V> {
         let i = x.max(v.splat(0.0)).min(v.splat(p.dims_m2[a])).trunc();
         ijk[a] = i;
         f[a] = (x - i.to_f32()).clamp01();
-        if p.frame.nearest {
-            // interpolate::snap: 0.5 and above to the upper corner.
-            f[a] = f[a].cmp_ge(v.splat(0.5)).select(v.splat(1.0), v.splat(0.0));
-        }
     }
     let mut bc = ijk;
     for a in 0..3 {
