@@ -187,7 +187,9 @@ def test_slicer_presets_by_name_with_their_shading_and_lighting():
     names = list(brickcast.presets())
     assert len(names) == 33 and "CT-Coronary-Arteries-3" in names
     tf = brickcast.TransferFunction.preset("ct-soft-tissue")  # Slicer's, any case
-    assert tf.shading is False and tf.lighting == {"ambient": 0.2, "diffuse": 1.0, "specular": 0.0, "specular_power": 1.0}
+    # Lighting is f32 in the core: 0.2 comes back as 0.20000000298….
+    assert tf.shading is False
+    assert tf.lighting == pytest.approx({"ambient": 0.2, "diffuse": 1.0, "specular": 0.0, "specular_power": 1.0})
     v = ct_volume()
     r = brickcast.Renderer(threads=1)
     flat = r.render(v, "CT-Bone", size=(48, 40), shading=False)
@@ -475,7 +477,7 @@ def test_too_small_axis_is_a_value_error():
     [
         (dict(size=(0, 10)), ValueError, "size"),
         (dict(size=(10, 20000)), ValueError, "size"),
-        (dict(tf="ct-bones"), ValueError, "unknown preset 'ct-bones'"),
+        (dict(tf="ct-bonez"), ValueError, "unknown preset 'ct-bonez'"),
         (dict(tf=42), TypeError, "tf"),
         (dict(mode="xray"), ValueError, "blend mode"),
         (dict(background=(2, 0, 0)), ValueError, "background"),
@@ -499,7 +501,7 @@ def test_bad_render_arguments(renderer, kw, exc, match):
 
 def test_bad_constructor_arguments():
     with pytest.raises(ValueError, match="unknown preset"):
-        brickcast.TransferFunction.preset("ct-bones")
+        brickcast.TransferFunction.preset("ct-bonez")
     with pytest.raises(ValueError, match="value range"):
         brickcast.TransferFunction.preset("mr-ramp")
     with pytest.raises(ValueError, match="alpha"):
