@@ -142,9 +142,35 @@ impl Skip<'_> {
         Some((lo, hi))
     }
 
+    /// §5.3: whether cell `c` (its `corners`) is invisible: in the cell
+    /// cache, or found so by the opacity SAT and cached now. `false`
+    /// without the cache.
+    #[inline(always)]
+    fn invisible_cell<L: VoxelLayout, T: Trace>(&self, layout: &L, c: [usize; 3], corners: &[u16; 8], m: u32, trace: &mut T) -> bool {
+        let (Some(cells), Some(sat)) = (self.cells, self.sat) else {
+            return false;
+        };
+        let address = layout.address(c[0], c[1], c[2]);
+        if cells.is_invisible(address) {
+            if T::ON {
+                trace.event(TraceEvent::CachedInvisible { m, cell: c });
+            }
+            return true;
+        }
+        let (lo, hi) = corners.iter().fold((u16::MAX, 0u16), |(a, b), &v| (a.min(v), b.max(v)));
+        if sat.any_visible(lo, hi) {
+            return false;
+        }
+        cells.mark_invisible(address);
+        if T::ON {
+            trace.event(TraceEvent::SatInvisible { m, cell: c });
+        }
+        true
+    }
+
     /// The octree level of an invisible node `[lo, hi]` (0 = the block),
-    /// from its edge: for traces only (returning the level from
-    /// [`Self::invisible_node`] cost the scalar march 3 % more instructions).
+    /// from its edge: for traces only, so [`Self::invisible_node`] keeps
+    /// the frame's return value.
     fn node_level(&self, lo: [f32; 3], hi: [f32; 3]) -> u32 {
         self.grid.log2()[0] - ((hi[0] - lo[0]) as usize).trailing_zeros()
     }
@@ -176,34 +202,6 @@ fn skip_past(ray: &Ray, m: u32, lo: [f32; 3], hi: [f32; 3]) -> u32 {
     }
     let next = (t_out.floor() + 1.0).min(ray.count as f64);
     (next as u32).max(m + 1)
-}
-
-impl Skip<'_> {
-    /// §5.3: whether cell `c` (its `corners`) is invisible: in the cell
-    /// cache, or found so by the opacity SAT and cached now. `false`
-    /// without the cache.
-    #[inline(always)]
-    fn invisible_cell<L: VoxelLayout, T: Trace>(&self, layout: &L, c: [usize; 3], corners: &[u16; 8], m: u32, trace: &mut T) -> bool {
-        let (Some(cells), Some(sat)) = (self.cells, self.sat) else {
-            return false;
-        };
-        let address = layout.address(c[0], c[1], c[2]);
-        if cells.is_invisible(address) {
-            if T::ON {
-                trace.event(TraceEvent::CachedInvisible { m, cell: c });
-            }
-            return true;
-        }
-        let (lo, hi) = corners.iter().fold((u16::MAX, 0u16), |(a, b), &v| (a.min(v), b.max(v)));
-        if sat.any_visible(lo, hi) {
-            return false;
-        }
-        cells.mark_invisible(address);
-        if T::ON {
-            trace.event(TraceEvent::SatInvisible { m, cell: c });
-        }
-        true
-    }
 }
 
 /// What a march works with besides the ray: the frame's skipping

@@ -6,14 +6,15 @@
 //! in the march is removed at compile time, so the frame's code is the code
 //! without tracing (no event is built, no branch remains).
 //! [`crate::Renderer::trace_pixel`] passes a [`RayTrace`] and walks one ray
-//! through the real renderer's blocks, layout, skipping structures and
-//! gradient source, so a trace shows what the frame did — which samples a
-//! node, the cell cache or the opacity SAT skipped, where the ray changed
-//! block, where it terminated — not what the reference would do.
+//! through the real renderer's blocks, layout and skipping structures, so a
+//! trace shows what the frame did — which samples a node, the cell cache or
+//! the opacity SAT skipped, where the ray changed block, where it
+//! terminated — not what the reference would do.
 //!
-//! The trace runs the scalar kernel. The packet kernels are tested bit for
-//! bit against it (`tests/it/render.rs`, every level), so the samples it
-//! lists are the ones every level resamples.
+//! The trace runs the scalar kernel, with gradients computed uncached (the
+//! caches give the same gradients bit for bit). The packet kernels give the
+//! same pixel bit for bit (`tests/it/render.rs`, every level) but leave the
+//! cell cache out, so they may resample cells the trace lists as skipped.
 
 use serde::Serialize;
 
@@ -84,12 +85,5 @@ impl Trace for RayTrace {
     const ON: bool = true;
     fn event(&mut self, e: TraceEvent) {
         self.events.push(e);
-    }
-}
-
-impl RayTrace {
-    /// The resampled samples (the ones [`crate::FrameStats`](crate::renderer::FrameStats) counts).
-    pub fn samples(&self) -> usize {
-        self.events.iter().filter(|e| matches!(e, TraceEvent::Sample { .. })).count()
     }
 }
