@@ -19,9 +19,6 @@ use std::path::Path;
 
 use dicom_dictionary_std::tags;
 use dicom_encoding::TransferSyntaxIndex;
-use dicom_parser::dataset::lazy_read::LazyDataSetReader;
-use dicom_parser::dataset::LazyDataToken;
-use dicom_parser::StatefulDecode;
 use dicom_transfer_syntax_registry::TransferSyntaxRegistry;
 
 const DEFLATED: [&str; 2] = ["1.2.840.10008.1.2.1.99", "1.2.840.10008.1.2.8.1"];
@@ -212,65 +209,96 @@ const MAX_INFLATED: u64 = 1 << 30;
 
 /// Walks every token from the source's current position; `file_len` is the
 /// length of the whole source.
-fn walk_tokens<R: Read + Seek>(source: R, ts: &dicom_encoding::TransferSyntax, file_len: u64, end: &mut End) -> Result<(), Overrun> {
-    let mut reader = LazyDataSetReader::new_with_ts(source, ts).map_err(|e| e.to_string())?;
-    let too_long = |what: &str, len: u32, at: Option<u64>, pixels: bool| -> Result<(), Overrun> {
-        let left = at.map_or(file_len, |at| file_len.saturating_sub(at));
+///
+/// The walk runs dicom-parser's `DataSetReader` with dicom-object's default
+/// options, the very reader `OpenFileOptions::open_file` builds its object
+/// from, so it sees every length exactly as that read will: a lazy reader
+/// that skips values parses some malformed files differently (fuzzing: a
+/// 1.2 GB reserve that the lazy walk never saw). Each length is checked
+/// after its header is decoded and before the reader reserves the value, so
+/// the walk itself never allocates more than the bytes the file has left;
+/// values are dropped as soon as they are read.
+fn walk_tokens<R: Read>(source: R, ts: &dicom_encoding::TransferSyntax, file_len: u64, end: &mut End) -> Result<(), Overrun> {
+    use dicom_parser::dataset::read::DataSetReaderOptions;
+    use dicom_parser::dataset::{DataSetReader, DataToken};
+    let start = end.last;
+    let read = std::rc::Rc::new(std::cell::Cell::new(0u64));
+    let counted = Counted {
+        inner: source,
+        read: read.clone(),
+    };
+    let reader = DataSetReader::new_with_ts_options(counted, ts, DataSetReaderOptions::default()).map_err(|e| e.to_string())?;
+    let pos = || start + read.get();
+    let too_long = |what: &str, len: u32, pixels: bool| -> Result<(), Overrun> {
+        let at = pos();
+        let left = file_len.saturating_sub(at);
         if len != u32::MAX && len as u64 > left {
-            let message = match at {
-                Some(at) => format!("{what} at byte {at} claims {len} bytes, but the file has only {left} bytes left"),
-                None => format!("{what} claims {len} bytes, more than the whole file ({file_len} bytes)"),
-            };
             Err(Overrun {
                 in_pixel_data: pixels,
-                message,
+                message: format!("{what} at byte {at} claims {len} bytes, but the file has only {left} bytes left"),
             })
         } else {
             Ok(())
         }
     };
-    let malformed = |e: &dyn std::fmt::Display| format!("malformed data set: {e}");
+    let malformed = |e: &dyn std::fmt::Display, pixels: bool| Overrun {
+        in_pixel_data: pixels,
+        message: format!("malformed data set: {e}"),
+    };
+    // What the next token's value will be read for: pixel data or not.
+    let mut in_pixel_data = false;
     let mut in_pixel_sequence = false;
-    while let Some(token) = reader.advance() {
-        let token = token.map_err(|e| malformed(&e))?;
-        if let LazyDataToken::ElementHeader(dicom_core::DataElementHeader { tag, .. })
-        | LazyDataToken::LazyValue {
-            header: dicom_core::DataElementHeader { tag, .. },
-            ..
-        } = &token
-        {
-            if starts_padding(*tag) {
-                end.padding_seen = true;
-                break;
-            }
-        }
+    for token in reader {
+        let token = token.map_err(|e| malformed(&e, in_pixel_data))?;
         match token {
-            LazyDataToken::ElementHeader(h) => too_long(&format!("element {}", h.tag), h.len.0, None, h.tag == tags::PIXEL_DATA)?,
-            LazyDataToken::SequenceStart { tag, len } => too_long(&format!("sequence {tag}"), len.0, None, false)?,
-            LazyDataToken::PixelSequenceStart => in_pixel_sequence = true,
-            LazyDataToken::ItemStart { len } => too_long("item", len.0, None, in_pixel_sequence)?,
-            LazyDataToken::LazyValue { header, decoder } => {
-                let pixels = header.tag == tags::PIXEL_DATA;
-                misaligned(&header)?;
-                too_long(&format!("value of {}", header.tag), header.len.0, Some(decoder.position()), pixels)?;
-                decoder.skip_bytes(header.len.0).map_err(|e| Overrun {
-                    in_pixel_data: pixels,
-                    message: malformed(&e),
-                })?;
-                end.last = decoder.position();
+            DataToken::ElementHeader(h) => {
+                if starts_padding(h.tag) {
+                    end.padding_seen = true;
+                    break;
+                }
+                in_pixel_data = h.tag == tags::PIXEL_DATA;
+                misaligned(&h)?;
+                too_long(&format!("value of {}", h.tag), h.len.0, in_pixel_data)?;
             }
-            LazyDataToken::LazyItemValue { len, decoder } => {
-                too_long("pixel data fragment", len, Some(decoder.position()), true)?;
-                decoder.skip_bytes(len).map_err(|e| Overrun {
-                    in_pixel_data: true,
-                    message: malformed(&e),
-                })?;
-                end.last = decoder.position();
+            DataToken::SequenceStart { tag, len } => {
+                if starts_padding(tag) {
+                    end.padding_seen = true;
+                    break;
+                }
+                too_long(&format!("sequence {tag}"), len.0, false)?;
+            }
+            DataToken::PixelSequenceStart => {
+                in_pixel_sequence = true;
+                in_pixel_data = true;
+            }
+            DataToken::ItemStart { len } => too_long("item", len.0, in_pixel_sequence)?,
+            DataToken::PrimitiveValue(_) | DataToken::ItemValue(_) | DataToken::OffsetTable(_) => {
+                end.last = pos();
+                in_pixel_data = in_pixel_sequence;
+            }
+            DataToken::SequenceEnd if in_pixel_sequence => {
+                in_pixel_sequence = false;
+                in_pixel_data = false;
             }
             _ => {}
         }
     }
     Ok(())
+}
+
+/// Counts the bytes read through it: the position of a `DataSetReader`,
+/// which does not expose its own.
+struct Counted<R> {
+    inner: R,
+    read: std::rc::Rc<std::cell::Cell<u64>>,
+}
+
+impl<R: Read> Read for Counted<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.read.set(self.read.get() + n as u64);
+        Ok(n)
+    }
 }
 
 /// A binary value whose length is not a multiple of its VR's value size

@@ -27,10 +27,11 @@
 //! frame of `f64` at a time, and are quantized as [`Volume::from_f64_values`]
 //! does (two passes: a range scan, then the stored values).
 //!
-//! Limitation (upstream): dicom-object sizes each element's buffer by the
-//! length in its header before reading it, so a crafted file whose PixelData
-//! claims up to 4 GiB briefly reserves that much. Native files are checked
-//! against their size in the header pass before the full read.
+//! dicom-object sizes each element's buffer by the length in its header
+//! before reading it. Every file therefore first goes through the length
+//! guard (`guard.rs`), which runs dicom-parser's own data set reader over it
+//! and refuses any length beyond the bytes the file has left, so no buffer is
+//! ever larger than the file.
 
 mod guard;
 mod header;
