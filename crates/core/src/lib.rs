@@ -19,6 +19,7 @@ pub mod camera_path;
 pub mod composite;
 pub mod interpolate;
 pub mod kernel;
+pub mod labels;
 pub mod math;
 pub mod memory;
 pub mod phantom;

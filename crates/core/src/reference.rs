@@ -62,27 +62,17 @@ pub fn render(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings)
 
 /// Renders one pixel, optionally recording every sample.
 pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut debug: Option<&mut Vec<DebugSample>>) -> [f32; 4] {
-    let dims = volume.dims();
     let ray = frame.rays.ray(px, py);
     let mut acc = composite::initial(frame.blend);
     for m in 0..ray.count {
         let p = ray.position(m);
-        let (i, fx) = locate(p[0], dims[0]);
-        let (j, fy) = locate(p[1], dims[1]);
-        let (k, fz) = locate(p[2], dims[2]);
-        let f = fractions([fx, fy, fz], frame.nearest);
-        let corners: [u16; 8] = std::array::from_fn(|n| volume.get(i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1)));
-        let value = trilinear(widen(corners), f);
+        let (cell, f, value) = resample(volume, frame, p);
         let mut rgba = [0.0f32; 4];
         if frame.blend == BlendMode::Composite {
             rgba = frame.table.classify(value);
             if rgba[3] > 0.0 {
                 if frame.needs_gradients() {
-                    let grads: [[f32; 3]; 8] = std::array::from_fn(|n| {
-                        let nbh = neighbourhood(volume, i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1));
-                        gradient(&nbh, frame.gradient)
-                    });
-                    rgba = frame.light(rgba, trilinear3(&grads, f), ray.to_eye);
+                    rgba = frame.light(rgba, cell_gradient(volume, frame, cell, f), ray.to_eye);
                 }
                 composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
             }
@@ -93,7 +83,7 @@ pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut de
             d.push(DebugSample {
                 m,
                 position: p,
-                cell: [i, j, k],
+                cell,
                 value: volume.mapping().to_value(value as f64),
                 rgba,
                 accumulated_alpha: acc[3],
@@ -104,6 +94,31 @@ pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut de
         }
     }
     composite::finish(acc, frame.blend, &frame.table)
+}
+
+/// Steps 1–2 at voxel position `p`: the sample's cell (base voxel), its
+/// interpolation fractions and the trilinear value.
+#[inline]
+pub(crate) fn resample(volume: &Volume, frame: &Frame, p: [f32; 3]) -> ([usize; 3], [f32; 3], f32) {
+    let dims = volume.dims();
+    let (i, fx) = locate(p[0], dims[0]);
+    let (j, fy) = locate(p[1], dims[1]);
+    let (k, fz) = locate(p[2], dims[2]);
+    let f = fractions([fx, fy, fz], frame.nearest);
+    let corners: [u16; 8] = std::array::from_fn(|n| volume.get(i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1)));
+    ([i, j, k], f, trilinear(widen(corners), f))
+}
+
+/// Step 4: the gradient at fractions `f` of `cell`, interpolated from its
+/// eight grid points' gradients.
+#[inline]
+pub(crate) fn cell_gradient(volume: &Volume, frame: &Frame, cell: [usize; 3], f: [f32; 3]) -> [f32; 3] {
+    let [i, j, k] = cell;
+    let grads: [[f32; 3]; 8] = std::array::from_fn(|n| {
+        let nbh = neighbourhood(volume, i + (n & 1), j + (n >> 1 & 1), k + (n >> 2 & 1));
+        gradient(&nbh, frame.gradient)
+    });
+    trilinear3(&grads, f)
 }
 
 /// The 27 stored values around grid point (i, j, k), indices clamped to the volume.

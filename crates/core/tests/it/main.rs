@@ -11,5 +11,6 @@
 
 mod accel;
 mod golden;
+mod labels;
 mod render;
 mod traversal;

@@ -17,7 +17,7 @@ fn geometry(spacing: [f64; 3]) -> Geometry {
 }
 
 /// A random-ish smooth volume with structure at all scales (deterministic in `seed`).
-fn random_volume(dims: [usize; 3], seed: u64, spacing: [f64; 3]) -> Volume {
+pub fn random_volume(dims: [usize; 3], seed: u64, spacing: [f64; 3]) -> Volume {
     let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
     let mut next = move || {
         state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -46,7 +46,7 @@ fn random_volume(dims: [usize; 3], seed: u64, spacing: [f64; 3]) -> Volume {
     Volume::from_i16(dims, &data, geometry(spacing)).unwrap()
 }
 
-fn random_tf(seed: u64) -> TransferFunction {
+pub fn random_tf(seed: u64) -> TransferFunction {
     let mut s = seed;
     let mut next = move || {
         s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);

@@ -1,0 +1,168 @@
+//! Label maps (segmentations): organs and structures drawn in colour, alone
+//! or inside the CT. Beyond the paper (it renders one scalar volume).
+//!
+//! A [`LabelMap`] is one or more layers of 16-bit label values on its own
+//! grid in patient space: Slicer's `.seg.nrrd` stores overlapping segments
+//! as several layers, a TotalSegmentator NIfTI mask is one layer. It is
+//! never resampled into a copy: the march maps each sample from the CT's
+//! voxel space to the label grid's through one affine
+//! ([`render`]), so any spacing, extent or direction works.
+//!
+//! A [`LabelTable`] gives each label a name, colour, opacity and
+//! visibility: from the file when it has them (`.seg.nrrd`), else from a
+//! stable palette ([`palette`]); [`LabelTable::apply_json`] reads the
+//! `--label-colors` overrides. Label 0 is background and never drawn.
+//!
+//! Labels are never interpolated as numbers (the mean of "liver" and
+//! "kidney" is not a label): each label's *indicator* (1 where the voxel
+//! holds it, else 0) is interpolated trilinearly, and a sample is inside
+//! label `L` when `L`'s interpolated indicator is at least ½ and no other
+//! label's is higher. The boundary is thus the ½-isosurface of the
+//! trilinear indicator, a smooth surface through the midpoints between
+//! voxels of different labels, not a voxel staircase, and its normal (for
+//! shading) is the indicator's gradient. A one-voxel label keeps its voxel
+//! centre (indicator 1 there), so it is never lost, and no label grows past
+//! the midpoint to a neighbour, so none blurs into another.
+//!
+//! How labels meet the CT is [`LabelMode`].
+
+mod render;
+mod table;
+
+pub use render::render;
+pub use table::{palette, Label, LabelTable};
+
+use crate::volume::{check_dims, Geometry, VolumeError};
+
+/// Most layers a label map may have (Slicer writes a handful).
+pub const MAX_LAYERS: usize = 64;
+
+/// Errors in label maps and label tables.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum LabelError {
+    #[error(transparent)]
+    Volume(#[from] VolumeError),
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
+    #[error("a label map needs 1 to {MAX_LAYERS} layers, not {0}")]
+    BadLayerCount(usize),
+    #[error("layer {layer} has {got} voxels, but the grid has {want}")]
+    BadLayerLength { layer: usize, got: usize, want: usize },
+    #[error("the label map does not overlap the volume: its box is {label:?} mm, the volume's {volume:?} mm (world LPS)")]
+    NoOverlap { label: [[f64; 2]; 3], volume: [[f64; 2]; 3] },
+    #[error("label colors: {0}")]
+    BadTable(String),
+    #[error("labels render with the composite blend only, not {0}")]
+    BadBlend(String),
+}
+
+/// How labels are drawn with the CT.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LabelMode {
+    /// Label surfaces alone, on the background (the CT only frames the view).
+    Alone,
+    /// The CT through its transfer function with the label surfaces inside
+    /// it, composited in depth order: what Slicer shows with volume
+    /// rendering and 3-D segment surfaces on together.
+    #[default]
+    Fused,
+    /// The CT's opacity, shaded with the CT's gradient, in the label's colour
+    /// wherever a visible label is (CT TF colour elsewhere): Slicer's
+    /// "Colorize volume".
+    Colorize,
+}
+
+impl std::str::FromStr for LabelMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "alone" => Ok(LabelMode::Alone),
+            "fused" => Ok(LabelMode::Fused),
+            "colorize" => Ok(LabelMode::Colorize),
+            _ => Err(format!("unknown label mode '{s}' (alone, fused, colorize)")),
+        }
+    }
+}
+
+/// Layers of label values on one grid (i fastest, as [`crate::Volume`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LabelMap {
+    dims: [usize; 3],
+    layers: Vec<Vec<u16>>,
+    geometry: Geometry,
+}
+
+impl LabelMap {
+    /// Checks the grid, the geometry and every layer's length.
+    pub fn new(dims: [usize; 3], layers: Vec<Vec<u16>>, geometry: Geometry) -> Result<Self, LabelError> {
+        let n = check_dims(dims)?;
+        geometry.validate()?;
+        if layers.is_empty() || layers.len() > MAX_LAYERS {
+            return Err(LabelError::BadLayerCount(layers.len()));
+        }
+        if let Some((layer, l)) = layers.iter().enumerate().find(|(_, l)| l.len() != n) {
+            return Err(LabelError::BadLayerLength {
+                layer,
+                got: l.len(),
+                want: n,
+            });
+        }
+        Ok(LabelMap { dims, layers, geometry })
+    }
+    pub fn dims(&self) -> [usize; 3] {
+        self.dims
+    }
+    pub fn geometry(&self) -> &Geometry {
+        &self.geometry
+    }
+    pub fn layers(&self) -> &[Vec<u16>] {
+        &self.layers
+    }
+    /// Label of voxel (i, j, k) of `layer`; 0 outside the grid.
+    #[inline(always)]
+    pub fn get(&self, layer: usize, i: i64, j: i64, k: i64) -> u16 {
+        let d = self.dims;
+        if i < 0 || j < 0 || k < 0 || i >= d[0] as i64 || j >= d[1] as i64 || k >= d[2] as i64 {
+            return 0;
+        }
+        self.layers[layer][i as usize + d[0] * (j as usize + d[1] * k as usize)]
+    }
+    /// Voxel count of every label present (label 0 excluded), summed over layers.
+    pub fn counts(&self) -> std::collections::BTreeMap<u16, u64> {
+        let mut hist = vec![0u64; 1 << 16];
+        for l in &self.layers {
+            for &v in l {
+                hist[v as usize] += 1;
+            }
+        }
+        hist.iter()
+            .enumerate()
+            .skip(1)
+            .filter(|(_, &c)| c > 0)
+            .map(|(v, &c)| (v as u16, c))
+            .collect()
+    }
+    /// Volume of one voxel in mL (spacing product / 1000).
+    pub fn voxel_ml(&self) -> f64 {
+        self.geometry.spacing.iter().product::<f64>() / 1000.0
+    }
+    /// World (LPS, mm) box of the voxel centres, per axis `[lo, hi]`.
+    pub fn world_box(&self) -> [[f64; 2]; 3] {
+        world_box(self.dims, &self.geometry)
+    }
+}
+
+/// World box of the voxel centres of a grid, per axis `[lo, hi]`.
+pub(crate) fn world_box(dims: [usize; 3], g: &Geometry) -> [[f64; 2]; 3] {
+    let w = g.world_from_voxel();
+    let mut b = [[f64::INFINITY, f64::NEG_INFINITY]; 3];
+    for c in 0..8 {
+        let p = [0, 1, 2].map(|a| if c >> a & 1 == 1 { (dims[a] - 1) as f64 } else { 0.0 });
+        let q = w.apply_point(crate::math::Point3::from_array(p)).to_array();
+        for a in 0..3 {
+            b[a] = [b[a][0].min(q[a]), b[a][1].max(q[a])];
+        }
+    }
+    b
+}

@@ -1,0 +1,251 @@
+//! The label march: the reference's rays and CT samples, with label
+//! surfaces composited where a ray crosses a label boundary.
+//!
+//! Per sample at CT voxel position `p`, each layer is looked up at
+//! `q = A·p` in its own voxel space (`A` = label `voxel_from_world` ∘ CT
+//! `world_from_voxel`, one affine for the frame: no resampled copy). The
+//! sample's label is the visible label whose trilinear indicator at `q` is
+//! ≥ ½ (see the module doc of [`crate::labels`]); indicators of a cell's
+//! labels sum to at most 1, so at most one label passes except on the
+//! boundary itself, where the higher indicator (then the lower value) wins.
+//! Hidden labels are not candidates, which changes no other label's region.
+//!
+//! When a layer's label changes between two samples the ray crossed a
+//! surface: leaving label `a` and entering label `b` composites `a`'s back
+//! face and `b`'s front face, each with the label's colour and opacity
+//! (once per crossing: a surface is not a volume, so its opacity does not
+//! depend on the sample distance), lit by Blinn–Phong with the indicator's
+//! gradient as the normal (mapped to CT voxel space by `Aᵀ`, then shaded
+//! exactly as a CT sample). In [`LabelMode::Fused`] the CT sample follows
+//! at the same step, as the reference composites it; [`LabelMode::Colorize`]
+//! draws no surfaces and recolours CT samples inside visible labels.
+//! Every pixel's arithmetic is its own, so the image does not depend on the
+//! thread count.
+//!
+//! Not accelerated yet: this path marches every sample of every ray, as the
+//! reference does (no bricks, skipping or SIMD).
+
+use rayon::prelude::*;
+
+use super::{world_box, LabelError, LabelMap, LabelMode, LabelTable};
+use crate::composite::{self, BlendMode};
+use crate::math::{Mat3, Point3};
+use crate::reference::{cell_gradient, resample};
+use crate::render::{Frame, Image, RenderSettings, VolumeInfo};
+use crate::shading::lighting::shade;
+use crate::transfer::TransferFunction;
+use crate::volume::Volume;
+
+/// Renders `volume` with `labels` drawn as `table` says, in `mode`.
+pub fn render(
+    volume: &Volume,
+    tf: &TransferFunction,
+    settings: &RenderSettings,
+    labels: &LabelMap,
+    table: &LabelTable,
+    mode: LabelMode,
+) -> Result<Image, LabelError> {
+    if settings.blend != BlendMode::Composite {
+        return Err(LabelError::BadBlend(format!("{:?}", settings.blend).to_lowercase()));
+    }
+    let info = VolumeInfo::of(volume);
+    check_overlap(&info, labels)?;
+    let frame = Frame::new(&info, tf, settings)?;
+    let march = March::new(&info, labels, table, mode, &frame);
+    let mut image = Image::try_new(settings.width, settings.height)?;
+    image.pixels.par_chunks_mut(settings.width).enumerate().for_each(|(py, row)| {
+        for (px, out) in row.iter_mut().enumerate() {
+            *out = march.pixel(volume, px, py);
+        }
+    });
+    Ok(image)
+}
+
+/// The label map's box, grown by half a label voxel, must meet the CT's.
+fn check_overlap(info: &VolumeInfo, labels: &LabelMap) -> Result<(), LabelError> {
+    let l = labels.world_box();
+    let v = world_box(info.dims, &info.geometry);
+    let half = 0.5 * labels.geometry().spacing.iter().copied().fold(0.0, f64::max);
+    let meets = (0..3).all(|a| l[a][0] - half <= v[a][1] && v[a][0] <= l[a][1] + half);
+    if meets {
+        Ok(())
+    } else {
+        Err(LabelError::NoOverlap { label: l, volume: v })
+    }
+}
+
+/// One frame's label state, shared read-only by every pixel.
+struct March<'a> {
+    frame: &'a Frame,
+    labels: &'a LabelMap,
+    mode: LabelMode,
+    /// `styles[v]`: colour and opacity of visible label `v`.
+    styles: Vec<Option<([f32; 3], f32)>>,
+    /// CT voxel → label voxel.
+    linear: Mat3,
+    translation: [f64; 3],
+    /// Label-voxel gradient → CT-voxel gradient (`Aᵀ`).
+    grad_to_ct: Mat3,
+}
+
+/// What a layer holds at a sample: the label (0: none) and the interpolated
+/// indicators' cell, for the normal.
+#[derive(Clone, Copy)]
+struct Hit {
+    label: u16,
+    corners: [u16; 8],
+    f: [f32; 3],
+}
+
+impl<'a> March<'a> {
+    fn new(info: &VolumeInfo, labels: &'a LabelMap, table: &LabelTable, mode: LabelMode, frame: &'a Frame) -> Self {
+        let a = labels.geometry().voxel_from_world().linear * info.geometry.world_from_voxel().linear;
+        let t = labels
+            .geometry()
+            .voxel_from_world()
+            .apply_point(Point3::from_array(info.geometry.origin))
+            .to_array();
+        March {
+            frame,
+            labels,
+            mode,
+            styles: table.styles(),
+            linear: a,
+            translation: t,
+            grad_to_ct: a.transpose(),
+        }
+    }
+
+    fn style(&self, v: u16) -> Option<([f32; 3], f32)> {
+        self.styles.get(v as usize).copied().flatten()
+    }
+
+    /// The label of `layer` at label-voxel position `q`.
+    fn lookup(&self, layer: usize, q: [f64; 3]) -> Hit {
+        let base = q.map(|x| x.floor());
+        let f = [0, 1, 2].map(|a| (q[a] - base[a]) as f32);
+        let b = base.map(|x| x as i64);
+        let corners: [u16; 8] =
+            std::array::from_fn(|n| self.labels.get(layer, b[0] + (n & 1) as i64, b[1] + (n >> 1 & 1) as i64, b[2] + (n >> 2 & 1) as i64));
+        let mut best = (0u16, 0.0f32);
+        if corners.iter().any(|&c| c != 0) {
+            for (n, &c) in corners.iter().enumerate() {
+                if c == 0 || corners[..n].contains(&c) || self.style(c).is_none() {
+                    continue;
+                }
+                let s = indicator(&corners, c, f);
+                if s >= 0.5 && (s > best.1 || (s == best.1 && c < best.0)) {
+                    best = (c, s);
+                }
+            }
+        }
+        Hit {
+            label: best.0,
+            corners,
+            f,
+        }
+    }
+
+    /// The surface of `label` at `hit`, lit, composited over `acc`.
+    fn surface(&self, acc: &mut [f32; 4], label: u16, hit: &Hit, to_eye: [f32; 3]) {
+        let Some((color, opacity)) = self.style(label) else { return };
+        let rgb = if self.frame.shading {
+            let gl = indicator_gradient(&hit.corners, label, hit.f);
+            let g = (self.grad_to_ct * crate::math::Vec3::from_array(gl.map(f64::from))).to_f32();
+            shade(color, g, &self.frame.rays.normal_from_gradient, to_eye, &self.frame.lighting)
+        } else {
+            color
+        };
+        composite::over(acc, rgb, opacity);
+    }
+
+    fn to_label(&self, p: [f32; 3]) -> [f64; 3] {
+        let v = self.linear * crate::math::Vec3::from_array(p.map(f64::from));
+        [v.x + self.translation[0], v.y + self.translation[1], v.z + self.translation[2]]
+    }
+
+    fn pixel(&self, volume: &Volume, px: usize, py: usize) -> [f32; 4] {
+        let frame = self.frame;
+        let ray = frame.rays.ray(px, py);
+        let n_layers = self.labels.layers().len();
+        let mut inside = [Hit {
+            label: 0,
+            corners: [0; 8],
+            f: [0.0; 3],
+        }; super::MAX_LAYERS];
+        let mut acc = composite::initial(BlendMode::Composite);
+        for m in 0..ray.count {
+            let p = ray.position(m);
+            let q = self.to_label(p);
+            let mut colour_of = None;
+            for (layer, prev) in inside.iter_mut().enumerate().take(n_layers) {
+                let hit = self.lookup(layer, q);
+                if self.mode == LabelMode::Colorize {
+                    colour_of = colour_of.or((hit.label != 0).then_some(hit.label));
+                } else if hit.label != prev.label {
+                    if prev.label != 0 {
+                        self.surface(&mut acc, prev.label, &hit, ray.to_eye);
+                    }
+                    if hit.label != 0 {
+                        self.surface(&mut acc, hit.label, &hit, ray.to_eye);
+                    }
+                }
+                *prev = hit;
+            }
+            if self.mode != LabelMode::Alone {
+                let (cell, f, value) = resample(volume, frame, p);
+                let mut rgba = frame.table.classify(value);
+                if rgba[3] > 0.0 {
+                    if let Some((c, _)) = colour_of.and_then(|l| self.style(l)) {
+                        rgba = [c[0], c[1], c[2], rgba[3]];
+                    }
+                    if frame.needs_gradients() {
+                        rgba = frame.light(rgba, cell_gradient(volume, frame, cell, f), ray.to_eye);
+                    }
+                    composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
+                }
+            }
+            if composite::terminated(acc[3], frame.ert_threshold) {
+                break;
+            }
+        }
+        composite::finish(acc, BlendMode::Composite, &frame.table)
+    }
+}
+
+/// Trilinear interpolation of label `l`'s indicator over the cell `c` at `f`.
+#[inline]
+fn indicator(c: &[u16; 8], l: u16, f: [f32; 3]) -> f32 {
+    crate::interpolate::trilinear(c.map(|v| (v == l) as u8 as f32), f)
+}
+
+/// Gradient (label voxel space) of [`indicator`], pointing into the label.
+fn indicator_gradient(c: &[u16; 8], l: u16, f: [f32; 3]) -> [f32; 3] {
+    let s = c.map(|v| (v == l) as u8 as f32);
+    let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+    let bilerp = |d: [f32; 4], u: f32, v: f32| lerp(lerp(d[0], d[1], u), lerp(d[2], d[3], u), v);
+    [
+        bilerp([s[1] - s[0], s[3] - s[2], s[5] - s[4], s[7] - s[6]], f[1], f[2]),
+        bilerp([s[2] - s[0], s[3] - s[1], s[6] - s[4], s[7] - s[5]], f[0], f[2]),
+        bilerp([s[4] - s[0], s[5] - s[1], s[6] - s[2], s[7] - s[3]], f[0], f[1]),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn indicator_gradient_matches_finite_differences() {
+        let c = [3, 0, 3, 3, 0, 0, 3, 1];
+        let f = [0.3, 0.6, 0.45];
+        let g = indicator_gradient(&c, 3, f);
+        for a in 0..3 {
+            let (mut lo, mut hi) = (f, f);
+            lo[a] -= 1e-3;
+            hi[a] += 1e-3;
+            let d = (indicator(&c, 3, hi) - indicator(&c, 3, lo)) / 2e-3;
+            assert!((d - g[a]).abs() < 1e-2, "axis {a}: {d} vs {}", g[a]);
+        }
+    }
+}
