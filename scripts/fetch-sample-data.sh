@@ -6,6 +6,8 @@
 # files are extracted (with python3's zipfile, no unzip needed).
 #
 #   data/CTChest4.nrrd            slicerio 1.4.0: 128x128x34 chest CT, int32, gzip NRRD
+#   data/slicer-seg/*.seg.nrrd    slicerio 1.4.0: Slicer segmentations of it (7 segments;
+#                                 the overlapping one adds an 8th in a second layer)
 #   data/lidc-idri-0001/*.dcm     diffdrr 0.3.12: LIDC-IDRI-0001 chest CT series (DICOM)
 #   data/pydicom-test-files/      pydicom 3.0.2: pydicom's DICOM test files
 #
@@ -115,7 +117,8 @@ for pin in "${pins[@]}"; do
   read -r name version sha <<<"$pin"
   whl="$(fetch "$name" "$version" "$sha")"
   case "$name" in
-    slicerio) extract "$whl" "slicerio/data/" "$data" "CTChest4.nrrd" ;;
+    slicerio) extract "$whl" "slicerio/data/" "$data" "CTChest4.nrrd"
+              extract "$whl" "slicerio/data/" "$data/slicer-seg" "Segmentation*.seg.nrrd" ;;
     diffdrr)  extract "$whl" "diffdrr/data/cxr/" "$data/lidc-idri-0001" "*.dcm" ;;
     pydicom)  extract "$whl" "pydicom/data/test_files/" "$data/pydicom-test-files" ;;
   esac

@@ -291,6 +291,22 @@ pub struct RenderArgs {
     /// Bits per channel of the PNG.
     #[arg(long, value_enum, value_name = "8|16", default_value_t = BitDepthArg::Eight)]
     pub bit_depth: BitDepthArg,
+    #[command(flatten)]
+    pub labels: LabelArgs,
+}
+
+/// Label maps (segmentations) drawn with the volume.
+#[derive(Args, Debug)]
+pub struct LabelArgs {
+    /// Label map in patient space, on any grid: a Slicer .seg.nrrd (segment names, colours, layers) or any volume of whole-number labels (a TotalSegmentator NIfTI mask, NRRD, MetaImage, ...).
+    #[arg(long, value_name = "FILE")]
+    pub labels: Option<PathBuf>,
+    /// How labels meet the CT: alone (label surfaces only), fused (surfaces inside the CT's volume rendering), colorize (the CT's opacity in the labels' colours).
+    #[arg(long, value_name = "MODE", default_value = "fused", requires = "labels")]
+    pub label_mode: brickcast_core::labels::LabelMode,
+    /// Label names, colours, opacities and visibility as JSON: {"<value or name>": {"name": "liver", "color": [r, g, b], "opacity": a, "visible": true}, ...}; "*" sets every label.
+    #[arg(long, value_name = "FILE.json", requires = "labels")]
+    pub label_colors: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -353,6 +369,9 @@ pub struct InfoArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Also list the labels of this label map: value, name, colour, voxels and volume in mL.
+    #[arg(long, value_name = "FILE")]
+    pub labels: Option<PathBuf>,
 }
 
 #[derive(Args, Debug)]

@@ -29,13 +29,28 @@ fn render(a: RenderArgs) -> Result<()> {
     let (volume, src) = load_input(&a.input)?;
     let tf = transfer_function(&a.view, &volume, &src)?;
     let settings = settings(&a.view, &volume, &tf)?;
+    let labels = match &a.labels.labels {
+        Some(p) => Some(crate::labels::load(p, a.labels.label_colors.as_deref())?),
+        None => None,
+    };
     let load_s = t0.elapsed().as_secs_f64();
-    let target = Target::new(&a.view, volume)?;
-    if let Some(pixel) = a.debug_pixel {
-        debug_pixel(&target, &tf, &settings, pixel)?;
-    }
     let t1 = Instant::now();
-    let (image, _) = target.render(&tf, &settings)?;
+    let image = match labels.zip(a.labels.labels.as_deref()) {
+        Some((l, path)) => {
+            if a.debug_pixel.is_some() {
+                bail!("--debug-pixel traces the volume renderers, not --labels");
+            }
+            brickcast_core::labels::render(&volume, &tf, &settings, &l.map, &l.table, a.labels.label_mode)
+                .with_context(|| format!("--labels {}", path.display()))?
+        }
+        None => {
+            let target = Target::new(&a.view, volume)?;
+            if let Some(pixel) = a.debug_pixel {
+                debug_pixel(&target, &tf, &settings, pixel)?;
+            }
+            target.render(&tf, &settings)?.0
+        }
+    };
     let render_s = t1.elapsed().as_secs_f64();
     write_png(&a.output, &image, a.view.background.to_core(), a.bit_depth)?;
     eprintln!(
@@ -182,24 +197,15 @@ fn sample_row(m: u32, p: [f32; 3], [i, j, k]: [usize; 3], lut: Option<(usize, us
 
 fn info(a: InfoArgs) -> Result<()> {
     let (v, src) = load_input(&a.input)?;
+    let labels = match &a.labels {
+        Some(p) => Some(crate::labels::load(p, None)?),
+        None => None,
+    };
     // A DICOM folder may hold several series: list them all.
     let series = match &a.input.input {
         Some(p) if p.is_dir() => brickcast_io::dicom::list_series(p).unwrap_or_default(),
         _ => Vec::new(),
     };
-    let series_json: Vec<serde_json::Value> = series
-        .iter()
-        .map(|s| {
-            serde_json::json!({
-                "series_instance_uid": s.series_instance_uid,
-                "series_number": s.series_number,
-                "modality": s.modality,
-                "description": s.description,
-                "slices": s.slices,
-                "files": s.files,
-            })
-        })
-        .collect();
     let g = v.geometry();
     let (lo, hi) = v.value_range();
     // Origin, direction and bounds in the space asked for (brickcast's world is LPS).
@@ -225,7 +231,8 @@ fn info(a: InfoArgs) -> Result<()> {
             "modality": src.modality,
             "description": src.description,
             "notes": src.notes,
-            "series": series_json,
+            "series": series.iter().map(series_json).collect::<Vec<_>>(),
+            "labels": labels.as_ref().map(crate::labels::rows),
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
@@ -262,6 +269,9 @@ fn info(a: InfoArgs) -> Result<()> {
         for n in &src.notes {
             println!("note        {n}");
         }
+        if let Some(l) = &labels {
+            crate::labels::print(l);
+        }
         if series.len() > 1 {
             println!("series      {} in this folder (pick one with --series UID):", series.len());
             for s in &series {
@@ -277,6 +287,17 @@ fn info(a: InfoArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+fn series_json(s: &brickcast_io::dicom::SeriesSummary) -> serde_json::Value {
+    serde_json::json!({
+        "series_instance_uid": s.series_instance_uid,
+        "series_number": s.series_number,
+        "modality": s.modality,
+        "description": s.description,
+        "slices": s.slices,
+        "files": s.files,
+    })
 }
 
 fn write_phantom(a: PhantomArgs) -> Result<()> {

@@ -8,6 +8,7 @@ mod bench;
 mod commands;
 mod encoder;
 mod input;
+mod labels;
 mod orbit;
 mod output;
 mod stats;

@@ -1097,3 +1097,71 @@ fn nifti_transform_rule_is_a_flag_and_info_names_the_transform() {
         &["itk, nibabel"],
     );
 }
+
+fn sample(name: &str) -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name);
+    p.exists().then_some(p).or_else(|| {
+        println!("note: {name} absent; run scripts/fetch-sample-data.sh to test it");
+        None
+    })
+}
+
+/// `render --labels` with a Slicer segmentation in every mode, `info
+/// --labels` listing its segments, and bad label input.
+#[test]
+fn labels_render_and_list() {
+    let (Some(ct), Some(seg)) = (sample("CTChest4.nrrd"), sample("slicer-seg/Segmentation.seg.nrrd")) else {
+        return;
+    };
+    let (ct, seg) = (ct.to_str().unwrap(), seg.to_str().unwrap());
+    let colors = tmp("labels.json");
+    std::fs::write(&colors, r#"{"tissue": {"visible": false}, "5": {"color": [255, 0, 0]}}"#).unwrap();
+    for mode in ["alone", "fused", "colorize"] {
+        let out = tmp(&format!("labels-{mode}.png"));
+        let o = brickcast(&[
+            "render",
+            ct,
+            "--labels",
+            seg,
+            "--label-mode",
+            mode,
+            "--label-colors",
+            colors.to_str().unwrap(),
+            "--size",
+            "64x64",
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{mode}: {}", stderr(&o));
+        assert!(std::fs::metadata(&out).unwrap().len() > 100);
+    }
+    let o = brickcast(&["info", ct, "--labels", seg, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let labels = j["labels"].as_array().unwrap();
+    assert_eq!(labels.len(), 7);
+    assert_eq!(labels[4]["name"], "right lung");
+    assert_eq!(labels[4]["voxels"], 34450);
+    let ml = labels[4]["ml"].as_f64().unwrap();
+    assert!((ml - 34450.0 * 3.04687595367432f64.powi(2) * 10.0 / 1000.0).abs() < 1e-6, "{ml}");
+
+    let bad = tmp("bad-labels.json");
+    std::fs::write(&bad, r#"{"spleen": {"opacity": 0.5}}"#).unwrap();
+    let o = brickcast(&[
+        "render",
+        ct,
+        "--labels",
+        seg,
+        "--label-colors",
+        bad.to_str().unwrap(),
+        "-o",
+        tmp("x.png").to_str().unwrap(),
+    ]);
+    assert_clean_error(&o, &["bad-labels.json", "no label is named 'spleen'"]);
+    let o = brickcast(&["render", ct, "--labels", ct, "-o", tmp("x.png").to_str().unwrap()]);
+    assert_clean_error(&o, &["CTChest4.nrrd", "not a label"]);
+    let o = brickcast(&["render", ct, "--labels", seg, "--mode", "mip", "-o", tmp("x.png").to_str().unwrap()]);
+    assert_clean_error(&o, &["composite blend only"]);
+    let o = brickcast(&["render", "--label-mode", "alone", "-o", tmp("x.png").to_str().unwrap()]);
+    assert_clean_error(&o, &["--labels"]);
+}

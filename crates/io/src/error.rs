@@ -28,6 +28,9 @@ pub enum ErrorKind {
     /// A header field is malformed, contradictory or out of range.
     #[error("invalid header: {0}")]
     Invalid(String),
+    /// A file given as labels (`--labels`) whose voxels are not labels.
+    #[error("not a label map: {0}")]
+    NotLabels(String),
     /// A valid file using a feature brickcast does not read (names the feature).
     #[error("unsupported: {0}")]
     Unsupported(String),

@@ -20,6 +20,7 @@ mod compress;
 pub mod dicom;
 pub mod error;
 pub mod inputs;
+pub mod labels;
 mod loaded;
 #[cfg(test)]
 mod loader_tests;
@@ -53,8 +54,7 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     }
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
     if name.ends_with(".nrrd") || name.ends_with(".nhdr") || nrrd::has_magic(path) {
-        single_volume(path, opts)?;
-        return nrrd::load(path);
+        return nrrd::load_frame(path, opts.frame);
     }
     if name.ends_with(".raw") {
         return Err(Error::new(path, ErrorKind::NeedsRawOptions));

@@ -125,8 +125,10 @@ impl<'a> March<'a> {
         let base = q.map(|x| x.floor());
         let f = [0, 1, 2].map(|a| (q[a] - base[a]) as f32);
         let b = base.map(|x| x as i64);
-        let corners: [u16; 8] =
-            std::array::from_fn(|n| self.labels.get(layer, b[0] + (n & 1) as i64, b[1] + (n >> 1 & 1) as i64, b[2] + (n >> 2 & 1) as i64));
+        let corners: [u16; 8] = std::array::from_fn(|n| {
+            self.labels
+                .get(layer, b[0] + (n & 1) as i64, b[1] + (n >> 1 & 1) as i64, b[2] + (n >> 2 & 1) as i64)
+        });
         let mut best = (0u16, 0.0f32);
         if corners.iter().any(|&c| c != 0) {
             for (n, &c) in corners.iter().enumerate() {
@@ -139,11 +141,7 @@ impl<'a> March<'a> {
                 }
             }
         }
-        Hit {
-            label: best.0,
-            corners,
-            f,
-        }
+        Hit { label: best.0, corners, f }
     }
 
     /// The surface of `label` at `hit`, lit, composited over `acc`.

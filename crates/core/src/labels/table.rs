@@ -100,7 +100,8 @@ impl LabelTable {
             visible: Option<bool>,
         }
         let bad = |m: String| LabelError::BadTable(m);
-        let edits: BTreeMap<String, Edit> = serde_json::from_str(json).map_err(|e| bad(format!("not a JSON object of label edits: {e}")))?;
+        let edits: BTreeMap<String, Edit> =
+            serde_json::from_str(json).map_err(|e| bad(format!("not a JSON object of label edits: {e}")))?;
         let mut ordered: Vec<(&String, &Edit)> = edits.iter().filter(|(k, _)| *k == "*").collect();
         ordered.extend(edits.iter().filter(|(k, _)| *k != "*"));
         for (key, edit) in ordered {

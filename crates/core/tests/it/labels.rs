@@ -189,7 +189,10 @@ fn labels_on_another_grid_land_in_patient_space() {
     let t = LabelTable::with_palette([5]);
     for (az, el) in [(0.0, 0.0), (90.0, 0.0), (40.0, 50.0)] {
         let s = settings(64, az, el, false);
-        let (a, b) = (render(&v, &s, &ct_grid, &t, LabelMode::Alone), render(&v, &s, &other, &t, LabelMode::Alone));
+        let (a, b) = (
+            render(&v, &s, &ct_grid, &t, LabelMode::Alone),
+            render(&v, &s, &other, &t, LabelMode::Alone),
+        );
         let (mut both, mut either) = (0, 0);
         for (p, q) in a.pixels.iter().zip(&b.pixels) {
             both += (p[3] > 0.0 && q[3] > 0.0) as usize;

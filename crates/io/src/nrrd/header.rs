@@ -205,8 +205,48 @@ pub(super) struct Header {
 pub(super) struct Plan {
     pub(super) dims: [usize; 3],
     pub(super) voxels: usize,
+    /// The frame picked from a 4-D file's non-spatial axis (`None`: 3-D,
+    /// or that axis holds one sample).
+    pub(super) frame: Option<Frame>,
     pub(super) geometry: Geometry,
     pub(super) notes: Vec<String>,
+}
+
+/// One frame of a 4-D file: the data are runs of `inner` samples, runs of
+/// frame `0, 1, …, count - 1` in turn; the frame's are the runs `≡ pick`
+/// (mod `count`). `inner` is the product of the sizes before the frame
+/// axis: 1 for interleaved layers (axis 0), the voxel count for stacked
+/// volumes (axis 3).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Frame {
+    pub(super) inner: usize,
+    pub(super) count: usize,
+    pub(super) pick: usize,
+}
+
+impl Frame {
+    /// A sink that passes on only this frame's bytes of every chunk it gets,
+    /// for samples of `size` bytes.
+    pub(super) fn filter<'a, 'b>(self, size: usize, sink: &'a mut crate::stream::Sink<'b>) -> impl FnMut(&[u8]) + use<'a, 'b> {
+        let run = (self.inner * size) as u64;
+        let mut pos = 0u64;
+        let mut kept = Vec::new();
+        move |mut bytes: &[u8]| {
+            kept.clear();
+            while !bytes.is_empty() {
+                let (r, off) = (pos / run, pos % run);
+                let n = ((run - off) as usize).min(bytes.len());
+                if r % self.count as u64 == self.pick as u64 {
+                    kept.extend_from_slice(&bytes[..n]);
+                }
+                pos += n as u64;
+                bytes = &bytes[n..];
+            }
+            if !kept.is_empty() {
+                sink(&kept);
+            }
+        }
+    }
 }
 
 impl Header {
@@ -241,12 +281,13 @@ impl Header {
     }
 
     /// Picks the three spatial axes, checks dims, and derives the LPS geometry.
-    pub(super) fn plan(&self, path: &Path) -> Result<Plan, Error> {
+    pub(super) fn plan(&self, path: &Path, frame: Option<usize>) -> Result<Plan, Error> {
         let mut notes = self.notes.clone();
-        let spatial = self.spatial_axes(path)?;
+        let spatial = self.spatial_axes(path, frame.is_some())?;
         let dims = [self.sizes[spatial[0]], self.sizes[spatial[1]], self.sizes[spatial[2]]];
         // Before anything is sized from the header.
         let voxels = check_dims(dims).map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
+        let frame = self.pick_frame(path, frame, &mut notes)?;
 
         let flip = self.space.map(Space::to_lps).unwrap_or([1.0; 3]);
         let to_lps = |v: [f64; 3]| [v[0] * flip[0], v[1] * flip[1], v[2] * flip[2]];
@@ -322,18 +363,33 @@ impl Header {
         Ok(Plan {
             dims,
             voxels,
+            frame,
             geometry,
             notes,
         })
     }
 
-    /// The three axes that span space, in file order. With dimension 4 the
-    /// remaining axis must hold a single sample (its layout then equals the
-    /// 3-D one).
-    fn spatial_axes(&self, path: &Path) -> Result<[usize; 3], Error> {
+    /// Frames of the non-spatial axis (1 for a 3-D file): the layers of a
+    /// Slicer `.seg.nrrd`, the components or time points of other 4-D files.
+    pub(super) fn frames(&self) -> usize {
+        match self.extra_axis() {
+            Some(a) if self.sizes.len() == 4 => self.sizes[a],
+            _ => 1,
+        }
+    }
+
+    /// The non-spatial axis of a 4-D file.
+    fn extra_axis(&self) -> Option<usize> {
+        self.is_spatial().iter().position(|&s| !s)
+    }
+
+    /// Which axes span space: those with a space direction, else those of
+    /// a spatial kind, else all three of a 3-D file or the three beside a
+    /// leading singleton (or else a trailing axis) of a 4-D one.
+    fn is_spatial(&self) -> Vec<bool> {
         let dimension = self.sizes.len();
         let by_kind: Option<Vec<bool>> = self.kinds.as_ref().map(|k| k.iter().map(|k| !is_non_spatial_kind(k)).collect());
-        let is_spatial: Vec<bool> = match (&self.directions, by_kind) {
+        match (&self.directions, by_kind) {
             (Some(dirs), _) => dirs.iter().map(Option::is_some).collect(),
             (None, Some(v)) if dimension == 3 || v.iter().filter(|&&s| s).count() == 3 => v,
             // 4-D without telling kinds: the extra axis is a leading or
@@ -341,7 +397,45 @@ impl Header {
             _ if dimension == 3 => vec![true; 3],
             _ if self.sizes[0] == 1 => vec![false, true, true, true],
             _ => vec![true, true, true, false],
-        };
+        }
+    }
+
+    /// `--frame f` of a 4-D file: which samples of the data are the frame's.
+    fn pick_frame(&self, path: &Path, frame: Option<usize>, notes: &mut Vec<String>) -> Result<Option<Frame>, Error> {
+        let count = self.frames();
+        let Some(f) = frame else { return Ok(None) };
+        if f >= count {
+            return Err(Error::invalid(
+                path,
+                if count == 1 {
+                    format!("frame {f} requested, but the file holds a single volume (frame 0)")
+                } else {
+                    format!(
+                        "frame {f} requested, but the file holds frames 0..{} (sizes {:?})",
+                        count - 1,
+                        self.sizes
+                    )
+                },
+            ));
+        }
+        if count == 1 {
+            return Ok(None);
+        }
+        let axis = self.extra_axis().expect("frames() > 1 found the axis");
+        notes.push(format!("frame {f} of the {count} on axis {axis}"));
+        Ok(Some(Frame {
+            inner: self.sizes[..axis].iter().product(),
+            count,
+            pick: f,
+        }))
+    }
+
+    /// The three axes that span space, in file order. With dimension 4 the
+    /// remaining axis must hold a single sample (its layout then equals the
+    /// 3-D one), unless a frame of it is asked for (`frame_asked`).
+    fn spatial_axes(&self, path: &Path, frame_asked: bool) -> Result<[usize; 3], Error> {
+        let dimension = self.sizes.len();
+        let is_spatial = self.is_spatial();
         let axes: Vec<usize> = (0..dimension).filter(|&a| is_spatial[a]).collect();
         let extra: Vec<usize> = (0..dimension).filter(|&a| !is_spatial[a]).collect();
         if axes.len() != 3 {
@@ -360,12 +454,12 @@ impl Header {
             ));
         }
         for &a in &extra {
-            if self.sizes[a] != 1 {
+            if self.sizes[a] != 1 && !frame_asked {
                 let kind = self.kinds.as_ref().map(|k| format!(" (kind '{}')", k[a])).unwrap_or_default();
                 return Err(Error::unsupported(
                     path,
                     format!(
-                        "axis {a}{kind} holds {} samples per voxel: multi-component or 4-D data (sizes {:?}); only scalar volumes are read",
+                        "axis {a}{kind} holds {} samples per voxel: multi-component or 4-D data (sizes {:?}); pick one with --frame",
                         self.sizes[a], self.sizes
                     ),
                 ));

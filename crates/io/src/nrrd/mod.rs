@@ -12,12 +12,14 @@
 //! `space directions`, `space origin`, `spacings`, `byte skip` (including
 //! `-1`), `line skip`, `kinds`, `measurement frame` (recorded in the notes:
 //! it applies to vector values, not scalars) and `content`. A 4-D file is
-//! read when its one non-spatial axis has a single sample.
+//! read when its one non-spatial axis has a single sample, or one frame of
+//! it when asked ([`load_frame`], `--frame`: a layer of a Slicer
+//! `.seg.nrrd`, where the layers interleave on axis 0).
 //!
 //! Refuses with [`ErrorKind::Unsupported`](crate::ErrorKind::Unsupported) naming the feature: bzip2 and
 //! other encodings, 64-bit integers, `block`, `data file: LIST` and
 //! multi-file patterns, 4-D spaces, and 4-D data with more than one sample on
-//! the extra axis.
+//! the extra axis when no frame is picked.
 //!
 //! Invariants: every header field is checked before it sizes anything;
 //! dims pass [`check_dims`](brickcast_core::volume::check_dims) before any allocation; raw data is checked
@@ -54,9 +56,35 @@ pub use write::write;
 
 /// Loads a NRRD file (`.nrrd`, or a detached `.nhdr` header).
 pub fn load(path: &Path) -> Result<Loaded, Error> {
+    load_frame(path, None)
+}
+
+/// What a NRRD header says besides the volume: its `key:=value` pairs and
+/// how many frames its non-spatial axis holds (1 for a 3-D file).
+#[derive(Clone, Debug)]
+pub struct Meta {
+    pub keyvals: Vec<(String, String)>,
+    pub frames: usize,
+}
+
+/// Reads and checks only the header of the NRRD file at `path`.
+pub fn meta(path: &Path) -> Result<Meta, Error> {
     let raw = read_header(path)?;
     let h = Header::parse(path, &raw)?;
-    let plan = h.plan(path)?;
+    h.plan(path, Some(0))?;
+    Ok(Meta {
+        keyvals: h.keyvals.clone(),
+        frames: h.frames(),
+    })
+}
+
+/// Loads frame `frame` of a 4-D NRRD file (a layer of a Slicer
+/// `.seg.nrrd`); `None` or 0 for a 3-D file. Other frames' samples are
+/// decoded and dropped as they stream past.
+pub fn load_frame(path: &Path, frame: Option<usize>) -> Result<Loaded, Error> {
+    let raw = read_header(path)?;
+    let h = Header::parse(path, &raw)?;
+    let plan = h.plan(path, frame)?;
 
     let (source, base) = match &h.data_file {
         Some(name) => (DataSource::detached(path, name)?, 0),
@@ -71,7 +99,10 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
         },
     };
 
-    let expected = data_bytes(plan.voxels, h.dtype);
+    // Every frame's samples are in the data: all are read.
+    let samples = plan.voxels.checked_mul(plan.frame.map_or(1, |f| f.count));
+    let samples = samples.ok_or_else(|| Error::invalid(path, format!("sizes {:?} overflow", h.sizes)))?;
+    let expected = data_bytes(samples, h.dtype);
     let mut notes = plan.notes;
 
     // The text decoder produces little-endian bytes; hex and binary data are
@@ -87,7 +118,11 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
         None => Values::Plain,
     };
     let decode = |reserve: usize, pass: &mut dyn FnMut(&mut Sink<'_>) -> Result<(), Error>| {
-        stream::decode(h.dtype, endian, plan.dims, plan.geometry, values, reserve, pass).map_err(|e| e.at(path))
+        let mut framed = |sink: &mut Sink<'_>| match plan.frame {
+            Some(f) => pass(&mut f.filter(h.dtype.size(), sink)),
+            None => pass(sink),
+        };
+        stream::decode(h.dtype, endian, plan.dims, plan.geometry, values, reserve, &mut framed).map_err(|e| e.at(path))
     };
     let volume = match h.encoding {
         Encoding::Ascii | Encoding::Hex => {

@@ -838,7 +838,7 @@ fn decode_png(p: &Path) -> (png::OutputInfo, Vec<u8>) {
 // ---------------------------------------------------------------------------
 // Sample data (scripts/fetch-sample-data.sh)
 
-fn sample(name: &str) -> Option<PathBuf> {
+pub fn sample(name: &str) -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data").join(name);
     if p.exists() {
         Some(p)

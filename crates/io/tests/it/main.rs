@@ -15,6 +15,7 @@
 
 mod dicom;
 mod formats;
+mod labels;
 mod nifti2;
 mod nifti_mhd;
 mod support;
