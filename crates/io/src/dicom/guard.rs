@@ -245,18 +245,24 @@ fn walk_tokens<R: Read>(source: R, ts: &dicom_encoding::TransferSyntax, file_len
         in_pixel_data: pixels,
         message: format!("malformed data set: {e}"),
     };
-    // What the next token's value will be read for: pixel data or not.
+    // Open sequences, innermost last: `true` for an encapsulated pixel
+    // sequence. Only the data set's own pixel data (top level) may be cut
+    // short by truncation: a PixelData element nested in a sequence item is
+    // read whole by the header pass, whose `read_until` stops only at the
+    // top level (fuzzing: a 4.2 GB reserve after a nested one).
+    let mut open: Vec<bool> = Vec::new();
+    // What the next token's value will be read for: top-level pixel data or not.
     let mut in_pixel_data = false;
-    let mut in_pixel_sequence = false;
     for token in reader {
         let token = token.map_err(|e| malformed(&e, in_pixel_data))?;
+        let pixel_sequence = open.as_slice() == [true];
         match token {
             DataToken::ElementHeader(h) => {
                 if starts_padding(h.tag) {
                     end.padding_seen = true;
                     break;
                 }
-                in_pixel_data = h.tag == tags::PIXEL_DATA;
+                in_pixel_data = h.tag == tags::PIXEL_DATA && open.is_empty();
                 misaligned(&h)?;
                 too_long(&format!("value of {}", h.tag), h.len.0, in_pixel_data)?;
             }
@@ -266,18 +272,19 @@ fn walk_tokens<R: Read>(source: R, ts: &dicom_encoding::TransferSyntax, file_len
                     break;
                 }
                 too_long(&format!("sequence {tag}"), len.0, false)?;
+                open.push(false);
             }
             DataToken::PixelSequenceStart => {
-                in_pixel_sequence = true;
-                in_pixel_data = true;
+                open.push(true);
+                in_pixel_data = open.as_slice() == [true];
             }
-            DataToken::ItemStart { len } => too_long("item", len.0, in_pixel_sequence)?,
+            DataToken::ItemStart { len } => too_long("item", len.0, pixel_sequence)?,
             DataToken::PrimitiveValue(_) | DataToken::ItemValue(_) | DataToken::OffsetTable(_) => {
                 end.last = pos();
-                in_pixel_data = in_pixel_sequence;
+                in_pixel_data = pixel_sequence;
             }
-            DataToken::SequenceEnd if in_pixel_sequence => {
-                in_pixel_sequence = false;
+            DataToken::SequenceEnd => {
+                open.pop();
                 in_pixel_data = false;
             }
             _ => {}

@@ -932,6 +932,30 @@ fn group_0000_element_not_followed_by_padding_is_malformed() {
     assert!(msg.contains("IM0") && msg.contains("neither data nor trailing padding"), "{msg}");
 }
 
+/// Regression (fuzz/corpus/dicom_series/oom-nested-pixel-data, found by
+/// CI's fuzzer): a PixelData element inside a sequence item (there after
+/// a mutated item delimiter) claimed 4.2 GB. The guard took any PixelData
+/// overrun for a truncated slice and let the header pass read the file,
+/// but that pass stops before pixel data only at the top level, so
+/// dicom-object reserved the claimed length. Only the data set's own pixel
+/// data now counts as truncation; a nested one is a malformed header.
+#[test]
+fn pixel_data_nested_in_a_sequence_cannot_claim_more_than_the_file() {
+    let dir = scratch("nested-pixel-data");
+    let mut f = preamble_and_meta(b"1.2.840.10008.1.2.1\0");
+    f.extend(element(8, 0x60, b"CS", b"CT"));
+    // (0008,1115) SQ of undefined length, one item of undefined length.
+    f.extend([8, 0, 0x15, 0x11, b'S', b'Q', 0, 0, 0xff, 0xff, 0xff, 0xff]);
+    f.extend([0xfe, 0xff, 0x00, 0xe0, 0xff, 0xff, 0xff, 0xff]);
+    f.extend([0xe0, 0x7f, 0x10, 0x00, b'O', b'B', 0, 0]);
+    f.extend(838_860_800u32.to_le_bytes());
+    f.extend([1, 2, 3, 4]);
+    let p = dir.join("IM0");
+    fs::write(&p, &f).unwrap();
+    let msg = load(&p).unwrap_err().to_string();
+    assert!(msg.contains("IM0") && msg.contains("claims 838860800 bytes"), "{msg}");
+}
+
 /// Regression (fuzz/corpus/dicom_series/oom-deflated-group-0000): the same
 /// hole inside a Deflated Explicit VR Little Endian data set, where the
 /// guard walks the inflated stream: it stopped at the group-0000 element
