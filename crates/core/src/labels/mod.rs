@@ -26,10 +26,11 @@
 //!
 //! How labels meet the CT is [`LabelMode`].
 
+pub mod cells;
 mod render;
 mod table;
 
-pub use render::render;
+pub use render::{render, LabelScene};
 pub use table::{palette, Label, LabelTable};
 
 use crate::volume::{check_dims, Geometry, VolumeError};

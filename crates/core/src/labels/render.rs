@@ -22,21 +22,28 @@
 //! Every pixel's arithmetic is its own, so the image does not depend on the
 //! thread count.
 //!
-//! Not accelerated yet: this path marches every sample of every ray, as the
-//! reference does (no bricks, skipping or SIMD).
+//! Skipping: label lookups in macro cells without a visible label and CT
+//! samples in macro cells without a visible value are skipped, exactly
+//! ([`super::cells`]). Not yet: the bricked layout, empty-space leaps over
+//! runs of samples, threads per block and SIMD of the fast renderer; every
+//! sample position is still visited.
 
 use rayon::prelude::*;
 
+use super::cells::{CtCells, Grid, LayerCells};
 use super::{world_box, LabelError, LabelMap, LabelMode, LabelTable};
 use crate::composite::{self, BlendMode};
 use crate::math::{Mat3, Point3};
+use crate::ray::locate;
 use crate::reference::{cell_gradient, resample};
 use crate::render::{Frame, Image, RenderSettings, VolumeInfo};
 use crate::shading::lighting::shade;
+use crate::transfer::visibility::OpacitySat;
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
 
-/// Renders `volume` with `labels` drawn as `table` says, in `mode`.
+/// Renders `volume` with `labels` drawn as `table` says, in `mode` (one
+/// frame: [`LabelScene`] keeps the skipping structures between frames).
 pub fn render(
     volume: &Volume,
     tf: &TransferFunction,
@@ -45,20 +52,62 @@ pub fn render(
     table: &LabelTable,
     mode: LabelMode,
 ) -> Result<Image, LabelError> {
-    if settings.blend != BlendMode::Composite {
-        return Err(LabelError::BadBlend(format!("{:?}", settings.blend).to_lowercase()));
+    LabelScene::new(volume, labels)?.render(tf, settings, table, mode)
+}
+
+/// A CT and a label map, with the macro cells that let the march skip
+/// ([`super::cells`]), built once for many frames.
+pub struct LabelScene<'a> {
+    volume: &'a Volume,
+    labels: &'a LabelMap,
+    ct: CtCells,
+    layers: Vec<LayerCells>,
+    skip: bool,
+}
+
+impl<'a> LabelScene<'a> {
+    /// Checks that the label map overlaps the CT and builds the macro cells
+    /// (one pass over each).
+    pub fn new(volume: &'a Volume, labels: &'a LabelMap) -> Result<Self, LabelError> {
+        check_overlap(&VolumeInfo::of(volume), labels)?;
+        Ok(LabelScene {
+            volume,
+            labels,
+            ct: CtCells::new(volume),
+            layers: labels.layers().iter().map(|l| LayerCells::new(labels.dims(), l)).collect(),
+            skip: true,
+        })
     }
-    let info = VolumeInfo::of(volume);
-    check_overlap(&info, labels)?;
-    let frame = Frame::new(&info, tf, settings)?;
-    let march = March::new(&info, labels, table, mode, &frame);
-    let mut image = Image::try_new(settings.width, settings.height)?;
-    image.pixels.par_chunks_mut(settings.width).enumerate().for_each(|(py, row)| {
-        for (px, out) in row.iter_mut().enumerate() {
-            *out = march.pixel(volume, px, py);
+
+    /// Skipping on (the default) or off: the image is the same either way
+    /// (tested); off is for tests and benchmarks.
+    pub fn with_skipping(mut self, on: bool) -> Self {
+        self.skip = on;
+        self
+    }
+
+    /// One frame.
+    pub fn render(
+        &self,
+        tf: &TransferFunction,
+        settings: &RenderSettings,
+        table: &LabelTable,
+        mode: LabelMode,
+    ) -> Result<Image, LabelError> {
+        if settings.blend != BlendMode::Composite {
+            return Err(LabelError::BadBlend(format!("{:?}", settings.blend).to_lowercase()));
         }
-    });
-    Ok(image)
+        let info = VolumeInfo::of(self.volume);
+        let frame = Frame::new(&info, tf, settings)?;
+        let march = March::new(&info, self, table, mode, &frame);
+        let mut image = Image::try_new(settings.width, settings.height)?;
+        image.pixels.par_chunks_mut(settings.width).enumerate().for_each(|(py, row)| {
+            for (px, out) in row.iter_mut().enumerate() {
+                *out = march.pixel(self.volume, px, py);
+            }
+        });
+        Ok(image)
+    }
 }
 
 /// The label map's box, grown by half a label voxel, must meet the CT's.
@@ -86,6 +135,10 @@ struct March<'a> {
     translation: [f64; 3],
     /// Label-voxel gradient → CT-voxel gradient (`Aᵀ`).
     grad_to_ct: Mat3,
+    /// Per layer and macro cell: holds a visible label (`None`: no skipping).
+    label_cells: Option<(Grid, Vec<Vec<bool>>)>,
+    /// Per CT macro cell: may hold a visible sample (`None`: no skipping).
+    ct_cells: Option<(Grid, Vec<bool>)>,
 }
 
 /// What a layer holds at a sample: the label (0: none) and the interpolated
@@ -98,21 +151,30 @@ struct Hit {
 }
 
 impl<'a> March<'a> {
-    fn new(info: &VolumeInfo, labels: &'a LabelMap, table: &LabelTable, mode: LabelMode, frame: &'a Frame) -> Self {
+    fn new(info: &VolumeInfo, scene: &'a LabelScene<'_>, table: &LabelTable, mode: LabelMode, frame: &'a Frame) -> Self {
+        let labels = scene.labels;
+        let styles = table.styles();
         let a = labels.geometry().voxel_from_world().linear * info.geometry.world_from_voxel().linear;
         let t = labels
             .geometry()
             .voxel_from_world()
             .apply_point(Point3::from_array(info.geometry.origin))
             .to_array();
+        let drawn = |l: u16| styles.get(l as usize).is_some_and(Option::is_some);
+        let label_cells = scene
+            .skip
+            .then(|| (scene.layers[0].grid, scene.layers.iter().map(|c| c.visible(drawn)).collect()));
+        let ct_cells = (scene.skip && mode != LabelMode::Alone).then(|| (scene.ct.grid, scene.ct.visible(&OpacitySat::new(&frame.table))));
         March {
             frame,
             labels,
             mode,
-            styles: table.styles(),
+            styles,
             linear: a,
             translation: t,
             grad_to_ct: a.transpose(),
+            label_cells,
+            ct_cells,
         }
     }
 
@@ -120,11 +182,34 @@ impl<'a> March<'a> {
         self.styles.get(v as usize).copied().flatten()
     }
 
-    /// The label of `layer` at label-voxel position `q`.
-    fn lookup(&self, layer: usize, q: [f64; 3]) -> Hit {
+    /// The label of `layer` at label-voxel position `q`, and, when the
+    /// sample's macro cell holds no visible label, that cell's box in label
+    /// voxel space (what `q` may cross before another lookup is needed).
+    fn lookup(&self, layer: usize, q: [f64; 3]) -> (Hit, Option<Bounds>) {
         let base = q.map(|x| x.floor());
         let f = [0, 1, 2].map(|a| (q[a] - base[a]) as f32);
         let b = base.map(|x| x as i64);
+        if let Some((grid, visible)) = &self.label_cells {
+            let dims = self.labels.dims();
+            let none = Hit {
+                label: 0,
+                corners: [0; 8],
+                f,
+            };
+            match grid.of_base(b, dims) {
+                None => return (none, None),
+                Some(m) if !visible[layer][m] => {
+                    let e = super::cells::EDGE as f64;
+                    let c = b.map(|x| (x.max(0) as f64 / e).floor());
+                    let bounds = std::array::from_fn(|a| {
+                        let lo = if c[a] == 0.0 { -1.0 } else { c[a] * e };
+                        [lo, (c[a] * e + e).min(dims[a] as f64)]
+                    });
+                    return (none, Some(bounds));
+                }
+                Some(_) => {}
+            }
+        }
         let corners: [u16; 8] = std::array::from_fn(|n| {
             self.labels
                 .get(layer, b[0] + (n & 1) as i64, b[1] + (n >> 1 & 1) as i64, b[2] + (n >> 2 & 1) as i64)
@@ -141,7 +226,7 @@ impl<'a> March<'a> {
                 }
             }
         }
-        Hit { label: best.0, corners, f }
+        (Hit { label: best.0, corners, f }, None)
     }
 
     /// The surface of `label` at `hit`, lit, composited over `acc`.
@@ -155,6 +240,20 @@ impl<'a> March<'a> {
             color
         };
         composite::over(acc, rgb, opacity);
+    }
+
+    /// `None` when the CT sample at `p` may be visible; else the box (CT
+    /// cell coordinates) of its macro cell, where no sample is.
+    #[inline(always)]
+    fn ct_invisible(&self, volume: &Volume, p: [f32; 3]) -> Option<Bounds> {
+        let Some((grid, visible)) = &self.ct_cells else { return None };
+        let d = volume.dims();
+        let c = [0, 1, 2].map(|a| locate(p[a], d[a]).0 / super::cells::EDGE);
+        if visible[grid.index(c)] {
+            return None;
+        }
+        let e = super::cells::EDGE as f64;
+        Some(c.map(|c| [c as f64 * e, (c + 1) as f64 * e]))
     }
 
     fn to_label(&self, p: [f32; 3]) -> [f64; 3] {
@@ -171,18 +270,28 @@ impl<'a> March<'a> {
             corners: [0; 8],
             f: [0.0; 3],
         }; super::MAX_LAYERS];
+        // The ray as lines in m: CT voxels p = o + m·d, label voxels q = q0 + m·dq.
+        let q0 = self.to_label(ray.o);
+        let dq = self.linear * crate::math::Vec3::from_array(ray.d.map(f64::from));
+        let (dq, o, d) = ([dq.x, dq.y, dq.z], ray.o.map(f64::from), ray.d.map(f64::from));
         let mut acc = composite::initial(BlendMode::Composite);
-        for m in 0..ray.count {
+        let mut m = 0;
+        while m < ray.count {
             let p = ray.position(m);
             let q = self.to_label(p);
             let mut colour_of = None;
+            // Where the ray may leave every box in which nothing can show
+            // (`None`: something could show at this sample).
+            let mut leap = Some(f64::INFINITY);
             for (layer, prev) in inside.iter_mut().enumerate().take(n_layers) {
-                let hit = self.lookup(layer, q);
+                let (hit, empty) = self.lookup(layer, q);
+                leap = leap.zip(empty).map(|(l, b)| l.min(exit(&b, q0, dq)));
                 if self.mode == LabelMode::Colorize {
                     colour_of = colour_of.or((hit.label != 0).then_some(hit.label));
                 } else if hit.label != prev.label {
                     if prev.label != 0 {
-                        self.surface(&mut acc, prev.label, &hit, ray.to_eye);
+                        // The back face, lit where the ray was last inside.
+                        self.surface(&mut acc, prev.label, prev, ray.to_eye);
                     }
                     if hit.label != 0 {
                         self.surface(&mut acc, hit.label, &hit, ray.to_eye);
@@ -191,24 +300,59 @@ impl<'a> March<'a> {
                 *prev = hit;
             }
             if self.mode != LabelMode::Alone {
-                let (cell, f, value) = resample(volume, frame, p);
-                let mut rgba = frame.table.classify(value);
-                if rgba[3] > 0.0 {
-                    if let Some((c, _)) = colour_of.and_then(|l| self.style(l)) {
-                        rgba = [c[0], c[1], c[2], rgba[3]];
+                match self.ct_invisible(volume, p) {
+                    Some(b) => leap = leap.map(|l| l.min(exit(&b, o, d))),
+                    None => {
+                        leap = None;
+                        self.ct_sample(volume, &mut acc, p, colour_of, ray.to_eye);
                     }
-                    if frame.needs_gradients() {
-                        rgba = frame.light(rgba, cell_gradient(volume, frame, cell, f), ray.to_eye);
-                    }
-                    composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
                 }
             }
             if composite::terminated(acc[3], frame.ert_threshold) {
                 break;
             }
+            // Every sample before the first that may leave a box is as
+            // empty as this one; one sample of margin against rounding.
+            m = match leap {
+                Some(e) if e >= ray.count as f64 => ray.count,
+                Some(e) => (e.ceil() as u32).saturating_sub(1).max(m + 1),
+                None => m + 1,
+            };
         }
         composite::finish(acc, BlendMode::Composite, &frame.table)
     }
+
+    /// The reference's CT sample at `p`, in a label's colour in colorize mode.
+    #[inline(always)]
+    fn ct_sample(&self, volume: &Volume, acc: &mut [f32; 4], p: [f32; 3], colour_of: Option<u16>, to_eye: [f32; 3]) {
+        let frame = self.frame;
+        let (cell, f, value) = resample(volume, frame, p);
+        let mut rgba = frame.table.classify(value);
+        if rgba[3] > 0.0 {
+            if let Some((c, _)) = colour_of.and_then(|l| self.style(l)) {
+                rgba = [c[0], c[1], c[2], rgba[3]];
+            }
+            if frame.needs_gradients() {
+                rgba = frame.light(rgba, cell_gradient(volume, frame, cell, f), to_eye);
+            }
+            composite::over(acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
+        }
+    }
+}
+
+/// A box, per axis `[lo, hi)`.
+type Bounds = [[f64; 2]; 3];
+
+/// The sample index at which the line `x0 + m·dx` leaves box `b`
+/// (infinite if it never does).
+fn exit(b: &Bounds, x0: [f64; 3], dx: [f64; 3]) -> f64 {
+    (0..3)
+        .map(|a| match dx[a] {
+            v if v > 0.0 => (b[a][1] - x0[a]) / v,
+            v if v < 0.0 => (b[a][0] - x0[a]) / v,
+            _ => f64::INFINITY,
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Trilinear interpolation of label `l`'s indicator over the cell `c` at `f`.

@@ -127,6 +127,38 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 10, .. ProptestConfig::default() })]
+
+    /// Label-aware skipping (macro cells without a visible label or CT
+    /// value) changes no pixel, whatever the TF, the hidden labels, the
+    /// view and the label grid (here one on another spacing and origin).
+    #[test]
+    fn skipping_changes_no_pixel(seed in 0u64..1000, az in 0.0f64..360.0, el in -80.0f64..80.0, hidden in 0u32..16) {
+        let dims = [30, 26, 21];
+        let v = random_volume(dims, seed, [1.0, 1.1, 1.4]);
+        let tf = random_tf(seed ^ 0x55);
+        let g = Geometry { spacing: [0.8, 1.3, 1.1], origin: [2.5, -1.0, 3.0], direction: Mat3::rotation(Vec3::new(0.3, 1.0, 0.2), 20.0) };
+        let ld = [36, 24, 28];
+        let map = LabelMap::new(ld, vec![
+            flat(ld, |i, j, k| if (i as i64 - 18).pow(2) + (j as i64 - 12).pow(2) < 40 { 1 + (k / 7) as u16 } else { 0 }),
+            flat(ld, |i, j, k| ((i + 2 * j + k) % 37 == 0) as u16 * 3),
+        ], g).unwrap();
+        let mut t = LabelTable::with_palette(1..=4);
+        for l in 1..=4u16 {
+            if hidden >> (l - 1) & 1 == 1 {
+                t.apply_json(&format!(r#"{{"{l}": {{"visible": false}}}}"#)).unwrap();
+            }
+        }
+        let s = settings(40, az, el, seed % 2 == 0);
+        let scene = labels::LabelScene::new(&v, &map).unwrap();
+        let plain = labels::LabelScene::new(&v, &map).unwrap().with_skipping(false);
+        for mode in [LabelMode::Alone, LabelMode::Fused, LabelMode::Colorize] {
+            prop_assert_eq!(scene.render(&tf, &s, &t, mode).unwrap(), plain.render(&tf, &s, &t, mode).unwrap(), "{:?}", mode);
+        }
+    }
+}
+
 /// The same image at 1, 2 and 3 threads, in every mode.
 #[test]
 fn label_images_do_not_depend_on_the_thread_count() {
