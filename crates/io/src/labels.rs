@@ -70,6 +70,12 @@ pub fn load_labels(path: &Path, opts: &LoadOptions) -> Result<LoadedLabels, Erro
 }
 
 fn load_seg_nrrd(path: &Path, segments: &[Segment], frames: usize) -> Result<LoadedLabels, Error> {
+    if frames > brickcast_core::labels::MAX_LAYERS {
+        return Err(Error::unsupported(
+            path,
+            format!("{frames} layers; brickcast reads up to {}", brickcast_core::labels::MAX_LAYERS),
+        ));
+    }
     if let Some(s) = segments.iter().find(|s| s.layer >= frames) {
         return Err(Error::invalid(
             path,
