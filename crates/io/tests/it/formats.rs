@@ -430,8 +430,18 @@ fn nrrd_4d_singleton_and_not() {
 
     let hdr = "type: uchar\ndimension: 4\nsizes: 2 2 2 3\nkinds: domain domain domain time\nencoding: raw";
     let p = write_file(&dir, "time.nrrd", &nrrd_bytes(hdr, &[0; 24]));
-    let e = assert_err(nrrd::load(&p), &p, &["axis 3", "time", "3 samples"]);
+    let e = assert_err(nrrd::load(&p), &p, &["axis 3", "time", "3 samples", "--frame"]);
     assert!(matches!(e.kind, ErrorKind::Unsupported(_)));
+    // One frame of it: stacked volumes (axis 3) and interleaved samples (axis 0).
+    let stacked: Vec<u8> = (0..24).collect();
+    let p = write_file(&dir, "time2.nrrd", &nrrd_bytes(hdr, &stacked));
+    let v = nrrd::load_frame(&p, Some(1)).unwrap().volume;
+    assert_eq!((v.dims(), v.get(0, 0, 0), v.get(1, 1, 1)), ([2, 2, 2], 8, 15));
+    assert_err(nrrd::load_frame(&p, Some(3)), &p, &["frame 3 requested", "frames 0..2"]);
+    let hdr = "type: uchar\ndimension: 4\nsizes: 3 2 2 2\nkinds: list domain domain domain\nencoding: raw";
+    let p = write_file(&dir, "list.nrrd", &nrrd_bytes(hdr, &stacked));
+    let v = nrrd::load_frame(&p, Some(2)).unwrap().volume;
+    assert_eq!((v.get(0, 0, 0), v.get(1, 0, 0), v.get(1, 1, 1)), (2, 5, 23));
 
     let hdr = "type: uchar\ndimension: 3\nsizes: 3 4 4\nkinds: RGB-color domain domain\nencoding: raw";
     let p = write_file(&dir, "rgb.nrrd", &nrrd_bytes(hdr, &[0; 48]));
