@@ -304,7 +304,7 @@ pub struct LabelArgs {
     /// How labels meet the CT: alone (label surfaces only), fused (surfaces inside the CT's volume rendering), colorize (the CT's opacity in the labels' colours).
     #[arg(long, value_name = "MODE", default_value = "fused", requires = "labels")]
     pub label_mode: brickcast_core::labels::LabelMode,
-    /// Label names, colours, opacities and visibility as JSON: {"<value or name>": {"name": "liver", "color": [r, g, b], "opacity": a, "visible": true}, ...}; "*" sets every label.
+    /// Label names, colours, opacities and visibility as JSON: `{"<value or name>": {"name": "liver", "color": [r, g, b], "opacity": a, "visible": true}, ...}`; `"*"` sets every label.
     #[arg(long, value_name = "FILE.json", requires = "labels")]
     pub label_colors: Option<PathBuf>,
 }

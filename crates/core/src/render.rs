@@ -119,16 +119,7 @@ impl VolumeInfo {
     }
     /// World-space bounding box of the voxel centres.
     pub fn world_bounds(&self) -> (Point3, Point3) {
-        let w = self.geometry.world_from_voxel();
-        let mut lo = Point3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY);
-        let mut hi = Point3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-        for c in 0..8 {
-            let p = [0, 1, 2].map(|a| if c >> a & 1 == 1 { (self.dims[a] - 1) as f64 } else { 0.0 });
-            let q = w.apply_point(Point3::from_array(p));
-            lo = Point3::new(lo.x.min(q.x), lo.y.min(q.y), lo.z.min(q.z));
-            hi = Point3::new(hi.x.max(q.x), hi.y.max(q.y), hi.z.max(q.z));
-        }
-        (lo, hi)
+        self.geometry.world_bounds(self.dims)
     }
     pub fn voxel_box(&self) -> VoxelBox {
         VoxelBox {

@@ -156,14 +156,7 @@ impl LabelMap {
 
 /// World box of the voxel centres of a grid, per axis `[lo, hi]`.
 pub(crate) fn world_box(dims: [usize; 3], g: &Geometry) -> [[f64; 2]; 3] {
-    let w = g.world_from_voxel();
-    let mut b = [[f64::INFINITY, f64::NEG_INFINITY]; 3];
-    for c in 0..8 {
-        let p = [0, 1, 2].map(|a| if c >> a & 1 == 1 { (dims[a] - 1) as f64 } else { 0.0 });
-        let q = w.apply_point(crate::math::Point3::from_array(p)).to_array();
-        for a in 0..3 {
-            b[a] = [b[a][0].min(q[a]), b[a][1].max(q[a])];
-        }
-    }
-    b
+    let (lo, hi) = g.world_bounds(dims);
+    let (lo, hi) = (lo.to_array(), hi.to_array());
+    [0, 1, 2].map(|a| [lo[a], hi[a]])
 }
