@@ -33,7 +33,7 @@ use rayon::prelude::*;
 use super::cells::{CtCells, Grid, LayerCells};
 use super::{world_box, LabelError, LabelMap, LabelMode, LabelTable};
 use crate::composite::{self, BlendMode};
-use crate::math::{Mat3, Point3};
+use crate::math::{Affine, Mat3, Point3, Vec3};
 use crate::ray::locate;
 use crate::reference::{cell_gradient, resample};
 use crate::render::{Frame, Image, RenderSettings, VolumeInfo};
@@ -131,8 +131,7 @@ struct March<'a> {
     /// `styles[v]`: colour and opacity of visible label `v`.
     styles: Vec<Option<([f32; 3], f32)>>,
     /// CT voxel → label voxel.
-    linear: Mat3,
-    translation: [f64; 3],
+    to_label: Affine,
     /// Label-voxel gradient → CT-voxel gradient (`Aᵀ`).
     grad_to_ct: Mat3,
     /// Per layer and macro cell: holds a visible label (`None`: no skipping).
@@ -150,16 +149,24 @@ struct Hit {
     f: [f32; 3],
 }
 
+impl Hit {
+    /// No label at fractions `f`.
+    fn none(f: [f32; 3]) -> Self {
+        Hit {
+            label: 0,
+            corners: [0; 8],
+            f,
+        }
+    }
+}
+
 impl<'a> March<'a> {
     fn new(info: &VolumeInfo, scene: &'a LabelScene<'_>, table: &LabelTable, mode: LabelMode, frame: &'a Frame) -> Self {
         let labels = scene.labels;
         let styles = table.styles();
-        let a = labels.geometry().voxel_from_world().linear * info.geometry.world_from_voxel().linear;
-        let t = labels
-            .geometry()
-            .voxel_from_world()
-            .apply_point(Point3::from_array(info.geometry.origin))
-            .to_array();
+        let label_from_world = labels.geometry().voxel_from_world();
+        let a = label_from_world.linear * info.geometry.world_from_voxel().linear;
+        let t = label_from_world.apply_point(Point3::from_array(info.geometry.origin)).to_vec();
         let drawn = |l: u16| styles.get(l as usize).is_some_and(Option::is_some);
         let label_cells = scene
             .skip
@@ -170,8 +177,7 @@ impl<'a> March<'a> {
             labels,
             mode,
             styles,
-            linear: a,
-            translation: t,
+            to_label: Affine { linear: a, translation: t },
             grad_to_ct: a.transpose(),
             label_cells,
             ct_cells,
@@ -191,11 +197,7 @@ impl<'a> March<'a> {
         let b = base.map(|x| x as i64);
         if let Some((grid, visible)) = &self.label_cells {
             let dims = self.labels.dims();
-            let none = Hit {
-                label: 0,
-                corners: [0; 8],
-                f,
-            };
+            let none = Hit::none(f);
             match grid.of_base(b, dims) {
                 None => return (none, None),
                 Some(m) if !visible[layer][m] => {
@@ -234,7 +236,7 @@ impl<'a> March<'a> {
         let Some((color, opacity)) = self.style(label) else { return };
         let rgb = if self.frame.shading {
             let gl = indicator_gradient(&hit.corners, label, hit.f);
-            let g = (self.grad_to_ct * crate::math::Vec3::from_array(gl.map(f64::from))).to_f32();
+            let g = (self.grad_to_ct * Vec3::from_array(gl.map(f64::from))).to_f32();
             shade(color, g, &self.frame.rays.normal_from_gradient, to_eye, &self.frame.lighting)
         } else {
             color
@@ -257,22 +259,17 @@ impl<'a> March<'a> {
     }
 
     fn to_label(&self, p: [f32; 3]) -> [f64; 3] {
-        let v = self.linear * crate::math::Vec3::from_array(p.map(f64::from));
-        [v.x + self.translation[0], v.y + self.translation[1], v.z + self.translation[2]]
+        self.to_label.apply_point(Point3::from_array(p.map(f64::from))).to_array()
     }
 
     fn pixel(&self, volume: &Volume, px: usize, py: usize) -> [f32; 4] {
         let frame = self.frame;
         let ray = frame.rays.ray(px, py);
         let n_layers = self.labels.layers().len();
-        let mut inside = [Hit {
-            label: 0,
-            corners: [0; 8],
-            f: [0.0; 3],
-        }; super::MAX_LAYERS];
+        let mut inside = [Hit::none([0.0; 3]); super::MAX_LAYERS];
         // The ray as lines in m: CT voxels p = o + m·d, label voxels q = q0 + m·dq.
         let q0 = self.to_label(ray.o);
-        let dq = self.linear * crate::math::Vec3::from_array(ray.d.map(f64::from));
+        let dq = self.to_label.apply_vec(Vec3::from_array(ray.d.map(f64::from)));
         let (dq, o, d) = ([dq.x, dq.y, dq.z], ray.o.map(f64::from), ray.d.map(f64::from));
         let mut acc = composite::initial(BlendMode::Composite);
         let mut m = 0;

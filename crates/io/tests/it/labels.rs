@@ -5,7 +5,7 @@
 use brickcast_core::labels::{self, LabelMode, LabelTable};
 use brickcast_core::render::RenderSettings;
 use brickcast_core::{reference, TransferFunction, ValueMapping, Volume};
-use brickcast_io::labels::load_labels;
+use brickcast_io::labels::{load_labels, LoadedLabels};
 use brickcast_io::{nrrd, LoadOptions};
 
 use crate::formats::sample;
@@ -53,13 +53,17 @@ fn silhouettes_agree(ct: &Volume, map: &labels::LabelMap, table: &LabelTable, la
     );
 }
 
+/// CTChest4 and one of slicerio's segmentations of it, when fetched.
+fn ct_and_segmentation(seg: &str) -> Option<(Volume, LoadedLabels)> {
+    let (ct, seg) = (sample("CTChest4.nrrd")?, sample(&format!("slicer-seg/{seg}"))?);
+    Some((nrrd::load(&ct).unwrap().volume, load_labels(&seg, &LoadOptions::default()).unwrap()))
+}
+
 #[test]
 fn slicer_segmentation_has_its_names_colours_and_grid() {
-    let (Some(ct), Some(seg)) = (sample("CTChest4.nrrd"), sample("slicer-seg/Segmentation.seg.nrrd")) else {
+    let Some((ct, l)) = ct_and_segmentation("Segmentation.seg.nrrd") else {
         return;
     };
-    let ct = nrrd::load(&ct).unwrap().volume;
-    let l = load_labels(&seg, &LoadOptions::default()).unwrap();
     assert_eq!(l.format, "seg.nrrd");
     assert_eq!(l.map.dims(), ct.dims());
     assert_eq!(l.map.geometry(), ct.geometry());
@@ -82,11 +86,9 @@ fn slicer_segmentation_has_its_names_colours_and_grid() {
 
 #[test]
 fn overlapping_segments_keep_both_layers() {
-    let (Some(ct), Some(seg)) = (sample("CTChest4.nrrd"), sample("slicer-seg/SegmentationOverlapping.seg.nrrd")) else {
+    let Some((ct, l)) = ct_and_segmentation("SegmentationOverlapping.seg.nrrd") else {
         return;
     };
-    let ct = nrrd::load(&ct).unwrap().volume;
-    let l = load_labels(&seg, &LoadOptions::default()).unwrap();
     assert_eq!(l.map.layers().len(), 2);
     assert_eq!(l.table.len(), 8);
     let sphere = l.table.get(8).unwrap();
