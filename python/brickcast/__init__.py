@@ -30,12 +30,14 @@ from typing import TYPE_CHECKING, Any, Optional
 
 from ._native import (
     Camera,
+    Labels,
     Renderer,
     TransferFunction,
     Volume,
     __version__,
     encode_png,
     load,
+    load_labels,
     phantom,
 )
 from ._native import presets_dict as _presets_dict
@@ -45,6 +47,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "Camera",
+    "Labels",
     "Renderer",
     "TransferFunction",
     "Volume",
@@ -53,6 +56,7 @@ __all__ = [
     "from_nibabel",
     "from_simpleitk",
     "load",
+    "load_labels",
     "phantom",
     "presets",
     "render",

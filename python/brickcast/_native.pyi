@@ -266,6 +266,9 @@ class Renderer:
         diffuse: Optional[float] = None,
         specular: Optional[float] = None,
         specular_power: Optional[float] = None,
+        labels: Optional[Labels] = None,
+        label_table: Union[Dict[Any, Dict[str, Any]], str, None] = None,
+        label_mode: str = "fused",
     ) -> np.ndarray:
         """Renders one frame, with the GIL released; returns (height, width, 4).
 
@@ -294,6 +297,11 @@ class Renderer:
           of switches, the others as in "all": ``{"skip_blocks", "skip_octree", "invisibility_cache",
           "entry_points": bool, "gradient_cache": "none" | "cell" | "block"}``. Images are the same
           either way (the structures only skip work); only the time changes.
+        * ``labels``: a :class:`Labels` drawn with the volume (composite only), as the CLI's
+          ``--labels``; ``label_table``: this frame's edits of its table (as
+          :meth:`Labels.edit`); ``label_mode``: "fused" (label surfaces inside the CT's
+          rendering, the default), "alone" (label surfaces only) or "colorize" (the CT's
+          opacity in the labels' colours).
 
         Bad values raise ``ValueError``; a wrong argument type ``TypeError``.
         """
@@ -306,6 +314,65 @@ class Renderer:
     def stats(self) -> Dict[str, Any]:
         """brickings, frames, cached_volume, layout_bytes, threads, smt, last_brick_ms,
         last_render_ms, last_convert_ms, last_samples."""
+
+class Labels:
+    """A label map (organs, structures) in patient space, on its own grid, with a
+    name, colour, opacity and visibility per label. Immutable.
+
+    ``array``: whole numbers 0..65535 (0 is background), indexed ``[z, y, x]`` as a
+    Volume's, or ``[layer, z, y, x]`` for overlapping segments; any integer or bool
+    dtype (others raise ``TypeError``, values out of range ``ValueError``).
+    ``spacing``, ``origin``, ``direction`` as for :class:`Volume`, or ``like=volume``
+    to take a volume's grid. The grid need not be the volume's: each sample is
+    looked up through the two grids' patient-space placement, never resampled.
+    ``table``: edits as :meth:`edit` takes them. Labels without edits get a
+    stable palette colour and the name "label N".
+    """
+
+    def __init__(
+        self,
+        array: npt.ArrayLike,
+        spacing: Optional[_Vec3] = None,
+        origin: Optional[_Vec3] = None,
+        direction: Optional[_Matrix3] = None,
+        *,
+        like: Optional[Volume] = None,
+        table: Union[Dict[Any, Dict[str, Any]], str, None] = None,
+    ) -> None: ...
+    def edit(self, edits: Union[Dict[Any, Dict[str, Any]], str]) -> Labels:
+        """A new Labels sharing these voxels, with ``edits`` applied to the table:
+        ``{value or name or "*": {"name": str, "color": (r, g, b), "opacity": a,
+        "visible": bool}}``, every field optional, colours in [0, 1] or 0-255; the
+        CLI's ``--label-colors`` JSON. Unknown labels or fields raise ``ValueError``."""
+    @property
+    def table(self) -> Dict[int, Dict[str, Any]]:
+        """``{value: {"name", "color", "opacity", "visible"}}`` (a copy)."""
+    def info(self) -> List[Dict[str, Any]]:
+        """One dict per label: value, name, color, opacity, visible, voxels, ml."""
+    @property
+    def dims(self) -> Tuple[int, int, int]: ...
+    @property
+    def layers(self) -> int: ...
+    @property
+    def spacing(self) -> Tuple[float, float, float]: ...
+    @property
+    def origin(self) -> Tuple[float, float, float]: ...
+    @property
+    def format(self) -> str: ...
+    @property
+    def notes(self) -> List[str]: ...
+    def __len__(self) -> int: ...
+
+def load_labels(
+    path: Union[str, os.PathLike],
+    *,
+    colors: Optional[Sequence[Union[str, os.PathLike]]] = None,
+) -> Labels:
+    """Loads a label map: a Slicer ``.seg.nrrd`` (segment names, colours, layers) or any
+    volume of whole-number labels (a TotalSegmentator NIfTI mask, NRRD, MetaImage, ...).
+    ``colors``: files applied in order, as the CLI's ``--label-colors``: JSON edits, or a
+    class list (CSV ``value,name[,r,g,b[,a]]``, a Slicer colour table, an ITK-SNAP label
+    description)."""
 
 def load(
     path: Union[str, os.PathLike],

@@ -41,3 +41,12 @@ pub fn io_error(e: brickcast_io::Error) -> PyErr {
         _ => PyValueError::new_err(msg),
     }
 }
+
+/// A label frame that could not be rendered: `MemoryError` for the image,
+/// else `ValueError`.
+pub fn label_error(e: brickcast_core::labels::LabelError) -> PyErr {
+    match e {
+        brickcast_core::labels::LabelError::Render(r) => render_error(r),
+        e => value_error(e),
+    }
+}

@@ -5,11 +5,12 @@
 //! fills it, so a Python render and `brickcast render` with the same inputs
 //! give the same pixels (python/tests checks it against the CLI binary).
 //! Python-facing modules: [`volume`] (numpy in, via [`intake`]), [`transfer`],
-//! [`camera`], [`renderer`].
+//! [`camera`], [`renderer`], [`labels`].
 
 mod camera;
 mod errors;
 mod intake;
+mod labels;
 mod renderer;
 mod transfer;
 mod volume;
@@ -61,6 +62,8 @@ fn native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<transfer::TransferFunction>()?;
     m.add_class::<camera::Camera>()?;
     m.add_class::<renderer::Renderer>()?;
+    m.add_class::<labels::Labels>()?;
+    m.add_function(wrap_pyfunction!(labels::load_labels, m)?)?;
     m.add_function(wrap_pyfunction!(volume::load, m)?)?;
     m.add_function(wrap_pyfunction!(volume::phantom, m)?)?;
     m.add_function(wrap_pyfunction!(transfer::presets_dict, m)?)?;

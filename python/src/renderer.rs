@@ -14,12 +14,14 @@
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
+use brickcast_core::labels::{LabelMap, LabelMode, LabelScene, LabelTable};
 use brickcast_core::ray::Clipping;
 use brickcast_core::settings::{AccelOptions, RenderOptions};
 use brickcast_core::space::Space;
 use brickcast_core::transfer::presets;
 use brickcast_core::{
-    Background, BlendMode, BrickShape, LayoutChoice, Parallelism, RendererOptions, TransferFunction as CoreTf, Traversal, ViewSettings,
+    Background, BlendMode, BrickShape, LayoutChoice, Parallelism, RenderSettings, RendererOptions, TransferFunction as CoreTf, Traversal,
+    ViewSettings,
 };
 use numpy::{PyArray1, PyArrayMethods};
 use pyo3::exceptions::PyValueError;
@@ -27,7 +29,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::camera::Camera;
-use crate::errors::{render_error, renderer_error, value_error};
+use crate::errors::{label_error, render_error, renderer_error, value_error};
+use crate::labels::Labels;
 use crate::transfer::{preset_for, TransferFunction};
 use crate::volume::{vec3, Volume};
 
@@ -240,7 +243,45 @@ fn output_kind(background: Option<&Bound<'_, PyAny>>, transparent: bool, dtype: 
     }
 }
 
+/// The frame's label map, its table with `label_table`'s edits, and the mode.
+fn frame_labels(
+    py: Python<'_>,
+    labels: Option<PyRef<'_, Labels>>,
+    label_table: Option<&Bound<'_, PyAny>>,
+    label_mode: &str,
+) -> PyResult<Option<(Arc<LabelMap>, LabelTable, LabelMode)>> {
+    match labels {
+        Some(l) => Ok(Some((
+            l.map.clone(),
+            l.table_with(py, label_table)?,
+            label_mode.parse::<LabelMode>().map_err(PyValueError::new_err)?,
+        ))),
+        None if label_table.is_some_and(|t| !t.is_none()) => Err(PyValueError::new_err(
+            "label_table= edits the labels= of the frame: give labels= too",
+        )),
+        None => Ok(None),
+    }
+}
+
 impl Renderer {
+    /// One frame of `volume` with a label map, on this renderer's thread count.
+    /// Called with the GIL released.
+    fn render_labels(
+        &self,
+        volume: &brickcast_core::Volume,
+        tf: &CoreTf,
+        settings: &RenderSettings,
+        map: &LabelMap,
+        table: &LabelTable,
+        mode: LabelMode,
+    ) -> PyResult<brickcast_core::Image> {
+        let scene = LabelScene::new(volume, map)
+            .map_err(label_error)?
+            .with_parallelism(self.par)
+            .map_err(value_error)?;
+        scene.render(tf, settings, table, mode).map_err(label_error)
+    }
+
     /// The core renderer for `volume`, bricking it if it is not the cached one.
     /// Called with the GIL released.
     fn core_for(&self, volume: &Arc<brickcast_core::Volume>, id: u64) -> PyResult<Arc<brickcast_core::Renderer>> {
@@ -332,11 +373,14 @@ impl Renderer {
     ///     CLI's flags, in `space`: "lps" (DICOM, ITK; the default) or "ras" (3D Slicer, nibabel). accel: "all" (default), "none", or a dict of the core's switches
     ///     (skip_blocks, skip_octree, invisibility_cache, entry_points, gradient_cache); the
     ///     image is the same either way.
+    /// labels: a Labels drawn with the volume (composite only), as the CLI's --labels;
+    ///     label_table: this frame's edits of its table (as Labels.edit); label_mode: "fused"
+    ///     (default), "alone" or "colorize", as --label-mode.
     /// Bad values raise ValueError, wrong argument types TypeError.
     #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode=None, shading=None, background=None,
         transparent=false, dtype="uint8", sample_distance=None, gradient="central", interpolation="linear", ert=0.99, jitter=true, crop=None, clip=None, accel=None,
-        space="lps", blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None),
-        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=None, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', interpolation='linear', ert=0.99, jitter=True, crop=None, clip=None, accel=None, space='lps', blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None)")]
+        space="lps", blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None, labels=None, label_table=None, label_mode="fused"),
+        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=None, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', interpolation='linear', ert=0.99, jitter=True, crop=None, clip=None, accel=None, space='lps', blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None, labels=None, label_table=None, label_mode='fused')")]
     fn render<'py>(
         &self,
         py: Python<'py>,
@@ -364,7 +408,11 @@ impl Renderer {
         diffuse: Option<f32>,
         specular: Option<f32>,
         specular_power: Option<f32>,
+        labels: Option<PyRef<'py, Labels>>,
+        label_table: Option<&Bound<'py, PyAny>>,
+        label_mode: &str,
     ) -> PyResult<Bound<'py, PyAny>> {
+        let labels = frame_labels(py, labels, label_table, label_mode)?;
         let accel = accel_options(py, accel)?;
         let space = crate::camera::space(space)?;
         let (blend, shading) = aliases(mode, blending, shading, shade)?;
@@ -402,9 +450,14 @@ impl Renderer {
             F32(Vec<f32>),
         }
         let (pixels, w, h) = py.detach(|| -> PyResult<_> {
-            let core = self.core_for(&vol, id)?;
             let t = Instant::now();
-            let (image, stats) = core.render_with_stats(&tf, &settings).map_err(render_error)?;
+            let (image, samples) = match &labels {
+                Some((map, table, mode)) => (self.render_labels(&vol, &tf, &settings, map, table, *mode)?, 0),
+                None => {
+                    let (image, stats) = self.core_for(&vol, id)?.render_with_stats(&tf, &settings).map_err(render_error)?;
+                    (image, stats.samples())
+                }
+            };
             let render_ms = t.elapsed().as_secs_f64() * 1e3;
             let t = Instant::now();
             let (w, h) = (image.width, image.height);
@@ -417,7 +470,7 @@ impl Renderer {
             c.frames += 1;
             c.last_render_ms = render_ms;
             c.last_convert_ms = t.elapsed().as_secs_f64() * 1e3;
-            c.last_samples = stats.samples();
+            c.last_samples = samples;
             Ok((pixels, w, h))
         })?;
         // The Vec becomes the array's buffer: no copy.

@@ -122,7 +122,7 @@ fn direction(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<Mat3> {
     })
 }
 
-fn geometry(
+pub(crate) fn geometry(
     py: Python<'_>,
     spacing: Option<&Bound<'_, PyAny>>,
     origin: Option<&Bound<'_, PyAny>>,

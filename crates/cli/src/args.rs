@@ -304,9 +304,9 @@ pub struct LabelArgs {
     /// How labels meet the CT: alone (label surfaces only), fused (surfaces inside the CT's volume rendering), colorize (the CT's opacity in the labels' colours).
     #[arg(long, value_name = "MODE", default_value = "fused", requires = "labels")]
     pub label_mode: brickcast_core::labels::LabelMode,
-    /// Label names, colours, opacities and visibility as JSON: `{"<value or name>": {"name": "liver", "color": [r, g, b], "opacity": a, "visible": true}, ...}`; `"*"` sets every label.
-    #[arg(long, value_name = "FILE.json", requires = "labels")]
-    pub label_colors: Option<PathBuf>,
+    /// Label names, colours, opacities and visibility, applied in order (repeatable): JSON edits `{"<value or name>": {"name": "liver", "color": [r, g, b], "opacity": a, "visible": true}, ...}` (`"*"` sets every label), or a class list: CSV `value,name[,r,g,b[,a]]` (a TotalSegmentator class map), a Slicer colour table or an ITK-SNAP label description.
+    #[arg(long, value_name = "FILE", requires = "labels")]
+    pub label_colors: Vec<PathBuf>,
 }
 
 #[derive(Args, Debug)]
@@ -372,6 +372,9 @@ pub struct InfoArgs {
     /// Also list the labels of this label map: value, name, colour, voxels and volume in mL.
     #[arg(long, value_name = "FILE")]
     pub labels: Option<PathBuf>,
+    /// Names and colours for the listed labels, as `render --label-colors` (repeatable).
+    #[arg(long, value_name = "FILE", requires = "labels")]
+    pub label_colors: Vec<PathBuf>,
 }
 
 #[derive(Args, Debug)]

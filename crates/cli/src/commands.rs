@@ -30,7 +30,7 @@ fn render(a: RenderArgs) -> Result<()> {
     let tf = transfer_function(&a.view, &volume, &src)?;
     let settings = settings(&a.view, &volume, &tf)?;
     let labels = match &a.labels.labels {
-        Some(p) => Some(crate::labels::load(p, a.labels.label_colors.as_deref())?),
+        Some(p) => Some(crate::labels::load(p, &a.labels.label_colors)?),
         None => None,
     };
     let load_s = t0.elapsed().as_secs_f64();
@@ -40,8 +40,12 @@ fn render(a: RenderArgs) -> Result<()> {
             if a.debug_pixel.is_some() {
                 bail!("--debug-pixel traces the volume renderers, not --labels");
             }
-            brickcast_core::labels::render(&volume, &tf, &settings, &l.map, &l.table, a.labels.label_mode)
-                .with_context(|| format!("--labels {}", path.display()))?
+            let at = || format!("--labels {}", path.display());
+            brickcast_core::labels::LabelScene::new(&volume, &l.map)
+                .with_context(at)?
+                .with_parallelism(crate::input::parallelism(&a.view)?)?
+                .render(&tf, &settings, &l.table, a.labels.label_mode)
+                .with_context(at)?
         }
         None => {
             let target = Target::new(&a.view, volume)?;
@@ -198,7 +202,7 @@ fn sample_row(m: u32, p: [f32; 3], [i, j, k]: [usize; 3], lut: Option<(usize, us
 fn info(a: InfoArgs) -> Result<()> {
     let (v, src) = load_input(&a.input)?;
     let labels = match &a.labels {
-        Some(p) => Some(crate::labels::load(p, None)?),
+        Some(p) => Some(crate::labels::load(p, &a.label_colors)?),
         None => None,
     };
     // A DICOM folder may hold several series: list them all.

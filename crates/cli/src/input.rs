@@ -203,11 +203,10 @@ impl Target {
 /// The fast renderer the flags ask for.
 /// Takes the volume: its samples move into the renderer's layout.
 pub fn fast_renderer(v: &ViewArgs, volume: Volume) -> Result<Renderer> {
-    let detected = Parallelism::detect();
     let defaults = RendererOptions::default();
     let options = RendererOptions {
         layout: layout_choice(v)?,
-        parallelism: Parallelism::new(v.threads.unwrap_or(detected.cores()), v.smt.unwrap_or(detected.smt()))?,
+        parallelism: parallelism(v)?,
         traversal: match v.traversal {
             TraversalArg::Block => Traversal::Auto,
             TraversalArg::Ray => Traversal::RayByRay,
@@ -215,6 +214,15 @@ pub fn fast_renderer(v: &ViewArgs, volume: Volume) -> Result<Renderer> {
         isa: v.isa.unwrap_or(defaults.isa),
     };
     Ok(Renderer::from_volume(volume, options)?)
+}
+
+/// `--threads` and `--smt`, each defaulting to what the machine has.
+pub fn parallelism(v: &ViewArgs) -> Result<Parallelism> {
+    let detected = Parallelism::detect();
+    Ok(Parallelism::new(
+        v.threads.unwrap_or(detected.cores()),
+        v.smt.unwrap_or(detected.smt()),
+    )?)
 }
 
 fn layout_choice(v: &ViewArgs) -> Result<LayoutChoice> {

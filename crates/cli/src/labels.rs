@@ -1,23 +1,17 @@
 //! `--labels`, `--label-mode` and `--label-colors`: the label map and its
 //! table, for `render` and `info`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use brickcast_io::labels::{load_labels, LoadedLabels};
 use brickcast_io::LoadOptions;
 
-/// Most bytes read from a `--label-colors` file (a table of 65535 labels is well under).
-const MAX_COLORS_BYTES: u64 = 16 << 20;
-
-/// The label map at `path` with the edits of `colors` applied.
-pub fn load(path: &Path, colors: Option<&Path>) -> Result<LoadedLabels> {
+/// The label map at `path` with the edits of `colors` applied in order.
+pub fn load(path: &Path, colors: &[PathBuf]) -> Result<LoadedLabels> {
     let mut l = load_labels(path, &LoadOptions::default()).context("--labels")?;
-    if let Some(c) = colors {
-        let text = brickcast_io::text::read_text_capped(c, MAX_COLORS_BYTES).with_context(|| format!("--label-colors {}", c.display()))?;
-        l.table
-            .apply_json(&text)
-            .with_context(|| format!("--label-colors {}", c.display()))?;
+    for c in colors {
+        l.apply_colors_file(c).context("--label-colors")?;
     }
     for n in &l.notes {
         eprintln!("labels: {n}");
@@ -28,29 +22,11 @@ pub fn load(path: &Path, colors: Option<&Path>) -> Result<LoadedLabels> {
 /// One row per label of the table: value, name, colour, opacity,
 /// visibility, voxels and volume in mL (0 voxels: in the table, not in the map).
 pub fn rows(l: &LoadedLabels) -> Vec<serde_json::Value> {
-    let counts = l.map.counts();
-    let ml = l.map.voxel_ml();
-    l.table
-        .iter()
-        .map(|(v, t)| {
-            let n = counts.get(&v).copied().unwrap_or(0);
-            serde_json::json!({
-                "value": v,
-                "name": t.name,
-                "color": t.color,
-                "opacity": t.opacity,
-                "visible": t.visible,
-                "voxels": n,
-                "ml": n as f64 * ml,
-            })
-        })
-        .collect()
+    l.map.rows(&l.table).iter().map(|r| serde_json::json!(r)).collect()
 }
 
 /// The label table as `info` prints it.
 pub fn print(l: &LoadedLabels) {
-    let counts = l.map.counts();
-    let ml = l.map.voxel_ml();
     let d = l.map.dims();
     println!(
         "labels      {} in {} layer(s), {} x {} x {} grid ({})",
@@ -61,9 +37,8 @@ pub fn print(l: &LoadedLabels) {
         d[2],
         l.format
     );
-    for (v, t) in l.table.iter() {
-        let n = counts.get(&v).copied().unwrap_or(0);
-        let hex: String = t.color.iter().map(|c| format!("{:02x}", (c * 255.0).round() as u8)).collect();
-        println!("  {v:>5}  #{hex}  {:>10} voxels  {:>10.2} mL  {}", n, n as f64 * ml, t.name);
+    for r in l.map.rows(&l.table) {
+        let hex: String = r.label.color.iter().map(|c| format!("{:02x}", (c * 255.0).round() as u8)).collect();
+        println!("  {:>5}  #{hex}  {:>10} voxels  {:>10.2} mL  {}", r.value, r.voxels, r.ml, r.label.name);
     }
 }

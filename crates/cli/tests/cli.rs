@@ -1145,6 +1145,27 @@ fn labels_render_and_list() {
     let ml = labels[4]["ml"].as_f64().unwrap();
     assert!((ml - 34450.0 * 3.04687595367432f64.powi(2) * 10.0 / 1000.0).abs() < 1e-6, "{ml}");
 
+    // A class list (TotalSegmentator's CSV) renames; JSON edits after it apply on top.
+    let classes = tmp("classes.csv");
+    std::fs::write(&classes, "value,name\n5,lung_right\n99,absent\n").unwrap();
+    let recolor = tmp("recolor.json");
+    std::fs::write(&recolor, r#"{"lung_right": {"color": [0, 0, 255]}}"#).unwrap();
+    let (c, r) = (classes.to_str().unwrap(), recolor.to_str().unwrap());
+    let o = brickcast(&["info", ct, "--labels", seg, "--label-colors", c, "--label-colors", r, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("named 1 label(s); 1 listed value(s) are not in the map"),
+        "{}",
+        stderr(&o)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["labels"][4]["name"], "lung_right");
+    assert_eq!(j["labels"][4]["color"], serde_json::json!([0.0, 0.0, 1.0]));
+    let bad_csv = tmp("bad-classes.csv");
+    std::fs::write(&bad_csv, "5,lung_right\n6;liver\n").unwrap();
+    let o = brickcast(&["info", ct, "--labels", seg, "--label-colors", bad_csv.to_str().unwrap()]);
+    assert_clean_error(&o, &["bad-classes.csv", "line 2"]);
+
     let bad = tmp("bad-labels.json");
     std::fs::write(&bad, r#"{"spleen": {"opacity": 0.5}}"#).unwrap();
     let o = brickcast(&[

@@ -31,6 +31,9 @@ pub enum ErrorKind {
     /// A file given as labels (`--labels`) whose voxels are not labels.
     #[error("not a label map: {0}")]
     NotLabels(String),
+    /// A label table file (`--label-colors`) whose edits do not apply.
+    #[error("{0}")]
+    Labels(Box<brickcast_core::labels::LabelError>),
     /// A valid file using a feature brickcast does not read (names the feature).
     #[error("unsupported: {0}")]
     Unsupported(String),

@@ -36,6 +36,31 @@ pub struct LoadedLabels {
     pub notes: Vec<String>,
 }
 
+/// Most bytes read from a `--label-colors` file (a table of 65535 labels is well under).
+pub const MAX_COLORS_BYTES: u64 = 16 << 20;
+
+impl LoadedLabels {
+    /// Applies a `--label-colors` file: JSON edits, or a class list (CSV,
+    /// Slicer colour table, ITK-SNAP label description), noting what a
+    /// class list named.
+    pub fn apply_colors_file(&mut self, path: &Path) -> Result<(), Error> {
+        let text = crate::text::read_text_capped(path, MAX_COLORS_BYTES)?;
+        let report = self
+            .table
+            .apply_colors(&text)
+            .map_err(|e| Error::new(path, ErrorKind::Labels(Box::new(e))))?;
+        if let Some(r) = report {
+            self.notes.push(format!(
+                "{}: named {} label(s); {} listed value(s) are not in the map",
+                path.display(),
+                r.applied,
+                r.absent
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// One `SegmentN_*` group of a `.seg.nrrd` header.
 #[derive(Clone, Debug)]
 struct Segment {

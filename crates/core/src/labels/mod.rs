@@ -11,7 +11,9 @@
 //! A [`LabelTable`] gives each label a name, colour, opacity and
 //! visibility: from the file when it has them (`.seg.nrrd`), else from a
 //! stable palette ([`palette`]); [`LabelTable::apply_json`] reads the
-//! `--label-colors` overrides. Label 0 is background and never drawn.
+//! `--label-colors` overrides, [`LabelTable::apply_class_list`] a class
+//! list (TotalSegmentator CSV, Slicer or ITK-SNAP colour table). Label 0 is
+//! background and never drawn.
 //!
 //! Labels are never interpolated as numbers (the mean of "liver" and
 //! "kidney" is not a label): each label's *indicator* (1 where the voxel
@@ -27,9 +29,11 @@
 //! How labels meet the CT is [`LabelMode`].
 
 pub mod cells;
+mod class_list;
 mod render;
 mod table;
 
+pub use class_list::ClassListReport;
 pub use render::{render, LabelScene};
 pub use table::{palette, Label, LabelTable};
 
@@ -148,10 +152,40 @@ impl LabelMap {
     pub fn voxel_ml(&self) -> f64 {
         self.geometry.spacing.iter().product::<f64>() / 1000.0
     }
+    /// One row per label of `table`, in value order, with its voxel count
+    /// and volume in this map (0 voxels: in the table, not in the map).
+    pub fn rows(&self, table: &LabelTable) -> Vec<LabelRow> {
+        let counts = self.counts();
+        let ml = self.voxel_ml();
+        table
+            .iter()
+            .map(|(value, label)| {
+                let voxels = counts.get(&value).copied().unwrap_or(0);
+                LabelRow {
+                    value,
+                    label: label.clone(),
+                    voxels,
+                    ml: voxels as f64 * ml,
+                }
+            })
+            .collect()
+    }
     /// World (LPS, mm) box of the voxel centres, per axis `[lo, hi]`.
     pub fn world_box(&self) -> [[f64; 2]; 3] {
         world_box(self.dims, &self.geometry)
     }
+}
+
+/// A label as `info --labels` lists it: the table's entry, with how much of
+/// the map it fills.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct LabelRow {
+    pub value: u16,
+    #[serde(flatten)]
+    pub label: Label,
+    pub voxels: u64,
+    /// Volume in millilitres.
+    pub ml: f64,
 }
 
 /// World box of the voxel centres of a grid, per axis `[lo, hi]`.

@@ -37,6 +37,7 @@ use crate::math::{Affine, Mat3, Point3, Vec3};
 use crate::ray::locate;
 use crate::reference::{cell_gradient, resample};
 use crate::render::{Frame, Image, RenderSettings, VolumeInfo};
+use crate::scheduler::{ParallelError, Parallelism, Pool};
 use crate::shading::lighting::shade;
 use crate::transfer::visibility::OpacitySat;
 use crate::transfer::TransferFunction;
@@ -63,6 +64,8 @@ pub struct LabelScene<'a> {
     ct: CtCells,
     layers: Vec<LayerCells>,
     skip: bool,
+    /// Workers of [`LabelScene::with_parallelism`]; `None`: rayon's global pool.
+    pool: Option<Pool>,
 }
 
 impl<'a> LabelScene<'a> {
@@ -76,7 +79,16 @@ impl<'a> LabelScene<'a> {
             ct: CtCells::new(volume),
             layers: labels.layers().iter().map(|l| LayerCells::new(labels.dims(), l)).collect(),
             skip: true,
+            pool: None,
         })
+    }
+
+    /// Renders on a pool of `par.workers()` threads of its own (default:
+    /// rayon's global pool). The image is the same at any count: every
+    /// pixel's arithmetic is its own.
+    pub fn with_parallelism(mut self, par: Parallelism) -> Result<Self, ParallelError> {
+        self.pool = Some(Pool::new(par)?);
+        Ok(self)
     }
 
     /// Skipping on (the default) or off: the image is the same either way
@@ -101,11 +113,17 @@ impl<'a> LabelScene<'a> {
         let frame = Frame::new(&info, tf, settings)?;
         let march = March::new(&info, self, table, mode, &frame);
         let mut image = Image::try_new(settings.width, settings.height)?;
-        image.pixels.par_chunks_mut(settings.width).enumerate().for_each(|(py, row)| {
-            for (px, out) in row.iter_mut().enumerate() {
-                *out = march.pixel(self.volume, px, py);
-            }
-        });
+        let mut rows = || {
+            image.pixels.par_chunks_mut(settings.width).enumerate().for_each(|(py, row)| {
+                for (px, out) in row.iter_mut().enumerate() {
+                    *out = march.pixel(self.volume, px, py);
+                }
+            })
+        };
+        match &self.pool {
+            Some(pool) => pool.install(rows),
+            None => rows(),
+        }
         Ok(image)
     }
 }

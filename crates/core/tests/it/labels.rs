@@ -179,11 +179,9 @@ fn label_images_do_not_depend_on_the_thread_count() {
     for mode in [LabelMode::Alone, LabelMode::Fused, LabelMode::Colorize] {
         let s = settings(40, 35.0, 25.0, true);
         let run = |n: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(n)
-                .build()
-                .unwrap()
-                .install(|| labels::render(&v, &tf, &s, &map, &t, mode).unwrap())
+            let par = brickcast_core::scheduler::Parallelism::new(n, 1).unwrap();
+            let scene = labels::LabelScene::new(&v, &map).unwrap().with_parallelism(par).unwrap();
+            scene.render(&tf, &s, &t, mode).unwrap()
         };
         let one = run(1);
         assert!(one.pixels.iter().any(|p| p[3] > 0.0));
