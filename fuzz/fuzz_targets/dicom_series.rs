@@ -6,7 +6,8 @@
 //! [`SEPARATOR`] (a third separator and what follows stay in the third file).
 //! The files are written as `IM0`, `IM1`, `IM2` into an empty folder; bit 0 of
 //! byte 0 set loads `IM0` (a single file: multi-frame, or one slice whose
-//! series is found in its folder), clear loads the folder.
+//! series is found in its folder), clear loads the folder; bits 0 and 1 both
+//! set load `IM0` as a label map (`--labels`: the DICOM SEG reader).
 //!
 //! dicom-rs and its codecs run behind brickcast-io's panic fence
 //! (`dicom::shielded`); their panics are allowed to unwind to it (see
@@ -41,6 +42,7 @@ fuzz_target!(
             }
         }
         match first {
+            Some(p) if flags & 3 == 3 => h::load_labels_and_check(&p),
             Some(p) if flags & 1 == 1 => h::load_and_check(&p),
             _ => h::load_and_check(&dir),
         }

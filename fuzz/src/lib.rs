@@ -118,6 +118,27 @@ pub fn check(result: Result<Loaded, Error>) {
     }
 }
 
+/// Loads `path` as a label map (`--labels`: DICOM SEG, `.seg.nrrd`, or a
+/// volume of labels) and checks the result: a map whose layers fill its
+/// grid and a geometry the label march can invert, or an error naming the
+/// file.
+pub fn load_labels_and_check(path: &Path) {
+    match brickcast_io::labels::load_labels(path, &LoadOptions::default()) {
+        Ok(l) => {
+            let n: usize = l.map.dims().iter().product();
+            assert!(l.map.layers().iter().all(|layer| layer.len() == n), "layers vs dims {:?}", l.map.dims());
+            assert!(l.map.geometry().world_from_voxel().inverse().is_some(), "{:?}", l.map.geometry());
+            let counts = l.map.counts();
+            assert!(counts.keys().all(|v| l.table.get(*v).is_some()), "a voxel label outside the table");
+        }
+        Err(e) => {
+            let msg = e.to_string();
+            assert!(!e.path.as_os_str().is_empty(), "an error without a path: {msg}");
+            assert!(msg.len() > e.path.as_os_str().len() + 2, "an error without a message: {msg}");
+        }
+    }
+}
+
 /// `bytes` as one gzip member (fast level: the targets compress every input).
 pub fn gzip(bytes: &[u8]) -> Vec<u8> {
     let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());

@@ -246,3 +246,51 @@ def test_a_nifti_mask_on_another_grid_lands_where_simpleitk_resamples_it(tmp_pat
     print(f'disagreement outside the rim: {same:.4f}, shifted 4 mm: {shifted:.4f}')
     assert same < 0.005
     assert shifted > 0.02
+
+
+def test_a_highdicom_seg_of_real_ct_lands_on_its_voxels(tmp_path, renderer):
+    """A DICOM SEG written by highdicom over LIDC-IDRI-0001 (two overlapping
+    segments, empty frames omitted as highdicom does): loaded as labels, each
+    segment has the mask's voxel count and the same silhouettes as the mask
+    handed over as numpy on the CT's grid."""
+    hd = pytest.importorskip("highdicom")
+    pydicom = pytest.importorskip("pydicom")
+    series = DATA / "lidc-idri-0001"
+    if not series.exists():
+        pytest.skip(f"{series} not fetched (scripts/fetch-sample-data.sh)")
+    ct = brickcast.load(series)
+    files = [pydicom.dcmread(p) for p in sorted(series.glob("*.dcm"))]
+    normal = np.cross(*np.reshape(np.asarray(files[0].ImageOrientationPatient, float), (2, 3)))
+    files.sort(key=lambda d: float(np.dot(np.asarray(d.ImagePositionPatient, float), normal)))
+    w = _world(ct.dims, ct.spacing, ct.origin, ct.direction)  # [z, y, x, 3]
+    centre = w[w.shape[0] // 2, w.shape[1] // 2, w.shape[2] // 2]
+    ball = np.linalg.norm(w - centre, axis=-1) < 40.0
+    box = (np.abs(w[..., 0] - centre[0] - 30) < 25) & (np.abs(w[..., 1] - centre[1]) < 20) & (np.abs(w[..., 2] - centre[2] + 20) < 30)
+    assert (ball & box).any(), "the segments overlap"
+    code = hd.sr.CodedConcept("85756007", "SCT", "Tissue")
+    descriptions = [
+        hd.seg.SegmentDescription(segment_number=n, segment_label=name, segmented_property_category=code,
+                                  segmented_property_type=code, algorithm_type="MANUAL",
+                                  display_color=hd.color.CIELabColor(*lab))
+        for n, name, lab in [(1, "ball", (60.0, 70.0, 50.0)), (2, "box", (50.0, -40.0, -30.0))]
+    ]
+    seg = hd.seg.Segmentation(
+        source_images=files, pixel_array=np.stack([ball, box], axis=-1).astype(np.uint8),
+        segmentation_type=hd.seg.SegmentationTypeValues.BINARY, segment_descriptions=descriptions,
+        series_instance_uid=hd.UID(), series_number=2, sop_instance_uid=hd.UID(), instance_number=1,
+        manufacturer="brickcast tests", manufacturer_model_name="test", software_versions="1", device_serial_number="1",
+    )
+    path = tmp_path / "seg.dcm"
+    seg.save_as(path)
+    labels = brickcast.load_labels(path)
+    assert labels.format == "DICOM SEG" and labels.layers == 2
+    rows = {r["value"]: r for r in labels.info()}
+    assert (rows[1]["name"], rows[2]["name"]) == ("ball", "box")
+    assert (rows[1]["voxels"], rows[2]["voxels"]) == (ball.sum(), box.sum())
+    assert rows[1]["color"][0] > 0.8 and rows[2]["color"][1] > rows[2]["color"][0], "CIELab colours come through"
+    mask = brickcast.Labels(np.stack([ball.astype(np.uint8), box.astype(np.uint8) * 2]), like=ct)
+    got, want = _silhouettes(renderer, ct, labels, [1, 2]), _silhouettes(renderer, ct, mask, [1, 2])
+    for v in [1, 2]:
+        assert want[v].sum() > 100
+        outside_rim = (got[v] & ~_dilate(want[v])) | (want[v] & ~_dilate(got[v]))
+        assert outside_rim.sum() == 0, f"segment {v}: {outside_rim.sum()} pixels off"

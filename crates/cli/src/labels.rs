@@ -39,6 +39,9 @@ pub fn print(l: &LoadedLabels) {
     );
     for r in l.map.rows(&l.table) {
         let hex: String = r.label.color.iter().map(|c| format!("{:02x}", (c * 255.0).round() as u8)).collect();
-        println!("  {:>5}  #{hex}  {:>10} voxels  {:>10.2} mL  {}", r.value, r.voxels, r.ml, r.label.name);
+        println!(
+            "  {:>5}  #{hex}  {:>10} voxels  {:>10.2} mL  {}",
+            r.value, r.voxels, r.ml, r.label.name
+        );
     }
 }

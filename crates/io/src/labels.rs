@@ -1,7 +1,8 @@
 //! Label maps from files (`--labels`): any volume brickcast reads whose
 //! voxels are whole numbers 0–65535 (a NIfTI mask as TotalSegmentator
-//! writes it, NRRD, MetaImage, VTI, a DICOM series), and Slicer's
-//! `.seg.nrrd` with its segment names, colours and layers.
+//! writes it, NRRD, MetaImage, VTI, a DICOM series), Slicer's
+//! `.seg.nrrd` with its segment names, colours and layers, and DICOM
+//! Segmentation objects ([`crate::dicom::seg`]).
 //!
 //! A `.seg.nrrd` names each segment in `SegmentN_*` header fields:
 //! `_Name`, `_Color` (three numbers in [0, 1]), `_LabelValue` and `_Layer`.
@@ -80,6 +81,9 @@ pub fn load_labels(path: &Path, opts: &LoadOptions) -> Result<LoadedLabels, Erro
         if !segments.is_empty() {
             return load_seg_nrrd(path, &segments, meta.frames);
         }
+    }
+    if path.is_file() && crate::dicom::seg::is_seg(path) {
+        return crate::dicom::seg::load_seg(path);
     }
     let loaded = crate::load(path, opts)?;
     let values = label_values(path, &loaded.volume, None)?;

@@ -36,6 +36,7 @@
 mod guard;
 mod header;
 mod pixels;
+pub mod seg;
 mod series;
 mod shield;
 

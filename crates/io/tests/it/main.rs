@@ -9,6 +9,7 @@
 //! * [`nifti_mhd`]: NIfTI and MetaImage, the cross-format check (one CT in
 //!   every format loads to the same voxels and geometry);
 //! * [`nifti2`]: NIfTI-2 files written by nibabel, and bad NIfTI-2 headers;
+//! * [`seg`]: DICOM SEG objects made here, as label maps, and lying ones;
 //! * [`support`]: deterministic byte-level mutation, shared by the above.
 //!
 //! `cargo test -p brickcast-io --test it dicom::` runs one module.
@@ -18,4 +19,5 @@ mod formats;
 mod labels;
 mod nifti2;
 mod nifti_mhd;
+mod seg;
 mod support;
