@@ -316,6 +316,8 @@ pub struct OrbitArgs {
     pub input: InputArgs,
     #[command(flatten)]
     pub view: ViewArgs,
+    #[command(flatten)]
+    pub labels: LabelArgs,
     /// Output movie: .mp4 (H.264), .webm (VP9) or .gif, encoded by ffmpeg. Never an input file.
     #[arg(short, long, value_name = "OUT.mp4|.webm|.gif")]
     pub output: Option<PathBuf>,

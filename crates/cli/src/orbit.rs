@@ -16,8 +16,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use brickcast_core::camera_path::{turntable, CameraPath};
+use brickcast_core::labels::{LabelScene, LabelTable};
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{Background, RenderSettings};
+use brickcast_core::{Background, Image, RenderSettings};
 use brickcast_io::atomic::TempOutput;
 
 use crate::args::{BitDepthArg, OrbitArgs};
@@ -36,6 +37,12 @@ const MAX_PATH_BYTES: u64 = 16 << 20;
 enum Sink {
     Movie { format: MovieFormat, output: PathBuf },
     Frames(PathBuf),
+}
+
+/// What renders the frames.
+enum Frames<'a> {
+    Labels(LabelScene<'a>, &'a LabelTable),
+    Volume(Target),
 }
 
 /// The sink, once open.
@@ -59,7 +66,25 @@ pub fn orbit(a: OrbitArgs) -> Result<()> {
     let tf = transfer_function(&a.view, &volume, &src)?;
     let base = settings(&a.view, &volume, &tf)?;
     let views = frame_settings(&base, path.as_ref(), frames, &VolumeInfo::of(&volume), a.camera_path.as_deref())?;
-    let target = Target::new(&a.view, volume)?;
+    let labels = match &a.labels.labels {
+        Some(p) => Some((crate::labels::load(p, &a.labels.label_colors)?, p)),
+        None => None,
+    };
+    // With labels the label march renders every frame from one scene (its
+    // macro cells built once); without, the fast renderer takes the volume.
+    let renderer = match &labels {
+        Some((l, p)) => {
+            let scene = LabelScene::new(&volume, &l.map).with_context(|| format!("--labels {}", p.display()))?;
+            Frames::Labels(scene.with_parallelism(crate::input::parallelism(&a.view)?)?, &l.table)
+        }
+        None => Frames::Volume(Target::new(&a.view, volume)?),
+    };
+    let render = |s: &RenderSettings| -> Result<Image> {
+        match &renderer {
+            Frames::Labels(scene, table) => Ok(scene.render(&tf, s, table, a.labels.label_mode)?),
+            Frames::Volume(t) => Ok(t.render(&tf, s)?.0),
+        }
+    };
     let load_s = t0.elapsed().as_secs_f64();
 
     let background = a.view.background.to_core();
@@ -68,7 +93,7 @@ pub fn orbit(a: OrbitArgs) -> Result<()> {
     let (mut render_ms, mut write_ms) = (Vec::with_capacity(views.len()), 0.0);
     for (n, s) in views.iter().enumerate() {
         let t = Instant::now();
-        let (image, _) = target.render(&tf, s).with_context(|| format!("frame {n}"))?;
+        let image = render(s).with_context(|| format!("frame {n}"))?;
         render_ms.push(t.elapsed().as_secs_f64() * 1e3);
         let t = Instant::now();
         match &mut open {

@@ -1106,6 +1106,38 @@ fn sample(name: &str) -> Option<PathBuf> {
     })
 }
 
+/// `orbit --labels`: a turntable of a segmentation, whose first frame is
+/// `render --labels`'s still.
+#[test]
+fn labels_orbit_starts_at_the_still() {
+    let (Some(ct), Some(seg)) = (sample("CTChest4.nrrd"), sample("slicer-seg/Segmentation.seg.nrrd")) else {
+        return;
+    };
+    let (ct, seg) = (ct.to_str().unwrap(), seg.to_str().unwrap());
+    let (still, frames) = (tmp("labels-still.png"), tmp("labels-orbit"));
+    let _ = std::fs::remove_dir_all(&frames);
+    let common = ["--labels", seg, "--size", "40x40"];
+    let o = brickcast(&[&["render", ct][..], &common, &["-o", still.to_str().unwrap()]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = brickcast(
+        &[
+            &["orbit", ct][..],
+            &common,
+            &["--frames", "2", "--frames-dir", frames.to_str().unwrap()],
+        ]
+        .concat(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read(&still).unwrap(),
+        std::fs::read(frames.join("frame-00000.png")).unwrap()
+    );
+    assert_ne!(
+        std::fs::read(&still).unwrap(),
+        std::fs::read(frames.join("frame-00001.png")).unwrap()
+    );
+}
+
 /// `render --labels` with a Slicer segmentation in every mode, `info
 /// --labels` listing its segments, and bad label input.
 #[test]

@@ -47,12 +47,22 @@ pub const SEG_SOP_CLASS: &str = "1.2.840.10008.5.1.4.1.1.66.4";
 /// segments; a plane count far beyond the frames is a lying position).
 const MAX_PLANES_PER_FRAME: usize = 64;
 
-/// Whether the DICOM file at `path` is a Segmentation (reads the meta only).
+/// Whether the DICOM file at `path` is a Segmentation. Reads the meta and
+/// the first elements, after the length guard (a lying length there
+/// would otherwise size an allocation, as fuzzing found); a file the guard
+/// refuses is not a SEG here, and the loader it falls to says why.
 pub fn is_seg(path: &Path) -> bool {
-    let Ok(obj) = OpenFileOptions::new().read_until(tags::PATIENT_NAME).open_file(path) else {
-        return false;
+    let end = match super::guard::check_lengths(path) {
+        Ok(end) => end,
+        Err(o) if o.in_pixel_data => None,
+        Err(_) => return false,
     };
-    obj.meta().media_storage_sop_class_uid().trim_end_matches(['\0', ' ']) == SEG_SOP_CLASS
+    let sop_class = shielded(path, "the DICOM parser", || {
+        let options = OpenFileOptions::new().read_until(tags::PATIENT_NAME);
+        let obj = super::guard::open(options, path, end).map_err(|e| Error::invalid(path, e))?;
+        Ok(obj.meta().media_storage_sop_class_uid().trim_end_matches(['\0', ' ']).to_string())
+    });
+    sop_class.is_ok_and(|c| c == SEG_SOP_CLASS)
 }
 
 /// Loads the SEG at `path` as a label map.
