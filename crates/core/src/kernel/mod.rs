@@ -251,8 +251,12 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace, const 
     let ray = s.ray;
     let mut acc = s.acc;
     let mut m = s.m;
-    // Per-frame choices, read once (the loop's stores could alias them for the optimizer).
+    // Per-frame choices, read once (the loop's stores could alias them for
+    // the optimizer): the skip structures' handles and grid as a local
+    // copy, the sample count in a register until the march ends.
     let needs_gradients = frame.needs_gradients();
+    let skip = *skip;
+    let mut samples = 0u64;
     let exit = loop {
         if m >= ray.count {
             break Exit::Done;
@@ -288,7 +292,7 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace, const 
             continue;
         }
         let f = fractions([fx, fy, fz], NEAREST);
-        *processed += 1;
+        samples += 1;
         let value = trilinear(widen(corners), f);
         let mut rgba = frame.table.classify(value);
         // The trace's record of this sample (compiled out without a trace).
@@ -327,6 +331,7 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace, const 
         }
         m += 1;
     };
+    *processed += samples;
     s.acc = acc;
     s.m = m;
     exit
