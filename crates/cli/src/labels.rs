@@ -27,30 +27,12 @@ pub fn load(path: &Path, colors: Option<&Path>) -> Result<LoadedLabels> {
 
 /// One row per label of the table: value, name, colour, opacity,
 /// visibility, voxels and volume in mL (0 voxels: in the table, not in the map).
-pub fn rows(l: &LoadedLabels) -> Vec<serde_json::Value> {
-    let counts = l.map.counts();
-    let ml = l.map.voxel_ml();
-    l.table
-        .iter()
-        .map(|(v, t)| {
-            let n = counts.get(&v).copied().unwrap_or(0);
-            serde_json::json!({
-                "value": v,
-                "name": t.name,
-                "color": t.color,
-                "opacity": t.opacity,
-                "visible": t.visible,
-                "voxels": n,
-                "ml": n as f64 * ml,
-            })
-        })
-        .collect()
+pub fn rows(l: &LoadedLabels) -> Vec<brickcast_core::labels::LabelRow> {
+    l.map.rows(&l.table)
 }
 
 /// The label table as `info` prints it.
 pub fn print(l: &LoadedLabels) {
-    let counts = l.map.counts();
-    let ml = l.map.voxel_ml();
     let d = l.map.dims();
     println!(
         "labels      {} in {} layer(s), {} x {} x {} grid ({})",
@@ -61,9 +43,8 @@ pub fn print(l: &LoadedLabels) {
         d[2],
         l.format
     );
-    for (v, t) in l.table.iter() {
-        let n = counts.get(&v).copied().unwrap_or(0);
-        let hex: String = t.color.iter().map(|c| format!("{:02x}", (c * 255.0).round() as u8)).collect();
-        println!("  {v:>5}  #{hex}  {:>10} voxels  {:>10.2} mL  {}", n, n as f64 * ml, t.name);
+    for r in rows(l) {
+        let hex: String = r.color.iter().map(|c| format!("{:02x}", (c * 255.0).round() as u8)).collect();
+        println!("  {:>5}  #{hex}  {:>10} voxels  {:>10.2} mL  {}", r.value, r.voxels, r.ml, r.name);
     }
 }

@@ -24,13 +24,18 @@
 //! centre (indicator 1 there), so it is never lost, and no label grows past
 //! the midpoint to a neighbour, so none blurs into another.
 //!
-//! How labels meet the CT is [`LabelMode`].
+//! How labels meet the CT is [`LabelMode`]. Which label is under a pixel
+//! (the viewer's hover readout) is [`LabelScene::pick`], on the render's
+//! own rays.
 
 pub mod cells;
+mod pick;
 mod render;
 mod table;
 
+pub use pick::Pick;
 pub use render::{render, LabelScene};
+
 pub use table::{palette, Label, LabelTable};
 
 use crate::volume::{check_dims, Geometry, VolumeError};
@@ -55,6 +60,8 @@ pub enum LabelError {
     BadTable(String),
     #[error("labels render with the composite blend only, not {0}")]
     BadBlend(String),
+    #[error("pixel ({x}, {y}) is outside the {width}x{height} frame")]
+    BadPixel { x: usize, y: usize, width: usize, height: usize },
 }
 
 /// How labels are drawn with the CT.
@@ -152,6 +159,43 @@ impl LabelMap {
     pub fn world_box(&self) -> [[f64; 2]; 3] {
         world_box(self.dims, &self.geometry)
     }
+
+    /// One row per label of `table`, with its voxel count and volume in this
+    /// map (0 voxels: in the table, not in the map): what `brickcast info
+    /// --labels` prints and the viewer's label panel lists.
+    pub fn rows(&self, table: &LabelTable) -> Vec<LabelRow> {
+        let counts = self.counts();
+        let ml = self.voxel_ml();
+        table
+            .iter()
+            .map(|(value, l)| {
+                let voxels = counts.get(&value).copied().unwrap_or(0);
+                LabelRow {
+                    value,
+                    name: l.name.clone(),
+                    color: l.color,
+                    opacity: l.opacity,
+                    visible: l.visible,
+                    voxels,
+                    ml: voxels as f64 * ml,
+                }
+            })
+            .collect()
+    }
+}
+
+/// A label as listed: its table entry, voxel count and volume.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct LabelRow {
+    pub value: u16,
+    pub name: String,
+    pub color: [f32; 3],
+    pub opacity: f32,
+    pub visible: bool,
+    /// Voxels holding the label, summed over layers.
+    pub voxels: u64,
+    /// `voxels` times the voxel volume, mL.
+    pub ml: f64,
 }
 
 /// World box of the voxel centres of a grid, per axis `[lo, hi]`.

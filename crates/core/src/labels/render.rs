@@ -28,13 +28,16 @@
 //! runs of samples, threads per block and SIMD of the fast renderer; every
 //! sample position is still visited.
 
+use std::borrow::Borrow;
+use std::ops::ControlFlow;
+
 use rayon::prelude::*;
 
 use super::cells::{CtCells, Grid, LayerCells};
 use super::{world_box, LabelError, LabelMap, LabelMode, LabelTable};
 use crate::composite::{self, BlendMode};
 use crate::math::{Affine, Mat3, Point3, Vec3};
-use crate::ray::locate;
+use crate::ray::{locate, Ray};
 use crate::reference::{cell_gradient, resample};
 use crate::render::{Frame, Image, RenderSettings, VolumeInfo};
 use crate::shading::lighting::shade;
@@ -57,24 +60,32 @@ pub fn render(
 
 /// A CT and a label map, with the macro cells that let the march skip
 /// ([`super::cells`]), built once for many frames.
-pub struct LabelScene<'a> {
-    volume: &'a Volume,
-    labels: &'a LabelMap,
+///
+/// It holds the volume and the map as `V` and `L`: borrowed
+/// (`LabelScene::new(&volume, &map)`, for one command) or owned or shared
+/// (`Volume`, `Arc<Volume>`, …, for a viewer that keeps the scene for
+/// as long as it serves).
+pub struct LabelScene<V: Borrow<Volume>, L: Borrow<LabelMap>> {
+    volume: V,
+    labels: L,
     ct: CtCells,
     layers: Vec<LayerCells>,
     skip: bool,
 }
 
-impl<'a> LabelScene<'a> {
+impl<V: Borrow<Volume>, L: Borrow<LabelMap>> LabelScene<V, L> {
     /// Checks that the label map overlaps the CT and builds the macro cells
     /// (one pass over each).
-    pub fn new(volume: &'a Volume, labels: &'a LabelMap) -> Result<Self, LabelError> {
-        check_overlap(&VolumeInfo::of(volume), labels)?;
+    pub fn new(volume: V, labels: L) -> Result<Self, LabelError> {
+        let (v, l) = (volume.borrow(), labels.borrow());
+        check_overlap(&VolumeInfo::of(v), l)?;
+        let ct = CtCells::new(v);
+        let layers = l.layers().iter().map(|layer| LayerCells::new(l.dims(), layer)).collect();
         Ok(LabelScene {
             volume,
             labels,
-            ct: CtCells::new(volume),
-            layers: labels.layers().iter().map(|l| LayerCells::new(labels.dims(), l)).collect(),
+            ct,
+            layers,
             skip: true,
         })
     }
@@ -86,6 +97,13 @@ impl<'a> LabelScene<'a> {
         self
     }
 
+    pub fn volume(&self) -> &Volume {
+        self.volume.borrow()
+    }
+    pub fn labels(&self) -> &LabelMap {
+        self.labels.borrow()
+    }
+
     /// One frame.
     pub fn render(
         &self,
@@ -94,19 +112,42 @@ impl<'a> LabelScene<'a> {
         table: &LabelTable,
         mode: LabelMode,
     ) -> Result<Image, LabelError> {
-        if settings.blend != BlendMode::Composite {
-            return Err(LabelError::BadBlend(format!("{:?}", settings.blend).to_lowercase()));
-        }
-        let info = VolumeInfo::of(self.volume);
-        let frame = Frame::new(&info, tf, settings)?;
-        let march = March::new(&info, self, table, mode, &frame);
-        let mut image = Image::try_new(settings.width, settings.height)?;
+        self.render_rows(tf, settings, table, mode, 0..settings.height)
+    }
+
+    /// Rows `rows` of the frame: a `settings.width` × `rows.len()` image, bit
+    /// for bit those rows of [`Self::render`]'s (every ray is the same ray),
+    /// so that a large still can be rendered in strips.
+    pub fn render_rows(
+        &self,
+        tf: &TransferFunction,
+        settings: &RenderSettings,
+        table: &LabelTable,
+        mode: LabelMode,
+        rows: std::ops::Range<usize>,
+    ) -> Result<Image, LabelError> {
+        let mut frame = self.frame(tf, settings)?;
+        frame.rays = frame
+            .rays
+            .with_rows(rows.clone())
+            .ok_or(crate::render::RenderError::BadRows(rows, settings.height))?;
+        let march = March::new(self, table, mode, &frame);
+        let mut image = Image::try_new(frame.rays.width(), frame.rays.height())?;
+        let volume = self.volume();
         image.pixels.par_chunks_mut(settings.width).enumerate().for_each(|(py, row)| {
             for (px, out) in row.iter_mut().enumerate() {
-                *out = march.pixel(self.volume, px, py);
+                *out = march.pixel(volume, px, py);
             }
         });
         Ok(image)
+    }
+
+    /// The frame of `settings`: composite blend only.
+    pub(super) fn frame(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<Frame, LabelError> {
+        if settings.blend != BlendMode::Composite {
+            return Err(LabelError::BadBlend(format!("{:?}", settings.blend).to_lowercase()));
+        }
+        Ok(Frame::new(&VolumeInfo::of(self.volume()), tf, settings)?)
     }
 }
 
@@ -124,7 +165,7 @@ fn check_overlap(info: &VolumeInfo, labels: &LabelMap) -> Result<(), LabelError>
 }
 
 /// One frame's label state, shared read-only by every pixel.
-struct March<'a> {
+pub(super) struct March<'a> {
     frame: &'a Frame,
     labels: &'a LabelMap,
     mode: LabelMode,
@@ -161,8 +202,14 @@ impl Hit {
 }
 
 impl<'a> March<'a> {
-    fn new(info: &VolumeInfo, scene: &'a LabelScene<'_>, table: &LabelTable, mode: LabelMode, frame: &'a Frame) -> Self {
-        let labels = scene.labels;
+    pub(super) fn new<V: Borrow<Volume>, L: Borrow<LabelMap>>(
+        scene: &'a LabelScene<V, L>,
+        table: &LabelTable,
+        mode: LabelMode,
+        frame: &'a Frame,
+    ) -> Self {
+        let labels = scene.labels();
+        let info = VolumeInfo::of(scene.volume());
         let styles = table.styles();
         let label_from_world = labels.geometry().voxel_from_world();
         let a = label_from_world.linear * info.geometry.world_from_voxel().linear;
@@ -263,8 +310,17 @@ impl<'a> March<'a> {
     }
 
     fn pixel(&self, volume: &Volume, px: usize, py: usize) -> [f32; 4] {
+        let acc = self.trace(volume, &self.frame.rays.ray(px, py), |_| ControlFlow::Continue(()));
+        composite::finish(acc, BlendMode::Composite, &self.frame.table)
+    }
+
+    /// Marches `ray` and returns what it composited (not yet
+    /// [`composite::finish`]ed). `enter` hears of every sample at which a
+    /// layer's label changes to a visible label (in sample order, layers in
+    /// order), before that label's surface is composited; `Break` ends the
+    /// march there (the pick, [`super::pick`]).
+    pub(super) fn trace(&self, volume: &Volume, ray: &Ray, mut enter: impl FnMut(Entry) -> ControlFlow<()>) -> [f32; 4] {
         let frame = self.frame;
-        let ray = frame.rays.ray(px, py);
         let n_layers = self.labels.layers().len();
         let mut inside = [Hit::none([0.0; 3]); super::MAX_LAYERS];
         // The ray as lines in m: CT voxels p = o + m·d, label voxels q = q0 + m·dq.
@@ -283,6 +339,17 @@ impl<'a> March<'a> {
             for (layer, prev) in inside.iter_mut().enumerate().take(n_layers) {
                 let (hit, empty) = self.lookup(layer, q);
                 leap = leap.zip(empty).map(|(l, b)| l.min(exit(&b, q0, dq)));
+                if hit.label != 0
+                    && hit.label != prev.label
+                    && enter(Entry {
+                        label: hit.label,
+                        layer,
+                        m,
+                    })
+                    .is_break()
+                {
+                    return acc;
+                }
                 if self.mode == LabelMode::Colorize {
                     colour_of = colour_of.or((hit.label != 0).then_some(hit.label));
                 } else if hit.label != prev.label {
@@ -316,7 +383,7 @@ impl<'a> March<'a> {
                 None => m + 1,
             };
         }
-        composite::finish(acc, BlendMode::Composite, &frame.table)
+        acc
     }
 
     /// The reference's CT sample at `p`, in a label's colour in colorize mode.
@@ -335,6 +402,14 @@ impl<'a> March<'a> {
             composite::over(acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
         }
     }
+}
+
+/// A ray entering a visible label: at sample `m`, in `layer`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Entry {
+    pub label: u16,
+    pub layer: usize,
+    pub m: u32,
 }
 
 /// A box, per axis `[lo, hi)`.

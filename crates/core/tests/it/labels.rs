@@ -130,6 +130,68 @@ proptest! {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 10, .. ProptestConfig::default() })]
 
+    /// The pick marches the render's rays: in the alone mode with opaque
+    /// labels a pixel is drawn exactly when its pick finds a label, never a
+    /// hidden one, and (unshaded) in that label's colour; the picked point
+    /// is on the pixel's ray, in the label's voxels' neighbourhood.
+    #[test]
+    fn pick_agrees_with_the_render(
+        seed in 0u64..1000, az in 0.0f64..360.0, el in -70.0f64..70.0, shading in any::<bool>(),
+        hidden in 0u32..32, perspective in any::<bool>(),
+    ) {
+        let dims = [12, 11, 9];
+        let v = random_volume(dims, seed, [1.0, 1.2, 1.4]);
+        let mut s = seed;
+        let mut next = |n: u64| { s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407); (s >> 33) % n };
+        // Random boxes of labels 1..=5 in two layers (the second overlaps the first).
+        let boxes: Vec<([usize; 3], [usize; 3], u16)> = (0..7).map(|n| {
+            let lo = [0, 1, 2].map(|a| next(dims[a] as u64 - 2) as usize);
+            let hi = [0, 1, 2].map(|a| (lo[a] + 1 + next(5) as usize).min(dims[a]));
+            (lo, hi, 1 + (n % 5) as u16)
+        }).collect();
+        let layer = |which: usize| flat(dims, |i, j, k| {
+            boxes.iter().enumerate().filter(|(n, _)| n % 2 == which)
+                .find(|(_, (lo, hi, _))| (0..3).all(|a| ([i, j, k][a] >= lo[a]) && [i, j, k][a] < hi[a]))
+                .map_or(0, |(_, b)| b.2)
+        });
+        let map = same_grid(&v, vec![layer(0), layer(1)]);
+        let mut table = LabelTable::with_palette(1..=5);
+        for l in 1..=5u16 {
+            if hidden >> (l - 1) & 1 == 1 {
+                table.apply_json(&format!(r#"{{"{l}": {{"visible": false}}}}"#)).unwrap();
+            }
+        }
+        let mut st = settings(20, az, el, shading);
+        if perspective {
+            st.view.projection = Projection::Perspective;
+        }
+        let tf = random_tf(seed);
+        let scene = labels::LabelScene::new(&v, &map).unwrap();
+        let img = scene.render(&tf, &st, &table, LabelMode::Alone).unwrap();
+        let w = v.geometry().world_from_voxel();
+        let (lo, hi) = (w.apply_point(math::Point3::new(0.0, 0.0, 0.0)), w.apply_point(math::Point3::new(11.0, 10.0, 8.0)));
+        let mut drawn = 0;
+        for y in 0..st.height {
+            for x in 0..st.width {
+                let p = img.pixels[y * st.width + x];
+                let pick = scene.pick(&tf, &st, &table, LabelMode::Alone, x, y).unwrap();
+                prop_assert_eq!(p[3] > 0.0, pick.is_some(), "pixel ({}, {}): {:?} but pick {:?}", x, y, p, pick);
+                let Some(pick) = pick else { continue };
+                drawn += 1;
+                let l = table.get(pick.value).unwrap();
+                prop_assert!(l.visible, "picked hidden label {}", pick.value);
+                prop_assert!(pick.layer < 2 && pick.depth > 0.0);
+                if !shading {
+                    prop_assert!((0..3).all(|a| (p[a] - l.color[a]).abs() < 1e-6), "pixel {:?} is not label {}'s colour {:?}", p, pick.value, l.color);
+                }
+                let inside = [pick.world[0], pick.world[1], pick.world[2]].iter().zip([lo.x, lo.y, lo.z].iter().zip([hi.x, hi.y, hi.z]))
+                    .all(|(x, (a, b))| *x >= a - 1e-3 && *x <= b + 1e-3);
+                prop_assert!(inside, "picked point {:?} is outside the volume", pick.world);
+            }
+        }
+        prop_assert!(drawn > 0 || hidden == 31 || boxes.iter().all(|b| hidden >> (b.2 - 1) & 1 == 1));
+    }
+
     /// Label-aware skipping (macro cells without a visible label or CT
     /// value) changes no pixel, whatever the TF, the hidden labels, the
     /// view and the label grid (here one on another spacing and origin).
@@ -233,6 +295,51 @@ fn labels_on_another_grid_land_in_patient_space() {
         let iou = both as f64 / either as f64;
         assert!(either > 200 && iou > 0.9, "view ({az}, {el}): IoU {iou:.3} of {either} pixels");
     }
+}
+
+/// A pick is on its pixel's ray at the label's surface: straight down an
+/// axis onto a slab of label 2, orthographic, it lands on the slab's face.
+#[test]
+fn pick_finds_the_front_face_of_a_slab() {
+    let dims = [16, 16, 16];
+    let v = random_volume(dims, 2, [1.0; 3]);
+    // Label 2 fills y >= 8 (world y = voxel j: unit spacing, origin 0).
+    let map = same_grid(&v, vec![flat(dims, |_, j, _| (j >= 8) as u16 * 2)]);
+    let t = LabelTable::with_palette([2]);
+    // The default view looks along +y (anterior to posterior).
+    let s = settings(32, 0.0, 0.0, false);
+    let scene = labels::LabelScene::new(&v, &map).unwrap();
+    let tf = random_tf(2);
+    let p = scene.pick(&tf, &s, &t, LabelMode::Alone, 16, 16).unwrap().unwrap();
+    assert_eq!((p.value, p.layer), (2, 0));
+    // The ½-isosurface of the indicator is at y = 7.5; the first sample past it
+    // is within one sample distance (0.5 mm).
+    assert!((7.5..=8.0).contains(&p.world[1]), "{p:?}");
+    assert!((p.world[0] - 7.5).abs() < 0.6 && (p.world[2] - 7.5).abs() < 0.6, "{p:?}");
+    // Hidden, nothing is picked; the fused mode picks it through a transparent CT.
+    let mut hidden = t.clone();
+    hidden.apply_json(r#"{"2": {"visible": false}}"#).unwrap();
+    assert_eq!(scene.pick(&tf, &s, &hidden, LabelMode::Alone, 16, 16).unwrap(), None);
+    let clear = TransferFunction::new(
+        vec![(-2000.0, [1.0; 3]), (5000.0, [1.0; 3])],
+        vec![(-2000.0, 0.0), (5000.0, 0.0)],
+        1.0,
+    )
+    .unwrap();
+    assert_eq!(
+        scene.pick(&clear, &s, &t, LabelMode::Fused, 16, 16).unwrap().map(|p| p.value),
+        Some(2)
+    );
+    // An opaque CT in front hides it in the fused mode (the pick is what is seen).
+    let opaque = TransferFunction::new(
+        vec![(-5000.0, [1.0; 3]), (70000.0, [1.0; 3])],
+        vec![(-5000.0, 1.0), (70000.0, 1.0)],
+        1.0,
+    )
+    .unwrap();
+    assert_eq!(scene.pick(&opaque, &s, &t, LabelMode::Fused, 16, 16).unwrap(), None);
+    let e = scene.pick(&tf, &s, &t, LabelMode::Alone, 32, 0).unwrap_err();
+    assert_eq!(e.to_string(), "pixel (32, 0) is outside the 32x32 frame");
 }
 
 #[test]
