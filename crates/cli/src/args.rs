@@ -399,6 +399,9 @@ pub struct ViewerArgs {
     /// JPEG quality of the streamed frames (stills are PNG).
     #[arg(long, value_name = "1-100", default_value_t = 85, value_parser = clap::value_parser!(u8).range(1..=100))]
     pub jpeg_quality: u8,
+    // A label map shown with the volume: the page gets a label panel and a hover readout.
+    #[command(flatten)]
+    pub labels: LabelArgs,
 }
 
 #[derive(Args, Debug)]

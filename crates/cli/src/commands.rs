@@ -354,6 +354,19 @@ fn view(a: ViewerArgs) -> Result<()> {
     // A bad token is an error before a large volume loads.
     let access = view_access(&a)?;
     let (volume, info) = load_input(&a.input)?;
+    let labels = match &a.labels.labels {
+        Some(path) => {
+            let l = crate::labels::load(path, a.labels.label_colors.as_deref())?;
+            Some(brickcast_server::Labels {
+                map: l.map,
+                table: l.table,
+                mode: a.labels.label_mode,
+                name: path.file_name().unwrap_or(path.as_os_str()).to_string_lossy().into_owned(),
+                format: l.format,
+            })
+        }
+        None => None,
+    };
     let name = match &a.input.input {
         Some(p) => p.file_name().unwrap_or(p.as_os_str()).to_string_lossy().into_owned(),
         None => "phantom".into(),
@@ -375,7 +388,7 @@ fn view(a: ViewerArgs) -> Result<()> {
         },
         access,
     };
-    Ok(brickcast_server::serve(volume, source, &opts)?)
+    Ok(brickcast_server::serve(volume, labels, source, &opts)?)
 }
 
 /// The viewer's token: `--token-file`, `--token`, `BRICKCAST_TOKEN`, else a

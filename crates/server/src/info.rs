@@ -2,6 +2,7 @@
 //! value range, histogram for the transfer-function editor) and
 //! `GET /api/presets` (every preset's control points for this volume).
 
+use brickcast_core::labels::{LabelMode, LabelRow};
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::shading::Lighting;
 use brickcast_core::transfer::presets;
@@ -83,6 +84,35 @@ pub struct Info {
     pub target_fps: f64,
     pub threads: usize,
     pub version: &'static str,
+    /// The label map, if the viewer has one.
+    pub labels: Option<LabelsInfo>,
+}
+
+/// What the label panel lists.
+#[derive(Clone, Debug, Serialize)]
+pub struct LabelsInfo {
+    /// File name and format.
+    pub name: String,
+    pub format: String,
+    pub dims: [usize; 3],
+    pub layers: usize,
+    /// The mode tabs start in.
+    pub mode: LabelMode,
+    /// Every label of the table, as tabs start with it.
+    pub labels: Vec<LabelRow>,
+}
+
+impl LabelsInfo {
+    pub fn of(l: &crate::Labels) -> LabelsInfo {
+        LabelsInfo {
+            name: l.name.clone(),
+            format: l.format.clone(),
+            dims: l.map.dims(),
+            layers: l.map.layers().len(),
+            mode: l.mode,
+            labels: l.map.rows(&l.table),
+        }
+    }
 }
 
 impl Info {
@@ -115,6 +145,7 @@ impl Info {
             target_fps,
             threads,
             version: env!("CARGO_PKG_VERSION"),
+            labels: None,
         }
     }
 }

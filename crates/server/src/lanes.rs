@@ -11,6 +11,7 @@
 
 use std::sync::{Condvar, Mutex, MutexGuard};
 
+use brickcast_core::render::VolumeInfo;
 use brickcast_core::{Image, RenderError, RenderSettings, Renderer, TransferFunction};
 
 /// Pixels of one strip of a still: a default-size (512²) frame's worth.
@@ -35,8 +36,26 @@ pub fn still(
     settings: &RenderSettings,
     gone: &dyn Fn() -> bool,
 ) -> Result<Option<Image>, RenderError> {
+    still_with(
+        lanes,
+        renderer.info(),
+        settings,
+        |rows| renderer.render_rows(tf, settings, rows),
+        gone,
+    )
+}
+
+/// [`still`] for any renderer of rows: `render_rows(rows)` must give rows
+/// `rows` of the frame `settings` describe (core's label render too).
+pub fn still_with<E: From<RenderError>>(
+    lanes: &Lanes,
+    info: &VolumeInfo,
+    settings: &RenderSettings,
+    render_rows: impl Fn(std::ops::Range<usize>) -> Result<Image, E>,
+    gone: &dyn Fn() -> bool,
+) -> Result<Option<Image>, E> {
     let (w, h) = (settings.width, settings.height);
-    settings.validate(renderer.info())?;
+    settings.validate(info)?;
     let mut image = Image::try_new(w, h)?;
     for rows in strips(w, h) {
         let strip = {
@@ -44,7 +63,7 @@ pub fn still(
             if gone() {
                 return Ok(None);
             }
-            renderer.render_rows(tf, settings, rows.clone())?
+            render_rows(rows.clone())?
         };
         image.pixels[rows.start * w..rows.end * w].copy_from_slice(&strip.pixels);
     }

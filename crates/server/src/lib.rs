@@ -7,7 +7,7 @@
 //! | route | what |
 //! |---|---|
 //! | `GET /`, `/app.js`, `/style.css` | the viewer page (built from `web/`) |
-//! | `GET /api/info` | dims, spacing, world bounds, value range, modality, 256-bin histogram, limits |
+//! | `GET /api/info` | dims, spacing, world bounds, value range, modality, 256-bin histogram, limits; the labels (value, name, colour, opacity, visibility, voxels, mL) when there is a label map |
 //! | `GET /api/presets` | every transfer-function preset's control points for this volume |
 //! | `POST /api/tf/import`, `/api/tf/names`, `/api/tf/export` | transfer-function files in brickcast's and Slicer's formats, read and written by core ([`tf_files`]) |
 //! | `GET /ws` | one tab's WebSocket: JSON updates in, JPEG frames and PNG stills out ([`protocol`]) |
@@ -22,6 +22,14 @@
 //! and tabs' frames go before the next strip ([`lanes`]), so a 4096² still
 //! does not stall the other tabs. Each tab coalesces its updates and
 //! refines progressively ([`session`]).
+//!
+//! With a label map ([`Viewer::with_labels`]), composite frames, stills and
+//! picks go through core's label render, on one [`LabelScene`] built when
+//! the viewer starts; each tab has its own label table, mode and solo
+//! label ([`protocol::TabLabels`]). That render is exact but slow, so its
+//! frames are paced as their own cost class ([`pacing::CostClass`]): a
+//! drag gets cut frames and a change a quick preview before the full
+//! frame, as with any slow frame.
 
 pub mod access;
 pub mod assets;
@@ -48,6 +56,7 @@ use axum::middleware::{self, Next};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use axum::Router;
+use brickcast_core::labels::{LabelError, LabelMap, LabelMode, LabelScene, LabelTable};
 use brickcast_core::scheduler::ParallelError;
 use brickcast_core::transfer::presets;
 use brickcast_core::{Parallelism, Renderer, RendererError, RendererOptions, TransferFunction, Volume};
@@ -55,6 +64,7 @@ use tokio::sync::Semaphore;
 
 use crate::access::{Guard, Verdict};
 use crate::encode::Buffers;
+use crate::protocol::TabLabels;
 
 /// Where the volume came from, for the info panel.
 #[derive(Clone, Debug, Default)]
@@ -66,6 +76,21 @@ pub struct Source {
     pub description: Option<String>,
     /// Warnings of the load (e.g. DICOM files skipped), shown in /api/info.
     pub warnings: Vec<String>,
+}
+
+/// A label map drawn with the volume (`brickcast view --labels`).
+#[derive(Clone, Debug)]
+pub struct Labels {
+    pub map: LabelMap,
+    /// Names, colours, opacities and visibility every tab starts from
+    /// (each tab edits its own copy).
+    pub table: LabelTable,
+    /// The mode every tab starts in.
+    pub mode: LabelMode,
+    /// File name, for the panel.
+    pub name: String,
+    /// "seg.nrrd", or the format of the volume read as labels.
+    pub format: String,
 }
 
 /// How the viewer renders and streams.
@@ -140,6 +165,8 @@ pub enum Error {
     Parallelism(#[from] ParallelError),
     #[error(transparent)]
     Renderer(#[from] RendererError),
+    #[error("--labels: {0}")]
+    Labels(#[from] LabelError),
     #[error(transparent)]
     Io(#[from] std::io::Error),
 }
@@ -154,8 +181,17 @@ pub(crate) struct Shared {
     pub(crate) lanes: lanes::Lanes,
     /// One permit per open tab ([`Limits::max_tabs`]).
     pub(crate) tabs: Arc<Semaphore>,
+    /// The label map, when the viewer has one.
+    pub(crate) labels: Option<LabelView>,
     info_json: String,
     presets_json: String,
+}
+
+/// A viewer's label map: the scene that label frames and picks march
+/// (built once: its macro cells), and the labels tabs start with.
+pub(crate) struct LabelView {
+    pub(crate) scene: LabelScene<Volume, LabelMap>,
+    pub(crate) start: TabLabels,
 }
 
 /// A viewer for one volume, ready to serve (clones share the renderer).
@@ -169,17 +205,32 @@ impl Viewer {
     /// Builds the renderer (bricked, block-wise) and the page's metadata,
     /// copying the volume's samples (the caller keeps the volume).
     pub fn new(volume: &Volume, source: Source, config: ViewerConfig) -> Result<Viewer, Error> {
-        let page = Page::of(volume, &source, config)?;
+        let page = Page::of(volume, &source, config, None)?;
         let renderer = Renderer::with_options(volume, config.renderer_options())?;
-        Ok(page.with(renderer, config))
+        Ok(page.with(renderer, config, None))
+    }
+
+    /// A viewer that draws `labels` with the volume: composite frames go
+    /// through core's label render ([`LabelScene`], which keeps the volume;
+    /// the bricked renderer gets a copy for the other blend modes, so the
+    /// volume is held twice).
+    pub fn with_labels(volume: Volume, labels: Labels, source: Source, config: ViewerConfig) -> Result<Viewer, Error> {
+        let page = Page::of(&volume, &source, config, Some(&labels))?;
+        let renderer = Renderer::with_options(&volume, config.renderer_options())?;
+        let scene = LabelScene::new(volume, labels.map)?;
+        let view = LabelView {
+            scene,
+            start: TabLabels::new(labels.table, labels.mode),
+        };
+        Ok(page.with(renderer, config, Some(view)))
     }
 
     /// Like [`Self::new`], but moves the volume's samples into the renderer's
     /// bricks (peak memory one volume plus one slab of bricks, not two volumes).
     pub fn from_volume(volume: Volume, source: Source, config: ViewerConfig) -> Result<Viewer, Error> {
-        let page = Page::of(&volume, &source, config)?;
+        let page = Page::of(&volume, &source, config, None)?;
         let renderer = Renderer::from_volume(volume, config.renderer_options())?;
-        Ok(page.with(renderer, config))
+        Ok(page.with(renderer, config, None))
     }
 
     /// Requires a token on every request (or not).
@@ -231,12 +282,13 @@ struct Page {
 }
 
 impl Page {
-    fn of(volume: &Volume, source: &Source, config: ViewerConfig) -> Result<Page, Error> {
+    fn of(volume: &Volume, source: &Source, config: ViewerConfig, labels: Option<&Labels>) -> Result<Page, Error> {
         if !(1..=100).contains(&config.jpeg_quality) {
             return Err(Error::BadJpegQuality(config.jpeg_quality));
         }
         config.limits.check().map_err(Error::BadLimits)?;
-        let info = info::Info::new(volume, source, config.jpeg_quality, config.target_fps, config.parallelism.workers());
+        let mut info = info::Info::new(volume, source, config.jpeg_quality, config.target_fps, config.parallelism.workers());
+        info.labels = labels.map(info::LabelsInfo::of);
         Ok(Page {
             default_tf: presets::preset(info.default_preset, volume.value_range()).expect("built-in presets are valid"),
             info_json: serde_json::to_string(&info).expect("plain fields serialize"),
@@ -244,7 +296,7 @@ impl Page {
         })
     }
 
-    fn with(self, renderer: Renderer, config: ViewerConfig) -> Viewer {
+    fn with(self, renderer: Renderer, config: ViewerConfig, labels: Option<LabelView>) -> Viewer {
         Viewer {
             shared: Arc::new(Shared {
                 renderer,
@@ -253,6 +305,7 @@ impl Page {
                 buffers: Buffers::default(),
                 lanes: lanes::Lanes::default(),
                 tabs: Arc::new(Semaphore::new(config.limits.max_tabs)),
+                labels,
                 info_json: self.info_json,
                 presets_json: self.presets_json,
             }),
@@ -261,11 +314,15 @@ impl Page {
     }
 }
 
-/// Builds the viewer for `volume`, listens, prints the URL,
-/// opens a browser (unless told not to) and serves until Ctrl-C.
-pub fn serve(volume: Volume, source: Source, opts: &ServeOptions) -> Result<(), Error> {
-    // The renderer takes the samples: no second copy of the volume.
-    let viewer = Viewer::from_volume(volume, source, opts.config)?.with_access(opts.access.clone());
+/// Builds the viewer for `volume` (and `labels`, if any), listens, prints
+/// the URL, opens a browser (unless told not to) and serves until Ctrl-C.
+pub fn serve(volume: Volume, labels: Option<Labels>, source: Source, opts: &ServeOptions) -> Result<(), Error> {
+    let viewer = match labels {
+        Some(l) => Viewer::with_labels(volume, l, source, opts.config)?,
+        // The renderer takes the samples: no second copy of the volume.
+        None => Viewer::from_volume(volume, source, opts.config)?,
+    }
+    .with_access(opts.access.clone());
     let runtime = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let result = runtime.block_on(async {
         let addr = SocketAddr::new(opts.host, opts.port);

@@ -15,6 +15,7 @@
 //! mode and shading, and smoothed, so one slow frame (another tab
 //! rendering, the machine busy) does not halve the resolution of the next.
 
+use brickcast_core::labels::LabelMode;
 use brickcast_core::BlendMode;
 
 /// Smallest image scale (per edge) an interactive frame is cut to.
@@ -58,13 +59,20 @@ impl Plan {
     }
 }
 
-/// What frames of similar cost share: blend mode and shading (a MIP frame
-/// costs several times a composite one, which stops rays early).
+/// What frames of similar cost share: blend mode, shading and the label
+/// mode of frames drawn with labels (a MIP frame costs several times a
+/// composite one, which stops rays early; a label frame, marched by core's
+/// exact label render, many times a plain one).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct CostClass {
     pub blend: BlendMode,
     pub shading: bool,
+    /// `Some` when the frame is drawn with labels.
+    pub labels: Option<LabelMode>,
 }
+
+/// Number of [`CostClass`]es.
+const CLASSES: usize = 32;
 
 impl CostClass {
     fn slot(self) -> usize {
@@ -74,7 +82,13 @@ impl CostClass {
             BlendMode::MinIp => 2,
             BlendMode::Average => 3,
         };
-        2 * b + self.shading as usize
+        let l = match self.labels {
+            None => 0,
+            Some(LabelMode::Alone) => 1,
+            Some(LabelMode::Fused) => 2,
+            Some(LabelMode::Colorize) => 3,
+        };
+        8 * l + 2 * b + self.shading as usize
     }
 }
 
@@ -87,14 +101,14 @@ impl CostClass {
 pub struct Pacer {
     target_ms: f64,
     /// Smoothed ms · mm / Mpx, per cost class.
-    unit: [Option<f64>; 8],
+    unit: [Option<f64>; CLASSES],
 }
 
 impl Pacer {
     pub fn new(target_fps: f64) -> Self {
         Pacer {
             target_ms: 1000.0 / target_fps.clamp(1.0, 240.0),
-            unit: [None; 8],
+            unit: [None; CLASSES],
         }
     }
 
@@ -172,10 +186,16 @@ mod tests {
         let composite = CostClass {
             blend: BlendMode::Composite,
             shading: true,
+            labels: None,
         };
         let mip = CostClass {
             blend: BlendMode::Mip,
             shading: true,
+            labels: None,
+        };
+        let fused = CostClass {
+            labels: Some(LabelMode::Fused),
+            ..composite
         };
         // A full 512² frame at 0.5 mm costs 200 ms, proportional to pixels / step.
         let cost = |p: Plan| 200.0 * p.work(512, 512);
@@ -198,8 +218,9 @@ mod tests {
         // The model carries over to another size and sample distance.
         let predicted = pacer.full_ms(composite, 1024, 512, 1.0).unwrap();
         assert!((predicted - 200.0).abs() < 10.0, "{predicted}");
-        // Another class starts from scratch.
+        // Another class starts from scratch, labelled frames too.
         assert_eq!(pacer.full_ms(mip, 512, 512, 0.5), None);
+        assert_eq!(pacer.full_ms(fused, 512, 512, 0.5), None);
         // Bad measurements are ignored.
         pacer.observe(composite, 512, 512, 0.5, f64::NAN);
         pacer.observe(composite, 0, 512, 0.5, 10.0);

@@ -22,13 +22,25 @@
 //!   what it leaves out comes from the function, else core's default.
 //! * `still`: `{"type": "still", "seq": 8, "size": [2048, 2048]}` renders
 //!   the current state at full quality (`size` defaults to the tab's) as PNG.
+//! * with a label map (`brickcast view --labels`), `update` takes a
+//!   `labels` section of edits to the tab's own label table
+//!   ([`LabelUpdate`]: mode, solo, per-label visibility, opacity, colour;
+//!   unknown labels and values out of range are refused), and
+//!   `{"type": "pick", "seq": 9, "x": 310, "y": 200}` asks which label is
+//!   under that pixel of the tab's frame; the answer is a text message
+//!   `{"type": "pick", "seq": 9, "x": 310, "y": 200, "label": {"value": 3,
+//!   "name": "liver", "layer": 0, "world": [x, y, z], "depth": d} | null}`
+//!   ([`PickReply`]; core's `LabelScene::pick`, on the frame's own rays).
 //!
 //! Server → client: binary frames `[u32 LE n][n bytes of JSON header][image]`
 //! (header: [`FrameHeader`]), and text errors
 //! `{"type": "error", "seq": 7, "message": "…"}`. A rejected message changes
 //! nothing; the tab keeps its previous state and its connection.
 
+use std::sync::Arc;
+
 use brickcast_core::interpolate::Interpolation;
+use brickcast_core::labels::{LabelError, LabelMode, LabelTable};
 use brickcast_core::ray::Clipping;
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::settings;
@@ -57,6 +69,7 @@ pub const MAX_SPECULAR_POWER: f32 = 128.0;
 pub enum ClientMessage {
     Update(Box<Update>),
     Still(Still),
+    Pick(PickRequest),
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -73,6 +86,139 @@ pub struct Update {
     pub render: Option<RenderOptions>,
     pub clipping: Option<Clipping>,
     pub jpeg_quality: Option<u8>,
+    /// Edits of the tab's label table and mode (only with a label map).
+    pub labels: Option<LabelUpdate>,
+}
+
+/// Edits of a tab's labels, each optional: `{"mode": "alone", "solo": 3,
+/// "edits": [{"value": 2, "visible": false, "opacity": 0.5, "color": [1, 0, 0]}]}`.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabelUpdate {
+    pub mode: Option<LabelMode>,
+    /// Show only this label; 0 shows every visible label again.
+    pub solo: Option<u16>,
+    #[serde(default)]
+    pub edits: Vec<LabelEdit>,
+}
+
+/// One label's new visibility, opacity or colour (linear RGB in [0, 1]).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabelEdit {
+    pub value: u16,
+    pub visible: Option<bool>,
+    pub opacity: Option<f32>,
+    pub color: Option<[f32; 3]>,
+}
+
+/// Which label is under pixel (`x`, `y`) of the tab's frame (its `size`,
+/// origin top left); answered by a [`PickReply`].
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PickRequest {
+    #[serde(default)]
+    pub seq: u64,
+    pub x: usize,
+    pub y: usize,
+}
+
+/// The answer to a [`PickRequest`]: the label, or `null` where the pixel
+/// shows none.
+#[derive(Debug, Serialize)]
+pub struct PickReply {
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    pub seq: u64,
+    pub x: usize,
+    pub y: usize,
+    pub label: Option<PickedLabel>,
+}
+
+#[derive(Debug, Serialize)]
+pub struct PickedLabel {
+    pub value: u16,
+    pub name: String,
+    pub layer: usize,
+    /// Where the pixel's ray enters the label, world LPS mm.
+    pub world: [f64; 3],
+    /// How far along the ray, mm.
+    pub depth: f64,
+}
+
+/// A tab's labels: its own copy of the table (edits are per tab), the mode
+/// and the solo label.
+#[derive(Clone, Debug)]
+pub struct TabLabels {
+    pub table: Arc<LabelTable>,
+    pub mode: LabelMode,
+    /// Only this label is drawn (its own visibility aside).
+    pub solo: Option<u16>,
+}
+
+impl TabLabels {
+    pub fn new(table: LabelTable, mode: LabelMode) -> Self {
+        TabLabels {
+            table: Arc::new(table),
+            mode,
+            solo: None,
+        }
+    }
+
+    /// The table frames draw: every label but the solo one hidden, if one is.
+    pub fn drawn(&self) -> Arc<LabelTable> {
+        let Some(solo) = self.solo else { return self.table.clone() };
+        let mut t = (*self.table).clone();
+        let hide: Vec<u16> = t.iter().filter(|&(v, l)| v != solo && l.visible).map(|(v, _)| v).collect();
+        for v in hide {
+            let mut l = t.get(v).expect("listed").clone();
+            l.visible = false;
+            t.insert(v, l).expect("a valid label stays valid hidden");
+        }
+        let mut l = t.get(solo).expect("solo is checked to be in the table").clone();
+        l.visible = true;
+        t.insert(solo, l).expect("a valid label stays valid shown");
+        Arc::new(t)
+    }
+
+    /// These labels with `u` applied, or why not (nothing is applied then).
+    pub fn apply(&self, u: LabelUpdate) -> Result<TabLabels, String> {
+        let mut next = self.clone();
+        let known = |v: u16| self.table.get(v).is_some();
+        if let Some(m) = u.mode {
+            next.mode = m;
+        }
+        match u.solo {
+            Some(0) => next.solo = None,
+            Some(v) if !known(v) => return Err(format!("labels.solo: label {v} is not in the label map")),
+            Some(v) => next.solo = Some(v),
+            None => {}
+        }
+        if !u.edits.is_empty() {
+            let mut table = (*self.table).clone();
+            for (i, e) in u.edits.into_iter().enumerate() {
+                let at = format!("labels.edits[{i}]");
+                let Some(old) = table.get(e.value) else {
+                    return Err(if e.value == 0 {
+                        format!("{at}: label 0 is the background and cannot be drawn")
+                    } else {
+                        format!("{at}: label {} is not in the label map", e.value)
+                    });
+                };
+                let mut l = old.clone();
+                l.visible = e.visible.unwrap_or(l.visible);
+                l.opacity = e.opacity.unwrap_or(l.opacity);
+                l.color = e.color.unwrap_or(l.color);
+                // Core's checks: colour components and opacity in [0, 1], finite.
+                table.insert(e.value, l).map_err(|err| match err {
+                    LabelError::BadTable(m) => format!("{at}: {m}"),
+                    other => format!("{at}: {other}"),
+                })?;
+            }
+            next.table = Arc::new(table);
+        }
+        Ok(next)
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -161,6 +307,8 @@ pub struct TabState {
     /// The `seq` of the latest accepted update.
     pub seq: u64,
     pub interactive: bool,
+    /// `None` when the volume has no label map.
+    pub labels: Option<TabLabels>,
 }
 
 impl TabState {
@@ -174,7 +322,14 @@ impl TabState {
             jpeg_quality,
             seq: 0,
             interactive: false,
+            labels: None,
         }
+    }
+
+    /// This state with labels (the viewer's defaults).
+    pub fn with_labels(mut self, labels: Option<TabLabels>) -> Self {
+        self.labels = labels;
+        self
     }
 
     /// The full-quality settings of this state at `size`, unchecked
@@ -231,6 +386,12 @@ impl TabState {
                     "render.sample_distance {d} mm is outside [{lo}, {hi}] mm (1/16 to 16 times the smallest spacing)"
                 ));
             }
+        }
+        if let Some(lu) = u.labels {
+            let Some(labels) = &next.labels else {
+                return Err("labels: this volume has no label map (start brickcast view with --labels FILE)".into());
+            };
+            next.labels = Some(labels.apply(lu)?);
         }
         next.settings(next.size).validate(info).map_err(|e| e.to_string())?;
         // Built last, so that a rejected update never bumps the revision.
@@ -319,7 +480,110 @@ mod tests {
         let (s, info) = state_and_info();
         match parse(json)? {
             ClientMessage::Update(u) => s.apply(*u, &info),
-            ClientMessage::Still(_) => Err("still".into()),
+            _ => Err("not an update".into()),
+        }
+    }
+
+    /// A state with labels 1, 2 and 5 (fused), and `json` applied to it.
+    fn labelled(json: &str) -> Result<TabState, String> {
+        let (s, info) = state_and_info();
+        let s = s.with_labels(Some(TabLabels::new(LabelTable::with_palette([1, 2, 5]), LabelMode::Fused)));
+        match parse(json)? {
+            ClientMessage::Update(u) => s.apply(*u, &info),
+            _ => Err("not an update".into()),
+        }
+    }
+
+    #[test]
+    fn label_edits_apply_per_label_and_solo_hides_the_others() {
+        let s = labelled(
+            r#"{"type":"update","labels":{"mode":"alone","edits":[{"value":2,"visible":false},{"value":5,"opacity":0.25,"color":[1,0,0]}]}}"#,
+        )
+        .unwrap();
+        let l = s.labels.as_ref().unwrap();
+        assert_eq!(l.mode, LabelMode::Alone);
+        assert!(!l.table.get(2).unwrap().visible && l.table.get(1).unwrap().visible);
+        let five = l.table.get(5).unwrap();
+        assert_eq!((five.opacity, five.color), (0.25, [1.0, 0.0, 0.0]));
+        assert!(Arc::ptr_eq(&l.drawn(), &l.table), "no solo: the table itself");
+        // Solo 2: only 2 drawn, though hidden in the tab's table; 0 ends it.
+        let solo = l
+            .apply(LabelUpdate {
+                solo: Some(2),
+                ..Default::default()
+            })
+            .unwrap();
+        let drawn = solo.drawn();
+        let visible: Vec<u16> = drawn.iter().filter(|(_, l)| l.visible).map(|(v, _)| v).collect();
+        assert_eq!(visible, [2]);
+        assert!(!solo.table.get(2).unwrap().visible, "solo leaves the table as it was");
+        let back = solo
+            .apply(LabelUpdate {
+                solo: Some(0),
+                ..Default::default()
+            })
+            .unwrap();
+        assert_eq!(back.solo, None);
+        assert_eq!(back.drawn().iter().filter(|(_, l)| l.visible).count(), 2);
+    }
+
+    #[test]
+    fn bad_label_edits_are_rejected_with_a_reason_and_change_nothing() {
+        for (json, want) in [
+            (
+                r#"{"type":"update","labels":{"edits":[{"value":7,"visible":false}]}}"#,
+                "labels.edits[0]: label 7 is not in the label map",
+            ),
+            (
+                r#"{"type":"update","labels":{"edits":[{"value":0,"visible":true}]}}"#,
+                "label 0 is the background",
+            ),
+            (
+                r#"{"type":"update","labels":{"edits":[{"value":1},{"value":2,"opacity":1.5}]}}"#,
+                "labels.edits[1]: label 2: opacity 1.5 is not in [0, 1]",
+            ),
+            (
+                r#"{"type":"update","labels":{"edits":[{"value":2,"opacity":-0.1}]}}"#,
+                "opacity -0.1",
+            ),
+            (
+                r#"{"type":"update","labels":{"edits":[{"value":2,"opacity":1e39}]}}"#,
+                "opacity inf",
+            ),
+            (
+                r#"{"type":"update","labels":{"edits":[{"value":2,"color":[1,2,0]}]}}"#,
+                "labels.edits[0]: label 2: colour [1.0, 2.0, 0.0]",
+            ),
+            (r#"{"type":"update","labels":{"edits":[{"value":2,"color":[1,0]}]}}"#, "bad message"),
+            (r#"{"type":"update","labels":{"edits":[{"value":70000}]}}"#, "bad message"),
+            (
+                r#"{"type":"update","labels":{"edits":[{"value":2,"colour":[1,0,0]}]}}"#,
+                "unknown field",
+            ),
+            (
+                r#"{"type":"update","labels":{"solo":9}}"#,
+                "labels.solo: label 9 is not in the label map",
+            ),
+            (r#"{"type":"update","labels":{"mode":"xray"}}"#, "unknown variant"),
+            (r#"{"type":"update","labels":{"bogus":1}}"#, "unknown field"),
+        ] {
+            let e = labelled(json).unwrap_err();
+            assert!(e.contains(want), "{json}: {e}");
+        }
+        // Without a label map, any label section is refused.
+        let e = update(r#"{"type":"update","labels":{"mode":"alone"}}"#).unwrap_err();
+        assert!(e.contains("no label map"), "{e}");
+        // A pick parses; a bad one does not.
+        assert!(matches!(
+            parse(r#"{"type":"pick","seq":4,"x":3,"y":9}"#),
+            Ok(ClientMessage::Pick(PickRequest { seq: 4, x: 3, y: 9 }))
+        ));
+        for bad in [
+            r#"{"type":"pick","x":-1,"y":0}"#,
+            r#"{"type":"pick","x":1}"#,
+            r#"{"type":"pick","x":1,"y":2,"z":3}"#,
+        ] {
+            assert!(parse(bad).unwrap_err().contains("bad message"), "{bad}");
         }
     }
 

@@ -20,6 +20,10 @@
 //! Rendering runs on tokio's blocking pool, where the frames of all tabs
 //! take turns at the one renderer: a tab never waits on an I/O thread.
 //!
+//! Picks (which label is under the cursor) are answered beside the frames,
+//! one at a time per tab, the latest request replacing one not yet
+//! started; they take no turn at the renderer (a pick marches one ray).
+//!
 //! A tab is pinged every third of [`Limits::idle_timeout`] and dropped when
 //! nothing (not even a pong) came for that long, or when a message takes
 //! longer than that to send (the peer stopped reading).
@@ -29,8 +33,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use axum::extract::ws::{close_code, CloseFrame, Message, Utf8Bytes, WebSocket};
+use brickcast_core::labels::{LabelMode, LabelTable};
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{RenderSettings, TransferFunction};
+use brickcast_core::{BlendMode, RenderSettings, TransferFunction};
 use tokio::sync::{mpsc, OwnedSemaphorePermit};
 
 use crate::encode::{self, Buffers};
@@ -38,7 +43,7 @@ use crate::lanes;
 #[cfg(doc)]
 use crate::net::Limits;
 use crate::pacing::{CostClass, Pacer, Plan};
-use crate::protocol::{self, ClientMessage, FrameHeader, TabState};
+use crate::protocol::{self, ClientMessage, FrameHeader, PickReply, PickRequest, PickedLabel, TabState};
 use crate::Shared;
 
 /// Quiet time after a cut frame before the full-quality one.
@@ -86,7 +91,9 @@ pub(crate) async fn run(socket: WebSocket, shared: Arc<Shared>, _place: OwnedSem
         heard: Instant::now(),
     };
     let mut tab = Tab::new(shared.default_tf.clone(), shared.config.jpeg_quality, shared.config.target_fps);
+    tab.state = tab.state.with_labels(shared.labels.as_ref().map(|l| l.start.clone()));
     let (done_tx, mut done_rx) = mpsc::channel::<Done>(1);
+    let (pick_tx, mut pick_rx) = mpsc::channel::<String>(1);
     let mut ping = tokio::time::interval(limits.idle_timeout / 3);
     ping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let ended = loop {
@@ -96,6 +103,12 @@ pub(crate) async fn run(socket: WebSocket, shared: Arc<Shared>, _place: OwnedSem
                 job.spawn(shared.clone(), done_tx.clone());
             }
         }
+        if !tab.picking {
+            if let Some(req) = tab.pick.take() {
+                tab.picking = true;
+                spawn_pick(shared.clone(), tab.state.clone(), req, pick_tx.clone());
+            }
+        }
         let refine = tab.refine_at.filter(|_| !tab.busy);
         let step = tokio::select! {
             msg = link.socket.recv() => link.receive(msg, &mut tab, &shared).await,
@@ -103,6 +116,10 @@ pub(crate) async fn run(socket: WebSocket, shared: Arc<Shared>, _place: OwnedSem
                 tab.busy = false;
                 let out = tab.finish(done, Instant::now(), &shared.buffers);
                 link.send(out).await
+            }
+            Some(reply) = pick_rx.recv() => {
+                tab.picking = false;
+                link.send(Message::Text(reply.into())).await
             }
             _ = sleep_until(refine), if refine.is_some() => {
                 tab.refine_at = None;
@@ -209,6 +226,10 @@ struct Tab {
     /// A still was asked for: its seq and size.
     still: Option<(u64, [usize; 2])>,
     busy: bool,
+    /// The latest pick asked for and not yet started (a newer one replaces it).
+    pick: Option<PickRequest>,
+    /// A pick is being answered (one at a time).
+    picking: bool,
     /// When to render the full-quality frame after a cut one.
     refine_at: Option<Instant>,
     frames: u64,
@@ -226,6 +247,8 @@ struct Job {
     jpeg_quality: u8,
     seq: u64,
     full: [usize; 2],
+    /// The table and mode of a frame drawn with labels.
+    labels: Option<(Arc<LabelTable>, LabelMode)>,
 }
 
 impl Tab {
@@ -238,6 +261,8 @@ impl Tab {
             full_next: false,
             still: None,
             busy: false,
+            pick: None,
+            picking: false,
             refine_at: None,
             frames: 0,
             sent: VecDeque::new(),
@@ -259,15 +284,31 @@ impl Tab {
                 protocol::check_size(size).map_err(|e| (Some(s.seq), e))?;
                 self.still = Some((s.seq, size));
             }
+            ClientMessage::Pick(p) => {
+                let [w, h] = self.state.size;
+                if self.state.labels.is_none() {
+                    return Err((Some(p.seq), NO_LABELS.into()));
+                }
+                if p.x >= w || p.y >= h {
+                    return Err((
+                        Some(p.seq),
+                        format!("pick: pixel ({}, {}) is outside the tab's {w}x{h} frame", p.x, p.y),
+                    ));
+                }
+                self.pick = Some(p);
+            }
         }
         Ok(())
     }
 
     fn next_job(&mut self, info: &VolumeInfo) -> Option<Job> {
         let s = &self.state;
+        // Composite frames are drawn with the labels, if there are any.
+        let labelled = s.labels.as_ref().filter(|_| s.render.blend == BlendMode::Composite);
         let class = CostClass {
             blend: s.render.blend,
             shading: s.render.shading,
+            labels: labelled.map(|l| l.mode),
         };
         let job = |kind: Kind, size: [usize; 2], seq: u64, preview: bool| {
             let mut settings = s.settings(size);
@@ -293,6 +334,7 @@ impl Tab {
                 jpeg_quality: s.jpeg_quality,
                 seq,
                 full: size,
+                labels: labelled.map(|l| (l.drawn(), l.mode)),
             }
         };
         if let Some((seq, size)) = self.still.take() {
@@ -415,17 +457,29 @@ impl Job {
         // From before the turn: a frame that waited for a strip (or another
         // tab's frame) was slow for the user, and the pacer hears so.
         let t0 = Instant::now();
-        let result = match self.kind {
-            Kind::Frame(_) => {
+        let labelled = shared.labels.as_ref().zip(self.labels.as_ref());
+        let (tf, settings) = (&*self.tf, &self.settings);
+        let result = match (self.kind, labelled) {
+            (Kind::Frame(_), labelled) => {
                 let _turn = shared.lanes.frame();
                 if gone() {
                     return None;
                 }
-                shared.renderer.render(&self.tf, &self.settings)
+                match labelled {
+                    Some((view, (table, mode))) => view.scene.render(tf, settings, table, *mode).map_err(|e| e.to_string()),
+                    None => shared.renderer.render(tf, settings).map_err(|e| e.to_string()),
+                }
             }
-            Kind::Still => lanes::still(&shared.renderer, &shared.lanes, &self.tf, &self.settings, gone).transpose()?,
+            (Kind::Still, Some((view, (table, mode)))) => {
+                let rows = |rows| view.scene.render_rows(tf, settings, table, *mode, rows);
+                lanes::still_with(&shared.lanes, info, settings, rows, gone)
+                    .map_err(|e| e.to_string())
+                    .transpose()?
+            }
+            (Kind::Still, None) => lanes::still(&shared.renderer, &shared.lanes, tf, settings, gone)
+                .map_err(|e| e.to_string())
+                .transpose()?,
         };
-        let result = result.map_err(|e| e.to_string());
         let render_ms = t0.elapsed().as_secs_f64() * 1e3;
         let result = result.and_then(|image| {
             let t1 = Instant::now();
@@ -444,6 +498,55 @@ impl Job {
         });
         Some(self.done(result))
     }
+}
+
+/// Why a pick is refused on a volume without labels.
+const NO_LABELS: &str = "pick: this volume has no label map (start brickcast view with --labels FILE)";
+
+/// Answers `req` on the blocking pool (a pick marches one ray, but builds
+/// the frame's tables first) and sends the reply text to `tx`.
+fn spawn_pick(shared: Arc<Shared>, state: TabState, req: PickRequest, tx: mpsc::Sender<String>) {
+    tokio::task::spawn_blocking(move || {
+        let answer = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pick(&shared, &state, &req)))
+            .unwrap_or_else(|_| Err("internal error: this pick failed".into()));
+        let text = match answer {
+            Ok(reply) => serde_json::to_string(&reply).expect("plain fields serialize"),
+            Err(e) => protocol::error_message(Some(req.seq), &e),
+        };
+        let _ = tx.blocking_send(text);
+    });
+}
+
+/// The label under `req`'s pixel in `state`'s frame: none in a blend mode
+/// that draws no labels.
+fn pick(shared: &Shared, state: &TabState, req: &PickRequest) -> Result<PickReply, String> {
+    let (Some(view), Some(labels)) = (&shared.labels, &state.labels) else {
+        return Err(NO_LABELS.into());
+    };
+    let settings = state.settings(state.size);
+    let label = if settings.blend == BlendMode::Composite {
+        let table = labels.drawn();
+        let found = view
+            .scene
+            .pick(&state.tf, &settings, &table, labels.mode, req.x, req.y)
+            .map_err(|e| format!("pick: {e}"))?;
+        found.map(|p| PickedLabel {
+            value: p.value,
+            name: table.get(p.value).map_or_else(String::new, |l| l.name.clone()),
+            layer: p.layer,
+            world: p.world,
+            depth: p.depth,
+        })
+    } else {
+        None
+    };
+    Ok(PickReply {
+        kind: "pick",
+        seq: req.seq,
+        x: req.x,
+        y: req.y,
+        label,
+    })
 }
 
 #[cfg(test)]

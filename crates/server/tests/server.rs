@@ -402,6 +402,7 @@ async fn a_slow_full_frame_is_preceded_by_a_preview() {
     let class = CostClass {
         blend: BlendMode::Average,
         shading: true,
+        labels: None,
     };
     let mut seen = vec![preview, full];
     for seq in 2..12u64 {
@@ -865,4 +866,172 @@ async fn tf_files_need_the_token_when_the_viewer_does() {
     assert_eq!(post(addr, "/api/tf/import?name=mine.vp", &cookie, VP.as_bytes()).await.0, 200);
     let wrong = cookie.replace(token, "0123456789abcdef-tokem");
     assert_eq!(post(addr, "/api/tf/import?name=mine.vp", &wrong, VP.as_bytes()).await.0, 403);
+}
+
+/// A viewer of a 32³ phantom with labels 1 "left" (x < 10) and 3 "right"
+/// (x ≥ 10) in the box 8 ≤ y, z < 24, shown alone.
+/// Also gives the voxel volume (mL) and the world y (mm) of voxel y 7.5,
+/// where the box's front face is.
+async fn start_labelled() -> (SocketAddr, f64, f64) {
+    use brickcast_core::labels::{Label, LabelMap, LabelMode, LabelTable};
+    let volume = phantom([32, 32, 32]).unwrap();
+    let mut layer = vec![0u16; 32 * 32 * 32];
+    for k in 8..24 {
+        for j in 8..24 {
+            for i in 0..32 {
+                layer[i + 32 * (j + 32 * k)] = if i < 10 { 1 } else { 3 };
+            }
+        }
+    }
+    let map = LabelMap::new([32; 3], vec![layer], *volume.geometry()).unwrap();
+    let mut table = LabelTable::default();
+    for (v, name, color) in [(1, "left", [1.0, 0.0, 0.0]), (3, "right", [0.0, 0.0, 1.0])] {
+        let label = Label {
+            name: name.into(),
+            color,
+            opacity: 1.0,
+            visible: true,
+        };
+        table.insert(v, label).unwrap();
+    }
+    let voxel_ml = map.voxel_ml();
+    let g = volume.geometry();
+    let face_y = g.origin[1] + 7.5 * g.spacing[1];
+    let labels = brickcast_server::Labels {
+        map,
+        table,
+        mode: LabelMode::Alone,
+        name: "test.seg.nrrd".into(),
+        format: "seg.nrrd".into(),
+    };
+    let source = Source {
+        name: "phantom".into(),
+        modality: Some("CT".into()),
+        description: None,
+        warnings: vec![],
+    };
+    let viewer = Viewer::with_labels(volume, labels, source, ViewerConfig::default()).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(viewer.run(listener, std::future::pending()));
+    (addr, voxel_ml, face_y)
+}
+
+/// The next pick reply, skipping frames.
+async fn pick_reply(ws: &mut Ws) -> Value {
+    loop {
+        match next(ws).await {
+            Reply::Image(..) => continue,
+            Reply::Error(v) if v["type"] == "pick" => return v,
+            other => panic!("expected a pick reply, got {other:?}"),
+        }
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn info_lists_the_labels_with_their_voxels_and_volume() {
+    let (addr, voxel_ml, _) = start_labelled().await;
+    let (status, info) = get(addr, "/api/info", &addr.to_string()).await;
+    assert_eq!(status, 200);
+    let info: Value = serde_json::from_str(&info).unwrap();
+    let l = &info["labels"];
+    assert_eq!(
+        (&l["name"], &l["mode"], &l["layers"]),
+        (&json!("test.seg.nrrd"), &json!("alone"), &json!(1))
+    );
+    let rows = l["labels"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0]["value"], 1);
+    assert_eq!(rows[0]["name"], "left");
+    assert_eq!(rows[0]["color"], json!([1.0, 0.0, 0.0]));
+    assert_eq!((rows[0]["opacity"].as_f64(), rows[0]["visible"].as_bool()), (Some(1.0), Some(true)));
+    assert_eq!(rows[0]["voxels"], 10 * 16 * 16);
+    assert_eq!(rows[1]["voxels"], 22 * 16 * 16);
+    let ml = rows[1]["ml"].as_f64().unwrap();
+    assert!((ml - 22.0 * 256.0 * voxel_ml).abs() < 1e-9, "{ml}");
+    // A viewer without labels says so.
+    let plain = start(20.0).await;
+    let (_, info) = get(plain, "/api/info", &plain.to_string()).await;
+    assert_eq!(serde_json::from_str::<Value>(&info).unwrap()["labels"], Value::Null);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn label_edits_change_the_frame_and_a_pick_names_the_label_under_a_pixel() {
+    let (addr, _, face_y) = start_labelled().await;
+    let mut ws = connect(addr).await;
+    send(&mut ws, json!({"type": "update", "seq": 1, "size": [64, 64]})).await;
+    let (h, all) = full_image(&mut ws).await;
+    assert_eq!((h["seq"].as_u64(), h["width"].as_u64()), (Some(1), Some(64)));
+    // The centre's ray runs along y through the middle (voxel x 15.5): into "right".
+    send(&mut ws, json!({"type": "pick", "seq": 2, "x": 32, "y": 32})).await;
+    let p = pick_reply(&mut ws).await;
+    assert_eq!((p["seq"].as_u64(), p["x"].as_u64(), p["y"].as_u64()), (Some(2), Some(32), Some(32)));
+    assert_eq!(
+        (&p["label"]["value"], &p["label"]["name"], &p["label"]["layer"]),
+        (&json!(3), &json!("right"), &json!(0))
+    );
+    let world_y = p["label"]["world"][1].as_f64().unwrap();
+    // Within a sample (half a voxel, 4 mm) past the face.
+    assert!(
+        world_y >= face_y - 1e-6 && world_y <= face_y + 4.0 + 1e-6,
+        "enters the box at y = {face_y}: {p}"
+    );
+    // The corner's ray misses the labels.
+    send(&mut ws, json!({"type": "pick", "seq": 3, "x": 0, "y": 0})).await;
+    assert_eq!(pick_reply(&mut ws).await["label"], Value::Null);
+    // Hiding "right" changes the frame; the centre then shows nothing.
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 4, "labels": {"edits": [{"value": 3, "visible": false}]}}),
+    )
+    .await;
+    let (h, hidden) = full_image(&mut ws).await;
+    assert_eq!(h["seq"], 4);
+    assert_ne!(all, hidden);
+    send(&mut ws, json!({"type": "pick", "seq": 5, "x": 32, "y": 32})).await;
+    let p = pick_reply(&mut ws).await;
+    assert!(p["label"].is_null(), "{p}");
+    // Solo "right" shows it again (only it); solo 0 goes back to the table.
+    send(&mut ws, json!({"type": "update", "seq": 6, "labels": {"solo": 3}})).await;
+    let (_, solo) = full_image(&mut ws).await;
+    assert_ne!(solo, hidden);
+    send(&mut ws, json!({"type": "pick", "seq": 7, "x": 32, "y": 32})).await;
+    assert_eq!(pick_reply(&mut ws).await["label"]["value"], 3);
+    // Bad edits and picks: clear errors, the tab stays.
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 8, "labels": {"edits": [{"value": 2, "visible": false}]}}),
+    )
+    .await;
+    assert!(error(&mut ws).await.contains("label 2 is not in the label map"));
+    send(
+        &mut ws,
+        json!({"type": "update", "seq": 9, "labels": {"edits": [{"value": 1, "opacity": 3}]}}),
+    )
+    .await;
+    assert!(error(&mut ws).await.contains("opacity 3 is not in [0, 1]"));
+    send(&mut ws, json!({"type": "pick", "seq": 10, "x": 64, "y": 0})).await;
+    assert!(error(&mut ws).await.contains("outside the tab's 64x64 frame"));
+    // MIP draws no labels: nothing is under any pixel.
+    send(&mut ws, json!({"type": "update", "seq": 11, "render": {"blend": "mip"}})).await;
+    send(&mut ws, json!({"type": "pick", "seq": 12, "x": 32, "y": 32})).await;
+    assert_eq!(pick_reply(&mut ws).await["label"], Value::Null);
+    // A still of the label frame is a PNG of the asked size.
+    send(&mut ws, json!({"type": "update", "seq": 13, "render": {"blend": "composite"}})).await;
+    send(&mut ws, json!({"type": "still", "seq": 14, "size": [300, 200]})).await;
+    loop {
+        let (h, png) = image(&mut ws).await;
+        if h["type"] == "still" {
+            assert_eq!((h["width"].as_u64(), h["height"].as_u64()), (Some(300), Some(200)));
+            assert_eq!(&png[1..4], b"PNG");
+            break;
+        }
+    }
+    // Without labels, a pick or a label edit is refused.
+    let plain = start(20.0).await;
+    let mut ws = connect(plain).await;
+    send(&mut ws, json!({"type": "pick", "seq": 1, "x": 1, "y": 1})).await;
+    assert!(error(&mut ws).await.contains("no label map"));
+    send(&mut ws, json!({"type": "update", "seq": 2, "labels": {"mode": "fused"}})).await;
+    assert!(error(&mut ws).await.contains("no label map"));
 }
