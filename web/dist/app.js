@@ -35,6 +35,7 @@ var Connection = class {
   seq = 0;
   retry = 250;
   stills = /* @__PURE__ */ new Map();
+  lastPick = 0;
   /** Queues `sections`; `interactive` while the user drags. */
   update(sections, interactive) {
     Object.assign(this.pending, sections);
@@ -55,6 +56,12 @@ var Connection = class {
     const seq = ++this.seq;
     this.send({ type: "still", seq, size });
     return new Promise((resolve) => this.stills.set(seq, resolve));
+  }
+  /** Asks which label is under pixel (x, y) of the frame; the answer goes to `on.pick`. */
+  pick(x, y) {
+    this.flush();
+    const seq = ++this.seq;
+    if (this.send({ type: "pick", seq, x, y })) this.lastPick = seq;
   }
   flush() {
     this.scheduled = false;
@@ -83,6 +90,7 @@ var Connection = class {
       if (typeof ev.data === "string") {
         const m = JSON.parse(ev.data);
         if (m.type === "error") this.on.error(m.message);
+        else if (m.type === "pick" && m.seq === this.lastPick) this.on.pick(m);
         return;
       }
       const r = unpack(ev.data);
@@ -496,9 +504,9 @@ var TransferEditor = class {
   add(x, y) {
     const v = this.valueAt(x);
     if (y >= this.barTop() - 2) {
-      const rgb = colorAt(this.tf, v);
+      const rgb2 = colorAt(this.tf, v);
       const i2 = insertionIndex(this.tf.colors, v);
-      this.tf.colors.splice(i2, 0, [v, ...rgb]);
+      this.tf.colors.splice(i2, 0, [v, ...rgb2]);
       this.changed(true);
       return { kind: "color", index: i2 };
     }
@@ -546,8 +554,8 @@ var TransferEditor = class {
     const c = this.tf.colors[index];
     this.picker.value = toHex([c[1], c[2], c[3]]);
     this.picker.oninput = () => {
-      const rgb = fromHex(this.picker.value);
-      this.tf.colors[index] = [this.tf.colors[index][0], ...rgb];
+      const rgb2 = fromHex(this.picker.value);
+      this.tf.colors[index] = [this.tf.colors[index][0], ...rgb2];
       this.changed(true);
     };
     this.picker.onchange = () => this.onChange(this.value, false);
@@ -597,8 +605,8 @@ var TransferEditor = class {
     const { lo, hi } = this.hist;
     for (let i = 0; i <= 32; i++) {
       const v = lo + (hi - lo) * i / 32;
-      const rgb = colorAt(this.tf, v);
-      grad.addColorStop(i / 32, `rgba(${rgb.map((x) => Math.round(x * 255)).join(",")},0.55)`);
+      const rgb2 = colorAt(this.tf, v);
+      grad.addColorStop(i / 32, `rgba(${rgb2.map((x) => Math.round(x * 255)).join(",")},0.55)`);
     }
     const pts = this.tf.opacities;
     g.beginPath();
@@ -630,8 +638,8 @@ var TransferEditor = class {
     const top = this.barTop();
     const bar = g.createLinearGradient(PAD, 0, w - PAD, 0);
     for (let i = 0; i <= 64; i++) {
-      const rgb = colorAt(this.tf, lo + (hi - lo) * i / 64);
-      bar.addColorStop(i / 64, `rgb(${rgb.map((x) => Math.round(x * 255)).join(",")})`);
+      const rgb2 = colorAt(this.tf, lo + (hi - lo) * i / 64);
+      bar.addColorStop(i / 64, `rgb(${rgb2.map((x) => Math.round(x * 255)).join(",")})`);
     }
     g.fillStyle = bar;
     g.fillRect(PAD, top, w - 2 * PAD, BAR_H);
@@ -675,8 +683,8 @@ function colorAt(tf, v) {
   const t = v1 > v0 ? (v - v0) / (v1 - v0) : 1;
   return [r0 + (r1 - r0) * t, g0 + (g1 - g0) * t, b0 + (b1 - b0) * t];
 }
-function toHex(rgb) {
-  return "#" + rgb.map((x) => Math.round(Math.min(1, Math.max(0, x)) * 255).toString(16).padStart(2, "0")).join("");
+function toHex(rgb2) {
+  return "#" + rgb2.map((x) => Math.round(Math.min(1, Math.max(0, x)) * 255).toString(16).padStart(2, "0")).join("");
 }
 function fromHex(s) {
   const n = parseInt(s.slice(1), 16);
@@ -1159,6 +1167,145 @@ function helpPanel() {
   );
 }
 
+// src/viewer/labels.ts
+var PICK_AFTER_MS = 60;
+var MODES = [
+  ["fused", "inside the volume"],
+  ["alone", "labels alone"],
+  ["colorize", "colorize the volume"]
+];
+function hex(c) {
+  return "#" + c.map((v) => Math.round(Math.min(1, Math.max(0, v)) * 255).toString(16).padStart(2, "0")).join("");
+}
+function rgb(h) {
+  return [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16) / 255);
+}
+var LabelPanel = class {
+  constructor(labels, on) {
+    this.on = on;
+    this.mode = labels.mode;
+    for (const l of labels.labels) this.state.set(l.value, { value: l.value, visible: l.visible, opacity: l.opacity, color: l.color });
+    const modeSelect = select("label-mode", MODES, this.mode, (m) => {
+      this.mode = m;
+      this.send(false);
+    });
+    modeSelect.title = "how labels meet the volume";
+    const search = el("input", { type: "search", id: "label-search", placeholder: "search by name", "aria-label": "search labels by name" });
+    search.addEventListener("input", () => this.filter(search.value));
+    const list = el("div", { class: "label-list", id: "label-list" }, ...labels.labels.map((l) => this.item(l)));
+    this.readout = el("div", { class: "label-readout hidden", id: "label-readout", role: "status" });
+    this.elements = [
+      row("Mode", modeSelect),
+      search,
+      list,
+      el("p", {
+        class: "hint",
+        text: `${labels.labels.length} labels in ${labels.name} · drawn in the composite mode · hover the image to name one`
+      })
+    ];
+  }
+  on;
+  /** The section's contents, in order. */
+  elements;
+  /** The hover readout, laid over the image. */
+  readout;
+  mode;
+  solo = 0;
+  /** Every label's current state, by value. */
+  state = /* @__PURE__ */ new Map();
+  /** Labels the user changed: sent in full with every update (so a merge or a reconnect loses none). */
+  touched = /* @__PURE__ */ new Set();
+  rows = /* @__PURE__ */ new Map();
+  pickTimer = 0;
+  pickedAt = null;
+  /** The `labels` section of an update: mode, solo and the labels changed so far. */
+  json() {
+    const edits = [...this.touched].map((v) => ({ ...this.state.get(v) }));
+    return { mode: this.mode, solo: this.solo, edits };
+  }
+  /** Hovering `canvas` asks, after a pause, which label is under the pointer. */
+  watch(canvas) {
+    canvas.addEventListener("pointermove", (e) => {
+      clearTimeout(this.pickTimer);
+      if (e.buttons !== 0) return;
+      const r = canvas.getBoundingClientRect();
+      const x = Math.floor((e.clientX - r.left) * canvas.width / r.width);
+      const y = Math.floor((e.clientY - r.top) * canvas.height / r.height);
+      if (x < 0 || y < 0 || x >= canvas.width || y >= canvas.height) return;
+      this.pickTimer = window.setTimeout(() => {
+        this.pickedAt = [e.clientX - r.left, e.clientY - r.top];
+        this.on.pick(x, y);
+      }, PICK_AFTER_MS);
+    });
+    canvas.addEventListener("pointerleave", () => {
+      clearTimeout(this.pickTimer);
+      this.pickedAt = null;
+      this.readout.classList.add("hidden");
+    });
+  }
+  /** Shows the server's answer to the latest pick. */
+  picked(reply) {
+    if (!this.pickedAt) return;
+    const l = reply.label;
+    this.readout.textContent = l ? `${l.name} (${l.value})` : "no label";
+    this.readout.dataset.value = l ? String(l.value) : "";
+    this.readout.title = l ? `world LPS ${l.world.map((v) => v.toFixed(1)).join(", ")} mm` : "";
+    this.readout.style.left = `${this.pickedAt[0] + 14}px`;
+    this.readout.style.top = `${this.pickedAt[1] + 14}px`;
+    this.readout.classList.remove("hidden");
+  }
+  /** One label's row. */
+  item(l) {
+    const s = this.state.get(l.value);
+    const v = l.value;
+    const swatch = el("input", { type: "color", id: `label-color-${v}`, class: "label-swatch", value: hex(s.color), title: "colour" });
+    swatch.addEventListener("input", () => this.edit(v, { color: rgb(swatch.value) }, true));
+    swatch.addEventListener("change", () => this.edit(v, { color: rgb(swatch.value) }, false));
+    const visible = el("input", { type: "checkbox", id: `label-visible-${v}`, title: "visible" });
+    visible.checked = s.visible;
+    visible.addEventListener("change", () => this.edit(v, { visible: visible.checked }, false));
+    const opacity = el("input", { type: "range", id: `label-opacity-${v}`, min: 0, max: 1, step: 0.05, value: s.opacity, title: "opacity" });
+    opacity.addEventListener("input", () => this.edit(v, { opacity: Number(opacity.value) }, true));
+    opacity.addEventListener("change", () => this.edit(v, { opacity: Number(opacity.value) }, false));
+    const soloButton = el("button", { type: "button", id: `label-solo-${v}`, class: "label-solo", text: "S", title: "solo: show only this label" });
+    soloButton.addEventListener("click", () => this.toggleSolo(v));
+    const size = `${l.voxels.toLocaleString("en-US")} vx · ${l.ml < 10 ? l.ml.toFixed(2) : l.ml.toFixed(1)} mL`;
+    const item = el(
+      "div",
+      { class: "label-item", "data-value": v },
+      visible,
+      swatch,
+      el("span", { class: "label-name", text: l.name, title: `${l.name} (value ${v})` }),
+      el("span", { class: "label-value", text: String(v) }),
+      soloButton,
+      el("span", { class: "label-size", text: size }),
+      opacity
+    );
+    this.rows.set(v, { item, name: l.name.toLowerCase(), soloButton });
+    return item;
+  }
+  edit(v, change, interactive) {
+    Object.assign(this.state.get(v), change);
+    this.touched.add(v);
+    this.send(interactive);
+  }
+  toggleSolo(v) {
+    this.solo = this.solo === v ? 0 : v;
+    for (const [value, r] of this.rows) r.soloButton.classList.toggle("active", value === this.solo);
+    this.send(false);
+  }
+  filter(text) {
+    const q = text.trim().toLowerCase();
+    for (const r of this.rows.values()) r.item.classList.toggle("hidden", q !== "" && !r.name.includes(q));
+  }
+  send(interactive) {
+    this.on.change(this.json(), interactive);
+  }
+};
+function labelPanel(info, on) {
+  return info.labels ? new LabelPanel(info.labels, on) : null;
+}
+
 // src/viewer/lighting.ts
 var FIELDS = [
   // key, label, min, VTK's max, step
@@ -1464,7 +1611,15 @@ function buildControls(info, presets, viewport, status, conn) {
   rendering.applyMaterial(transfer.tf);
   const clipping = new ClippingControls(info.world_bounds, () => camera.direction(), (c, interactive) => conn().update({ clipping: c }, interactive));
   const still = new StillControls(info, () => canvas.size(), (size) => conn().still(size));
-  return { camera, canvas, transfer, files, rendering, clipping, still };
+  const labels = labelPanel(info, {
+    change: (l, interactive) => conn().update({ labels: l }, interactive),
+    pick: (x, y) => conn().pick(x, y)
+  });
+  if (labels) {
+    labels.watch(canvas.canvas);
+    viewport.append(labels.readout);
+  }
+  return { camera, canvas, transfer, files, rendering, clipping, still, labels };
 }
 function fillPanel(panel, c, info, status, toggleHelp, act) {
   const views = Object.keys(STANDARD_VIEWS).map(
@@ -1475,6 +1630,7 @@ function fillPanel(panel, c, info, status, toggleHelp, act) {
     el("header", { class: "panel-header" }, el("h1", { text: "brickcast" }), status.dot, button("?", "keyboard shortcuts (?)", toggleHelp)),
     section("View", el("div", { class: "buttons views" }, ...views, button("Reset", "reset the camera (0)", act.reset, { id: "reset" })), row("Projection", r.projectionSelect)),
     section("Transfer function", ...c.transfer.elements, ...c.files.elements),
+    ...c.labels ? [Object.assign(section("Labels", ...c.labels.elements), { id: "label-panel" })] : [],
     section(
       "Rendering",
       row("Mode", r.blendSelect),
@@ -1532,7 +1688,8 @@ async function main() {
     tf: c.transfer.tf,
     render: c.rendering.render,
     clipping: c.clipping.value(),
-    jpeg_quality: info.jpeg_quality
+    jpeg_quality: info.jpeg_quality,
+    ...c.labels ? { labels: c.labels.json() } : {}
   });
   status.debug.state = sections;
   conn = new Connection(`ws://${location.host}/ws`, sections, {
@@ -1541,7 +1698,8 @@ async function main() {
       void c.canvas.show(h, image).then((drawn) => drawn && status.drawn(h));
     },
     error: (m) => status.error(m),
-    status: (s) => status.status(s)
+    status: (s) => status.status(s),
+    pick: (r) => c.labels?.picked(r)
   });
   bindKeys(act);
 }

@@ -6,7 +6,9 @@
 // (written by e2e/dicom.mjs) shows the load's warning in a banner, and the
 // intact series none. And with `--token` the page is refused without it,
 // served (frames over the WebSocket) after `?token=`, and the cookie carries
-// it on a reload. Screenshots and the measured figures go to
+// it on a reload. With --labels (a CT and a .seg.nrrd written by the test) the
+// label panel lists the labels, hiding one changes the frame and hovering
+// names the label under the cursor. Screenshots and the measured figures go to
 // e2e/screenshots/ (git-ignored).
 //
 //   npm run e2e                     # needs a built brickcast (cargo build --release -p brickcast-cli)
@@ -527,5 +529,111 @@ test("with --token: refused without it, served after ?token=, the cookie carries
   } finally {
     await browser.close();
     proc.kill("SIGINT");
+  }
+});
+
+/** Writes a 48³ CT (a ball of 300 HU in air) and a Slicer .seg.nrrd on its
+ * grid with two segments side by side along x, "liver" (1) and "kidney"
+ * (2), into `dir`; returns their paths. */
+function writeLabelled(dir) {
+  const n = 48;
+  const header = (type, extra = "") =>
+    `NRRD0004\ntype: ${type}\ndimension: 3\nspace: left-posterior-superior\nsizes: ${n} ${n} ${n}\n` +
+    `space directions: (1,0,0) (0,1,0) (0,0,1)\nkinds: domain domain domain\nendian: little\nencoding: raw\nspace origin: (0,0,0)\n${extra}\n`;
+  const ct = Buffer.alloc(2 * n ** 3);
+  const seg = Buffer.alloc(n ** 3);
+  for (let k = 0; k < n; k++) {
+    for (let j = 0; j < n; j++) {
+      for (let i = 0; i < n; i++) {
+        const at = i + n * (j + n * k);
+        const r = Math.hypot(i - 23.5, j - 23.5, k - 23.5);
+        ct.writeInt16LE(r < 20 ? 300 : -1000, 2 * at);
+        if (j >= 12 && j < 36 && k >= 12 && k < 36) seg[at] = i >= 8 && i < 24 ? 1 : i >= 24 && i < 40 ? 2 : 0;
+      }
+    }
+  }
+  const segments =
+    "Segment0_ID:=Segment_1\nSegment0_Name:=liver\nSegment0_Color:=0.9 0.3 0.2\nSegment0_LabelValue:=1\nSegment0_Layer:=0\n" +
+    "Segment1_ID:=Segment_2\nSegment1_Name:=kidney\nSegment1_Color:=0.2 0.5 0.9\nSegment1_LabelValue:=2\nSegment1_Layer:=0\n";
+  const volume = join(dir, "ct.nrrd");
+  const labels = join(dir, "labels.seg.nrrd");
+  writeFileSync(volume, Buffer.concat([Buffer.from(header("short")), ct]));
+  writeFileSync(labels, Buffer.concat([Buffer.from(header("unsigned char", segments)), seg]));
+  return { volume, labels };
+}
+
+test("with --labels: the label panel lists them, hiding one changes the frame, hovering names the label", { timeout: 300_000 }, async (t) => {
+  const dir = mkdtempSync(join(tmpdir(), "brickcast-e2e-labels-"));
+  const { volume, labels } = writeLabelled(dir);
+  const { url, proc } = await startServer([volume, "--labels", labels, "--label-mode", "alone"]);
+  const browser = await launchBrowser();
+  try {
+    const page = await browser.newPage({ viewport: { width: CANVAS + PANEL, height: CANVAS } });
+    const consoleErrors = [];
+    page.on("console", (m) => m.type() === "error" && consoleErrors.push(m.text()));
+    page.on("pageerror", (e) => consoleErrors.push(String(e)));
+    await page.goto(url);
+    await firstFrame(page);
+    const box = await page.locator(".view-canvas").boundingBox();
+    /** The label the readout names at (fx, fy) of the canvas: the pointer
+     * leaves the canvas first, so the readout is the answer for this point. */
+    const hover = async (fx, fy) => {
+      await page.mouse.move(CANVAS + PANEL / 2, CANVAS / 2);
+      await page.waitForSelector("#label-readout.hidden", { state: "attached", timeout: 10_000 });
+      await page.mouse.move(box.x + fx * box.width, box.y + fy * box.height);
+      await page.waitForSelector("#label-readout:not(.hidden)", { timeout: 10_000 });
+      return page.textContent("#label-readout");
+    };
+
+    await t.test("the panel lists both labels with their voxel counts; the search filters by name", async () => {
+      const panel = page.locator("#label-panel");
+      assert.ok(await panel.isVisible(), "the label panel is shown");
+      const items = panel.locator(".label-item");
+      assert.equal(await items.count(), 2);
+      const text = await items.allTextContents();
+      assert.match(text[0], /liver/);
+      assert.match(text[0], /9,216 vx · 9\.22 mL/);
+      assert.match(text[1], /kidney/);
+      await page.fill("#label-search", "KID");
+      assert.deepEqual(await panel.locator(".label-item:not(.hidden) .label-name").allTextContents(), ["kidney"]);
+      await page.fill("#label-search", "");
+      assert.equal(await panel.locator(".label-item:not(.hidden)").count(), 2);
+      assert.equal(await page.inputValue("#label-mode"), "alone");
+      await page.screenshot({ path: join(shots, "11-labels.png") });
+    });
+
+    let sides;
+    await t.test("hovering names the label under the cursor, and nothing beside the labels", async () => {
+      sides = [await hover(0.38, 0.5), await hover(0.62, 0.5)];
+      assert.deepEqual([...sides].sort(), ["kidney (2)", "liver (1)"]);
+      assert.equal(await hover(0.5, 0.08), "no label");
+    });
+
+    await t.test("hiding a label changes the frame; where it was, nothing is picked", async () => {
+      const before = await snapshot(page);
+      const t0 = await now(page);
+      await page.uncheck("#label-visible-1");
+      await fullFrameAfter(page, t0);
+      const after = await snapshot(page);
+      assert.ok(difference(before, after) > 2, `the image changed by only ${difference(before, after).toFixed(2)}`);
+      assert.ok(after.lit < before.lit * 0.8, `lit ${before.lit.toFixed(3)} → ${after.lit.toFixed(3)}`);
+      const liverSide = sides[0] === "liver (1)" ? 0.38 : 0.62;
+      assert.equal(await hover(liverSide, 0.5), "no label");
+      await page.screenshot({ path: join(shots, "12-label-hidden.png") });
+    });
+
+    await t.test("solo shows only that label, even a hidden one", async () => {
+      const t0 = await now(page);
+      await page.click("#label-solo-1");
+      await fullFrameAfter(page, t0);
+      const liverSide = sides[0] === "liver (1)" ? 0.38 : 0.62;
+      assert.equal(await hover(liverSide, 0.5), "liver (1)");
+      assert.equal(await hover(1 - liverSide, 0.5), "no label");
+      assert.deepEqual(consoleErrors, []);
+    });
+  } finally {
+    await browser.close();
+    proc.kill("SIGINT");
+    rmSync(dir, { recursive: true, force: true });
   }
 });

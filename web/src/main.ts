@@ -12,6 +12,7 @@ import { ImageCanvas } from "./viewer/canvas";
 import { ClippingControls } from "./viewer/clipping";
 import { button, el, row, section } from "./viewer/dom";
 import { KeyActions, bindKeys, helpPanel } from "./viewer/keyboard";
+import { LabelPanel, labelPanel } from "./viewer/labels";
 import { RenderingControls } from "./viewer/rendering";
 import { StatusView, volumeInfo } from "./viewer/status";
 import { StillControls } from "./viewer/still";
@@ -29,6 +30,8 @@ interface Controls {
   rendering: RenderingControls;
   clipping: ClippingControls;
   still: StillControls;
+  /** Only when the volume has a label map. */
+  labels: LabelPanel | null;
 }
 
 /** The controls; `conn()` is the connection, which is opened after them. */
@@ -60,7 +63,15 @@ function buildControls(info: Info, presets: Preset[], viewport: HTMLElement, sta
   rendering.applyMaterial(transfer.tf);
   const clipping = new ClippingControls(info.world_bounds, () => camera.direction(), (c, interactive) => conn().update({ clipping: c }, interactive));
   const still = new StillControls(info, () => canvas.size(), (size) => conn().still(size));
-  return { camera, canvas, transfer, files, rendering, clipping, still };
+  const labels = labelPanel(info, {
+    change: (l, interactive) => conn().update({ labels: l }, interactive),
+    pick: (x, y) => conn().pick(x, y),
+  });
+  if (labels) {
+    labels.watch(canvas.canvas);
+    viewport.append(labels.readout);
+  }
+  return { camera, canvas, transfer, files, rendering, clipping, still, labels };
 }
 
 /** Fills the panel on the right: one section per concept. */
@@ -73,6 +84,7 @@ function fillPanel(panel: HTMLElement, c: Controls, info: Info, status: StatusVi
     el("header", { class: "panel-header" }, el("h1", { text: "brickcast" }), status.dot, button("?", "keyboard shortcuts (?)", toggleHelp)),
     section("View", el("div", { class: "buttons views" }, ...views, button("Reset", "reset the camera (0)", act.reset, { id: "reset" })), row("Projection", r.projectionSelect)),
     section("Transfer function", ...c.transfer.elements, ...c.files.elements),
+    ...(c.labels ? [Object.assign(section("Labels", ...c.labels.elements), { id: "label-panel" })] : []),
     section(
       "Rendering",
       row("Mode", r.blendSelect),
@@ -140,6 +152,7 @@ async function main(): Promise<void> {
     render: c.rendering.render,
     clipping: c.clipping.value(),
     jpeg_quality: info.jpeg_quality,
+    ...(c.labels ? { labels: c.labels.json() } : {}),
   });
   status.debug.state = sections;
   conn = new Connection(`ws://${location.host}/ws`, sections, {
@@ -149,6 +162,7 @@ async function main(): Promise<void> {
     },
     error: (m) => status.error(m),
     status: (s) => status.status(s),
+    pick: (r) => c.labels?.picked(r),
   });
   bindKeys(act);
 }

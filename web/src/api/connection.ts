@@ -2,7 +2,7 @@
 // animation frame (the server coalesces too, so nothing queues); the full
 // state is re-sent after a reconnect.
 
-import { FrameHeader, Sections, unpack } from "./protocol";
+import { FrameHeader, PickReply, Sections, unpack } from "./protocol";
 
 export type Status = "connecting" | "open" | "closed";
 
@@ -10,6 +10,8 @@ export interface ConnectionEvents {
   frame(header: FrameHeader, image: Blob): void;
   error(message: string): void;
   status(s: Status): void;
+  /** The answer to the latest `pick` (older answers are dropped). */
+  pick(reply: PickReply): void;
 }
 
 export class Connection {
@@ -20,6 +22,7 @@ export class Connection {
   private seq = 0;
   private retry = 250;
   private stills = new Map<number, (r: { header: FrameHeader; image: Blob }) => void>();
+  private lastPick = 0;
 
   constructor(
     private url: string,
@@ -54,6 +57,13 @@ export class Connection {
     return new Promise((resolve) => this.stills.set(seq, resolve));
   }
 
+  /** Asks which label is under pixel (x, y) of the frame; the answer goes to `on.pick`. */
+  pick(x: number, y: number): void {
+    this.flush();
+    const seq = ++this.seq;
+    if (this.send({ type: "pick", seq, x, y })) this.lastPick = seq;
+  }
+
   private flush(): void {
     this.scheduled = false;
     if (Object.keys(this.pending).length === 0) return;
@@ -83,6 +93,7 @@ export class Connection {
       if (typeof ev.data === "string") {
         const m = JSON.parse(ev.data) as { type: string; message: string };
         if (m.type === "error") this.on.error(m.message);
+        else if (m.type === "pick" && (m as unknown as PickReply).seq === this.lastPick) this.on.pick(m as unknown as PickReply);
         return;
       }
       const r = unpack(ev.data as ArrayBuffer);

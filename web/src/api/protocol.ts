@@ -41,6 +41,57 @@ export interface Info {
   target_fps: number;
   threads: number;
   version: string;
+  /** The label map, when `brickcast view --labels` gave one. */
+  labels: LabelsInfo | null;
+}
+
+/** How labels meet the CT (core's `LabelMode`). */
+export type LabelMode = "alone" | "fused" | "colorize";
+
+/** One label as /api/info lists it (core's `LabelRow`). */
+export interface LabelRow {
+  value: number;
+  name: string;
+  /** Linear RGB in [0, 1]. */
+  color: Vec3;
+  opacity: number;
+  visible: boolean;
+  voxels: number;
+  ml: number;
+}
+
+export interface LabelsInfo {
+  name: string;
+  format: string;
+  dims: Vec3;
+  layers: number;
+  /** The mode the tab starts in. */
+  mode: LabelMode;
+  labels: LabelRow[];
+}
+
+/** One label's edit (server's `LabelEdit`). */
+export interface LabelEdit {
+  value: number;
+  visible: boolean;
+  opacity: number;
+  color: Vec3;
+}
+
+/** The `labels` section of an update: the mode, the solo label (0: none) and edited labels. */
+export interface LabelsJson {
+  mode: LabelMode;
+  solo: number;
+  edits: LabelEdit[];
+}
+
+/** The answer to a pick: the label under the pixel, or null. */
+export interface PickReply {
+  type: "pick";
+  seq: number;
+  x: number;
+  y: number;
+  label: { value: number; name: string; layer: number; world: Vec3; depth: number } | null;
 }
 
 /** Lighting coefficients (core's `Lighting`, VTK's `vtkVolumeProperty` names). */
@@ -112,6 +163,8 @@ export interface Sections {
   render: RenderJson;
   clipping: ClippingJson;
   jpeg_quality: number;
+  /** Only with a label map. */
+  labels?: LabelsJson;
 }
 
 export interface FrameHeader {
