@@ -17,6 +17,9 @@
 //! A frame in flight is not interrupted (the renderer has no cancellation);
 //! the preview rule keeps the frames that follow input short, and stills
 //! are rendered in strips that let other tabs' frames go first ([`lanes`]).
+//! A full-quality frame drawn with labels (core's exact label march, which
+//! may take seconds) goes in strips too, and is given up between two
+//! strips when newer input has come: the next frame shows that input.
 //! Rendering runs on tokio's blocking pool, where the frames of all tabs
 //! take turns at the one renderer: a tab never waits on an I/O thread.
 //!
@@ -29,13 +32,14 @@
 //! longer than that to send (the peer stopped reading).
 
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use axum::extract::ws::{close_code, CloseFrame, Message, Utf8Bytes, WebSocket};
-use brickcast_core::labels::{LabelMode, LabelTable};
+use brickcast_core::labels::{LabelError, LabelMap, LabelMode, LabelScene, LabelTable};
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{BlendMode, RenderSettings, TransferFunction};
+use brickcast_core::{BlendMode, Image, RenderSettings, TransferFunction, Volume};
 use tokio::sync::{mpsc, OwnedSemaphorePermit};
 
 use crate::encode::{self, Buffers};
@@ -51,6 +55,8 @@ pub const REFINE_AFTER: Duration = Duration::from_millis(200);
 /// A full frame predicted to take more than this many target frame times
 /// gets a cut preview first.
 pub const PREVIEW_ABOVE: f64 = 6.0;
+/// Pixels of one strip of a full-quality label frame ([`Job::label_frame`]).
+pub const LABEL_STRIP_PIXELS: usize = 64 * 1024;
 /// Frames sent within this window give the `fps` of a frame's header.
 const FPS_WINDOW: Duration = Duration::from_millis(1500);
 
@@ -69,7 +75,8 @@ struct Done {
     preview: bool,
     seq: u64,
     full: [usize; 2],
-    result: Result<Encoded, String>,
+    /// `None`: given up for newer input before it was done (nothing to send).
+    result: Option<Result<Encoded, String>>,
 }
 
 struct Encoded {
@@ -114,8 +121,10 @@ pub(crate) async fn run(socket: WebSocket, shared: Arc<Shared>, _place: OwnedSem
             msg = link.socket.recv() => link.receive(msg, &mut tab, &shared).await,
             Some(done) = done_rx.recv() => {
                 tab.busy = false;
-                let out = tab.finish(done, Instant::now(), &shared.buffers);
-                link.send(out).await
+                match tab.finish(done, Instant::now(), &shared.buffers) {
+                    Some(out) => link.send(out).await,
+                    None => Ok(()),
+                }
             }
             Some(reply) = pick_rx.recv() => {
                 tab.picking = false;
@@ -230,6 +239,9 @@ struct Tab {
     pick: Option<PickRequest>,
     /// A pick is being answered (one at a time).
     picking: bool,
+    /// Updates accepted so far: a full label frame in flight gives up when
+    /// this moves on ([`Job::superseded`]).
+    inputs: Arc<AtomicU64>,
     /// When to render the full-quality frame after a cut one.
     refine_at: Option<Instant>,
     frames: u64,
@@ -249,6 +261,8 @@ struct Job {
     full: [usize; 2],
     /// The table and mode of a frame drawn with labels.
     labels: Option<(Arc<LabelTable>, LabelMode)>,
+    /// The tab's count of accepted updates, and its value when this job was made.
+    inputs: (Arc<AtomicU64>, u64),
 }
 
 impl Tab {
@@ -263,6 +277,7 @@ impl Tab {
             busy: false,
             pick: None,
             picking: false,
+            inputs: Arc::new(AtomicU64::new(0)),
             refine_at: None,
             frames: 0,
             sent: VecDeque::new(),
@@ -275,6 +290,7 @@ impl Tab {
             ClientMessage::Update(u) => {
                 let seq = u.seq;
                 self.state = self.state.apply(*u, shared.renderer.info()).map_err(|e| (Some(seq), e))?;
+                self.inputs.fetch_add(1, Ordering::Relaxed);
                 self.dirty = true;
                 self.full_next = false;
                 self.refine_at = None;
@@ -335,6 +351,7 @@ impl Tab {
                 seq,
                 full: size,
                 labels: labelled.map(|l| (l.drawn(), l.mode)),
+                inputs: (self.inputs.clone(), self.inputs.load(Ordering::Relaxed)),
             }
         };
         if let Some((seq, size)) = self.still.take() {
@@ -364,11 +381,12 @@ impl Tab {
         Some(job(Kind::Frame(plan), s.size, s.seq, preview))
     }
 
-    /// The message for a finished job; schedules refinement after a cut frame.
-    fn finish(&mut self, done: Done, now: Instant, buffers: &Buffers) -> Message {
-        let enc = match done.result {
+    /// The message for a finished job (none for one given up); schedules
+    /// refinement after a cut frame.
+    fn finish(&mut self, done: Done, now: Instant, buffers: &Buffers) -> Option<Message> {
+        let enc = match done.result? {
             Ok(e) => e,
-            Err(e) => return Message::Text(protocol::error_message(Some(done.seq), &e).into()),
+            Err(e) => return Some(Message::Text(protocol::error_message(Some(done.seq), &e).into())),
         };
         let (kind, mime, plan) = match done.kind {
             Kind::Frame(plan) => ("frame", "image/jpeg", plan),
@@ -417,7 +435,7 @@ impl Tab {
         };
         let packed = header.pack(&enc.bytes);
         buffers.give(enc.bytes);
-        Message::Binary(packed.into())
+        Some(Message::Binary(packed.into()))
     }
 }
 
@@ -429,7 +447,7 @@ impl Job {
             // gone mid-frame) wants nothing, and its frame must not hold up
             // the others (the soak starved a good tab that way).
             let gone = || tx.is_closed();
-            let failed = Some(self.done(Err("internal error: rendering this frame failed".into())));
+            let failed = Some(self.done(Some(Err("internal error: rendering this frame failed".into()))));
             // A panic must not leave the tab waiting for this frame forever.
             let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run(&shared, &gone))).unwrap_or(failed);
             // The tab may be gone; then nobody wants the frame.
@@ -439,7 +457,7 @@ impl Job {
         });
     }
 
-    fn done(&self, result: Result<Encoded, String>) -> Done {
+    fn done(&self, result: Option<Result<Encoded, String>>) -> Done {
         Done {
             kind: self.kind,
             class: self.class,
@@ -466,7 +484,11 @@ impl Job {
                     return None;
                 }
                 match labelled {
-                    Some((view, (table, mode))) => view.scene.render(tf, settings, table, *mode).map_err(|e| e.to_string()),
+                    Some((view, (table, mode))) => match self.label_frame(&view.scene, table, *mode) {
+                        Ok(None) => return Some(self.done(None)),
+                        Ok(Some(image)) => Ok(image),
+                        Err(e) => Err(e.to_string()),
+                    },
                     None => shared.renderer.render(tf, settings).map_err(|e| e.to_string()),
                 }
             }
@@ -496,7 +518,35 @@ impl Job {
                 encode_ms: t1.elapsed().as_secs_f64() * 1e3,
             })
         });
-        Some(self.done(result))
+        Some(self.done(Some(result)))
+    }
+
+    /// Newer input came since this job was made.
+    fn superseded(&self) -> bool {
+        self.inputs.0.load(Ordering::Relaxed) != self.inputs.1
+    }
+
+    /// A frame through core's label render. A full-quality one (which may
+    /// take seconds) goes in strips of [`LABEL_STRIP_PIXELS`] and is given
+    /// up (`None`) between two strips when newer input has come, so that a
+    /// drag right after a change is not held up by it; cut frames are short
+    /// and go whole.
+    fn label_frame(&self, scene: &LabelScene<Volume, LabelMap>, table: &LabelTable, mode: LabelMode) -> Result<Option<Image>, LabelError> {
+        let (tf, s) = (&*self.tf, &self.settings);
+        if self.kind != Kind::Frame(Plan::FULL) {
+            return scene.render(tf, s, table, mode).map(Some);
+        }
+        let mut image = Image::try_new(s.width, s.height)?;
+        let rows = (LABEL_STRIP_PIXELS / s.width.max(1)).max(1);
+        for y in (0..s.height).step_by(rows) {
+            if self.superseded() {
+                return Ok(None);
+            }
+            let strip = y..(y + rows).min(s.height);
+            let part = scene.render_rows(tf, s, table, mode, strip.clone())?;
+            image.pixels[strip.start * s.width..strip.end * s.width].copy_from_slice(&part.pixels);
+        }
+        Ok(Some(image))
     }
 }
 
@@ -575,15 +625,49 @@ mod tests {
 
     /// Finishes `job` as if rendering and encoding it took `ms`.
     fn took(tab: &mut Tab, info: &VolumeInfo, job: &Job, ms: f64) {
-        let done = job.done(Ok(Encoded {
+        let done = job.done(Some(Ok(Encoded {
             bytes: Vec::new(),
             width: job.settings.width,
             height: job.settings.height,
             sample_distance: job.settings.sample_distance_mm(info),
             render_ms: ms,
             encode_ms: 0.0,
-        }));
+        })));
         tab.finish(done, Instant::now(), &Buffers::default());
+    }
+
+    #[test]
+    fn a_full_label_frame_is_given_up_for_newer_input_and_cut_ones_are_not() {
+        let v = phantom([16, 16, 16]).unwrap();
+        let map = LabelMap::new([16; 3], vec![vec![1; 16 * 16 * 16]], *v.geometry()).unwrap();
+        let table = LabelTable::with_palette([1]);
+        let info = VolumeInfo::of(&v);
+        let scene = LabelScene::new(v, map).unwrap();
+        let (mut tab, _) = tab();
+        tab.state = tab
+            .state
+            .clone()
+            .with_labels(Some(protocol::TabLabels::new(table.clone(), LabelMode::Alone)));
+        // Two strips of LABEL_STRIP_PIXELS.
+        update(&mut tab, &info, r#"{"type":"update","seq":1,"size":[300,250]}"#);
+        let preview = tab.next_job(&info).unwrap();
+        assert!(preview.preview && preview.labels.is_some(), "{:?}", preview.kind);
+        let labels = |job: &Job| job.labels.clone().unwrap();
+        let (t, m) = labels(&preview);
+        took(&mut tab, &info, &preview, 1.0);
+        let full = tab.next_job(&info).unwrap();
+        assert_eq!(full.kind, Kind::Frame(Plan::FULL));
+        let whole = full.label_frame(&scene, &t, m).unwrap().unwrap();
+        assert_eq!((whole.width, whole.height), (300, 250));
+        assert!(
+            whole == scene.render(&full.tf, &full.settings, &t, m).unwrap(),
+            "strips are the whole frame"
+        );
+        // Newer input: the full frame is given up, a cut one still renders.
+        tab.inputs.fetch_add(1, Ordering::Relaxed);
+        assert!(full.superseded());
+        assert_eq!(full.label_frame(&scene, &t, m), Ok(None));
+        assert!(preview.label_frame(&scene, &t, m).unwrap().is_some());
     }
 
     #[test]
