@@ -1165,3 +1165,42 @@ fn labels_render_and_list() {
     let o = brickcast(&["render", "--label-mode", "alone", "-o", tmp("x.png").to_str().unwrap()]);
     assert_clean_error(&o, &["--labels"]);
 }
+
+/// `view --labels`: the viewer's /api/info lists the segments (as `info
+/// --labels` does); bad label input is a clean error before serving.
+#[test]
+fn view_with_labels_lists_them_in_its_info() {
+    use std::io::{Read, Write};
+    let (Some(ct), Some(seg)) = (sample("CTChest4.nrrd"), sample("slicer-seg/Segmentation.seg.nrrd")) else {
+        return;
+    };
+    let (ct, seg) = (ct.to_str().unwrap(), seg.to_str().unwrap());
+    let (child, url) = view_url(&[ct, "--labels", seg, "--label-mode", "colorize"], &[]);
+    let port = url.rsplit_once(':').unwrap().1.split('/').next().unwrap();
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", port.parse::<u16>().unwrap())).unwrap();
+    write!(s, "GET /api/info HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nConnection: close\r\n\r\n").unwrap();
+    let mut out = String::new();
+    s.read_to_string(&mut out).unwrap();
+    stop(child);
+    let body = out.split_once("\r\n\r\n").unwrap().1;
+    let j: serde_json::Value = serde_json::from_str(body).unwrap();
+    let l = &j["labels"];
+    assert_eq!(
+        (&l["mode"], &l["format"], &l["layers"]),
+        (
+            &serde_json::json!("colorize"),
+            &serde_json::json!("seg.nrrd"),
+            &serde_json::json!(1)
+        )
+    );
+    let rows = l["labels"].as_array().unwrap();
+    assert_eq!(rows.len(), 7);
+    assert_eq!(
+        (&rows[4]["name"], &rows[4]["voxels"]),
+        (&serde_json::json!("right lung"), &serde_json::json!(34450))
+    );
+    let o = brickcast(&["view", ct, "--labels", ct, "--no-browser", "--port", "0"]);
+    assert_clean_error(&o, &["CTChest4.nrrd", "not a label"]);
+    let o = brickcast(&["view", "--label-mode", "alone", "--no-browser", "--port", "0"]);
+    assert_clean_error(&o, &["--labels"]);
+}
