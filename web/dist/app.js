@@ -1217,7 +1217,9 @@ var LabelPanel = class {
   touched = /* @__PURE__ */ new Set();
   rows = /* @__PURE__ */ new Map();
   pickTimer = 0;
+  /** Where the readout is (CSS pixels in the image) and the frame pixel it names. */
   pickedAt = null;
+  pickedPixel = null;
   /** The `labels` section of an update: mode, solo and the labels changed so far. */
   json() {
     const edits = [...this.touched].map((v) => ({ ...this.state.get(v) }));
@@ -1234,14 +1236,18 @@ var LabelPanel = class {
       if (x < 0 || y < 0 || x >= canvas.width || y >= canvas.height) return;
       this.pickTimer = window.setTimeout(() => {
         this.pickedAt = [e.clientX - r.left, e.clientY - r.top];
+        this.pickedPixel = [x, y];
         this.on.pick(x, y);
       }, PICK_AFTER_MS);
     });
-    canvas.addEventListener("pointerleave", () => {
+    const hide = () => {
       clearTimeout(this.pickTimer);
-      this.pickedAt = null;
+      this.pickedAt = this.pickedPixel = null;
       this.readout.classList.add("hidden");
-    });
+    };
+    canvas.addEventListener("pointerleave", hide);
+    canvas.addEventListener("pointerdown", hide);
+    canvas.addEventListener("wheel", hide, { passive: true });
   }
   /** Shows the server's answer to the latest pick. */
   picked(reply) {
@@ -1300,6 +1306,7 @@ var LabelPanel = class {
   }
   send(interactive) {
     this.on.change(this.json(), interactive);
+    if (!interactive && this.pickedPixel) this.on.pick(...this.pickedPixel);
   }
 };
 function labelPanel(info, on) {

@@ -263,6 +263,9 @@ struct Job {
     labels: Option<(Arc<LabelTable>, LabelMode)>,
     /// The tab's count of accepted updates, and its value when this job was made.
     inputs: (Arc<AtomicU64>, u64),
+    /// A full-quality frame of a state that is not interactive: given up for
+    /// newer input (a drag's own frames never are, or none would arrive).
+    may_give_up: bool,
 }
 
 impl Tab {
@@ -352,6 +355,7 @@ impl Tab {
                 full: size,
                 labels: labelled.map(|l| (l.drawn(), l.mode)),
                 inputs: (self.inputs.clone(), self.inputs.load(Ordering::Relaxed)),
+                may_give_up: kind == Kind::Frame(Plan::FULL) && !s.interactive,
             }
         };
         if let Some((seq, size)) = self.still.take() {
@@ -526,14 +530,15 @@ impl Job {
         self.inputs.0.load(Ordering::Relaxed) != self.inputs.1
     }
 
-    /// A frame through core's label render. A full-quality one (which may
-    /// take seconds) goes in strips of [`LABEL_STRIP_PIXELS`] and is given
-    /// up (`None`) between two strips when newer input has come, so that a
-    /// drag right after a change is not held up by it; cut frames are short
-    /// and go whole.
+    /// A frame through core's label render. A full-quality one after input
+    /// stopped (which may take seconds) goes in strips of
+    /// [`LABEL_STRIP_PIXELS`] and is given up (`None`) between two strips
+    /// when newer input has come, so that a drag right after a change is not
+    /// held up by it; cut frames are short, and the frames of a drag must
+    /// arrive, so they go whole.
     fn label_frame(&self, scene: &LabelScene<Volume, LabelMap>, table: &LabelTable, mode: LabelMode) -> Result<Option<Image>, LabelError> {
         let (tf, s) = (&*self.tf, &self.settings);
-        if self.kind != Kind::Frame(Plan::FULL) {
+        if !self.may_give_up {
             return scene.render(tf, s, table, mode).map(Some);
         }
         let mut image = Image::try_new(s.width, s.height)?;
@@ -668,6 +673,17 @@ mod tests {
         assert!(full.superseded());
         assert_eq!(full.label_frame(&scene, &t, m), Ok(None));
         assert!(preview.label_frame(&scene, &t, m).unwrap().is_some());
+        // A drag's full-quality frames (cheap enough) are never given up.
+        took(&mut tab, &info, &full, 1.0);
+        update(
+            &mut tab,
+            &info,
+            r#"{"type":"update","seq":2,"interactive":true,"view":{"azimuth":30}}"#,
+        );
+        let drag = tab.next_job(&info).unwrap();
+        assert_eq!((drag.kind, drag.may_give_up), (Kind::Frame(Plan::FULL), false));
+        tab.inputs.fetch_add(1, Ordering::Relaxed);
+        assert!(drag.superseded() && drag.label_frame(&scene, &t, m).unwrap().is_some());
     }
 
     #[test]

@@ -46,7 +46,9 @@ export class LabelPanel {
   private touched = new Set<number>();
   private rows = new Map<number, { item: HTMLElement; name: string; soloButton: HTMLButtonElement }>();
   private pickTimer = 0;
+  /** Where the readout is (CSS pixels in the image) and the frame pixel it names. */
   private pickedAt: [number, number] | null = null;
+  private pickedPixel: [number, number] | null = null;
 
   constructor(
     labels: LabelsInfo,
@@ -92,14 +94,19 @@ export class LabelPanel {
       if (x < 0 || y < 0 || x >= canvas.width || y >= canvas.height) return;
       this.pickTimer = window.setTimeout(() => {
         this.pickedAt = [e.clientX - r.left, e.clientY - r.top];
+        this.pickedPixel = [x, y];
         this.on.pick(x, y);
       }, PICK_AFTER_MS);
     });
-    canvas.addEventListener("pointerleave", () => {
+    // The view moves (or the pointer left): the readout would name the wrong label.
+    const hide = () => {
       clearTimeout(this.pickTimer);
-      this.pickedAt = null;
+      this.pickedAt = this.pickedPixel = null;
       this.readout.classList.add("hidden");
-    });
+    };
+    canvas.addEventListener("pointerleave", hide);
+    canvas.addEventListener("pointerdown", hide);
+    canvas.addEventListener("wheel", hide, { passive: true });
   }
 
   /** Shows the server's answer to the latest pick. */
@@ -164,6 +171,8 @@ export class LabelPanel {
 
   private send(interactive: boolean): void {
     this.on.change(this.json(), interactive);
+    // The label under the resting pointer may have changed (hidden, solo): ask again.
+    if (!interactive && this.pickedPixel) this.on.pick(...this.pickedPixel);
   }
 }
 
