@@ -55,7 +55,7 @@ pub const REFINE_AFTER: Duration = Duration::from_millis(200);
 /// A full frame predicted to take more than this many target frame times
 /// gets a cut preview first.
 pub const PREVIEW_ABOVE: f64 = 6.0;
-/// Pixels of one strip of a full-quality label frame ([`Job::label_frame`]).
+/// Pixels of one strip of a full-quality label frame (given up between strips for newer input).
 pub const LABEL_STRIP_PIXELS: usize = 64 * 1024;
 /// Frames sent within this window give the `fps` of a frame's header.
 const FPS_WINDOW: Duration = Duration::from_millis(1500);
