@@ -297,6 +297,34 @@ fn labels_on_another_grid_land_in_patient_space() {
     }
 }
 
+/// Rows of a label frame are those rows of the whole frame, bit for bit
+/// (the viewer renders stills and full frames in strips); bad rows are an error.
+#[test]
+fn label_rows_are_the_whole_frames_rows() {
+    let dims = [14, 12, 10];
+    let v = random_volume(dims, 5, [1.0, 1.1, 1.3]);
+    let map = same_grid(&v, vec![flat(dims, |i, j, k| ((i / 4 + j / 3 + k / 5) % 3) as u16)]);
+    let t = LabelTable::with_palette([1, 2]);
+    let tf = random_tf(5);
+    let scene = labels::LabelScene::new(&v, &map).unwrap();
+    let s = RenderSettings {
+        jitter: true,
+        ..settings(30, 40.0, 20.0, true)
+    };
+    for mode in [LabelMode::Alone, LabelMode::Fused, LabelMode::Colorize] {
+        let whole = scene.render(&tf, &s, &t, mode).unwrap();
+        let mut stacked = Vec::new();
+        for rows in [0..7, 7..8, 8..30] {
+            let part = scene.render_rows(&tf, &s, &t, mode, rows.clone()).unwrap();
+            assert_eq!((part.width, part.height), (30, rows.len()));
+            stacked.extend(part.pixels);
+        }
+        assert!(stacked == whole.pixels, "{mode:?}");
+    }
+    assert!(scene.render_rows(&tf, &s, &t, LabelMode::Alone, 20..31).is_err());
+    assert!(scene.render_rows(&tf, &s, &t, LabelMode::Alone, 5..5).is_err());
+}
+
 /// A pick is on its pixel's ray at the label's surface: straight down an
 /// axis onto a slab of label 2, orthographic, it lands on the slab's face.
 #[test]
