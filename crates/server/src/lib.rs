@@ -217,7 +217,8 @@ impl Viewer {
     pub fn with_labels(volume: Volume, labels: Labels, source: Source, config: ViewerConfig) -> Result<Viewer, Error> {
         let page = Page::of(&volume, &source, config, Some(&labels))?;
         let renderer = Renderer::with_options(&volume, config.renderer_options())?;
-        let scene = LabelScene::new(volume, labels.map)?;
+        // On the viewer's threads, as the renderer (frames take turns: one renders at a time).
+        let scene = LabelScene::new(volume, labels.map)?.with_parallelism(config.parallelism)?;
         let view = LabelView {
             scene,
             start: TabLabels::new(labels.table, labels.mode),

@@ -40,6 +40,7 @@ use crate::math::{Affine, Mat3, Point3, Vec3};
 use crate::ray::{locate, Ray};
 use crate::reference::{cell_gradient, resample};
 use crate::render::{Frame, Image, RenderSettings, VolumeInfo};
+use crate::scheduler::{ParallelError, Parallelism, Pool};
 use crate::shading::lighting::shade;
 use crate::transfer::visibility::OpacitySat;
 use crate::transfer::TransferFunction;
@@ -71,6 +72,8 @@ pub struct LabelScene<V: Borrow<Volume>, L: Borrow<LabelMap>> {
     ct: CtCells,
     layers: Vec<LayerCells>,
     skip: bool,
+    /// Workers of [`LabelScene::with_parallelism`]; `None`: rayon's global pool.
+    pool: Option<Pool>,
 }
 
 impl<V: Borrow<Volume>, L: Borrow<LabelMap>> LabelScene<V, L> {
@@ -87,7 +90,16 @@ impl<V: Borrow<Volume>, L: Borrow<LabelMap>> LabelScene<V, L> {
             ct,
             layers,
             skip: true,
+            pool: None,
         })
+    }
+
+    /// Renders on a pool of `par.workers()` threads of its own (default:
+    /// rayon's global pool). The image is the same at any count: every
+    /// pixel's arithmetic is its own.
+    pub fn with_parallelism(mut self, par: Parallelism) -> Result<Self, ParallelError> {
+        self.pool = Some(Pool::new(par)?);
+        Ok(self)
     }
 
     /// Skipping on (the default) or off: the image is the same either way
@@ -134,11 +146,17 @@ impl<V: Borrow<Volume>, L: Borrow<LabelMap>> LabelScene<V, L> {
         let march = March::new(self, table, mode, &frame);
         let mut image = Image::try_new(frame.rays.width(), frame.rays.height())?;
         let volume = self.volume();
-        image.pixels.par_chunks_mut(settings.width).enumerate().for_each(|(py, row)| {
-            for (px, out) in row.iter_mut().enumerate() {
-                *out = march.pixel(volume, px, py);
-            }
-        });
+        let mut rows = || {
+            image.pixels.par_chunks_mut(settings.width).enumerate().for_each(|(py, row)| {
+                for (px, out) in row.iter_mut().enumerate() {
+                    *out = march.pixel(volume, px, py);
+                }
+            })
+        };
+        match &self.pool {
+            Some(pool) => pool.install(rows),
+            None => rows(),
+        }
         Ok(image)
     }
 
