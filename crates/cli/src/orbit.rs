@@ -16,9 +16,9 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use brickcast_core::camera_path::{turntable, CameraPath};
-use brickcast_core::labels::{LabelScene, LabelTable};
+use brickcast_core::labels::{LabelMap, LabelScene, LabelTable};
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{Background, Image, RenderSettings};
+use brickcast_core::{Background, Image, RenderSettings, Volume};
 use brickcast_io::atomic::TempOutput;
 
 use crate::args::{BitDepthArg, OrbitArgs};
@@ -41,7 +41,7 @@ enum Sink {
 
 /// What renders the frames.
 enum Frames<'a> {
-    Labels(LabelScene<'a>, &'a LabelTable),
+    Labels(LabelScene<&'a Volume, &'a LabelMap>, &'a LabelTable),
     Volume(Target),
 }
 

@@ -17,20 +17,29 @@
 //! A frame in flight is not interrupted (the renderer has no cancellation);
 //! the preview rule keeps the frames that follow input short, and stills
 //! are rendered in strips that let other tabs' frames go first ([`lanes`]).
+//! A full-quality frame drawn with labels (core's exact label march, which
+//! may take seconds) goes in strips too, and is given up between two
+//! strips when newer input has come: the next frame shows that input.
 //! Rendering runs on tokio's blocking pool, where the frames of all tabs
 //! take turns at the one renderer: a tab never waits on an I/O thread.
+//!
+//! Picks (which label is under the cursor) are answered beside the frames,
+//! one at a time per tab, the latest request replacing one not yet
+//! started; they take no turn at the renderer (a pick marches one ray).
 //!
 //! A tab is pinged every third of [`Limits::idle_timeout`] and dropped when
 //! nothing (not even a pong) came for that long, or when a message takes
 //! longer than that to send (the peer stopped reading).
 
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use axum::extract::ws::{close_code, CloseFrame, Message, Utf8Bytes, WebSocket};
+use brickcast_core::labels::{LabelError, LabelMap, LabelMode, LabelScene, LabelTable};
 use brickcast_core::render::VolumeInfo;
-use brickcast_core::{RenderSettings, TransferFunction};
+use brickcast_core::{BlendMode, Image, RenderSettings, TransferFunction, Volume};
 use tokio::sync::{mpsc, OwnedSemaphorePermit};
 
 use crate::encode::{self, Buffers};
@@ -38,7 +47,7 @@ use crate::lanes;
 #[cfg(doc)]
 use crate::net::Limits;
 use crate::pacing::{CostClass, Pacer, Plan};
-use crate::protocol::{self, ClientMessage, FrameHeader, TabState};
+use crate::protocol::{self, ClientMessage, FrameHeader, PickReply, PickRequest, PickedLabel, TabState};
 use crate::Shared;
 
 /// Quiet time after a cut frame before the full-quality one.
@@ -46,6 +55,8 @@ pub const REFINE_AFTER: Duration = Duration::from_millis(200);
 /// A full frame predicted to take more than this many target frame times
 /// gets a cut preview first.
 pub const PREVIEW_ABOVE: f64 = 6.0;
+/// Pixels of one strip of a full-quality label frame (given up between strips for newer input).
+pub const LABEL_STRIP_PIXELS: usize = 64 * 1024;
 /// Frames sent within this window give the `fps` of a frame's header.
 const FPS_WINDOW: Duration = Duration::from_millis(1500);
 
@@ -64,7 +75,8 @@ struct Done {
     preview: bool,
     seq: u64,
     full: [usize; 2],
-    result: Result<Encoded, String>,
+    /// `None`: given up for newer input before it was done (nothing to send).
+    result: Option<Result<Encoded, String>>,
 }
 
 struct Encoded {
@@ -86,7 +98,9 @@ pub(crate) async fn run(socket: WebSocket, shared: Arc<Shared>, _place: OwnedSem
         heard: Instant::now(),
     };
     let mut tab = Tab::new(shared.default_tf.clone(), shared.config.jpeg_quality, shared.config.target_fps);
+    tab.state = tab.state.with_labels(shared.labels.as_ref().map(|l| l.start.clone()));
     let (done_tx, mut done_rx) = mpsc::channel::<Done>(1);
+    let (pick_tx, mut pick_rx) = mpsc::channel::<String>(1);
     let mut ping = tokio::time::interval(limits.idle_timeout / 3);
     ping.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     let ended = loop {
@@ -96,13 +110,25 @@ pub(crate) async fn run(socket: WebSocket, shared: Arc<Shared>, _place: OwnedSem
                 job.spawn(shared.clone(), done_tx.clone());
             }
         }
+        if !tab.picking {
+            if let Some(req) = tab.pick.take() {
+                tab.picking = true;
+                spawn_pick(shared.clone(), tab.state.clone(), req, pick_tx.clone());
+            }
+        }
         let refine = tab.refine_at.filter(|_| !tab.busy);
         let step = tokio::select! {
             msg = link.socket.recv() => link.receive(msg, &mut tab, &shared).await,
             Some(done) = done_rx.recv() => {
                 tab.busy = false;
-                let out = tab.finish(done, Instant::now(), &shared.buffers);
-                link.send(out).await
+                match tab.finish(done, Instant::now(), &shared.buffers) {
+                    Some(out) => link.send(out).await,
+                    None => Ok(()),
+                }
+            }
+            Some(reply) = pick_rx.recv() => {
+                tab.picking = false;
+                link.send(Message::Text(reply.into())).await
             }
             _ = sleep_until(refine), if refine.is_some() => {
                 tab.refine_at = None;
@@ -209,6 +235,13 @@ struct Tab {
     /// A still was asked for: its seq and size.
     still: Option<(u64, [usize; 2])>,
     busy: bool,
+    /// The latest pick asked for and not yet started (a newer one replaces it).
+    pick: Option<PickRequest>,
+    /// A pick is being answered (one at a time).
+    picking: bool,
+    /// Updates accepted so far: a full label frame in flight gives up when
+    /// this moves on ([`Job::superseded`]).
+    inputs: Arc<AtomicU64>,
     /// When to render the full-quality frame after a cut one.
     refine_at: Option<Instant>,
     frames: u64,
@@ -226,6 +259,13 @@ struct Job {
     jpeg_quality: u8,
     seq: u64,
     full: [usize; 2],
+    /// The table and mode of a frame drawn with labels.
+    labels: Option<(Arc<LabelTable>, LabelMode)>,
+    /// The tab's count of accepted updates, and its value when this job was made.
+    inputs: (Arc<AtomicU64>, u64),
+    /// A full-quality frame of a state that is not interactive: given up for
+    /// newer input (a drag's own frames never are, or none would arrive).
+    may_give_up: bool,
 }
 
 impl Tab {
@@ -238,6 +278,9 @@ impl Tab {
             full_next: false,
             still: None,
             busy: false,
+            pick: None,
+            picking: false,
+            inputs: Arc::new(AtomicU64::new(0)),
             refine_at: None,
             frames: 0,
             sent: VecDeque::new(),
@@ -250,6 +293,7 @@ impl Tab {
             ClientMessage::Update(u) => {
                 let seq = u.seq;
                 self.state = self.state.apply(*u, shared.renderer.info()).map_err(|e| (Some(seq), e))?;
+                self.inputs.fetch_add(1, Ordering::Relaxed);
                 self.dirty = true;
                 self.full_next = false;
                 self.refine_at = None;
@@ -259,15 +303,31 @@ impl Tab {
                 protocol::check_size(size).map_err(|e| (Some(s.seq), e))?;
                 self.still = Some((s.seq, size));
             }
+            ClientMessage::Pick(p) => {
+                let [w, h] = self.state.size;
+                if self.state.labels.is_none() {
+                    return Err((Some(p.seq), NO_LABELS.into()));
+                }
+                if p.x >= w || p.y >= h {
+                    return Err((
+                        Some(p.seq),
+                        format!("pick: pixel ({}, {}) is outside the tab's {w}x{h} frame", p.x, p.y),
+                    ));
+                }
+                self.pick = Some(p);
+            }
         }
         Ok(())
     }
 
     fn next_job(&mut self, info: &VolumeInfo) -> Option<Job> {
         let s = &self.state;
+        // Composite frames are drawn with the labels, if there are any.
+        let labelled = s.labels.as_ref().filter(|_| s.render.blend == BlendMode::Composite);
         let class = CostClass {
             blend: s.render.blend,
             shading: s.render.shading,
+            labels: labelled.map(|l| l.mode),
         };
         let job = |kind: Kind, size: [usize; 2], seq: u64, preview: bool| {
             let mut settings = s.settings(size);
@@ -293,6 +353,9 @@ impl Tab {
                 jpeg_quality: s.jpeg_quality,
                 seq,
                 full: size,
+                labels: labelled.map(|l| (l.drawn(), l.mode)),
+                inputs: (self.inputs.clone(), self.inputs.load(Ordering::Relaxed)),
+                may_give_up: kind == Kind::Frame(Plan::FULL) && !s.interactive,
             }
         };
         if let Some((seq, size)) = self.still.take() {
@@ -322,11 +385,12 @@ impl Tab {
         Some(job(Kind::Frame(plan), s.size, s.seq, preview))
     }
 
-    /// The message for a finished job; schedules refinement after a cut frame.
-    fn finish(&mut self, done: Done, now: Instant, buffers: &Buffers) -> Message {
-        let enc = match done.result {
+    /// The message for a finished job (none for one given up); schedules
+    /// refinement after a cut frame.
+    fn finish(&mut self, done: Done, now: Instant, buffers: &Buffers) -> Option<Message> {
+        let enc = match done.result? {
             Ok(e) => e,
-            Err(e) => return Message::Text(protocol::error_message(Some(done.seq), &e).into()),
+            Err(e) => return Some(Message::Text(protocol::error_message(Some(done.seq), &e).into())),
         };
         let (kind, mime, plan) = match done.kind {
             Kind::Frame(plan) => ("frame", "image/jpeg", plan),
@@ -375,7 +439,7 @@ impl Tab {
         };
         let packed = header.pack(&enc.bytes);
         buffers.give(enc.bytes);
-        Message::Binary(packed.into())
+        Some(Message::Binary(packed.into()))
     }
 }
 
@@ -387,7 +451,7 @@ impl Job {
             // gone mid-frame) wants nothing, and its frame must not hold up
             // the others (the soak starved a good tab that way).
             let gone = || tx.is_closed();
-            let failed = Some(self.done(Err("internal error: rendering this frame failed".into())));
+            let failed = Some(self.done(Some(Err("internal error: rendering this frame failed".into()))));
             // A panic must not leave the tab waiting for this frame forever.
             let done = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.run(&shared, &gone))).unwrap_or(failed);
             // The tab may be gone; then nobody wants the frame.
@@ -397,7 +461,7 @@ impl Job {
         });
     }
 
-    fn done(&self, result: Result<Encoded, String>) -> Done {
+    fn done(&self, result: Option<Result<Encoded, String>>) -> Done {
         Done {
             kind: self.kind,
             class: self.class,
@@ -415,17 +479,33 @@ impl Job {
         // From before the turn: a frame that waited for a strip (or another
         // tab's frame) was slow for the user, and the pacer hears so.
         let t0 = Instant::now();
-        let result = match self.kind {
-            Kind::Frame(_) => {
+        let labelled = shared.labels.as_ref().zip(self.labels.as_ref());
+        let (tf, settings) = (&*self.tf, &self.settings);
+        let result = match (self.kind, labelled) {
+            (Kind::Frame(_), labelled) => {
                 let _turn = shared.lanes.frame();
                 if gone() {
                     return None;
                 }
-                shared.renderer.render(&self.tf, &self.settings)
+                match labelled {
+                    Some((view, (table, mode))) => match self.label_frame(&view.scene, table, *mode) {
+                        Ok(None) => return Some(self.done(None)),
+                        Ok(Some(image)) => Ok(image),
+                        Err(e) => Err(e.to_string()),
+                    },
+                    None => shared.renderer.render(tf, settings).map_err(|e| e.to_string()),
+                }
             }
-            Kind::Still => lanes::still(&shared.renderer, &shared.lanes, &self.tf, &self.settings, gone).transpose()?,
+            (Kind::Still, Some((view, (table, mode)))) => {
+                let rows = |rows| view.scene.render_rows(tf, settings, table, *mode, rows);
+                lanes::still_with(&shared.lanes, info, settings, rows, gone)
+                    .map_err(|e| e.to_string())
+                    .transpose()?
+            }
+            (Kind::Still, None) => lanes::still(&shared.renderer, &shared.lanes, tf, settings, gone)
+                .map_err(|e| e.to_string())
+                .transpose()?,
         };
-        let result = result.map_err(|e| e.to_string());
         let render_ms = t0.elapsed().as_secs_f64() * 1e3;
         let result = result.and_then(|image| {
             let t1 = Instant::now();
@@ -442,8 +522,86 @@ impl Job {
                 encode_ms: t1.elapsed().as_secs_f64() * 1e3,
             })
         });
-        Some(self.done(result))
+        Some(self.done(Some(result)))
     }
+
+    /// Newer input came since this job was made.
+    fn superseded(&self) -> bool {
+        self.inputs.0.load(Ordering::Relaxed) != self.inputs.1
+    }
+
+    /// A frame through core's label render. A full-quality one after input
+    /// stopped (which may take seconds) goes in strips of
+    /// [`LABEL_STRIP_PIXELS`] and is given up (`None`) between two strips
+    /// when newer input has come, so that a drag right after a change is not
+    /// held up by it; cut frames are short, and the frames of a drag must
+    /// arrive, so they go whole.
+    fn label_frame(&self, scene: &LabelScene<Volume, LabelMap>, table: &LabelTable, mode: LabelMode) -> Result<Option<Image>, LabelError> {
+        let (tf, s) = (&*self.tf, &self.settings);
+        if !self.may_give_up {
+            return scene.render(tf, s, table, mode).map(Some);
+        }
+        let mut image = Image::try_new(s.width, s.height)?;
+        let rows = (LABEL_STRIP_PIXELS / s.width.max(1)).max(1);
+        for y in (0..s.height).step_by(rows) {
+            if self.superseded() {
+                return Ok(None);
+            }
+            let strip = y..(y + rows).min(s.height);
+            let part = scene.render_rows(tf, s, table, mode, strip.clone())?;
+            image.pixels[strip.start * s.width..strip.end * s.width].copy_from_slice(&part.pixels);
+        }
+        Ok(Some(image))
+    }
+}
+
+/// Why a pick is refused on a volume without labels.
+const NO_LABELS: &str = "pick: this volume has no label map (start brickcast view with --labels FILE)";
+
+/// Answers `req` on the blocking pool (a pick marches one ray, but builds
+/// the frame's tables first) and sends the reply text to `tx`.
+fn spawn_pick(shared: Arc<Shared>, state: TabState, req: PickRequest, tx: mpsc::Sender<String>) {
+    tokio::task::spawn_blocking(move || {
+        let answer = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pick(&shared, &state, &req)))
+            .unwrap_or_else(|_| Err("internal error: this pick failed".into()));
+        let text = match answer {
+            Ok(reply) => serde_json::to_string(&reply).expect("plain fields serialize"),
+            Err(e) => protocol::error_message(Some(req.seq), &e),
+        };
+        let _ = tx.blocking_send(text);
+    });
+}
+
+/// The label under `req`'s pixel in `state`'s frame: none in a blend mode
+/// that draws no labels.
+fn pick(shared: &Shared, state: &TabState, req: &PickRequest) -> Result<PickReply, String> {
+    let (Some(view), Some(labels)) = (&shared.labels, &state.labels) else {
+        return Err(NO_LABELS.into());
+    };
+    let settings = state.settings(state.size);
+    let label = if settings.blend == BlendMode::Composite {
+        let table = labels.drawn();
+        let found = view
+            .scene
+            .pick(&state.tf, &settings, &table, labels.mode, req.x, req.y)
+            .map_err(|e| format!("pick: {e}"))?;
+        found.map(|p| PickedLabel {
+            value: p.value,
+            name: table.get(p.value).map_or_else(String::new, |l| l.name.clone()),
+            layer: p.layer,
+            world: p.world,
+            depth: p.depth,
+        })
+    } else {
+        None
+    };
+    Ok(PickReply {
+        kind: "pick",
+        seq: req.seq,
+        x: req.x,
+        y: req.y,
+        label,
+    })
 }
 
 #[cfg(test)]
@@ -472,15 +630,60 @@ mod tests {
 
     /// Finishes `job` as if rendering and encoding it took `ms`.
     fn took(tab: &mut Tab, info: &VolumeInfo, job: &Job, ms: f64) {
-        let done = job.done(Ok(Encoded {
+        let done = job.done(Some(Ok(Encoded {
             bytes: Vec::new(),
             width: job.settings.width,
             height: job.settings.height,
             sample_distance: job.settings.sample_distance_mm(info),
             render_ms: ms,
             encode_ms: 0.0,
-        }));
+        })));
         tab.finish(done, Instant::now(), &Buffers::default());
+    }
+
+    #[test]
+    fn a_full_label_frame_is_given_up_for_newer_input_and_cut_ones_are_not() {
+        let v = phantom([16, 16, 16]).unwrap();
+        let map = LabelMap::new([16; 3], vec![vec![1; 16 * 16 * 16]], *v.geometry()).unwrap();
+        let table = LabelTable::with_palette([1]);
+        let info = VolumeInfo::of(&v);
+        let scene = LabelScene::new(v, map).unwrap();
+        let (mut tab, _) = tab();
+        tab.state = tab
+            .state
+            .clone()
+            .with_labels(Some(protocol::TabLabels::new(table.clone(), LabelMode::Alone)));
+        // Two strips of LABEL_STRIP_PIXELS.
+        update(&mut tab, &info, r#"{"type":"update","seq":1,"size":[300,250]}"#);
+        let preview = tab.next_job(&info).unwrap();
+        assert!(preview.preview && preview.labels.is_some(), "{:?}", preview.kind);
+        let labels = |job: &Job| job.labels.clone().unwrap();
+        let (t, m) = labels(&preview);
+        took(&mut tab, &info, &preview, 1.0);
+        let full = tab.next_job(&info).unwrap();
+        assert_eq!(full.kind, Kind::Frame(Plan::FULL));
+        let whole = full.label_frame(&scene, &t, m).unwrap().unwrap();
+        assert_eq!((whole.width, whole.height), (300, 250));
+        assert!(
+            whole == scene.render(&full.tf, &full.settings, &t, m).unwrap(),
+            "strips are the whole frame"
+        );
+        // Newer input: the full frame is given up, a cut one still renders.
+        tab.inputs.fetch_add(1, Ordering::Relaxed);
+        assert!(full.superseded());
+        assert_eq!(full.label_frame(&scene, &t, m), Ok(None));
+        assert!(preview.label_frame(&scene, &t, m).unwrap().is_some());
+        // A drag's full-quality frames (cheap enough) are never given up.
+        took(&mut tab, &info, &full, 1.0);
+        update(
+            &mut tab,
+            &info,
+            r#"{"type":"update","seq":2,"interactive":true,"view":{"azimuth":30}}"#,
+        );
+        let drag = tab.next_job(&info).unwrap();
+        assert_eq!((drag.kind, drag.may_give_up), (Kind::Frame(Plan::FULL), false));
+        tab.inputs.fetch_add(1, Ordering::Relaxed);
+        assert!(drag.superseded() && drag.label_frame(&scene, &t, m).unwrap().is_some());
     }
 
     #[test]

@@ -26,14 +26,18 @@
 //! centre (indicator 1 there), so it is never lost, and no label grows past
 //! the midpoint to a neighbour, so none blurs into another.
 //!
-//! How labels meet the CT is [`LabelMode`].
+//! How labels meet the CT is [`LabelMode`]. Which label is under a pixel
+//! (the viewer's hover readout) is [`LabelScene::pick`], on the render's
+//! own rays.
 
 pub mod cells;
 mod class_list;
+mod pick;
 mod render;
 mod table;
 
 pub use class_list::ClassListReport;
+pub use pick::Pick;
 pub use render::{render, LabelScene};
 pub use table::{palette, Label, LabelTable};
 
@@ -59,6 +63,8 @@ pub enum LabelError {
     BadTable(String),
     #[error("labels render with the composite blend only, not {0}")]
     BadBlend(String),
+    #[error("pixel ({x}, {y}) is outside the {width}x{height} frame")]
+    BadPixel { x: usize, y: usize, width: usize, height: usize },
 }
 
 /// How labels are drawn with the CT.
@@ -176,8 +182,8 @@ impl LabelMap {
     }
 }
 
-/// A label as `info --labels` lists it: the table's entry, with how much of
-/// the map it fills.
+/// A label as `info --labels` and the viewer's label panel list it: the
+/// table's entry, with how much of the map it fills.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct LabelRow {
     pub value: u16,
