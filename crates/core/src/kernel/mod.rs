@@ -251,12 +251,8 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace, const 
     let ray = s.ray;
     let mut acc = s.acc;
     let mut m = s.m;
-    // Per-frame choices, read once (the loop's stores could alias them for
-    // the optimizer): the skip structures' handles and grid as a local
-    // copy, the sample count in a register until the march ends.
-    let needs_gradients = frame.needs_gradients();
-    let skip = *skip;
-    let mut samples = 0u64;
+    // Per-frame choices, Skip and the count in locals (the loop's stores could alias them for the optimizer).
+    let (needs_gradients, skip, mut samples) = (frame.needs_gradients(), *skip, 0u64);
     let exit = loop {
         if m >= ray.count {
             break Exit::Done;
