@@ -312,7 +312,7 @@ class Renderer:
     @property
     def smt(self) -> int: ...
     def stats(self) -> Dict[str, Any]:
-        """brickings, frames, cached_volume, layout_bytes, threads, smt, last_brick_ms,
+        """brickings, label_scenes, frames, cached_volume, layout_bytes, threads, smt, last_brick_ms,
         last_render_ms, last_convert_ms, last_samples."""
 
 class Labels:

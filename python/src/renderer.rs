@@ -40,9 +40,21 @@ struct Cached {
     renderer: Arc<brickcast_core::Renderer>,
 }
 
+/// The label scene of the last (volume, label map) pair rendered: its
+/// macro cells are one pass over each, not to be redone per frame.
+type Scene = LabelScene<Arc<brickcast_core::Volume>, Arc<LabelMap>>;
+
+struct CachedScene {
+    volume_id: u64,
+    labels: Arc<LabelMap>,
+    scene: Arc<Scene>,
+}
+
 #[derive(Default, Clone, Copy)]
 struct Counters {
     brickings: u64,
+    /// Label scenes built (macro cells of a volume and a label map).
+    label_scenes: u64,
     frames: u64,
     last_brick_ms: f64,
     last_render_ms: f64,
@@ -54,7 +66,8 @@ struct Counters {
 ///
 /// Holds the bricked copy of the last Volume rendered (keyed on the object,
 /// which is immutable): rendering it again, with any transfer function or
-/// camera, does not re-brick. `threads` (physical cores) and `smt` (threads
+/// camera, does not re-brick; likewise the label scene (macro cells of the
+/// CT and the label map) of the last pair rendered with `labels=`. `threads` (physical cores) and `smt` (threads
 /// per core) default to the detected ones (or BRICKCAST_THREADS /
 /// BRICKCAST_SMT); `brick` is a power of two or three (x, y, z); `layout`
 /// "bricked" or "linear"; `traversal` "block" or "ray". Every choice renders
@@ -65,6 +78,7 @@ pub struct Renderer {
     layout: LayoutChoice,
     traversal: Traversal,
     cache: Mutex<Option<Cached>>,
+    scene: Mutex<Option<CachedScene>>,
     counters: Mutex<Counters>,
 }
 
@@ -264,21 +278,41 @@ fn frame_labels(
 }
 
 impl Renderer {
-    /// One frame of `volume` with a label map, on this renderer's thread count.
+    /// One frame of `volume` with a label map, on this renderer's thread
+    /// count, from the cached scene when the pair is the last one rendered.
     /// Called with the GIL released.
+    #[allow(clippy::too_many_arguments)]
     fn render_labels(
         &self,
-        volume: &brickcast_core::Volume,
+        volume: &Arc<brickcast_core::Volume>,
+        id: u64,
         tf: &CoreTf,
         settings: &RenderSettings,
-        map: &LabelMap,
+        map: &Arc<LabelMap>,
         table: &LabelTable,
         mode: LabelMode,
     ) -> PyResult<brickcast_core::Image> {
-        let scene = LabelScene::new(volume, map)
-            .map_err(label_error)?
-            .with_parallelism(self.par)
-            .map_err(value_error)?;
+        let scene = {
+            let mut cache = self.scene.lock().unwrap_or_else(|e| e.into_inner());
+            match cache.as_ref().filter(|c| c.volume_id == id && Arc::ptr_eq(&c.labels, map)) {
+                Some(c) => c.scene.clone(),
+                None => {
+                    *cache = None;
+                    let scene = LabelScene::new(volume.clone(), map.clone())
+                        .map_err(label_error)?
+                        .with_parallelism(self.par)
+                        .map_err(value_error)?;
+                    let scene = Arc::new(scene);
+                    self.counters.lock().unwrap_or_else(|e| e.into_inner()).label_scenes += 1;
+                    *cache = Some(CachedScene {
+                        volume_id: id,
+                        labels: map.clone(),
+                        scene: scene.clone(),
+                    });
+                    scene
+                }
+            }
+        };
         scene.render(tf, settings, table, mode).map_err(label_error)
     }
 
@@ -347,6 +381,7 @@ impl Renderer {
             layout,
             traversal,
             cache: Mutex::new(None),
+            scene: Mutex::new(None),
             counters: Mutex::new(Counters::default()),
         })
     }
@@ -452,7 +487,7 @@ impl Renderer {
         let (pixels, w, h) = py.detach(|| -> PyResult<_> {
             let t = Instant::now();
             let (image, samples) = match &labels {
-                Some((map, table, mode)) => (self.render_labels(&vol, &tf, &settings, map, table, *mode)?, 0),
+                Some((map, table, mode)) => (self.render_labels(&vol, id, &tf, &settings, map, table, *mode)?, 0),
                 None => {
                     let (image, stats) = self.core_for(&vol, id)?.render_with_stats(&tf, &settings).map_err(render_error)?;
                     (image, stats.samples())
@@ -480,9 +515,10 @@ impl Renderer {
         })
     }
 
-    /// Drops the bricked copy (it is rebuilt by the next render).
+    /// Drops the bricked copy and the label scene (rebuilt by the next render).
     fn clear(&self) {
         *self.cache.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        *self.scene.lock().unwrap_or_else(|e| e.into_inner()) = None;
     }
 
     #[getter]
@@ -495,7 +531,7 @@ impl Renderer {
         self.par.smt()
     }
 
-    /// Cache and timing counters: brickings, frames, bytes held, last frame's times.
+    /// Cache and timing counters: brickings, label_scenes, frames, bytes held, last frame's times.
     fn stats<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = *self.counters.lock().unwrap_or_else(|e| e.into_inner());
         let (held, bytes) = match self.cache.lock().unwrap_or_else(|e| e.into_inner()).as_ref() {
@@ -504,6 +540,7 @@ impl Renderer {
         };
         let d = PyDict::new(py);
         d.set_item("brickings", c.brickings)?;
+        d.set_item("label_scenes", c.label_scenes)?;
         d.set_item("frames", c.frames)?;
         d.set_item("cached_volume", held)?;
         d.set_item("layout_bytes", bytes)?;

@@ -115,6 +115,26 @@ def test_hiding_a_label_removes_its_pixels_and_one_voxel_labels_show(renderer):
     assert not blue(hidden).any()
 
 
+def test_the_label_scene_is_built_once_per_volume_and_map():
+    """Frames of the same Volume and Labels reuse the scene (its macro cells
+    are a pass over both); edits and views do not rebuild it, another map does."""
+    ct, lab = ct_and_labels()
+    v = brickcast.Volume(ct)
+    labels = brickcast.Labels(lab, like=v)
+    r = brickcast.Renderer(threads=1)
+    first = r.render(v, None, brickcast.Camera(azimuth=10), labels=labels, size=(24, 24))
+    r.render(v, None, brickcast.Camera(azimuth=50), labels=labels, label_table={1: {"visible": False}}, size=(24, 24))
+    r.render(v, None, brickcast.Camera(azimuth=10), labels=labels.edit({2: {"opacity": 0.5}}), size=(24, 24))
+    assert r.stats()["label_scenes"] == 1
+    again = r.render(v, None, brickcast.Camera(azimuth=10), labels=labels, size=(24, 24))
+    np.testing.assert_array_equal(first, again)
+    r.render(v, None, labels=brickcast.Labels(lab, like=v), size=(24, 24))
+    assert r.stats()["label_scenes"] == 2
+    r.clear()
+    r.render(v, None, labels=labels, size=(24, 24))
+    assert r.stats()["label_scenes"] == 3
+
+
 def test_label_images_do_not_depend_on_the_thread_count():
     ct, lab = ct_and_labels()
     v = brickcast.Volume(ct, spacing=(0.9, 1.0, 1.1))

@@ -82,8 +82,8 @@ pub fn load_labels(path: &Path, opts: &LoadOptions) -> Result<LoadedLabels, Erro
             return load_seg_nrrd(path, &segments, meta.frames);
         }
     }
-    if path.is_file() && crate::dicom::seg::is_seg(path) {
-        return crate::dicom::seg::load_seg(path);
+    if let Some(seg) = path.is_file().then(|| crate::dicom::seg::load_if_seg(path)).flatten() {
+        return seg;
     }
     let loaded = crate::load(path, opts)?;
     let values = label_values(path, &loaded.volume, None)?;

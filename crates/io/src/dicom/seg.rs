@@ -47,27 +47,31 @@ pub const SEG_SOP_CLASS: &str = "1.2.840.10008.5.1.4.1.1.66.4";
 /// segments; a plane count far beyond the frames is a lying position).
 const MAX_PLANES_PER_FRAME: usize = 64;
 
-/// Whether the DICOM file at `path` is a Segmentation. Reads the meta and
-/// the first elements, after the length guard (a lying length there
-/// would otherwise size an allocation, as fuzzing found); a file the guard
-/// refuses is not a SEG here, and the loader it falls to says why.
-pub fn is_seg(path: &Path) -> bool {
-    let end = match super::guard::check_lengths(path) {
-        Ok(end) => end,
-        Err(o) if o.in_pixel_data => None,
-        Err(_) => return false,
+/// Loads `path` as a label map if it is a DICOM Segmentation; `None` if
+/// it is not one (or not DICOM: the loader it falls to then says why).
+///
+/// The length guard walks the file once, before anything is parsed (a
+/// lying length in the first elements would otherwise size an allocation,
+/// as fuzzing found); the SOP class is then read from the meta and first
+/// elements, and a SEG's whole object read within the guard's bounds.
+pub fn load_if_seg(path: &Path) -> Option<Result<LoadedLabels, Error>> {
+    let (end, truncated) = match super::guard::check_lengths(path) {
+        Ok(end) => (end, None),
+        Err(o) if o.in_pixel_data => (None, Some(o.message)),
+        Err(_) => return None,
     };
     let sop_class = shielded(path, "the DICOM parser", || {
         let options = OpenFileOptions::new().read_until(tags::PATIENT_NAME);
         let obj = super::guard::open(options, path, end).map_err(|e| Error::invalid(path, e))?;
         Ok(obj.meta().media_storage_sop_class_uid().trim_end_matches(['\0', ' ']).to_string())
     });
-    sop_class.is_ok_and(|c| c == SEG_SOP_CLASS)
-}
-
-/// Loads the SEG at `path` as a label map.
-pub fn load_seg(path: &Path) -> Result<LoadedLabels, Error> {
-    shielded(path, "the DICOM SEG reader", || load_unshielded(path))
+    if sop_class.ok()? != SEG_SOP_CLASS {
+        return None;
+    }
+    Some(match truncated {
+        Some(m) => Err(Error::new(path, ErrorKind::Truncated(m))),
+        None => shielded(path, "the DICOM SEG reader", || load_guarded(path, end)),
+    })
 }
 
 fn bad(path: &Path, m: impl Into<String>) -> Error {
@@ -91,12 +95,8 @@ enum Kind {
     },
 }
 
-fn load_unshielded(path: &Path) -> Result<LoadedLabels, Error> {
-    let end = match super::guard::check_lengths(path) {
-        Ok(end) => end,
-        Err(o) if o.in_pixel_data => return Err(Error::new(path, ErrorKind::Truncated(o.message))),
-        Err(o) => return Err(Error::invalid(path, o.message)),
-    };
+/// Reads a SEG that passed the length guard (`end`: where its data set ends).
+fn load_guarded(path: &Path, end: Option<u64>) -> Result<LoadedLabels, Error> {
     let obj = super::guard::open(OpenFileOptions::new(), path, end).map_err(|e| Error::invalid(path, e))?;
     let ts = obj.meta().transfer_syntax().trim_end_matches(['\0', ' ']).to_string();
     super::pixels::check_transfer_syntax(path, &ts)?;
