@@ -20,9 +20,9 @@
 //! voxels is taken.
 //!
 //! Untrusted numbers: the file passes the length guard before it is read
-//! ([`super::guard`]); the pixel bytes the header implies must be present;
+//! (`dicom::guard`); the pixel bytes the header implies must be present;
 //! the grid is checked by `check_dims` and bounded by the planes present
-//! (at most [`MAX_PLANES_PER_FRAME`] planes per frame in the file), so a
+//! (at most 64 (`MAX_PLANES_PER_FRAME`) planes per frame in the file), so a
 //! lying position cannot size an allocation.
 
 use std::collections::BTreeMap;
