@@ -29,13 +29,13 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use brickcast_core::labels::{palette, Label, LabelMap, LabelTable, MAX_LAYERS};
-use brickcast_core::math::Mat3;
+use brickcast_core::math::{Mat3, Vec3};
 use brickcast_core::volume::check_dims;
 use brickcast_core::Geometry;
 use dicom_dictionary_std::tags;
 use dicom_object::{InMemDicomObject, OpenFileOptions};
 
-use super::header::{int, string};
+use super::header::{first_item, int, string};
 use super::shield::shielded;
 use crate::error::{Error, ErrorKind};
 use crate::labels::LoadedLabels;
@@ -266,13 +266,17 @@ struct Grid {
 /// The grid spanning the frames' planes, and each frame's slice index.
 fn grid_of(path: &Path, frames: &[FrameInfo], plane: &Plane, size: [usize; 2]) -> Result<Grid, Error> {
     let [r, c] = plane.dirs;
-    let n = cross(r, c);
-    let norm = dot(n, n).sqrt();
-    if norm <= 0.5 || (dot(r, r) - 1.0).abs() > 1e-3 || (dot(c, c) - 1.0).abs() > 1e-3 {
+    let (rv, cv) = (Vec3::from_array(r), Vec3::from_array(c));
+    let n = rv.cross(cv);
+    let norm = n.dot(n).sqrt();
+    if norm <= 0.5 || (rv.dot(rv) - 1.0).abs() > 1e-3 || (cv.dot(cv) - 1.0).abs() > 1e-3 {
         return Err(bad(path, "ImageOrientationPatient is not two unit vectors"));
     }
-    let n = n.map(|x| x / norm);
-    let depth: Vec<f64> = frames.iter().map(|f| dot(f.position, n)).collect();
+    let n = n.to_array().map(|x| x / norm);
+    let depth: Vec<f64> = frames
+        .iter()
+        .map(|f| Vec3::from_array(f.position).dot(Vec3::from_array(n)))
+        .collect();
     let mut sorted = depth.clone();
     sorted.sort_by(f64::total_cmp);
     sorted.dedup_by(|a, b| (*a - *b).abs() < 1e-3);
@@ -302,8 +306,8 @@ fn grid_of(path: &Path, frames: &[FrameInfo], plane: &Plane, size: [usize; 2]) -
     let mut slices = Vec::with_capacity(frames.len());
     for (f, (fr, &d)) in frames.iter().zip(&depth).enumerate() {
         let k = (d - lo) / gap;
-        let off = sub(fr.position, first);
-        let in_plane = dot(off, r).abs() + dot(off, c).abs();
+        let off = Vec3::from_array(fr.position) - Vec3::from_array(first);
+        let in_plane = off.dot(rv).abs() + off.dot(cv).abs();
         if (k - k.round()).abs() > 0.05 || in_plane > 1e-2 * plane.spacing[0].min(plane.spacing[1]) {
             return Err(bad(
                 path,
@@ -488,27 +492,11 @@ fn lab_to_srgb(lab: [f64; 3]) -> [f32; 3] {
     })
 }
 
-fn first_item(obj: &InMemDicomObject, tag: dicom_core::Tag) -> Option<&InMemDicomObject> {
-    obj.get(tag)?.items()?.first()
-}
-
 fn floats(obj: &InMemDicomObject, tag: dicom_core::Tag) -> Option<Vec<f64>> {
     obj.get(tag)?
         .to_multi_float64()
         .ok()
         .filter(|v| !v.is_empty() && v.iter().all(|x| x.is_finite()))
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 #[cfg(test)]
