@@ -6,7 +6,8 @@
 # Everything comes from PyPI with pip (maturin through the build backend).
 # The optional interop packages (SimpleITK, nibabel, imageio + Pillow,
 # IPython, VTK and PyVista, pinned as bench/compare_vtk.py pins VTK;
-# highdicom, which writes the DICOM SEG test) are
+# highdicom, which writes the DICOM SEG test; dask and distributed for the
+# LocalCluster test) are
 # installed one by one; a test whose package did not install skips. napari is heavy (Qt): set BRICKCAST_TEST_NAPARI=1 to install it too.
 #
 # Cargo builds go to $CARGO_TARGET_DIR (default: the repository's target/),
@@ -35,7 +36,7 @@ echo "--- pip install ./python (maturin, release)"
 pip_q --force-reinstall --no-deps ./python  # numpy, its one dependency, is in already
 
 echo "--- optional interop packages (tests skip those that did not install)"
-optional=(SimpleITK nibabel imageio pillow ipython vtk==9.7.1 pyvista==0.49.1 highdicom==0.28.2)
+optional=(SimpleITK nibabel imageio pillow ipython vtk==9.7.1 pyvista==0.49.1 highdicom==0.28.2 dask==2026.8.0 distributed==2026.8.0)
 if [ "${BRICKCAST_TEST_NAPARI:-0}" = 1 ]; then
   # napari draws with OpenGL: Xvfb and Qt's xcb libraries from Debian (as root), ~1.5 min of PyPI downloads.
   optional+=("napari[pyqt5]")

@@ -93,10 +93,24 @@ def render(volume: Volume, tf: Any = None, camera: Optional[Camera] = None, **kw
 
 
 def save_png(path: Any, image: "np.ndarray") -> None:
-    """Writes an 8-bit ``(height, width, 3 or 4)`` image as PNG (RGB or RGBA)."""
+    """Writes an 8-bit ``(height, width, 3 or 4)`` image as PNG (RGB or RGBA).
+
+    The file is written under a temporary name in the same folder and renamed,
+    so a reader (or a crash) never sees half a PNG.
+    """
+    import os
+
     data = encode_png(image)
-    with open(path, "wb") as f:
-        f.write(data)
+    path = os.fspath(path)
+    tmp = f"{path}.{os.getpid()}.tmp"
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
 
 
 def from_simpleitk(image: Any, **kwargs: Any) -> Volume:

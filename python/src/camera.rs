@@ -302,6 +302,21 @@ impl Camera {
         self.view == other.view
     }
 
+    /// Pickles as the core's view settings in JSON (every field, exact:
+    /// floats print as the shortest string that reads back to them).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let state = serde_json::to_string(&slf.borrow().view).map_err(value_error)?;
+        Ok((slf.get_type().getattr("_from_state")?, (state,)))
+    }
+
+    /// The camera of a pickled state (validated as every setter validates).
+    #[staticmethod]
+    fn _from_state(state: &str) -> PyResult<Self> {
+        let view: ViewSettings = serde_json::from_str(state).map_err(|e| value_error(format!("camera state: {e}")))?;
+        view.validate().map_err(value_error)?;
+        Ok(Camera { view })
+    }
+
     fn __repr__(&self) -> String {
         let v = &self.view;
         format!(

@@ -158,7 +158,7 @@ impl Labels {
             None => crate::volume::geometry(py, spacing, origin, direction)?,
         };
         let (dims, layers) = layers_of(py, array)?;
-        let map = py.detach(|| -> Result<_, String> {
+        let map = crate::threads::run(py, || -> Result<_, String> {
             let map = LabelMap::new(dims, layers, g).map_err(|e| e.to_string())?;
             let values: Vec<u16> = map.counts().into_keys().collect();
             Ok((map, values))
@@ -196,7 +196,7 @@ impl Labels {
     /// ml (volume in millilitres), as `brickcast info --labels --json`.
     fn info<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
         let rows = PyList::empty(py);
-        for r in py.detach(|| self.map.rows(&self.table)) {
+        for r in crate::threads::run(py, || self.map.rows(&self.table)) {
             let e = label_dict(py, &r.label)?;
             e.set_item("value", r.value)?;
             e.set_item("voxels", r.voxels)?;
@@ -247,6 +247,14 @@ impl Labels {
         self.table.len()
     }
 
+    /// Not pickled, as a Volume is not: raises TypeError saying what to send instead.
+    fn __reduce__(&self) -> PyResult<()> {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "brickcast.Labels is not pickled (it holds the voxels): send the file's path and call \
+             brickcast.load_labels(path) in the worker, or send the numpy array and build the Labels there",
+        ))
+    }
+
     fn __repr__(&self) -> String {
         let d = self.map.dims();
         format!(
@@ -271,9 +279,7 @@ impl Labels {
 #[pyfunction]
 #[pyo3(signature = (path, *, colors=None))]
 pub fn load_labels(py: Python<'_>, path: PathBuf, colors: Option<Vec<PathBuf>>) -> PyResult<Labels> {
-    let mut l = py
-        .detach(|| brickcast_io::labels::load_labels(&path, &LoadOptions::default()))
-        .map_err(io_error)?;
+    let mut l = crate::threads::run(py, || brickcast_io::labels::load_labels(&path, &LoadOptions::default())).map_err(io_error)?;
     for c in colors.unwrap_or_default() {
         l.apply_colors_file(&c).map_err(io_error)?;
     }

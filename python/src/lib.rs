@@ -12,6 +12,7 @@ mod errors;
 mod intake;
 mod labels;
 mod renderer;
+mod threads;
 mod transfer;
 mod volume;
 

@@ -31,12 +31,15 @@ use pyo3::types::PyDict;
 use crate::camera::Camera;
 use crate::errors::{label_error, render_error, renderer_error, value_error};
 use crate::labels::Labels;
+use crate::threads::process_id;
 use crate::transfer::{preset_for, TransferFunction};
 use crate::volume::{vec3, Volume};
 
 /// The cached core renderer and the volume it was built from.
 struct Cached {
     volume_id: u64,
+    /// The process that made `renderer` (its pool's threads die with a fork).
+    pid: u32,
     renderer: Arc<brickcast_core::Renderer>,
 }
 
@@ -46,6 +49,7 @@ type Scene = LabelScene<Arc<brickcast_core::Volume>, Arc<LabelMap>>;
 
 struct CachedScene {
     volume_id: u64,
+    pid: u32,
     labels: Arc<LabelMap>,
     scene: Arc<Scene>,
 }
@@ -75,6 +79,9 @@ struct Counters {
 #[pyclass(frozen, module = "brickcast", name = "Renderer")]
 pub struct Renderer {
     par: Parallelism,
+    /// `threads` and `smt` as asked (None: detected), for pickling: a
+    /// renderer unpickled on another machine detects that machine's cores.
+    asked: (Option<usize>, Option<usize>),
     layout: LayoutChoice,
     traversal: Traversal,
     cache: Mutex<Option<Cached>>,
@@ -294,11 +301,15 @@ impl Renderer {
     ) -> PyResult<brickcast_core::Image> {
         let scene = {
             let mut cache = self.scene.lock().unwrap_or_else(|e| e.into_inner());
-            match cache.as_ref().filter(|c| c.volume_id == id && Arc::ptr_eq(&c.labels, map)) {
+            match cache
+                .as_ref()
+                .filter(|c| c.volume_id == id && c.pid == process_id() && Arc::ptr_eq(&c.labels, map))
+            {
                 Some(c) => c.scene.clone(),
                 None => {
                     *cache = None;
-                    let scene = LabelScene::new(volume.clone(), map.clone())
+                    // Macro cells on this process's pool (no lock is taken inside).
+                    let scene = crate::threads::install(|| LabelScene::new(volume.clone(), map.clone()))
                         .map_err(label_error)?
                         .with_parallelism(self.par)
                         .map_err(value_error)?;
@@ -306,6 +317,7 @@ impl Renderer {
                     self.counters.lock().unwrap_or_else(|e| e.into_inner()).label_scenes += 1;
                     *cache = Some(CachedScene {
                         volume_id: id,
+                        pid: process_id(),
                         labels: map.clone(),
                         scene: scene.clone(),
                     });
@@ -320,7 +332,7 @@ impl Renderer {
     /// Called with the GIL released.
     fn core_for(&self, volume: &Arc<brickcast_core::Volume>, id: u64) -> PyResult<Arc<brickcast_core::Renderer>> {
         let mut cache = self.cache.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(c) = cache.as_ref().filter(|c| c.volume_id == id) {
+        if let Some(c) = cache.as_ref().filter(|c| c.volume_id == id && c.pid == process_id()) {
             return Ok(c.renderer.clone());
         }
         // Free the old bricks (unless a frame in flight still holds them) before making new ones.
@@ -336,6 +348,7 @@ impl Renderer {
         let r = Arc::new(r);
         *cache = Some(Cached {
             volume_id: id,
+            pid: process_id(),
             renderer: r.clone(),
         });
         let mut c = self.counters.lock().unwrap_or_else(|e| e.into_inner());
@@ -378,6 +391,7 @@ impl Renderer {
         };
         Ok(Renderer {
             par,
+            asked: (threads, smt),
             layout,
             traversal,
             cache: Mutex::new(None),
@@ -484,6 +498,10 @@ impl Renderer {
             U8(Vec<u8>),
             F32(Vec<f32>),
         }
+        // Not through `threads::run`: a frame takes locks (the caches here, the
+        // core's frame queue), and a pool worker waiting on a lock could be
+        // handed another thread's frame (see `threads`). The core renderers
+        // run on their own pools, made in this process.
         let (pixels, w, h) = py.detach(|| -> PyResult<_> {
             let t = Instant::now();
             let (image, samples) = match &labels {
@@ -551,6 +569,40 @@ impl Renderer {
         d.set_item("last_convert_ms", c.last_convert_ms)?;
         d.set_item("last_samples", c.last_samples)?;
         Ok(d)
+    }
+
+    /// Pickles as its constructor's arguments (threads and smt as asked),
+    /// without the cached bricks: each worker bricks its own volumes.
+    #[allow(clippy::type_complexity)]
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(
+        Bound<'py, PyAny>,
+        (Option<usize>, Option<usize>, Option<[usize; 3]>, &'static str, &'static str),
+    )> {
+        let r = slf.get();
+        let (brick, layout) = match r.layout {
+            LayoutChoice::Linear => (None, "linear"),
+            LayoutChoice::Bricked(b) => (Some(b.dims()), "bricked"),
+        };
+        let traversal = match r.traversal {
+            Traversal::RayByRay => "ray",
+            _ => "block",
+        };
+        let args = (r.asked.0, r.asked.1, brick, layout, traversal);
+        Ok((slf.get_type().getattr("_from_state")?, args))
+    }
+
+    /// The renderer of a pickled state.
+    #[staticmethod]
+    fn _from_state(
+        threads: Option<usize>,
+        smt: Option<usize>,
+        brick: Option<&Bound<'_, PyAny>>,
+        layout: &str,
+        traversal: &str,
+    ) -> PyResult<Self> {
+        Self::py_new(threads, smt, brick, layout, traversal)
     }
 
     fn __repr__(&self) -> String {

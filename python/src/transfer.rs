@@ -80,7 +80,10 @@ impl TransferFunction {
             Ok(rows(obj, 2, what)?.into_iter().map(|r| (r[0], r[1] as f32)).collect())
         };
         let o = pairs(opacities, "opacities")?;
-        let g = gradient_opacities.map(|g| pairs(g, "gradient_opacities")).transpose()?.unwrap_or_default();
+        let g = gradient_opacities
+            .map(|g| pairs(g, "gradient_opacities"))
+            .transpose()?
+            .unwrap_or_default();
         let lighting = lighting
             .map(|l| {
                 let json = l.py().import("json")?.call_method1("dumps", (l,))?.extract::<String>()?;
@@ -154,6 +157,13 @@ impl TransferFunction {
 
     fn to_json(&self) -> String {
         self.inner.to_json()
+    }
+
+    /// Pickles as its JSON (points, gradient opacity, material), so a
+    /// transfer function reaches dask or multiprocessing workers; the copy
+    /// gets a revision of the process that unpickles it.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        Ok((slf.get_type().getattr("from_json")?, (slf.get().inner.to_json(),)))
     }
 
     /// [(value, r, g, b), ...]

@@ -276,7 +276,7 @@ pub fn load(
         frame,
         nifti_transform: nifti_transform.parse().map_err(PyValueError::new_err)?,
     };
-    let loaded = py.detach(|| brickcast_io::load(&path, &opts)).map_err(io_error)?;
+    let loaded = crate::threads::run(py, || brickcast_io::load(&path, &opts)).map_err(io_error)?;
     Ok(Volume::wrap(loaded.volume, loaded.info))
 }
 
@@ -285,7 +285,7 @@ pub fn load(
 #[pyo3(signature = (size=(256, 256, 256)))]
 pub fn phantom(py: Python<'_>, size: (usize, usize, usize)) -> PyResult<Volume> {
     let dims = [size.0, size.1, size.2];
-    let v = py.detach(|| brickcast_core::phantom::phantom(dims)).map_err(value_error)?;
+    let v = crate::threads::run(py, || brickcast_core::phantom::phantom(dims)).map_err(value_error)?;
     // The same SourceInfo as the CLI's, so the default transfer function matches.
     let info = SourceInfo {
         format: "phantom".into(),
@@ -490,6 +490,15 @@ impl Volume {
         kwargs.set_item("size", (256, 256))?;
         let image = brickcast.call_method("render", (slf,), Some(&kwargs))?;
         Ok(brickcast.call_method1("encode_png", (image,))?.cast_into::<PyBytes>()?)
+    }
+
+    /// Not pickled: a volume is hundreds of MB that a scheduler should not
+    /// carry. Raises TypeError saying what to send instead.
+    fn __reduce__(&self) -> PyResult<()> {
+        Err(pyo3::exceptions::PyTypeError::new_err(
+            "brickcast.Volume is not pickled (it holds the voxels): send the file's path and call \
+             brickcast.load(path) in the worker, or send the numpy array and build the Volume there",
+        ))
     }
 
     fn __repr__(&self) -> String {

@@ -190,7 +190,23 @@ impl Renderer {
         check_isa(options.isa)?;
         // The threads first: a failure should not cost a bricking pass.
         let pool = Pool::new(options.parallelism)?;
-        let storage = match options.layout {
+        // Bricking and the octree run on this renderer's threads, never on
+        // rayon's global pool (process-global state, dead in a forked child).
+        let storage = pool.install(|| Self::storage(&info, volume, options.layout))?;
+        Ok(Renderer {
+            info,
+            storage,
+            pool,
+            traversal: options.traversal,
+            isa: options.isa,
+            frame_lock: std::sync::Mutex::new(()),
+            templates: std::sync::Mutex::new(Vec::new()),
+        })
+    }
+
+    /// The layout and, for bricks, the block lists and acceleration structures.
+    fn storage(info: &VolumeInfo, volume: Source, layout: LayoutChoice) -> Result<Storage, RendererError> {
+        Ok(match layout {
             LayoutChoice::Linear => Storage::Linear(match volume {
                 Source::Borrowed(v) => LinearLayout::new(v),
                 Source::Owned(v) => LinearLayout::from_volume(v),
@@ -210,15 +226,6 @@ impl Renderer {
                 };
                 Storage::Bricked(b, lists, accel)
             }
-        };
-        Ok(Renderer {
-            info,
-            storage,
-            pool,
-            traversal: options.traversal,
-            isa: options.isa,
-            frame_lock: std::sync::Mutex::new(()),
-            templates: std::sync::Mutex::new(Vec::new()),
         })
     }
 
@@ -422,8 +429,10 @@ impl Renderer {
         if classified.as_ref().map(|c| c.key) != Some(key) {
             // The classification changed: reclassify nodes, forget invisible cells (§5.3).
             let sat = OpacitySat::new(&frame.table);
-            let nodes = NodeVisibility::classify(&accel.octree, &sat, b.brick_count())?;
-            accel.cells.clear();
+            let nodes = self.pool.install(|| {
+                accel.cells.clear();
+                NodeVisibility::classify(&accel.octree, &sat, b.brick_count())
+            })?;
             *classified = Some(Classified { key, sat, nodes });
         }
         let c = classified.as_ref().expect("just set");
