@@ -33,6 +33,7 @@ pub mod settings;
 pub mod shading;
 pub mod simd;
 pub mod skip;
+pub mod sortlast;
 pub mod space;
 pub mod transfer;
 pub mod traversal;

@@ -189,6 +189,17 @@ impl RayGenerator {
         &self.camera
     }
 
+    /// Where this frame's rays come from, in voxel coordinates.
+    pub fn viewpoint(&self) -> crate::sortlast::Viewpoint {
+        use crate::sortlast::Viewpoint;
+        match self.camera.projection {
+            crate::camera::Projection::Orthographic => {
+                Viewpoint::Direction(self.voxel_from_world.apply_vec(self.camera.direction()).to_array())
+            }
+            _ => Viewpoint::Eye(self.voxel_from_world.apply_point(self.camera.position).to_array()),
+        }
+    }
+
     /// The ray through pixel (px, py) of the image.
     pub fn ray(&self, px: usize, py: usize) -> Ray {
         self.ray_with_t0(px, py).0

@@ -179,6 +179,11 @@ pub struct Frame {
     pub ert_threshold: f32,
     pub sample_distance_mm: f64,
     pub accel: AccelSettings,
+    /// Only the samples in this part ([`crate::sortlast`]); `None`: all.
+    pub part: Option<crate::sortlast::Part>,
+    /// Pixels are the rays' accumulators, unfinished (projections not yet
+    /// classified), for compositing partial images.
+    pub accumulators: bool,
 }
 
 impl Frame {
@@ -210,11 +215,24 @@ impl Frame {
             ert_threshold: settings.ert_threshold,
             sample_distance_mm: dist,
             accel: settings.accel,
+            part: None,
+            accumulators: false,
         })
     }
 }
 
 impl Frame {
+    /// A finished ray's pixel: its accumulator finished
+    /// ([`composite::finish`]), or as it is for [`Frame::accumulators`].
+    #[inline]
+    pub fn pixel(&self, acc: [f32; 4]) -> [f32; 4] {
+        if self.accumulators {
+            acc
+        } else {
+            crate::composite::finish(acc, self.blend, &self.table)
+        }
+    }
+
     /// Whether visible composite samples need their gradient: for shading
     /// or for the gradient opacity.
     #[inline(always)]

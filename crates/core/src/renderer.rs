@@ -375,6 +375,41 @@ impl Renderer {
         Ok(self.render_rows_with_stats(tf, settings, rows)?.0)
     }
 
+    /// Part `part` of the frame ([`crate::sortlast`]): every pixel is its
+    /// ray's accumulator over the part's samples, unfinished, for
+    /// [`sortlast::composite`](crate::sortlast::composite) with the other
+    /// parts in [`Partition::order`](crate::sortlast::Partition::order)
+    /// and then [`sortlast::finish`](crate::sortlast::finish).
+    pub fn render_part(
+        &self,
+        tf: &TransferFunction,
+        settings: &RenderSettings,
+        part: &crate::sortlast::Part,
+    ) -> Result<(Image, FrameStats), RenderError> {
+        let mut frame = Frame::new(&self.info, tf, settings)?;
+        frame.part = Some(*part);
+        frame.accumulators = true;
+        self.render_frame(frame, tf)
+    }
+
+    /// One weight per brick for [`Partition::kd`](crate::sortlast::Partition::kd):
+    /// 1 where the brick holds a value visible under `tf` at `settings`'
+    /// sample distance, else 0 (all 0 for the linear layout).
+    pub fn brick_weights(&self, tf: &TransferFunction, settings: &RenderSettings) -> Result<Vec<u64>, RenderError> {
+        let Storage::Bricked(b, _, accel) = &self.storage else {
+            let grid = crate::volume::BrickGrid::new(self.info.dims, BrickShape::DEFAULT);
+            return Ok(vec![0; grid.count()]);
+        };
+        let frame = Frame::new(&self.info, tf, settings)?;
+        let sat = OpacitySat::new(&frame.table);
+        Ok((0..b.brick_count())
+            .map(|block| {
+                let [lo, hi] = accel.octree.range(block, 0);
+                sat.any_visible(lo, hi) as u64
+            })
+            .collect())
+    }
+
     fn render_rows_with_stats(
         &self,
         tf: &TransferFunction,
@@ -384,6 +419,10 @@ impl Renderer {
         let mut frame = Frame::new(&self.info, tf, settings)?;
         let h = settings.height;
         frame.rays = frame.rays.with_rows(rows.clone()).ok_or(RenderError::BadRows(rows, h))?;
+        self.render_frame(frame, tf)
+    }
+
+    fn render_frame(&self, frame: Frame, tf: &TransferFunction) -> Result<(Image, FrameStats), RenderError> {
         // Fallible, before any work (issue 14: --size 16384x16384 aborted).
         let mut image = Image::try_new(frame.rays.width(), frame.rays.height())?;
         // A poisoned lock only means another frame panicked; this one starts afresh.
@@ -523,7 +562,7 @@ impl Renderer {
                         trace: &mut NoTrace,
                     };
                     march(layout, frame, &mut s, &Unbounded, cx);
-                    *out = composite::finish(s.acc, frame.blend, &frame.table);
+                    *out = frame.pixel(s.acc);
                 }
                 stats.add_samples(samples);
             })
@@ -671,7 +710,7 @@ impl Setup<'_> {
     /// The initial state of pixel (px, py)'s ray.
     #[inline]
     fn state(&self, frame: &Frame, px: usize, py: usize, w: usize) -> RayState {
-        let (ray, t0) = frame.rays.ray_with_t0(px, py);
+        let (mut ray, t0) = frame.rays.ray_with_t0(px, py);
         let m = match self.entry {
             None => 0,
             Some(e) => {
@@ -683,6 +722,15 @@ impl Setup<'_> {
                 } else {
                     ray.count
                 }
+            }
+        };
+        // A part's samples: the same ray, cut to the part's index range.
+        let m = match &frame.part {
+            None => m,
+            Some(part) => {
+                let (start, end) = part.sample_range(&ray);
+                ray.count = end;
+                m.max(start).min(end)
             }
         };
         RayState {
@@ -770,7 +818,7 @@ unsafe impl<G: Gradients, F: Fn() -> G + Sync> BlockMarcher for BlockWise<'_, F>
 
     #[inline]
     fn finish(&self, s: &RayState) -> [f32; 4] {
-        composite::finish(s.acc, self.frame.blend, &self.frame.table)
+        self.frame.pixel(s.acc)
     }
 
     fn retire(&self, l: Local<G>) {

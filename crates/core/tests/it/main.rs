@@ -13,4 +13,5 @@ mod accel;
 mod golden;
 mod labels;
 mod render;
+mod sortlast;
 mod traversal;
