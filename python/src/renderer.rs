@@ -498,10 +498,7 @@ impl Renderer {
             U8(Vec<u8>),
             F32(Vec<f32>),
         }
-        // Not through `threads::run`: a frame takes locks (the caches here, the
-        // core's frame queue), and a pool worker waiting on a lock could be
-        // handed another thread's frame (see `threads`). The core renderers
-        // run on their own pools, made in this process.
+        // Not `threads::run`: a frame takes locks (see `threads`); core renderers use their own pools.
         let (pixels, w, h) = py.detach(|| -> PyResult<_> {
             let t = Instant::now();
             let (image, samples) = match &labels {

@@ -46,6 +46,10 @@ struct Orbit {
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
+    #[cfg(feature = "mpi")]
+    if let Some(world) = crate::distributed::World::start()? {
+        return crate::distributed::bench(a, world);
+    }
     let p = prepare(&a)?;
     if a.compare_isa {
         let Target::Fast(mut r) = p.target else {
@@ -79,7 +83,7 @@ fn prepare(a: &BenchArgs) -> Result<Prepared> {
 }
 
 /// Frame `n` of the orbit: the requested view turned by 360°·n/frames.
-fn orbit_view(base: &RenderSettings, n: u32, frames: u32) -> RenderSettings {
+pub(crate) fn orbit_view(base: &RenderSettings, n: u32, frames: u32) -> RenderSettings {
     RenderSettings {
         view: turntable(&base.view, n, frames),
         ..base.clone()

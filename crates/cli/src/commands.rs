@@ -24,6 +24,10 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 fn render(a: RenderArgs) -> Result<()> {
+    #[cfg(feature = "mpi")]
+    if let Some(world) = crate::distributed::World::start()? {
+        return crate::distributed::render(a, world);
+    }
     crate::output::check_output(&a.output, a.input.input.as_deref(), "png", a.force)?;
     let t0 = Instant::now();
     let (volume, src) = load_input(&a.input)?;

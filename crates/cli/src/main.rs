@@ -6,6 +6,8 @@
 mod args;
 mod bench;
 mod commands;
+#[cfg(feature = "mpi")]
+mod distributed;
 mod encoder;
 mod input;
 mod labels;
