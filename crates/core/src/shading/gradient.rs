@@ -68,6 +68,24 @@ pub fn clamped_neighbourhood<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: u
     })
 }
 
+/// The six face neighbours `[−x, +x, −y, +y, −z, +z]` with indices clamped
+/// to the volume: [`clamped_neighbourhood`]'s entries 4, 22, 10, 16, 12 and
+/// 14, read without the other 21.
+#[inline]
+pub fn clamped_neighbours6<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: usize) -> [u16; 6] {
+    let d = layout.dims();
+    let s = layout.samples();
+    let (lo, hi) = (|v: usize| v.saturating_sub(1), |v: usize, n: usize| (v + 1).min(n - 1));
+    [
+        s[layout.address(lo(i), j, k)],
+        s[layout.address(hi(i, d[0]), j, k)],
+        s[layout.address(i, lo(j), k)],
+        s[layout.address(i, hi(j, d[1]), k)],
+        s[layout.address(i, j, lo(k))],
+        s[layout.address(i, j, hi(k, d[2]))],
+    ]
+}
+
 /// The gradient at any grid point, reading only what the estimator needs
 /// (six face neighbours for central differences, all 26 for Sobel); equal
 /// bit for bit to `gradient` of the full (LUT or clamped) neighbourhood.
@@ -76,8 +94,15 @@ pub fn gradient_at<L: VoxelLayout + ?Sized>(layout: &L, i: usize, j: usize, k: u
     let d = layout.dims();
     let interior = i >= 1 && j >= 1 && k >= 1 && i + 1 < d[0] && j + 1 < d[1] && k + 1 < d[2];
     match (est, interior) {
-        (GradientEstimator::CentralDifference, true) => {
-            let n = layout.neighbours6(i, j, k).map(|v| v as f32);
+        (GradientEstimator::CentralDifference, _) => {
+            // On the faces too: 6 clamped reads, not 27 (issue 12: the
+            // 27-read path, inlined, cost LIDC's soft tissue 3 % of its instructions).
+            let n = if interior {
+                layout.neighbours6(i, j, k)
+            } else {
+                clamped_neighbours6(layout, i, j, k)
+            };
+            let n = n.map(|v| v as f32);
             [(n[1] - n[0]) * 0.5, (n[3] - n[2]) * 0.5, (n[5] - n[4]) * 0.5]
         }
         (_, true) => gradient(&layout.neighbourhood(i, j, k), est),
