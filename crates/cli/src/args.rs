@@ -22,7 +22,7 @@ pub enum Command {
     Phantom(PhantomArgs),
     /// List the transfer-function presets (brickcast's and 3D Slicer's), or export one.
     Presets(PresetsArgs),
-    /// Convert any input brickcast reads to .vti (VTK ImageData) or .nrrd, by the output's extension.
+    /// Convert any input brickcast reads to .vti (VTK ImageData), .nrrd or .ome.zarr (OME-Zarr 0.5), by the output's extension.
     Convert(ConvertArgs),
     /// Render an orbit of frames and report timings (accepts every `render` option).
     Bench(BenchArgs),
@@ -35,7 +35,7 @@ pub enum Command {
 /// Where the volume comes from.
 #[derive(Args, Debug, Clone, Default)]
 pub struct InputArgs {
-    /// Input file or DICOM directory (.nrrd, .nhdr, .nii, .nii.gz, .mhd, .mha, .vti, raw with --raw-*). Without it: the built-in CT phantom.
+    /// Input file, DICOM directory or OME-Zarr store (.nrrd, .nhdr, .nii, .nii.gz, .mhd, .mha, .vti, .ome.zarr, raw with --raw-*). Without it: the built-in CT phantom.
     pub input: Option<PathBuf>,
     /// Size of the built-in phantom when no input is given.
     #[arg(long, value_name = "X,Y,Z", default_value = "256,256,256", value_parser = parse_dims)]
@@ -439,9 +439,12 @@ pub struct PhantomArgs {
 pub struct ConvertArgs {
     #[command(flatten)]
     pub input: InputArgs,
-    /// Output file: .vti (VTK XML ImageData, zlib) or .nrrd (gzip), chosen by its extension or --format.
+    /// Output: .vti (VTK XML ImageData, zlib), .nrrd (gzip) or .ome.zarr / .zarr (OME-Zarr 0.5 on Zarr v3, zstd, multiscale), chosen by its extension or --format.
     #[arg(short, long, value_name = "FILE.vti")]
     pub output: PathBuf,
+    /// OME-Zarr: chunk edge in voxels (brickcast's brick edge).
+    #[arg(long, value_name = "N", default_value_t = 32)]
+    pub chunk: usize,
     /// Output format, for a name whose extension says neither (needs --force).
     #[arg(long, value_enum)]
     pub format: Option<FormatArg>,
@@ -454,6 +457,7 @@ pub struct ConvertArgs {
 pub enum FormatArg {
     Vti,
     Nrrd,
+    OmeZarr,
 }
 
 fn parse_list<T: std::str::FromStr>(s: &str, sep: char, n: usize, what: &str) -> Result<Vec<T>, String> {

@@ -313,7 +313,7 @@ fn write_phantom(a: PhantomArgs) -> Result<()> {
     Ok(())
 }
 
-/// `brickcast convert`: load any input, write .vti or .nrrd.
+/// `brickcast convert`: load any input, write .vti, .nrrd or .ome.zarr.
 fn convert(a: ConvertArgs) -> Result<()> {
     let by_name = a
         .output
@@ -321,25 +321,31 @@ fn convert(a: ConvertArgs) -> Result<()> {
         .and_then(|e| match e.to_string_lossy().to_lowercase().as_str() {
             "vti" => Some(FormatArg::Vti),
             "nrrd" => Some(FormatArg::Nrrd),
+            "zarr" => Some(FormatArg::OmeZarr),
             _ => None,
         });
     let Some(format) = a.format.or(by_name) else {
         bail!(
-            "-o {}: cannot tell the output format from its name: end it in .vti or .nrrd, or give --format",
+            "-o {}: cannot tell the output format from its name: end it in .vti, .nrrd or .ome.zarr, or give --format",
             a.output.display()
         );
     };
     let ext = match format {
         FormatArg::Vti => "vti",
         FormatArg::Nrrd => "nrrd",
+        FormatArg::OmeZarr => "zarr",
     };
     crate::output::check_output(&a.output, a.input.input.as_deref(), ext, a.force)?;
+    if format == FormatArg::OmeZarr && a.output.exists() {
+        bail!("-o {}: exists already (a store is a folder): remove it or choose another name", a.output.display());
+    }
     let t = Instant::now();
     let (volume, src) = load_input(&a.input)?;
     match format {
         // The source's element type where it still holds every value.
         FormatArg::Vti => brickcast_io::vti::write_as(&a.output, &volume, src.dtype.parse().ok())?,
         FormatArg::Nrrd => brickcast_io::nrrd::write(&a.output, &volume)?,
+        FormatArg::OmeZarr => write_zarr(&a, &volume, &src)?,
     }
     let d = volume.dims();
     eprintln!(
@@ -351,6 +357,29 @@ fn convert(a: ConvertArgs) -> Result<()> {
         t.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// `convert -o x.ome.zarr`, with a progress bar over the chunks written.
+fn write_zarr(a: &ConvertArgs, volume: &brickcast_core::Volume, src: &brickcast_io::SourceInfo) -> Result<()> {
+    let opts = brickcast_io::zarr::write::WriteOptions {
+        chunk: a.chunk,
+        like: src.dtype.parse().ok(),
+        source_format: src.format.clone(),
+        modality: src.modality.clone(),
+        description: src.description.clone(),
+        ..Default::default()
+    };
+    // indicatif draws nothing when stderr is not a terminal.
+    let bar = indicatif::ProgressBar::new(0);
+    if let Ok(style) = indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} chunks  {elapsed} elapsed, {eta} left") {
+        bar.set_style(style);
+    }
+    let r = brickcast_io::zarr::write::write(&a.output, volume, &opts, &|done, total| {
+        bar.set_length(total);
+        bar.set_position(done);
+    });
+    bar.finish_and_clear();
+    Ok(r?)
 }
 
 /// `brickcast view`: load, then hand over to brickcast-server.

@@ -35,6 +35,7 @@ mod sample;
 mod stream;
 pub mod text;
 pub mod vti;
+pub mod zarr;
 
 pub use error::{Error, ErrorKind, SeriesChoice};
 pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo, WARNING};
@@ -42,7 +43,7 @@ pub use nifti::NiftiTransform;
 pub use sample::{DType, Endian, ParseDTypeError, ParseEndianError};
 
 /// Loads any supported input: a file (format from its extension or magic)
-/// or a directory (DICOM series).
+/// or a directory (an OME-Zarr store, else a DICOM series).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     if let Some(raw) = &opts.raw {
         single_volume(path, opts)?;
@@ -50,6 +51,10 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
     }
     let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
     if meta.is_dir() {
+        if zarr::is_store(path) {
+            single_volume(path, opts)?;
+            return zarr::load(path);
+        }
         return dicom::load_dir(path, opts);
     }
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();

@@ -42,7 +42,7 @@
 //! read whole: at most the file's size, as NRRD's text encodings.
 
 mod data;
-mod write;
+pub(crate) mod write;
 mod xml;
 
 use std::fs::File;

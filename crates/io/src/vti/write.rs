@@ -93,7 +93,7 @@ fn compress(stored: &[u16], kind: Kind) -> io::Result<Vec<u8>> {
 
 /// How stored values become the written data values.
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Kind {
+pub(crate) enum Kind {
     /// `value = stored + offset`, written as `dtype` (an integer type, or a
     /// float type that holds the integers exactly).
     Integral { dtype: DType, offset: i64 },
@@ -102,7 +102,7 @@ enum Kind {
 }
 
 impl Kind {
-    fn for_volume(v: &Volume, like: Option<DType>) -> Kind {
+    pub(crate) fn for_volume(v: &Volume, like: Option<DType>) -> Kind {
         let m = v.mapping();
         let integral = m.scale == 1.0 && m.offset.fract() == 0.0 && m.offset.abs() < (1u64 << 52) as f64;
         if !integral {
@@ -135,7 +135,7 @@ impl Kind {
         }
     }
 
-    fn dtype(self) -> DType {
+    pub(crate) fn dtype(self) -> DType {
         match self {
             Kind::Integral { dtype, .. } => dtype,
             Kind::Real(_) => DType::F64,
@@ -144,7 +144,7 @@ impl Kind {
 
     /// Appends the little-endian data values of `stored`. In range by
     /// construction ([`Kind::for_volume`] checked the value range).
-    fn encode(self, stored: &[u16], out: &mut Vec<u8>) {
+    pub(crate) fn encode(self, stored: &[u16], out: &mut Vec<u8>) {
         match self {
             Kind::Real(m) => stored.iter().for_each(|&s| out.extend(m.to_value(s as f64).to_le_bytes())),
             Kind::Integral { dtype, offset } => {
