@@ -6,8 +6,10 @@
 # Everything comes from PyPI with pip (maturin through the build backend).
 # The optional interop packages (SimpleITK, nibabel, imageio + Pillow,
 # IPython, VTK and PyVista, pinned as bench/compare_vtk.py pins VTK;
-# highdicom, which writes the DICOM SEG test) are
-# installed one by one; a test whose package did not install skips. napari is heavy (Qt): set BRICKCAST_TEST_NAPARI=1 to install it too.
+# highdicom, which writes the DICOM SEG test; zarr and ome-zarr, which
+# write the OME-Zarr tests' stores: zarr 3.4.2 and ome-zarr 0.21.0 need
+# Python >= 3.12, so on 3.11 the last releases for it, zarr 3.1.6 and
+# ome-zarr 0.18.0, by environment marker) are installed one by one; a test whose package did not install skips. napari is heavy (Qt): set BRICKCAST_TEST_NAPARI=1 to install it too.
 #
 # Cargo builds go to $CARGO_TARGET_DIR (default: the repository's target/),
 # so after `cargo build --release -p brickcast-cli` the wheel reuses the
@@ -35,7 +37,9 @@ echo "--- pip install ./python (maturin, release)"
 pip_q --force-reinstall --no-deps ./python  # numpy, its one dependency, is in already
 
 echo "--- optional interop packages (tests skip those that did not install)"
-optional=(SimpleITK nibabel imageio pillow ipython vtk==9.7.1 pyvista==0.49.1 highdicom==0.28.2)
+optional=(SimpleITK nibabel imageio pillow ipython vtk==9.7.1 pyvista==0.49.1 highdicom==0.28.2
+  "zarr==3.4.2; python_version >= '3.12'" "ome-zarr==0.21.0; python_version >= '3.12'"
+  "zarr==3.1.6; python_version < '3.12'" "ome-zarr==0.18.0; python_version < '3.12'")
 if [ "${BRICKCAST_TEST_NAPARI:-0}" = 1 ]; then
   # napari draws with OpenGL: Xvfb and Qt's xcb libraries from Debian (as root), ~1.5 min of PyPI downloads.
   optional+=("napari[pyqt5]")

@@ -337,7 +337,10 @@ fn convert(a: ConvertArgs) -> Result<()> {
     };
     crate::output::check_output(&a.output, a.input.input.as_deref(), ext, a.force)?;
     if format == FormatArg::OmeZarr && a.output.exists() {
-        bail!("-o {}: exists already (a store is a folder): remove it or choose another name", a.output.display());
+        bail!(
+            "-o {}: exists already (a store is a folder): remove it or choose another name",
+            a.output.display()
+        );
     }
     let t = Instant::now();
     let (volume, src) = load_input(&a.input)?;

@@ -52,7 +52,10 @@ pub(crate) fn multiscales(attrs: &Map<String, Value>) -> Option<(Option<String>,
 /// The first image of `multiscales` (a store of several images: the first,
 /// as napari and Fiji open it). `Err` says what is wrong, for people.
 pub(crate) fn image(version: Option<String>, list: &[Value]) -> Result<Image, String> {
-    let m = list.first().and_then(Value::as_object).ok_or("'multiscales' is empty or not a list of objects")?;
+    let m = list
+        .first()
+        .and_then(Value::as_object)
+        .ok_or("'multiscales' is empty or not a list of objects")?;
     let version = version
         .or_else(|| m.get("version").and_then(Value::as_str).map(str::to_string))
         .unwrap_or_else(|| "unknown".into());
@@ -118,7 +121,10 @@ fn transforms(v: Option<&Value>, n: usize) -> Result<(Vec<f64>, Vec<f64>), Strin
     };
     let list = v.as_array().ok_or("'coordinateTransformations' is not a list")?;
     for t in list {
-        let kind = t.get("type").and_then(Value::as_str).ok_or("a coordinate transformation has no 'type'")?;
+        let kind = t
+            .get("type")
+            .and_then(Value::as_str)
+            .ok_or("a coordinate transformation has no 'type'")?;
         match kind {
             "identity" => {}
             "scale" | "translation" => {
@@ -138,7 +144,11 @@ fn transforms(v: Option<&Value>, n: usize) -> Result<(Vec<f64>, Vec<f64>), Strin
                     }
                 }
             }
-            other => return Err(format!("coordinate transformation '{other}' is not supported (only scale and translation)")),
+            other => {
+                return Err(format!(
+                    "coordinate transformation '{other}' is not supported (only scale and translation)"
+                ))
+            }
         }
     }
     Ok((scale, translation))
@@ -151,7 +161,11 @@ pub(crate) fn numbers(v: Option<&Value>, n: usize) -> Result<Vec<f64>, String> {
         return Err(format!("{} values for {n} axes", list.len()));
     }
     list.iter()
-        .map(|x| x.as_f64().filter(|f| f.is_finite()).ok_or_else(|| format!("{x} is not a finite number")))
+        .map(|x| {
+            x.as_f64()
+                .filter(|f| f.is_finite())
+                .ok_or_else(|| format!("{x} is not a finite number"))
+        })
         .collect()
 }
 

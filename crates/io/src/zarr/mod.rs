@@ -71,7 +71,10 @@ pub fn is_store(path: &Path) -> bool {
         return false;
     }
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
-    name.ends_with(".zarr") || ["zarr.json", ".zattrs", ".zgroup", ".zarray"].iter().any(|f| path.join(f).is_file())
+    name.ends_with(".zarr")
+        || ["zarr.json", ".zattrs", ".zgroup", ".zarray"]
+            .iter()
+            .any(|f| path.join(f).is_file())
 }
 
 /// Where the voxels are: the array and how its axes map to i, j, k.
@@ -105,7 +108,11 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
     let src = source(path, array, &axes, &array_path)?;
     let mut geometry = Geometry::default();
     if let Some(img) = &image {
-        notes.push(format!("OME-Zarr {} image, level 0 ('{array_path}') of {}", img.version, img.levels.len()));
+        notes.push(format!(
+            "OME-Zarr {} image, level 0 ('{array_path}') of {}",
+            img.version,
+            img.levels.len()
+        ));
         geometry = ngff_geometry(path, img, &src, &mut notes)?;
     } else {
         notes.push(format!("a plain Zarr array ('{array_path}') without OME metadata: unit spacing"));
@@ -116,7 +123,10 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
         false => "orientation: none in the store (OME-Zarr has none before NGFF 0.6): identity direction, x → L, y → P, z → S".into(),
     });
     let volume = read_volume(path, &src, geometry)?;
-    let chunk = src.array.chunk_shape(&vec![0; src.array.dimensionality()]).map(|c| c.iter().map(|v| v.get()).collect::<Vec<_>>());
+    let chunk = src
+        .array
+        .chunk_shape(&vec![0; src.array.dimensionality()])
+        .map(|c| c.iter().map(|v| v.get()).collect::<Vec<_>>());
     if let Ok(c) = chunk {
         notes.push(format!("chunks {c:?} (array axes), data type {}", src.array.data_type()));
     }
@@ -143,7 +153,10 @@ fn find_image(path: &Path, store: &Store) -> Result<(Option<Group<FilesystemStor
             if Array::open(store.clone(), "/").is_ok() {
                 return Ok((None, "/".into()));
             }
-            return Err(Error::invalid(path, format!("no Zarr group or array metadata at the store's root: {e}")));
+            return Err(Error::invalid(
+                path,
+                format!("no Zarr group or array metadata at the store's root: {e}"),
+            ));
         }
     };
     if meta::multiscales(root.attributes()).is_none() && root.attributes().contains_key("bioformats2raw.layout") {
@@ -167,9 +180,7 @@ fn open_error(path: &Path, array: &str, e: zarrs::array::ArrayCreateError) -> Er
     use zarrs::array::ArrayCreateError as E;
     let msg = format!("Zarr array '{array}': {e}");
     match e {
-        E::DataTypeCreateError(_) | E::CodecsCreateError(_) | E::StorageTransformersCreateError(_) => {
-            Error::unsupported(path, msg)
-        }
+        E::DataTypeCreateError(_) | E::CodecsCreateError(_) | E::StorageTransformersCreateError(_) => Error::unsupported(path, msg),
         _ => Error::invalid(path, msg),
     }
 }
@@ -178,10 +189,17 @@ fn open_error(path: &Path, array: &str, e: zarrs::array::ArrayCreateError) -> Er
 fn plain_axes(path: &Path, array: &Array<FilesystemStore>) -> Result<Vec<meta::Axis>, Error> {
     let n = array.dimensionality();
     if n != 3 {
-        return Err(Error::unsupported(path, format!("a Zarr array of {n} dimensions without OME metadata (brickcast reads 3D)")));
+        return Err(Error::unsupported(
+            path,
+            format!("a Zarr array of {n} dimensions without OME metadata (brickcast reads 3D)"),
+        ));
     }
     let names: Vec<String> = match array.dimension_names() {
-        Some(d) => d.iter().zip(["z", "y", "x"]).map(|(n, def)| n.as_ref().map(|s| s.to_string()).unwrap_or(def.into())).collect(),
+        Some(d) => d
+            .iter()
+            .zip(["z", "y", "x"])
+            .map(|(n, def)| n.as_ref().map(|s| s.to_string()).unwrap_or(def.into()))
+            .collect(),
         None => vec!["z".into(), "y".into(), "x".into()],
     };
     Ok(names
@@ -200,19 +218,29 @@ fn source(path: &Path, array: Array<FilesystemStore>, axes: &[meta::Axis], array
     if shape.len() != axes.len() {
         return Err(Error::invalid(
             path,
-            format!("array '{array_path}' has {} dimensions but the metadata names {} axes", shape.len(), axes.len()),
+            format!(
+                "array '{array_path}' has {} dimensions but the metadata names {} axes",
+                shape.len(),
+                axes.len()
+            ),
         ));
     }
     let space: Vec<usize> = (0..axes.len()).filter(|&a| axes[a].is_space()).collect();
     if space.len() != 3 {
-        return Err(Error::unsupported(path, format!("{} spatial axes (brickcast reads 3D volumes)", space.len())));
+        return Err(Error::unsupported(
+            path,
+            format!("{} spatial axes (brickcast reads 3D volumes)", space.len()),
+        ));
     }
     for (a, axis) in axes.iter().enumerate() {
         if !axis.is_space() && shape[a] != 1 {
             let kind = axis.kind.as_deref().unwrap_or("non-spatial");
             return Err(Error::unsupported(
                 path,
-                format!("axis '{}' ({kind}) has {} entries: brickcast reads one volume (one time point, one channel)", axis.name, shape[a]),
+                format!(
+                    "axis '{}' ({kind}) has {} entries: brickcast reads one volume (one time point, one channel)",
+                    axis.name, shape[a]
+                ),
             ));
         }
     }
@@ -260,7 +288,9 @@ fn dtype_of(d: &DataType) -> Option<DType> {
 /// A chunk is decoded whole: its decoded size must be sane before any is.
 fn check_chunks(path: &Path, array: &Array<FilesystemStore>, dtype: DType) -> Result<(), Error> {
     let zero = vec![0; array.dimensionality()];
-    let shape = array.chunk_shape(&zero).map_err(|e| Error::invalid(path, format!("chunk grid: {e}")))?;
+    let shape = array
+        .chunk_shape(&zero)
+        .map_err(|e| Error::invalid(path, format!("chunk grid: {e}")))?;
     let bytes = shape
         .iter()
         .try_fold(dtype.size() as u64, |acc, c| acc.checked_mul(c.get()))
@@ -286,9 +316,8 @@ fn ngff_geometry(path: &Path, img: &meta::Image, src: &Source, notes: &mut Vec<S
                 notes.push(format!("axis '{}' has no unit: taken as millimetres", axis.name));
                 1.0
             }
-            Some(u) => meta::mm_per_unit(u).ok_or_else(|| {
-                Error::unsupported(path, format!("unit '{u}' of axis '{}' is not a length NGFF names", axis.name))
-            })?,
+            Some(u) => meta::mm_per_unit(u)
+                .ok_or_else(|| Error::unsupported(path, format!("unit '{u}' of axis '{}' is not a length NGFF names", axis.name)))?,
         };
         spacing[c] = img.scale[a] * mm;
         origin[c] = img.translation[a] * mm;
@@ -309,7 +338,11 @@ fn brickcast_orientation(path: &Path, attrs: &Map<String, Value>, g: &mut Geomet
     };
     let bad = |e: String| Error::invalid(path, format!("brickcast attributes: {e}"));
     let origin = meta::numbers(b.get("origin"), 3).map_err(|e| bad(format!("'origin': {e}")))?;
-    let rows = b.get("direction").and_then(Value::as_array).filter(|r| r.len() == 3).ok_or_else(|| bad("'direction' is not 3 rows".into()))?;
+    let rows = b
+        .get("direction")
+        .and_then(Value::as_array)
+        .filter(|r| r.len() == 3)
+        .ok_or_else(|| bad("'direction' is not 3 rows".into()))?;
     let mut m = [[0.0; 3]; 3];
     for (r, row) in rows.iter().enumerate() {
         let v = meta::numbers(Some(row), 3).map_err(|e| bad(format!("'direction': {e}")))?;
@@ -334,8 +367,10 @@ fn attr_str(attrs: &Map<String, Value>, key: &str) -> Option<String> {
 fn read_volume(path: &Path, src: &Source, geometry: Geometry) -> Result<brickcast_core::Volume, Error> {
     let endian = if cfg!(target_endian = "big") { Endian::Big } else { Endian::Little };
     let n = check_dims(src.dims).map_err(|e| Error::new(path, ErrorKind::Volume(e)))?;
-    stream::decode(src.dtype, endian, src.dims, geometry, Values::Plain, n, &mut |sink| read_pass(path, src, sink))
-        .map_err(|e| e.at(path))
+    stream::decode(src.dtype, endian, src.dims, geometry, Values::Plain, n, &mut |sink| {
+        read_pass(path, src, sink)
+    })
+    .map_err(|e| e.at(path))
 }
 
 /// One pass over the samples, i fastest, in slabs of whole k-slices.

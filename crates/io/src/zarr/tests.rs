@@ -19,7 +19,9 @@ use crate::error::ErrorKind;
 use crate::sample::DType;
 
 fn scratch(test: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("brickcast-zarr-{}", std::process::id())).join(test);
+    let dir = std::env::temp_dir()
+        .join(format!("brickcast-zarr-{}", std::process::id()))
+        .join(test);
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir
@@ -65,7 +67,11 @@ fn phantom_round_trips_through_convert_with_geometry_and_pyramid() {
     assert_same(&got.volume, &v);
     assert_eq!(got.info.dtype, "int16");
     assert!(got.info.has_patient_orientation);
-    assert!(got.info.notes.iter().any(|n| n.contains("brickcast's attributes")), "{:?}", got.info.notes);
+    assert!(
+        got.info.notes.iter().any(|n| n.contains("brickcast's attributes")),
+        "{:?}",
+        got.info.notes
+    );
     // Metadata: int16 level 0, four levels, the chunk min/max of chunk (0,0,0).
     let meta: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("0/zarr.json")).unwrap()).unwrap();
     assert_eq!(meta["data_type"], "int16");
@@ -129,7 +135,10 @@ fn ngff_group(dir: &Path, axes: serde_json::Value, scale: serde_json::Value) {
 }
 
 fn space(names: &[&str], unit: &str) -> serde_json::Value {
-    json!(names.iter().map(|n| json!({"name": n, "type": "space", "unit": unit})).collect::<Vec<_>>())
+    json!(names
+        .iter()
+        .map(|n| json!({"name": n, "type": "space", "unit": unit}))
+        .collect::<Vec<_>>())
 }
 
 /// int16 values of voxel (i, j, k).
@@ -141,7 +150,9 @@ fn hu(i: usize, j: usize, k: usize) -> i16 {
 fn stores_of_other_shapes_codecs_and_axis_orders_read() {
     let d = scratch("shapes");
     let (ni, nj, nk) = (9usize, 7usize, 5usize);
-    let zyx: Vec<i16> = (0..nk).flat_map(|k| (0..nj).flat_map(move |j| (0..ni).map(move |i| hu(i, j, k)))).collect();
+    let zyx: Vec<i16> = (0..nk)
+        .flat_map(|k| (0..nj).flat_map(move |j| (0..ni).map(move |i| hu(i, j, k))))
+        .collect();
     // (chunks, sharded subchunks, codec)
     let cases: [(Vec<u64>, Option<Vec<u64>>, &str); 4] = [
         (vec![1, 7, 9], None, "zstd"), // one slice per chunk
@@ -154,7 +165,12 @@ fn stores_of_other_shapes_codecs_and_axis_orders_read() {
         std::fs::create_dir_all(&dir).unwrap();
         ngff_group(&dir, space(&["z", "y", "x"], "micrometer"), json!([2.0, 1.5, 0.5]));
         let store = Arc::new(FilesystemStore::new(&dir).unwrap());
-        let mut b = ArrayBuilder::new(vec![nk as u64, nj as u64, ni as u64], chunks, data_type::int16(), FillValueMetadata::from(0i64));
+        let mut b = ArrayBuilder::new(
+            vec![nk as u64, nj as u64, ni as u64],
+            chunks,
+            data_type::int16(),
+            FillValueMetadata::from(0i64),
+        );
         let c: Arc<dyn zarrs::array::BytesToBytesCodecTraits> = match codec {
             "zstd" => Arc::new(ZstdCodec::new(1, false)),
             "gzip" => Arc::new(GzipCodec::new(5).unwrap()),
@@ -195,12 +211,24 @@ fn stores_of_other_shapes_codecs_and_axis_orders_read() {
     let store = Arc::new(FilesystemStore::new(&dir).unwrap());
     let attrs = json!({"ome": {"version": "0.5", "multiscales": [{"axes": axes,
         "datasets": [{"path": "s0", "coordinateTransformations": [{"type": "scale", "scale": [1.0, 0.5, 0.6, 0.7]}]}]}]}});
-    GroupBuilder::new().attributes(attrs.as_object().unwrap().clone()).build(store.clone(), "/").unwrap().store_metadata().unwrap();
-    let a = ArrayBuilder::new(vec![1, ni as u64, nj as u64, nk as u64], vec![1, 4, 4, 4], data_type::float32(), FillValueMetadata::from(0.0f64))
-        .build(store, "/s0")
+    GroupBuilder::new()
+        .attributes(attrs.as_object().unwrap().clone())
+        .build(store.clone(), "/")
+        .unwrap()
+        .store_metadata()
         .unwrap();
+    let a = ArrayBuilder::new(
+        vec![1, ni as u64, nj as u64, nk as u64],
+        vec![1, 4, 4, 4],
+        data_type::float32(),
+        FillValueMetadata::from(0.0f64),
+    )
+    .build(store, "/s0")
+    .unwrap();
     a.store_metadata().unwrap();
-    let xyz: Vec<f32> = (0..ni).flat_map(|i| (0..nj).flat_map(move |j| (0..nk).map(move |k| hu(i, j, k) as f32))).collect();
+    let xyz: Vec<f32> = (0..ni)
+        .flat_map(|i| (0..nj).flat_map(move |j| (0..nk).map(move |k| hu(i, j, k) as f32)))
+        .collect();
     a.store_array_subset(&a.subset_all(), xyz).unwrap();
     let got = load(&dir).unwrap();
     assert_eq!(got.volume.dims(), [ni, nj, nk]);
@@ -235,51 +263,80 @@ fn array_json(shape: serde_json::Value, chunks: serde_json::Value, dtype: &str, 
         "fill_value": 0, "codecs": codecs})
 }
 
-#[test]
-fn bad_stores_are_typed_errors_naming_the_store() {
-    let d = scratch("bad");
+/// Stores that lie or use what brickcast lacks: (what, store, text the error must contain).
+fn bad_stores(d: &Path) -> Vec<(&'static str, PathBuf, &'static str)> {
     let bytes = json!([{"name": "bytes", "configuration": {"endian": "little"}}]);
     let zyx = space(&["z", "y", "x"], "millimeter");
-    let cases: Vec<(&str, PathBuf, &str)> = vec![
+    vec![
         (
             "absurd shape",
-            fake_store(&d, "huge", zyx.clone(), array_json(json!([100000, 100000, 100000]), json!([32, 32, 32]), "uint16", bytes.clone())),
+            fake_store(
+                d,
+                "huge",
+                zyx.clone(),
+                array_json(json!([100000, 100000, 100000]), json!([32, 32, 32]), "uint16", bytes.clone()),
+            ),
             "too large",
         ),
         (
             "shape that overflows",
-            fake_store(&d, "overflow", zyx.clone(), array_json(json!([u64::MAX, u64::MAX, 4]), json!([32, 32, 32]), "uint16", bytes.clone())),
+            fake_store(
+                d,
+                "overflow",
+                zyx.clone(),
+                array_json(json!([u64::MAX, u64::MAX, 4]), json!([32, 32, 32]), "uint16", bytes.clone()),
+            ),
             "",
         ),
         (
             "absurd chunk",
-            fake_store(&d, "chunk", zyx.clone(), array_json(json!([64, 64, 64]), json!([1 << 20, 1 << 20, 1 << 20]), "uint16", bytes.clone())),
+            fake_store(
+                d,
+                "chunk",
+                zyx.clone(),
+                array_json(json!([64, 64, 64]), json!([1 << 20, 1 << 20, 1 << 20]), "uint16", bytes.clone()),
+            ),
             "chunk shape",
         ),
         (
             "unknown codec",
             fake_store(
-                &d,
+                d,
                 "codec",
                 zyx.clone(),
-                array_json(json!([8, 8, 8]), json!([4, 4, 4]), "uint16", json!([{"name": "bytes", "configuration": {"endian": "little"}}, {"name": "lzfancy"}])),
+                array_json(
+                    json!([8, 8, 8]),
+                    json!([4, 4, 4]),
+                    "uint16",
+                    json!([{"name": "bytes", "configuration": {"endian": "little"}}, {"name": "lzfancy"}]),
+                ),
             ),
             "lzfancy",
         ),
         (
             "unsupported dtype",
-            fake_store(&d, "int64", zyx.clone(), array_json(json!([8, 8, 8]), json!([4, 4, 4]), "int64", bytes.clone())),
+            fake_store(
+                d,
+                "int64",
+                zyx.clone(),
+                array_json(json!([8, 8, 8]), json!([4, 4, 4]), "int64", bytes.clone()),
+            ),
             "int64",
         ),
         (
             "axes that lie",
-            fake_store(&d, "axes", zyx.clone(), array_json(json!([8, 8]), json!([4, 4]), "uint16", bytes.clone())),
+            fake_store(
+                d,
+                "axes",
+                zyx.clone(),
+                array_json(json!([8, 8]), json!([4, 4]), "uint16", bytes.clone()),
+            ),
             "2 dimensions",
         ),
         (
             "two channels",
             fake_store(
-                &d,
+                d,
                 "channels",
                 json!([{"name": "c", "type": "channel"}, {"name": "z", "type": "space"}, {"name": "y", "type": "space"}, {"name": "x", "type": "space"}]),
                 array_json(json!([2, 8, 8, 8]), json!([1, 4, 4, 4]), "uint16", bytes.clone()),
@@ -288,11 +345,21 @@ fn bad_stores_are_typed_errors_naming_the_store() {
         ),
         (
             "unknown unit",
-            fake_store(&d, "unit", space(&["z", "y", "x"], "parsnip"), array_json(json!([8, 8, 8]), json!([4, 4, 4]), "uint16", bytes.clone())),
+            fake_store(
+                d,
+                "unit",
+                space(&["z", "y", "x"], "parsnip"),
+                array_json(json!([8, 8, 8]), json!([4, 4, 4]), "uint16", bytes.clone()),
+            ),
             "parsnip",
         ),
-    ];
-    for (what, path, needle) in cases {
+    ]
+}
+
+#[test]
+fn bad_stores_are_typed_errors_naming_the_store() {
+    let d = scratch("bad");
+    for (what, path, needle) in bad_stores(&d) {
         let e = match load(&path) {
             Ok(_) => panic!("{what}: loaded"),
             Err(e) => e,
@@ -316,11 +383,17 @@ fn missing_chunks_are_fill_and_bad_chunks_are_errors() {
     ngff_group(&dir, space(&["z", "y", "x"], "millimeter"), json!([1.0, 1.0, 1.0]));
     let store = Arc::new(FilesystemStore::new(&dir).unwrap());
     let build = |at: &str, chunk: u64| {
-        let mut b = ArrayBuilder::new(vec![8, 8, 8], vec![chunk; 3], DataType::from(data_type::uint16()), FillValueMetadata::from(7i64));
+        let mut b = ArrayBuilder::new(
+            vec![8, 8, 8],
+            vec![chunk; 3],
+            DataType::from(data_type::uint16()),
+            FillValueMetadata::from(7i64),
+        );
         b.bytes_to_bytes_codecs(vec![Arc::new(ZstdCodec::new(1, false))]);
         let a = b.build(store.clone(), at).unwrap();
         a.store_metadata().unwrap();
-        a.store_array_subset(&a.subset_all(), (0..512u16).map(|v| v + 100).collect::<Vec<_>>()).unwrap();
+        a.store_array_subset(&a.subset_all(), (0..512u16).map(|v| v + 100).collect::<Vec<_>>())
+            .unwrap();
         a
     };
     build("/0", 4);

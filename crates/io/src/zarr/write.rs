@@ -88,7 +88,10 @@ struct Level {
 /// chunks are written.
 pub fn write(path: &Path, volume: &Volume, opts: &WriteOptions, progress: &(dyn Fn(u64, u64) + Sync)) -> Result<(), Error> {
     if !(2..=4096).contains(&opts.chunk) {
-        return Err(Error::invalid(path, format!("chunk edge {} is out of range (2..=4096)", opts.chunk)));
+        return Err(Error::invalid(
+            path,
+            format!("chunk edge {} is out of range (2..=4096)", opts.chunk),
+        ));
     }
     if path.exists() {
         return Err(Error::invalid(path, "exists already: remove it or choose another name"));
@@ -121,7 +124,10 @@ fn write_store(tmp: &Path, volume: &Volume, opts: &WriteOptions, progress: &(dyn
         array.store_metadata().map_err(|e| zerr(&e))?;
     }
     let attrs = group_attributes(volume, &levels, opts);
-    let group = GroupBuilder::new().attributes(attrs).build(store.clone(), "/").map_err(|e| zerr(&e))?;
+    let group = GroupBuilder::new()
+        .attributes(attrs)
+        .build(store.clone(), "/")
+        .map_err(|e| zerr(&e))?;
     group.store_metadata().map_err(|e| zerr(&e))?;
     Ok(())
 }
