@@ -34,7 +34,7 @@ def assert_like_numpy(path, arr, spacing_xyz=SPACING_XYZ, origin_xyz=ORIGIN_XYZ)
     np.testing.assert_array_equal(w.array, v.array)
     assert w.dtype == v.dtype
     assert w.spacing == pytest.approx(spacing_xyz, rel=1e-12)
-    assert w.origin == pytest.approx(origin_xyz, rel=1e-12)
+    assert w.origin == pytest.approx(origin_xyz, rel=1e-12, abs=1e-12)
     np.testing.assert_array_equal(w.direction, np.eye(3))
     return w
 
@@ -46,15 +46,15 @@ def transforms(scale_factor=1.0, unit_per_mm=1.0):
 
 
 @pytest.mark.parametrize(
-    "fmt,dtype,chunks",
+    "fmt,dtype,chunks,unit,mm",
     [
-        ("0.4", np.int16, (1, 14, 16)),  # Zarr v2, one slice per chunk
-        ("0.4", np.float32, (8, 8, 8)),
-        ("0.5", np.int16, (5, 6, 7)),  # Zarr v3, chunks that do not divide the shape
-        ("0.5", np.float32, (1, 14, 16)),
+        ("0.4", np.int16, (1, 14, 16), "millimeter", 1.0),  # Zarr v2, one slice per chunk
+        ("0.4", np.float32, (8, 8, 8), "micrometer", 1e-3),
+        ("0.5", np.int16, (5, 6, 7), "centimeter", 10.0),  # Zarr v3, chunks that do not divide the shape
+        ("0.5", np.float32, (1, 14, 16), "millimeter", 1.0),
     ],
 )
-def test_ome_zarr_py_store_loads_like_numpy(tmp_path, fmt, dtype, chunks):
+def test_ome_zarr_py_store_loads_like_numpy(tmp_path, fmt, dtype, chunks, unit, mm):
     zarr = pytest.importorskip("zarr")
     pytest.importorskip("ome_zarr")
     from ome_zarr import format as ome_format
@@ -64,19 +64,21 @@ def test_ome_zarr_py_store_loads_like_numpy(tmp_path, fmt, dtype, chunks):
     path = tmp_path / "img.ome.zarr"
     f = ome_format.FormatV04() if fmt == "0.4" else ome_format.FormatV05()
     group = zarr.open_group(str(path), mode="w", zarr_format=2 if fmt == "0.4" else 3)
-    axes = [{"name": n, "type": "space", "unit": "millimeter"} for n in "zyx"]
+    # ome-zarr-py's own geometry API (it writes no translation: origin 0).
     writer.write_image(
         arr,
         group,
         scale_factors=[],
         fmt=f,
-        axes=axes,
-        coordinate_transformations=[transforms()],
+        axes=["z", "y", "x"],
+        scale=dict(zip("zyx", SPACING_XYZ[::-1])),
+        axes_units={a: unit for a in "zyx"},
         storage_options={"chunks": chunks},
     )
     on_disk = (path / "zarr.json").exists(), (path / ".zattrs").exists()
     assert on_disk == ((fmt == "0.5"), (fmt == "0.4"))
-    w = assert_like_numpy(path, arr)
+    spacing_mm = tuple(s * mm for s in SPACING_XYZ)
+    w = assert_like_numpy(path, arr, spacing_xyz=spacing_mm, origin_xyz=(0.0, 0.0, 0.0))
     assert any(f"OME-Zarr {fmt}" in n for n in w.info()["notes"]), w.info()["notes"]
     assert any("identity direction" in n for n in w.info()["notes"])
 

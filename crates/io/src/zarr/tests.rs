@@ -157,7 +157,7 @@ fn stores_of_other_shapes_codecs_and_axis_orders_read() {
     let cases: [(Vec<u64>, Option<Vec<u64>>, &str); 4] = [
         (vec![1, 7, 9], None, "zstd"), // one slice per chunk
         (vec![4, 4, 4], None, "gzip"),
-        (vec![5, 7, 9], Some(vec![2, 3, 4]), "zstd"),
+        (vec![4, 7, 9], Some(vec![2, 7, 3]), "zstd"),
         (vec![2, 3, 2], None, "blosc"),
     ];
     for (n, (chunks, sub, codec)) in cases.into_iter().enumerate() {
