@@ -846,13 +846,46 @@ fn convert_to_vti_keeps_info_and_renders_the_same_png() {
     // The output's name must say its format; the input is never overwritten.
     assert_clean_error(
         &brickcast(&["convert", n, "-o", tmp("conv.mhd").to_str().unwrap()]),
-        &[".vti or .nrrd"],
+        &[".vti, .nrrd or .ome.zarr"],
     );
     assert_clean_error(&brickcast(&["convert", v, "-o", v]), &["would overwrite the input"]);
     assert_clean_error(
         &brickcast(&["convert", n, "--format", "vti", "-o", tmp("conv.dat").to_str().unwrap()]),
         &["--force"],
     );
+}
+
+// ---- issue 15: OME-Zarr ----
+
+#[test]
+fn convert_to_ome_zarr_keeps_info_and_renders_the_same_png() {
+    let nrrd = small_input("zconv.nrrd");
+    let (n, store) = (nrrd.to_str().unwrap(), tmp("zconv.ome.zarr"));
+    let _ = std::fs::remove_dir_all(&store);
+    let z = store.to_str().unwrap();
+    let o = brickcast(&["convert", n, "--chunk", "8", "-o", z]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(store.join("zarr.json").is_file() && store.join("0/zarr.json").is_file());
+    let info = |p: &str| -> serde_json::Value {
+        let o = brickcast(&["info", p, "--json"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (a, b) = (info(n), info(z));
+    assert_eq!(b["format"], "ome-zarr");
+    for key in ["dims", "spacing", "origin", "direction", "dtype", "value_range", "value_mapping"] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    let png = |input: &str, out: &str| {
+        let p = tmp(out);
+        let o = brickcast(&["render", input, "--size", "24x24", "-o", p.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(p).unwrap()
+    };
+    assert_eq!(png(n, "zconv-nrrd.png"), png(z, "zconv-zarr.png"));
+    // An existing store is never overwritten, nor the input.
+    assert_clean_error(&brickcast(&["convert", n, "-o", z]), &["exists already"]);
+    assert_clean_error(&brickcast(&["convert", z, "-o", z]), &["would overwrite the input"]);
 }
 
 #[test]

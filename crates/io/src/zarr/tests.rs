@@ -9,7 +9,7 @@ use brickcast_core::phantom::phantom;
 use brickcast_core::{Geometry, ValueMapping, Volume};
 use serde_json::json;
 use zarrs::array::codec::{GzipCodec, ZstdCodec};
-use zarrs::array::{data_type, ArrayBuilder, DataType, FillValueMetadata};
+use zarrs::array::{data_type, ArrayBuilder, FillValueMetadata};
 use zarrs::filesystem::FilesystemStore;
 use zarrs::group::GroupBuilder;
 
@@ -146,6 +146,9 @@ fn hu(i: usize, j: usize, k: usize) -> i16 {
     (i as i16 * 3 - j as i16 * 5 + k as i16 * 11) - 1000
 }
 
+/// Chunk shape, sharded subchunk shape, codec.
+type Case = (Vec<u64>, Option<Vec<u64>>, &'static str);
+
 #[test]
 fn stores_of_other_shapes_codecs_and_axis_orders_read() {
     let d = scratch("shapes");
@@ -154,7 +157,7 @@ fn stores_of_other_shapes_codecs_and_axis_orders_read() {
         .flat_map(|k| (0..nj).flat_map(move |j| (0..ni).map(move |i| hu(i, j, k))))
         .collect();
     // (chunks, sharded subchunks, codec)
-    let cases: [(Vec<u64>, Option<Vec<u64>>, &str); 4] = [
+    let cases: [Case; 4] = [
         (vec![1, 7, 9], None, "zstd"), // one slice per chunk
         (vec![4, 4, 4], None, "gzip"),
         (vec![4, 7, 9], Some(vec![2, 7, 3]), "zstd"),
@@ -383,12 +386,7 @@ fn missing_chunks_are_fill_and_bad_chunks_are_errors() {
     ngff_group(&dir, space(&["z", "y", "x"], "millimeter"), json!([1.0, 1.0, 1.0]));
     let store = Arc::new(FilesystemStore::new(&dir).unwrap());
     let build = |at: &str, chunk: u64| {
-        let mut b = ArrayBuilder::new(
-            vec![8, 8, 8],
-            vec![chunk; 3],
-            DataType::from(data_type::uint16()),
-            FillValueMetadata::from(7i64),
-        );
+        let mut b = ArrayBuilder::new(vec![8, 8, 8], vec![chunk; 3], data_type::uint16(), FillValueMetadata::from(7i64));
         b.bytes_to_bytes_codecs(vec![Arc::new(ZstdCodec::new(1, false))]);
         let a = b.build(store.clone(), at).unwrap();
         a.store_metadata().unwrap();
