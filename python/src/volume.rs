@@ -248,7 +248,7 @@ fn raw_options(
     }
 }
 
-/// Loads any input the CLI opens: NRRD, NIfTI, MetaImage, VTK .vti, a DICOM file or
+/// Loads any input the CLI opens: NRRD, NIfTI, MetaImage, VTK .vti, an OME-Zarr store, a DICOM file or
 /// series directory (`series`: SeriesInstanceUID), raw with `raw_dims`,
 /// `raw_type`, `raw_endian`, `raw_spacing`, `raw_offset`; `frame` picks one
 /// volume of 4D data; `nifti_transform` is whose rule picks a NIfTI file's
