@@ -31,7 +31,11 @@ pub fn trilinear(c: [f32; 8], f: [f32; 3]) -> f32 {
 /// Trilinear interpolation of 8 corner gradients.
 #[inline(always)]
 pub fn trilinear3(g: &[[f32; 3]; 8], f: [f32; 3]) -> [f32; 3] {
-    std::array::from_fn(|a| trilinear(std::array::from_fn(|n| g[n][a]), f))
+    // Spelled out: nested `array::from_fn` went out of line through its
+    // fallible path in the scalar march (issue 12, 181 M instructions on
+    // the 128³ soft-tissue run). Same arithmetic.
+    let axis = |a: usize| trilinear([g[0][a], g[1][a], g[2][a], g[3][a], g[4][a], g[5][a], g[6][a], g[7][a]], f);
+    [axis(0), axis(1), axis(2)]
 }
 
 /// How samples are reconstructed between voxels.
