@@ -134,10 +134,12 @@ pub fn frame(
     let t = Instant::now();
     let part: &Part = &partition.parts()[world.rank];
     let rendered = renderer.render_part(tf, settings, part).map_err(anyhow::Error::from);
-    let (mine, _) = world.agree("render", rendered)?;
+    // This rank's own time, before waiting for the others.
     let render_s = t.elapsed().as_secs_f64();
+    let (mine, _) = world.agree("render", rendered)?;
     let t = Instant::now();
     let frame = Frame::new(renderer.info(), tf, settings)?;
+    // Compositing, counted from when this rank is ready: waiting for a slower rank shows here.
     let order = partition.order(frame.rays.viewpoint());
     let (strip, sent) = direct_send(world, &mine, settings.blend, &order);
     let (image, sent_root) = gather_strips(world, strip, mine.width, mine.height);
