@@ -99,12 +99,16 @@ def save_png(path: Any, image: "np.ndarray") -> None:
     so a reader (or a crash) never sees half a PNG.
     """
     import os
+    import secrets
 
     data = encode_png(image)
-    path = os.fspath(path)
-    tmp = f"{path}.{os.getpid()}.tmp"
+    path = os.fsdecode(path)
+    # A fresh name per call, created exclusively (mode 0666 less the umask, as
+    # open() would): threads writing one path never share a temporary file.
+    tmp = f"{path}.{secrets.token_hex(8)}.tmp"
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
-        with open(tmp, "wb") as f:
+        with os.fdopen(fd, "wb") as f:
             f.write(data)
         os.replace(tmp, path)
     except BaseException:

@@ -50,14 +50,26 @@ def worker_renderer(threads):
     return brickcast.Renderer(threads=threads)
 
 
-def render_one(path, out_dir, tf, camera, size, threads):
-    """Task: load ``path``, render it, write OUT/<name>.png. Returns a report row; an
-    error becomes the row's ``error`` instead of failing the task."""
-    name = Path(path).name
-    for suffix in (".gz", ".nii", ".nrrd", ".nhdr", ".mha", ".mhd", ".vti", ".dcm", ".hdr"):
-        if name.lower().endswith(suffix):
-            name = name[: -len(suffix)]
-    png = Path(out_dir) / f"{name}.png"
+SUFFIXES = (".gz", ".nii", ".nrrd", ".nhdr", ".mha", ".mhd", ".vti", ".dcm", ".hdr", ".zarr", ".ome")
+
+
+def png_names(paths):
+    """OUT names: the input's name without its format suffixes (ct.nii.gz -> ct.png), or its
+    whole name when two inputs would share that (ct.nrrd and ct.nhdr -> ct.nrrd.png, ...)."""
+    def stem(p):
+        name = Path(p).name
+        while name.lower().endswith(SUFFIXES):
+            name = name[: name.rfind(".")]
+        return name or Path(p).name
+
+    stems = [stem(p) for p in paths]
+    return [f"{s if stems.count(s) == 1 else Path(p).name}.png" for p, s in zip(paths, stems)]
+
+
+def render_one(path, png, tf, camera, size, threads):
+    """Task: load ``path``, render it, write ``png``. Returns a report row; an error
+    becomes the row's ``error`` instead of failing the task."""
+    png = Path(png)
     row = {"input": str(path), "png": None, "error": None, "worker_pid": os.getpid()}
     t = time.perf_counter()
     try:
@@ -77,7 +89,8 @@ def render_folder(client, folder, out_dir, tf, camera, size, threads=1):
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [str(p) for p in inputs(folder)]
-    futures = client.map(render_one, paths, out_dir=str(out_dir), tf=tf, camera=camera, size=size, threads=threads, pure=False)
+    pngs = [str(out_dir / n) for n in png_names(paths)]
+    futures = client.map(render_one, paths, pngs, tf=tf, camera=camera, size=size, threads=threads, pure=False)
     return client.gather(futures)
 
 

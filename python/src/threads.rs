@@ -43,16 +43,21 @@ pub fn process_id() -> u32 {
 /// `BRICKCAST_SMT` respected).
 fn pool() -> Arc<rayon::ThreadPool> {
     let pid = process_id();
-    let mut slot = POOL.lock().unwrap_or_else(|e| e.into_inner());
-    if let Some(p) = slot.as_ref().filter(|p| p.pid == pid) {
+    if let Some(p) = POOL.lock().unwrap_or_else(|e| e.into_inner()).as_ref().filter(|p| p.pid == pid) {
         return p.pool.clone();
     }
+    // Threads start outside the lock: a fork while it is held would leave
+    // the child's first call waiting on it forever.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(Parallelism::detect().workers())
         .thread_name(|i| format!("brickcast-py-{i}"))
         .build()
         .expect("a thread pool of the detected size can be started");
     let pool = Arc::new(pool);
+    let mut slot = POOL.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some(p) = slot.as_ref().filter(|p| p.pid == pid) {
+        return p.pool.clone(); // another thread was first; ours stops when dropped
+    }
     // A pool inherited through fork is dropped here: dropping only flags
     // its (absent) threads to stop, it joins nothing.
     *slot = Some(ProcessPool { pid, pool: pool.clone() });

@@ -149,3 +149,39 @@ def test_the_dask_example_renders_a_folder_on_a_local_cluster(tmp_path):
         assert got.shape == (48, 64, 4)
         assert np.array_equal(got, want), row["input"]
     assert sorted(x.name for x in out.iterdir()) == ["ct0.png", "ct1.png", "ct2.png", "report.json"]
+
+
+def test_example_png_names_are_unique():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("cohort", EXAMPLES / "06_dask_cohort.py")
+    cohort = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(cohort)
+    got = cohort.png_names(["in/ct.nrrd", "in/ct.nhdr", "in/b.nii.gz", "in/s.ome.zarr", "in/series"])
+    assert got == ["ct.nrrd.png", "ct.nhdr.png", "b.png", "s.png", "series.png"]
+
+
+def test_save_png_from_threads_and_bytes_paths(tmp_path):
+    import threading
+
+    img = np.zeros((8, 9, 4), dtype=np.uint8)
+    img[..., 3] = 255
+    target = tmp_path / "same.png"
+    errors = []
+
+    def save(v):
+        try:
+            brickcast.save_png(target, img + v)
+        except Exception as e:  # pragma: no cover - the failure being tested for
+            errors.append(e)
+
+    threads = [threading.Thread(target=save, args=(v,)) for v in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert not errors
+    assert read_png(target).shape == (8, 9, 4)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["same.png"]  # no temporary left
+    brickcast.save_png(os.fsencode(tmp_path / "b.png"), img)
+    assert np.array_equal(read_png(tmp_path / "b.png"), img)

@@ -56,7 +56,8 @@ pub struct World {
 impl World {
     /// Starts MPI; `None` for a single process (run as without MPI).
     pub fn start() -> Result<Option<World>> {
-        let universe = mpi::initialize().ok_or_else(|| anyhow!("MPI was initialized twice"))?;
+        // Funneled: only the main thread calls MPI, while render threads run.
+        let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled).ok_or_else(|| anyhow!("MPI was initialized twice"))?;
         let comm = universe.world();
         let (rank, size) = (comm.rank() as usize, comm.size() as usize);
         if size < 2 {
@@ -133,16 +134,21 @@ pub fn frame(
 ) -> Result<(Option<Image>, FrameStats)> {
     let t = Instant::now();
     let part: &Part = &partition.parts()[world.rank];
-    let rendered = renderer.render_part(tf, settings, part).map_err(anyhow::Error::from);
+    // Every fallible step before the first collective, then one agreement.
+    let rendered = (|| {
+        let frame = Frame::new(renderer.info(), tf, settings)?;
+        let (image, _) = renderer.render_part(tf, settings, part)?;
+        let buffers = Buffers::new(world.size, &image)?;
+        anyhow::Ok((frame, image, buffers))
+    })();
     // This rank's own time, before waiting for the others.
     let render_s = t.elapsed().as_secs_f64();
-    let (mine, _) = world.agree("render", rendered)?;
-    let t = Instant::now();
-    let frame = Frame::new(renderer.info(), tf, settings)?;
+    let (frame, mine, buffers) = world.agree("render", rendered)?;
     // Compositing, counted from when this rank is ready: waiting for a slower rank shows here.
+    let t = Instant::now();
     let order = partition.order(frame.rays.viewpoint());
-    let (strip, sent) = direct_send(world, &mine, settings.blend, &order);
-    let (image, sent_root) = gather_strips(world, strip, mine.width, mine.height);
+    let (strip, sent) = direct_send(world, &mine, settings.blend, &order, buffers)?;
+    let (image, sent_root) = gather_strips(world, strip, mine.width, mine.height)?;
     let image = image.map(|mut i| {
         sortlast::finish(&mut i, settings.blend, &frame.table);
         i
@@ -153,6 +159,39 @@ pub fn frame(
         bytes_sent: sent + sent_root,
     };
     Ok((image, stats))
+}
+
+/// A zeroed buffer of `n` values, or an error naming it (never an abort:
+/// the image size is the user's).
+fn buffer<T: Clone + Default>(n: usize, what: &str) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n)
+        .map_err(|_| anyhow!("cannot allocate {what} ({} MiB)", n.saturating_mul(std::mem::size_of::<T>()) >> 20))?;
+    v.resize(n, T::default());
+    Ok(v)
+}
+
+/// The frame's compositing buffers this rank can size before any exchange:
+/// what it sends (at most its whole image, plus a header per strip) and
+/// its strip.
+struct Buffers {
+    send: Vec<f32>,
+    strip: Vec<[f32; 4]>,
+}
+
+impl Buffers {
+    fn new(ranks: usize, image: &Image) -> Result<Buffers> {
+        let mut send = buffer::<f32>(image.pixels.len() * 4 + 4 * ranks, "the pieces to send")?;
+        send.clear();
+        let rows = image.height.div_ceil(ranks) + 1;
+        let strip = buffer(rows * image.width, "this rank's strip")?;
+        Ok(Buffers { send, strip })
+    }
+}
+
+/// An MPI count (`i32`) of `n` values, or an error (an image too large for one message).
+fn count(n: usize) -> Result<i32> {
+    i32::try_from(n).map_err(|_| anyhow!("{n} values do not fit one MPI message: render a smaller image"))
 }
 
 /// Rows `[start, end)` of strip `j` of `n` over `height` rows.
@@ -185,13 +224,13 @@ fn active_box(image: &Image, rows: (usize, usize), mode: BlendMode) -> [usize; 4
 /// Direct send: every rank gets, from every rank, the active rectangle of
 /// its strip, and composites them in `order`. Returns this rank's strip
 /// (accumulators, `width` × its rows) and the bytes it sent.
-fn direct_send(world: &World, image: &Image, mode: BlendMode, order: &[usize]) -> (Vec<[f32; 4]>, u64) {
+fn direct_send(world: &World, image: &Image, mode: BlendMode, order: &[usize], buffers: Buffers) -> Result<(Vec<[f32; 4]>, u64)> {
     let (n, w, h) = (world.size, image.width, image.height);
     // Pieces for every rank: [x0, y0, x1, y1] then the rectangle's pixels, as f32
     // (coordinates are exact in f32 below 2^24).
-    let mut send: Vec<f32> = Vec::new();
-    let mut counts = vec![0i32; n];
-    for (j, count) in counts.iter_mut().enumerate() {
+    let Buffers { mut send, strip } = buffers;
+    let mut sizes = vec![0usize; n];
+    for (j, size) in sizes.iter_mut().enumerate() {
         let start = send.len();
         let [x0, y0, x1, y1] = active_box(image, strip_rows(j, n, h), mode);
         send.extend([x0, y0, x1, y1].map(|v| v as f32));
@@ -200,13 +239,24 @@ fn direct_send(world: &World, image: &Image, mode: BlendMode, order: &[usize]) -
                 send.extend_from_slice(p);
             }
         }
-        *count = (send.len() - start) as i32;
+        *size = send.len() - start;
     }
+    let sent_counts = || -> Result<_> {
+        let counts: Vec<i32> = sizes.into_iter().map(count).collect::<Result<_>>()?;
+        let displs = offsets(&counts)?;
+        Ok((counts, displs))
+    };
+    let (counts, displs) = world.agree("message sizes", sent_counts())?;
     let mut recv_counts = vec![0i32; n];
     world.comm.all_to_all_into(&counts[..], &mut recv_counts[..]);
-    let displs = offsets(&counts);
-    let recv_displs = offsets(&recv_counts);
-    let mut recv = vec![0f32; recv_counts.iter().map(|&c| c as usize).sum()];
+    let received = || -> Result<_> {
+        let displs = offsets(&recv_counts)?;
+        Ok((
+            buffer::<f32>(recv_counts.iter().map(|&c| c as usize).sum(), "the pieces received")?,
+            displs,
+        ))
+    };
+    let (mut recv, recv_displs) = world.agree("receive buffer", received())?;
     {
         let s = Counts::new(&send[..], &counts[..], &displs[..]);
         let mut r = CountsMut::new(&mut recv[..], &recv_counts[..], &recv_displs[..]);
@@ -215,7 +265,9 @@ fn direct_send(world: &World, image: &Image, mode: BlendMode, order: &[usize]) -
     let mine = world.rank;
     let sent = (send.len() - counts[mine] as usize) * 4;
     let (r0, r1) = strip_rows(mine, n, h);
-    let mut strip = vec![brickcast_core::composite::initial(mode); w * (r1 - r0)];
+    let mut strip = strip;
+    strip.truncate(w * (r1 - r0));
+    strip.fill(brickcast_core::composite::initial(mode));
     for &src in order {
         let piece = &recv[recv_displs[src] as usize..][..recv_counts[src] as usize];
         let [x0, y0, x1, y1] = [0, 1, 2, 3].map(|i| piece[i] as usize);
@@ -226,49 +278,56 @@ fn direct_send(world: &World, image: &Image, mode: BlendMode, order: &[usize]) -
             sortlast::combine_into(mode, &mut strip[at + x0..at + x1], &row);
         }
     }
-    (strip, sent as u64)
+    Ok((strip, sent as u64))
 }
 
-fn offsets(counts: &[i32]) -> Vec<i32> {
+/// Displacements of consecutive pieces of `counts` values (each an MPI `i32`).
+fn offsets(counts: &[i32]) -> Result<Vec<i32>> {
+    let mut at = 0usize;
     counts
         .iter()
-        .scan(0i32, |acc, &c| {
-            let o = *acc;
-            *acc += c;
-            Some(o)
+        .map(|&c| {
+            let o = count(at)?;
+            at += c as usize;
+            Ok(o)
         })
         .collect()
 }
 
 /// The strips gathered on rank 0 into one accumulator image.
-fn gather_strips(world: &World, strip: Vec<[f32; 4]>, w: usize, h: usize) -> (Option<Image>, u64) {
-    let flat: Vec<f32> = strip.into_iter().flatten().collect();
+fn gather_strips(world: &World, strip: Vec<[f32; 4]>, w: usize, h: usize) -> Result<(Option<Image>, u64)> {
+    // The strip's pixels as plain f32s: [f32; 4] has no padding.
+    let flat: &[f32] = strip.as_flattened();
     let root = world.comm.process_at_rank(0);
+    // Rank 0's image buffer and message layout, agreed on before the gather.
+    let layout = || -> Result<_> {
+        if world.rank != 0 {
+            return Ok((Vec::new(), Vec::new(), Vec::new()));
+        }
+        let counts: Vec<i32> = (0..world.size)
+            .map(|j| {
+                let (a, b) = strip_rows(j, world.size, h);
+                count((b - a) * w * 4)
+            })
+            .collect::<Result<_>>()?;
+        let displs = offsets(&counts)?;
+        Ok((buffer::<[f32; 4]>(w * h, "the image")?, counts, displs))
+    };
+    let (mut pixels, counts, displs) = world.agree("image buffer", layout())?;
     if world.rank != 0 {
-        root.gather_varcount_into(&flat[..]);
-        return (None, flat.len() as u64 * 4);
+        root.gather_varcount_into(flat);
+        return Ok((None, flat.len() as u64 * 4));
     }
-    let counts: Vec<i32> = (0..world.size)
-        .map(|j| {
-            let (a, b) = strip_rows(j, world.size, h);
-            ((b - a) * w * 4) as i32
-        })
-        .collect();
-    let displs = offsets(&counts);
-    let mut all = vec![0f32; w * h * 4];
     {
-        let mut r = CountsMut::new(&mut all[..], &counts[..], &displs[..]);
-        root.gather_varcount_into_root(&flat[..], &mut r);
+        let mut r = CountsMut::new(pixels.as_flattened_mut(), &counts[..], &displs[..]);
+        root.gather_varcount_into_root(flat, &mut r);
     }
-    let pixels = all.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect();
-    (
-        Some(Image {
-            width: w,
-            height: h,
-            pixels,
-        }),
-        0,
-    )
+    let image = Image {
+        width: w,
+        height: h,
+        pixels,
+    };
+    Ok((Some(image), 0))
 }
 
 /// The per-rank figures of a frame on rank 0: `[(render_s, composite_s, bytes_sent)]` by rank.

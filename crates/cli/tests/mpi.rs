@@ -5,7 +5,7 @@
 //! Bounds, from `brickcast_core::sortlast`: MIP and MinIP identical; one
 //! 8-bit level of rounding without early termination (the average: one
 //! table step, within a level on these transfer functions); with early
-//! termination at θ = 0.99 and the default lighting, 0.0131 of full scale
+//! termination at θ = 0.99 and the default lighting, 0.013 of full scale
 //! plus a level of rounding: 4 levels.
 #![cfg(feature = "mpi")]
 

@@ -45,6 +45,9 @@ pub enum RenderError {
     /// [`crate::Renderer::render_rows`] was asked for rows outside the frame.
     #[error("rows {0:?} are not a non-empty range within the frame's 0..{1}")]
     BadRows(std::ops::Range<usize>, usize),
+    /// [`crate::Renderer::render_part`] was given a part of another volume.
+    #[error("a part of a volume of {0:?} voxels cannot be rendered from one of {1:?}")]
+    BadPart([usize; 3], [usize; 3]),
     /// A buffer sized by the settings could not be allocated (names it and its size).
     #[error(transparent)]
     OutOfMemory(#[from] OutOfMemory),
@@ -223,7 +226,7 @@ impl Frame {
 
 impl Frame {
     /// A finished ray's pixel: its accumulator finished
-    /// ([`composite::finish`]), or as it is for [`Frame::accumulators`].
+    /// ([`crate::composite::finish`]), or as it is for [`Frame::accumulators`].
     #[inline]
     pub fn pixel(&self, acc: [f32; 4]) -> [f32; 4] {
         if self.accumulators {

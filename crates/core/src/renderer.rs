@@ -386,6 +386,9 @@ impl Renderer {
         settings: &RenderSettings,
         part: &crate::sortlast::Part,
     ) -> Result<(Image, FrameStats), RenderError> {
+        if part.dims != self.info.dims {
+            return Err(RenderError::BadPart(part.dims, self.info.dims));
+        }
         let mut frame = Frame::new(&self.info, tf, settings)?;
         frame.part = Some(*part);
         frame.accumulators = true;

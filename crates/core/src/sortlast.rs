@@ -34,7 +34,7 @@
 //! parallel rays the side they come from, goes first; no ray crosses a
 //! split plane twice), the partial accumulators combine as the ray would
 //! have: premultiplied "over" for compositing, max / min for MIP / MinIP,
-//! sums of values and counts for the average ([`composite`]); projections
+//! sums of values and counts for the average ([`composite()`]); projections
 //! are classified once at the end ([`finish`]), as in one pass.
 //!
 //! * **MIP and MinIP** take the same samples and the same extreme: the
@@ -47,20 +47,18 @@
 //!   one step of the table (tested).
 //! * **With early ray termination at threshold θ** a part cannot know the
 //!   opacity in front of it, so it stops on its own accumulated opacity.
-//!   Every sample dropped by either way of stopping would have added
-//!   non-negative premultiplied colour and opacity, so both images lie
-//!   below the image without termination, by at most the weight they drop.
-//!   One pass drops at most its remaining transparency, `1 − θ`. The parts
-//!   drop at most `T_j (1 − θ)` at part `j`, where `T_j` is the
-//!   transparency in front of it; after a part that stopped, `T_{j+1} ≤
-//!   T_j (1 − θ)`, so the total is at most `(1 − θ)(1 + (1 − θ) + …) = (1
-//!   − θ)/θ`. Both being below the same image, they differ by at most the
-//!   larger drop: `(1 − θ)/θ` in opacity, and that times the brightest
-//!   shaded colour, `L = max(1, ambient + diffuse + specular)` (shading
-//!   does not clamp), per premultiplied channel. At the default θ = 0.99
-//!   and lighting (L = 1.3): 0.0131, 3.4/255. Over an opaque background
-//!   the difference is `Σ w (c − bg)`, bounded the same way. In 8 bits:
-//!   the bound plus one level of rounding (tested).
+//!   A part's own opacity never exceeds the ray's accumulated opacity, so
+//!   no part stops before the sample `k` at which one pass stops: up to
+//!   `k` the parts take exactly the one-pass samples, composited alike.
+//!   After `k` one pass adds nothing, and the parts add the rest of the
+//!   ray (or of what they did not stop on) weighted by the transparency
+//!   left at `k`, `T ≤ 1 − θ`: at most `T · L` per premultiplied channel,
+//!   where `L = max(1, ambient + diffuse + specular)` is the brightest
+//!   shaded colour (shading does not clamp), and `T` in opacity. So
+//!   `0 ≤ parts − one pass ≤ (1 − θ) · L`: 0.013 at the default θ = 0.99
+//!   and lighting (L = 1.3), 3.3/255. Over an opaque background the
+//!   difference is `Σ w (c − bg)` over the same added weights, bounded the
+//!   same way. In 8 bits: the bound plus one level of rounding (tested).
 
 use crate::composite::{self, BlendMode};
 use crate::ray::{locate, Ray};
@@ -282,7 +280,9 @@ impl Partition {
             Node::Split { axis, plane, lower, upper } => {
                 let lower_first = match view {
                     Viewpoint::Direction(d) => d[axis] >= 0.0,
-                    Viewpoint::Eye(e) => e[axis] < plane as f64,
+                    // In f32, as the kernels place samples: an eye a hair below
+                    // the plane in f64 may round onto it, and so may its samples.
+                    Viewpoint::Eye(e) => (e[axis] as f32) < plane as f32,
                 };
                 let (a, b) = if lower_first { (lower, upper) } else { (upper, lower) };
                 self.walk(a, view, out);

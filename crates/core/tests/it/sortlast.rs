@@ -2,7 +2,7 @@
 //! tile the cells, every sample is taken by exactly one part, and the
 //! parts' composited image is the one-pass image within the module doc's
 //! bound (exact for MIP / MinIP, rounding without early termination,
-//! (1 − θ)/θ times the brightest shaded colour with it), on random volumes, transfer functions and views,
+//! (1 − θ) times the brightest shaded colour with it), on random volumes, transfer functions and views,
 //! orthographic and perspective, the eye inside the volume too.
 
 use brickcast_core::camera::ViewSettings;
@@ -98,11 +98,13 @@ fn parts_tile_the_cells_and_each_sample_has_one_part() {
 
 #[test]
 fn weights_balance_the_parts() {
-    // Weight only in the upper half (z) of a 16×16×16-brick grid: two parts
-    // split where the weight halves, not where the volume does.
+    // Weight only in the last quarter along x (the axis split first: all
+    // extents are equal) of a 16×16×16-brick grid: two parts split where
+    // the weight halves (x = 14 bricks), not where the volume does (8,
+    // which would give 0 and 1024).
     let dims = [128, 128, 128];
     let shape = BrickShape::new([8, 8, 8]).unwrap();
-    let weights: Vec<u64> = (0..16 * 16 * 16).map(|b| (b / 256 >= 8) as u64).collect();
+    let weights: Vec<u64> = (0..16 * 16 * 16).map(|b| (b % 16 >= 12) as u64).collect();
     let p = Partition::kd(dims, shape, &weights, 2);
     let weight_of = |part: &Part| -> u64 {
         (0..4096)
@@ -114,8 +116,8 @@ fn weights_balance_the_parts() {
             .sum()
     };
     let w: Vec<u64> = p.parts().iter().map(weight_of).collect();
-    assert_eq!(w.iter().sum::<u64>(), 2048);
-    assert!(w[0].abs_diff(w[1]) <= 128, "unbalanced {w:?}");
+    assert_eq!(w.iter().sum::<u64>(), 1024);
+    assert_eq!(w, vec![512, 512], "unbalanced {:?}", p.parts());
 }
 
 #[test]
@@ -140,6 +142,17 @@ fn sample_ranges_cut_each_ray_once() {
         for py in 0..13 {
             for px in 0..17 {
                 let ray = frame.rays.ray(px, py);
+                // Each sample of a part's range has its cell in that part.
+                for part in p.parts() {
+                    let (a, b) = part.sample_range(&ray);
+                    for m in a..b {
+                        let q = ray.position(m);
+                        for ax in 0..3 {
+                            let c = brickcast_core::ray::locate(q[ax], volume.dims()[ax]).0;
+                            assert!((part.cells[ax][0]..part.cells[ax][1]).contains(&c), "pixel ({px}, {py}) sample {m}");
+                        }
+                    }
+                }
                 let mut ranges: Vec<(u32, u32)> = p.parts().iter().map(|part| part.sample_range(&ray)).filter(|r| r.0 < r.1).collect();
                 ranges.sort();
                 // The non-empty ranges are consecutive and cover every sample.
@@ -159,7 +172,7 @@ proptest! {
 
     /// Parts composited in order give the one-pass image: exactly for MIP
     /// and MinIP, within float rounding without early termination, within
-    /// (1 − θ)/θ · max(1, ka + kd + ks) with it.
+    /// (1 − θ) · max(1, ka + kd + ks) with it.
     #[test]
     fn composited_parts_equal_one_pass(
         seed in 0u64..1_000_000,
@@ -197,11 +210,11 @@ proptest! {
         match blend {
             BlendMode::Mip | BlendMode::MinIp => prop_assert!(parts == whole, "{:?}: max difference {d}", blend),
             BlendMode::Composite if ert < 1.0 => {
-                // Dropped weight (1 − θ)/θ times the brightest shaded channel.
+                // The transparency left where one pass stops, 1 − θ, times the brightest shaded channel.
                 let l = settings.lighting;
-                let bound = (1.0 - ert) / ert * (l.ambient + l.diffuse + l.specular).max(1.0) + 1e-5;
+                let bound = (1.0 - ert) * (l.ambient + l.diffuse + l.specular).max(1.0) + 1e-5;
                 prop_assert!(d <= bound, "max difference {d} > {bound}");
-                // 8 bits: the bound plus one level of rounding; 3 at θ = 0.99.
+                // 8 bits: the bound plus one level of rounding; 4 at θ = 0.99.
                 let levels = (bound * 255.0).floor() as u8 + 1;
                 prop_assert!(max_diff_u8(&parts, &whole) <= levels);
             }

@@ -28,11 +28,17 @@
 //! spatial shape passes `check_dims`, a chunk may hold at most
 //! [`MAX_CHUNK_BYTES`] decoded, and data are read in slabs along k of at most
 //! [`SLAB_BYTES`] (a whole chunk row when it fits), so a load peaks at the
-//! volume plus one slab. zarrs checks every decoded chunk's size against the
-//! chunk shape. Every failure is an [`Error`] naming the store.
+//! volume plus one slab plus the chunks that slab decodes. zarrs checks
+//! every decoded chunk's size against the chunk shape. Every failure is an
+//! [`Error`] naming the store.
 //!
 //! Departures: stores over HTTP, `--frame`/`--level` selection, and labels
-//! images are not read yet; a store's other multiscales are ignored.
+//! images are not read yet; a store's other multiscales are ignored. For a
+//! sharded array the 1 GiB limit applies to the shard (the chunk grid zarrs
+//! reports), so stores with larger shards are refused even when their inner
+//! chunks are small; and a chunk thicker than a slab is decoded once per
+//! slab it spans (slower, not larger). Both are for the out-of-core reader
+//! of issue 15 to lift.
 
 mod meta;
 #[cfg(test)]

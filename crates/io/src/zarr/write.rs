@@ -93,6 +93,23 @@ pub fn write(path: &Path, volume: &Volume, opts: &WriteOptions, progress: &(dyn 
             format!("chunk edge {} is out of range (2..=4096)", opts.chunk),
         ));
     }
+    // A chunk the reader would refuse (super::MAX_CHUNK_BYTES decoded) is refused here.
+    let dtype = Kind::for_volume(volume, opts.like).dtype();
+    let chunk_bytes = volume
+        .dims()
+        .iter()
+        .fold(dtype.size() as u64, |b, &d| b.saturating_mul(d.min(opts.chunk) as u64));
+    if chunk_bytes > super::MAX_CHUNK_BYTES {
+        return Err(Error::invalid(
+            path,
+            format!(
+                "chunk edge {} makes chunks of {} MiB of {dtype}, over the {} MiB a chunk may hold: choose a smaller --chunk",
+                opts.chunk,
+                chunk_bytes >> 20,
+                super::MAX_CHUNK_BYTES >> 20
+            ),
+        ));
+    }
     if path.exists() {
         return Err(Error::invalid(path, "exists already: remove it or choose another name"));
     }
