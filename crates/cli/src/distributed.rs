@@ -271,11 +271,11 @@ fn direct_send(world: &World, image: &Image, mode: BlendMode, order: &[usize], b
     for &src in order {
         let piece = &recv[recv_displs[src] as usize..][..recv_counts[src] as usize];
         let [x0, y0, x1, y1] = [0, 1, 2, 3].map(|i| piece[i] as usize);
-        let mut px = piece[4..].chunks_exact(4);
-        for y in y0..y1 {
-            let row: Vec<[f32; 4]> = (x0..x1).map(|_| px.next().map_or([0.0; 4], |c| [c[0], c[1], c[2], c[3]])).collect();
+        // The rectangle's pixels, row by row, read in place (no copy per row).
+        let (pixels, _) = piece[4..].as_chunks::<4>();
+        for (y, row) in (y0..y1).zip(pixels.chunks_exact((x1 - x0).max(1))) {
             let at = (y - r0) * w;
-            sortlast::combine_into(mode, &mut strip[at + x0..at + x1], &row);
+            sortlast::combine_into(mode, &mut strip[at + x0..at + x1], row);
         }
     }
     Ok((strip, sent as u64))
