@@ -356,6 +356,10 @@ pub struct BenchArgs {
     /// level by level so that load changes hit all alike; checks that they render identical images.
     #[arg(long, conflicts_with = "tf_change")]
     pub compare_isa: bool,
+    /// Also measure the first frame's error against a converged image (the same view rendered
+    /// exactly at one eighth of the sample distance): RMSE over 8-bit RGB, SSIM, largest difference.
+    #[arg(long, conflicts_with = "compare_isa")]
+    pub error: bool,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,

@@ -2,12 +2,16 @@
 //!
 //! One warm-up frame, then N frames at azimuth steps of 360°/N from the
 //! requested view. Reports median/min/max ms per frame, frames/s, samples/s
-//! (resample positions classified), peak RSS, and the settings used.
+//! (resample positions classified), peak RSS, and the settings used; with
+//! `--error`, the first frame's error against a converged image
+//! (`brickcast_core::quality`).
 
 use std::time::Instant;
 
 use anyhow::Result;
 use brickcast_core::camera_path::turntable;
+use brickcast_core::pixels::Background;
+use brickcast_core::quality::{compare_rgb8, ImageError};
 use brickcast_core::render::VolumeInfo;
 use brickcast_core::simd::Isa;
 use brickcast_core::{RenderSettings, Renderer, TransferFunction};
@@ -58,7 +62,30 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         return compare_isa(&mut r, &p.tf, &p.base, &a, p.volume_mib);
     }
     let orbit = run_orbit(&p, &a)?;
-    report(&p, &orbit, &a)
+    let error = if a.error { Some(converged_error(&p, &a)?) } else { None };
+    report(&p, &orbit, error, &a)
+}
+
+/// `--error`: frame 0 against the same view rendered at Δs/8 (exact; never
+/// below the 1/64 of the smallest spacing that settings allow), both as
+/// 8-bit RGB over the background (black when it is transparent). Returns
+/// the error and the converged image's sample distance.
+fn converged_error(p: &Prepared, a: &BenchArgs) -> Result<(ImageError, f64)> {
+    let s = orbit_view(&p.base, 0, a.frames);
+    let finest = p.info.min_spacing() / 64.0;
+    let fine = (s.sample_distance_mm(&p.info) / 8.0).max(finest);
+    let converged = RenderSettings {
+        sample_distance: Some(fine),
+        ..s.clone()
+    };
+    let background = match a.view.background.to_core() {
+        Background::Transparent => Background::Opaque([0.0; 3]),
+        b => b,
+    };
+    let (w, h) = (s.width, s.height);
+    let image = p.target.render(&p.tf, &s)?.0.try_to_u8(background)?;
+    let reference = p.target.render(&p.tf, &converged)?.0.try_to_u8(background)?;
+    Ok((compare_rgb8(&image, &reference, w, h), fine))
 }
 
 fn prepare(a: &BenchArgs) -> Result<Prepared> {
@@ -158,7 +185,7 @@ fn settings_json(p: &Prepared, a: &BenchArgs) -> serde_json::Value {
     })
 }
 
-fn report(p: &Prepared, orbit: &Orbit, a: &BenchArgs) -> Result<()> {
+fn report(p: &Prepared, orbit: &Orbit, error: Option<(ImageError, f64)>, a: &BenchArgs) -> Result<()> {
     let t = Summary::of(&orbit.ms).expect("at least one frame (clap checks --frames)");
     let (median, min, max) = (t.median, t.min, t.max);
     let total_s = t.sum / 1e3;
@@ -186,6 +213,9 @@ fn report(p: &Prepared, orbit: &Orbit, a: &BenchArgs) -> Result<()> {
             "settings": settings_json,
             "memory_bytes": memory,
             "tf_change": tf_change_json,
+            "error_vs_converged": error.map(|(e, fine)| serde_json::json!({
+                "rmse": e.rmse, "ssim": e.ssim, "max_abs": e.max_abs, "converged_sample_distance_mm": fine,
+            })),
         });
         println!("{}", serde_json::to_string(&j)?);
         return Ok(());
@@ -203,6 +233,12 @@ fn report(p: &Prepared, orbit: &Orbit, a: &BenchArgs) -> Result<()> {
     }
     if let Some(t) = &tf_change_json {
         println!("tf change   {t}");
+    }
+    if let Some((e, fine)) = error {
+        println!(
+            "error       vs converged ({fine:.4} mm): RMSE {:.3}, SSIM {:.5}, max {} (8-bit RGB, frame 0)",
+            e.rmse, e.ssim, e.max_abs
+        );
     }
     println!("settings    {settings_json}");
     Ok(())

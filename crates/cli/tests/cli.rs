@@ -359,6 +359,23 @@ fn bench_json_has_the_promised_fields() {
     assert!(j["samples_per_s"].as_f64().unwrap() > 0.0);
 }
 
+/// `--error`: the exact renderer's error against Δs/8 is small and shrinks
+/// as the sample distance does (point sampling converges).
+#[test]
+fn bench_error_shrinks_with_the_sample_distance() {
+    let error_at = |sd: &str| {
+        let args = "bench --phantom-size 48,48,48 --size 48x48 --frames 1 --preset bone --error --json --sample-distance";
+        let o = brickcast(&[args.split(' ').collect(), vec![sd]].concat());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let e = &j["error_vs_converged"];
+        (e["rmse"].as_f64().unwrap(), e["ssim"].as_f64().unwrap())
+    };
+    let (fine, coarse) = (error_at("1"), error_at("8"));
+    assert!(fine.0 < coarse.0 && fine.1 > coarse.1, "fine {fine:?}, coarse {coarse:?}");
+    assert!(fine.0 > 0.0 && fine.1 <= 1.0 && coarse.1 > 0.0, "fine {fine:?}, coarse {coarse:?}");
+}
+
 /// `brickcast view ARGS` until it prints its URL: the child, the URL, and
 /// what it wrote to stderr by then (its warnings come right after the URL).
 fn view_url(args: &[&str], env: &[(&str, &str)]) -> (std::process::Child, String) {

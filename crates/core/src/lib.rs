@@ -24,6 +24,7 @@ pub mod math;
 pub mod memory;
 pub mod phantom;
 pub mod pixels;
+pub mod quality;
 pub mod ray;
 pub mod reference;
 pub mod render;
