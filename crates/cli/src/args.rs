@@ -357,7 +357,8 @@ pub struct BenchArgs {
     #[arg(long, conflicts_with = "tf_change")]
     pub compare_isa: bool,
     /// Also measure the first frame's error against a converged image (the same view rendered
-    /// exactly at one eighth of the sample distance): RMSE over 8-bit RGB, SSIM, largest difference.
+    /// exactly at one eighth of the sample distance, without early ray termination): RMSE over
+    /// 8-bit RGB, SSIM, largest difference.
     #[arg(long, conflicts_with = "compare_isa")]
     pub error: bool,
     /// Print one JSON object.

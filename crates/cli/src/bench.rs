@@ -66,16 +66,19 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     report(&p, &orbit, error, &a)
 }
 
-/// `--error`: frame 0 against the same view rendered at Δs/8 (exact; never
-/// below the 1/64 of the smallest spacing that settings allow), both as
+/// `--error`: frame 0 against the same view rendered at Δs/8 (exact,
+/// without early ray termination; never below the 1/64 of the smallest
+/// spacing that settings allow), both as
 /// 8-bit RGB over the background (black when it is transparent). Returns
 /// the error and the converged image's sample distance.
 fn converged_error(p: &Prepared, a: &BenchArgs) -> Result<(ImageError, f64)> {
     let s = orbit_view(&p.base, 0, a.frames);
     let finest = p.info.min_spacing() / 64.0;
     let fine = (s.sample_distance_mm(&p.info) / 8.0).max(finest);
+    // Converged: no early termination either, so that its error shows.
     let converged = RenderSettings {
         sample_distance: Some(fine),
+        ert_threshold: 1.0,
         ..s.clone()
     };
     let background = match a.view.background.to_core() {

@@ -418,8 +418,8 @@ fn setup(view: &mut ViewArgs, input: &InputArgs, world: &World) -> Result<(Trans
 /// and bytes sent per frame.
 pub fn bench(mut a: crate::args::BenchArgs, world: World) -> Result<()> {
     let ready = (|| {
-        if a.compare_isa || a.tf_change {
-            bail!("--compare-isa and --tf-change run in one process: run them without mpirun");
+        if a.compare_isa || a.tf_change || a.error {
+            bail!("--compare-isa, --tf-change and --error run in one process: run them without mpirun");
         }
         setup(&mut a.view, &a.input, &world)
     })();

@@ -2,7 +2,8 @@
 //! quality contract.
 //!
 //! A renderer's image at sample distance Δs is compared with the *converged*
-//! image, the same frame rendered exactly at Δs/8, both as 8-bit RGB over
+//! image, the same frame rendered exactly at Δs/8 without early ray
+//! termination, both as 8-bit RGB over
 //! the same background (what a user sees and saves). Two numbers:
 //!
 //! * **RMSE** over every 8-bit channel value, in 8-bit units (0 = equal,
@@ -11,8 +12,8 @@
 //!   with their reference parameters — an 11×11 Gaussian window of
 //!   σ = 1.5, K₁ = 0.01, K₂ = 0.03, L = 255, windows wholly inside the
 //!   image — averaged over the window positions and the three channels
-//!   (1 = equal). Images smaller than a window get the mean over their
-//!   one whole-image window.
+//!   (1 = equal). Images smaller than a window get SSIM's formula over
+//!   one uniform whole-image window.
 //!
 //! Written out here (about forty lines) rather than taken from a crate:
 //! the image crates that offer SSIM bring a decoder stack core must not
@@ -108,15 +109,15 @@ fn ssim_plane(x: &[f64], y: &[f64], w: usize, h: usize) -> f64 {
 mod tests {
     use super::*;
 
-    fn gradient_image(w: usize, h: usize, shift: u8) -> Vec<u8> {
+    fn gradient_image(w: usize, h: usize) -> Vec<u8> {
         (0..w * h)
-            .flat_map(|i| [(i % w * 7) as u8, (i / w * 5) as u8, ((i * 13) % 251) as u8 ^ shift])
+            .flat_map(|i| [(i % w * 7) as u8, (i / w * 5) as u8, ((i * 13) % 251) as u8])
             .collect()
     }
 
     #[test]
     fn equal_images_have_no_error() {
-        let a = gradient_image(40, 30, 0);
+        let a = gradient_image(40, 30);
         let e = compare_rgb8(&a, &a, 40, 30);
         assert_eq!(e.rmse, 0.0);
         assert_eq!(e.max_abs, 0);
@@ -136,11 +137,15 @@ mod tests {
     #[test]
     fn ssim_falls_with_noise_and_knows_a_constant_offset_is_no_structure_change() {
         let (w, h) = (48, 40);
-        let a = gradient_image(w, h, 0);
+        let a = gradient_image(w, h);
+        // Pseudo-random noise of −32..=+31 levels (a fixed LCG).
+        let mut x = 12345u32;
         let noisy: Vec<u8> = a
             .iter()
-            .enumerate()
-            .map(|(i, &v)| v.wrapping_add(((i * 7919) % 37) as u8))
+            .map(|&v| {
+                x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                v.saturating_add((x >> 26) as u8).saturating_sub(32)
+            })
             .collect();
         let e = compare_rgb8(&a, &noisy, w, h);
         assert!(e.ssim < 0.9, "{e:?}");
