@@ -85,11 +85,7 @@ impl World {
     pub fn agree<T>(&self, step: &str, r: Result<T>) -> Result<T> {
         let failed = r.is_err() as i32;
         if let Err(e) = &r {
-            // One write(2) per message: ranks share the terminal (or pipe),
-            // and `eprintln!` writes its pieces separately, so lines from
-            // different ranks would interleave mid-line.
-            let line = format!("rank {}: {step}: {e:#}\n", self.rank);
-            let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
+            crate::output::eprint_line(&format!("rank {}: {step}: {e:#}", self.rank));
         }
         let mut flags = vec![0i32; self.size];
         self.comm.all_gather_into(&failed, &mut flags[..]);

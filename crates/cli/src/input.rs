@@ -59,10 +59,7 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
         if a.strict {
             bail!("{}: {} (--strict)", path.display(), w.trim_start_matches(brickcast_io::WARNING));
         }
-        // One write(2) per line: under mpirun every rank prints its
-        // loader's warnings to the shared stderr.
-        let line = format!("{w}\n");
-        let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
+        crate::output::eprint_line(w); // every rank under mpirun prints it
     }
     Ok((loaded.volume, loaded.info))
 }

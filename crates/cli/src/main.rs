@@ -27,10 +27,7 @@ fn main() {
         default_sigpipe();
     }
     if let Err(e) = commands::run(cli) {
-        // One write(2): under mpirun every rank shares stderr, and
-        // `eprintln!` would let other ranks' lines cut into this one.
-        let line = format!("error: {e:#}\n");
-        let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
+        output::eprint_line(&format!("error: {e:#}"));
         std::process::exit(1);
     }
 }

@@ -1,5 +1,6 @@
 //! Checks on `-o` before anything is loaded or written: an output never
-//! overwrites an input, and its name says what it holds.
+//! overwrites an input, and its name says what it holds. And the one way
+//! the binary prints a line to stderr that other processes share.
 
 use std::path::Path;
 
@@ -78,4 +79,13 @@ fn same_inode(a: &Path, b: &Path) -> bool {
 #[cfg(not(unix))]
 fn same_inode(_: &Path, _: &Path) -> bool {
     false
+}
+
+/// Prints `line` and a newline to stderr in one write(2), atomic on a pipe
+/// up to PIPE_BUF: under mpirun every rank shares stderr, and `eprintln!`
+/// writes its pieces separately, so lines of different ranks would cut
+/// into each other.
+pub fn eprint_line(line: &str) {
+    let line = format!("{line}\n");
+    let _ = std::io::Write::write_all(&mut std::io::stderr().lock(), line.as_bytes());
 }
