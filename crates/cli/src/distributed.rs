@@ -330,17 +330,28 @@ fn gather_strips(world: &World, strip: Vec<[f32; 4]>, w: usize, h: usize) -> Res
     Ok((Some(image), 0))
 }
 
-/// The per-rank figures of a frame on rank 0: `[(render_s, composite_s, bytes_sent)]` by rank.
-pub fn gather_stats(world: &World, s: &FrameStats) -> Option<Vec<[f64; 3]>> {
-    let mine = [s.render_s, s.composite_s, s.bytes_sent as f64];
+/// The per-rank figures of a frame on rank 0, by rank: `[render_s,
+/// composite_s, bytes_sent, peak_rss_mib]`, the last the rank's peak
+/// resident set so far (Linux `VmHWM`; NaN where unknown).
+pub fn gather_stats(world: &World, s: &FrameStats) -> Option<Vec<[f64; 4]>> {
+    let rss = crate::bench::peak_rss_mib().unwrap_or(f64::NAN);
+    let mine = [s.render_s, s.composite_s, s.bytes_sent as f64, rss];
     let root = world.comm.process_at_rank(0);
     if world.rank != 0 {
         root.gather_into(&mine[..]);
         return None;
     }
-    let mut all = vec![0f64; 3 * world.size];
+    let mut all = vec![0f64; 4 * world.size];
     root.gather_into_root(&mine[..], &mut all[..]);
-    Some(all.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+    Some(all.chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect())
+}
+
+/// A peak RSS in MiB for people: "n/a" where unknown.
+fn rss_text(mib: Option<f64>) -> String {
+    match mib.filter(|v| v.is_finite()) {
+        Some(v) => format!("{v:.0} MiB"),
+        None => "n/a".into(),
+    }
 }
 
 /// The largest of a value over all ranks (for frame times).
@@ -383,10 +394,11 @@ pub fn render(mut a: crate::args::RenderArgs, world: World) -> Result<()> {
         world.size,
         total
     );
-    for (r, [render_s, composite_s, bytes]) in per_rank.iter().enumerate() {
+    for (r, [render_s, composite_s, bytes, rss]) in per_rank.iter().enumerate() {
         eprintln!(
-            "  rank {r}: render {render_s:.3} s, composite {composite_s:.3} s, sent {:.1} KiB",
-            bytes / 1024.0
+            "  rank {r}: render {render_s:.3} s, composite {composite_s:.3} s, sent {:.1} KiB, peak RSS {}",
+            bytes / 1024.0,
+            rss_text(Some(*rss))
         );
     }
     Ok(())
@@ -439,7 +451,10 @@ pub fn bench(mut a: crate::args::BenchArgs, world: World) -> Result<()> {
         .map(|r| {
             let col = |i: usize| median(per_rank.iter().flatten().map(|f| f[r][i]).collect());
             let cells = partition.parts()[r].cells;
-            serde_json::json!({"rank": r, "cells": cells, "render_ms": col(0) * 1e3, "composite_ms": col(1) * 1e3, "bytes_sent": col(2)})
+            // The peak after the last frame: the largest, as VmHWM only grows.
+            let rss = per_rank.last().and_then(|f| f.as_ref()).map(|f| f[r][3]).filter(|v| v.is_finite());
+            serde_json::json!({"rank": r, "cells": cells, "render_ms": col(0) * 1e3, "composite_ms": col(1) * 1e3,
+                "bytes_sent": col(2), "peak_rss_mib": rss})
         })
         .collect();
     let report = serde_json::json!({
@@ -463,12 +478,13 @@ pub fn bench(mut a: crate::args::BenchArgs, world: World) -> Result<()> {
     );
     for r in &ranks {
         println!(
-            "  rank {}: cells {}, render {:.1} ms, composite {:.1} ms, sent {:.1} KiB/frame",
+            "  rank {}: cells {}, render {:.1} ms, composite {:.1} ms, sent {:.1} KiB/frame, peak RSS {}",
             r["rank"],
             r["cells"],
             r["render_ms"].as_f64().unwrap_or(0.0),
             r["composite_ms"].as_f64().unwrap_or(0.0),
-            r["bytes_sent"].as_f64().unwrap_or(0.0) / 1024.0
+            r["bytes_sent"].as_f64().unwrap_or(0.0) / 1024.0,
+            rss_text(r["peak_rss_mib"].as_f64())
         );
     }
     Ok(())

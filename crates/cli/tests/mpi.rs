@@ -135,3 +135,24 @@ fn a_failure_on_any_rank_stops_every_rank_with_its_name() {
     assert!(err.contains("load failed on rank 0 of 3"), "{err}");
     assert!(err.contains("rank 0: load:"), "{err}");
 }
+
+#[test]
+fn bench_reports_every_rank_s_times_bytes_and_peak_memory() {
+    let o = run(
+        2,
+        &["bench", "--phantom-size", "48,40,56", "--size", "64x48", "--frames", "2", "--json"],
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let out = String::from_utf8_lossy(&o.stdout);
+    let report: serde_json::Value = serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("{e}: {out}"));
+    assert_eq!(report["ranks"], 2);
+    let ranks = report["per_rank"].as_array().expect("per_rank");
+    assert_eq!(ranks.len(), 2);
+    for r in ranks {
+        for k in ["render_ms", "composite_ms", "bytes_sent", "peak_rss_mib"] {
+            assert!(r[k].as_f64().is_some_and(|v| v >= 0.0), "{k} in {r}");
+        }
+        assert!(r["peak_rss_mib"].as_f64().unwrap() > 1.0, "{r}");
+    }
+}

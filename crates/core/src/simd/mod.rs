@@ -54,6 +54,13 @@ pub enum Isa {
     Avx512,
 }
 
+/// Writes one warning line to stderr in a single write(2), so lines from
+/// several processes sharing the pipe (MPI ranks) do not interleave.
+fn warn_line(line: &str) {
+    use std::io::Write;
+    let _ = std::io::stderr().write_all(format!("{line}\n").as_bytes());
+}
+
 impl Isa {
     pub const ALL: [Isa; 4] = [Isa::Scalar, Isa::Portable, Isa::Avx2, Isa::Avx512];
 
@@ -118,15 +125,15 @@ impl Isa {
                 Ok(v) => match v.parse::<Isa>() {
                     Ok(want) if want.supported() => want,
                     Ok(want) => {
-                        eprintln!(
+                        warn_line(&format!(
                             "brickcast: BRICKCAST_ISA={} is not supported by this CPU; using {}",
                             want.name(),
                             best.name()
-                        );
+                        ));
                         best
                     }
                     Err(e) => {
-                        eprintln!("brickcast: {e}; using {}", best.name());
+                        warn_line(&format!("brickcast: {e}; using {}", best.name()));
                         best
                     }
                 },
