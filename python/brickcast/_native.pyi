@@ -385,12 +385,18 @@ def load(
     raw_spacing: Optional[_Vec3] = None,
     raw_offset: int = 0,
     nifti_transform: str = "itk",
+    level: Optional[int] = None,
+    memory_budget: Optional[Union[int, str]] = None,
 ) -> Volume:
-    """Loads any input the CLI opens: NRRD, NIfTI, MetaImage, VTK .vti, a DICOM file or series
-    directory (``series``: SeriesInstanceUID), raw with ``raw_*``; ``frame`` picks one
+    """Loads any input the CLI opens: NRRD, NIfTI, MetaImage, VTK .vti, an OME-Zarr store (a folder, or
+    an ``http(s)://`` URL given as a ``str``: ``pathlib.Path`` would fold its ``//``), a DICOM
+    file or series directory (``series``: SeriesInstanceUID), raw with ``raw_*``; ``frame`` picks one
     volume of 4D data; ``nifti_transform`` picks a NIfTI file's sform or qform by ITK's rule
     ("itk", the default: where SimpleITK and 3D Slicer place it) or nibabel's ("nibabel": the
-    sform whenever sform_code > 0). Missing files raise ``FileNotFoundError``, bad contents ``ValueError``."""
+    sform whenever sform_code > 0). For an OME-Zarr store, ``level`` picks a pyramid level
+    (0 = full resolution) and ``memory_budget`` (bytes, or a size such as ``"2GiB"``) loads the
+    finest level that renders within it. Missing files raise ``FileNotFoundError``; bad contents,
+    and a store that cannot be fetched over HTTP, ``ValueError``."""
 
 def phantom(size: Tuple[int, int, int] = (256, 256, 256)) -> Volume:
     """The CLI's built-in procedural CT phantom (HU), size (x, y, z)."""

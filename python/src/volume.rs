@@ -248,15 +248,19 @@ fn raw_options(
     }
 }
 
-/// Loads any input the CLI opens: NRRD, NIfTI, MetaImage, VTK .vti, an OME-Zarr store, a DICOM file or
+/// Loads any input the CLI opens: NRRD, NIfTI, MetaImage, VTK .vti, an OME-Zarr store (a folder or
+/// an `http(s)://` URL), a DICOM file or
 /// series directory (`series`: SeriesInstanceUID), raw with `raw_dims`,
 /// `raw_type`, `raw_endian`, `raw_spacing`, `raw_offset`; `frame` picks one
 /// volume of 4D data; `nifti_transform` is whose rule picks a NIfTI file's
 /// sform or qform: "itk" (SimpleITK, 3D Slicer; the default) or "nibabel"
-/// (the sform whenever sform_code > 0). The GIL is released while loading.
+/// (the sform whenever sform_code > 0); for an OME-Zarr store, `level` picks
+/// a pyramid level (0 = full resolution) and `memory_budget` (bytes, or a
+/// string such as "2GiB") loads the finest level that renders within it.
+/// The GIL is released while loading.
 /// Missing files raise FileNotFoundError, bad or unsupported contents ValueError.
 #[pyfunction]
-#[pyo3(signature = (path, *, series=None, frame=None, raw_dims=None, raw_type=None, raw_endian="little", raw_spacing=None, raw_offset=0, nifti_transform="itk"))]
+#[pyo3(signature = (path, *, series=None, frame=None, raw_dims=None, raw_type=None, raw_endian="little", raw_spacing=None, raw_offset=0, nifti_transform="itk", level=None, memory_budget=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn load(
     py: Python<'_>,
@@ -269,12 +273,29 @@ pub fn load(
     raw_spacing: Option<&Bound<'_, PyAny>>,
     raw_offset: u64,
     nifti_transform: &str,
+    level: Option<usize>,
+    memory_budget: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<Volume> {
+    let memory_budget = match memory_budget {
+        None => None,
+        Some(b) => Some(match b.extract::<u64>() {
+            Ok(n) if n > 0 => n,
+            Ok(_) => return Err(PyValueError::new_err("memory_budget must be at least 1 byte")),
+            Err(_) => {
+                let s: String = b
+                    .extract()
+                    .map_err(|_| PyValueError::new_err("memory_budget is a byte count or a size such as '2GiB'"))?;
+                brickcast_io::parse_bytes(&s).map_err(|e| PyValueError::new_err(format!("memory_budget: {e}")))?
+            }
+        }),
+    };
     let opts = LoadOptions {
         raw: raw_options(raw_dims, raw_type, raw_endian, raw_spacing, raw_offset)?,
         series,
         frame,
         nifti_transform: nifti_transform.parse().map_err(PyValueError::new_err)?,
+        level,
+        memory_budget,
     };
     let loaded = crate::threads::run(py, || brickcast_io::load(&path, &opts)).map_err(io_error)?;
     Ok(Volume::wrap(loaded.volume, loaded.info))

@@ -135,6 +135,16 @@ def test_convert_output_opens_in_zarr_python_with_the_source_values(tmp_path):
     w = brickcast.load(out)
     np.testing.assert_array_equal(w.array, src.array)
     assert w.spacing == pytest.approx(src.spacing) and w.origin == pytest.approx(src.origin)
+    # A coarser level, by number or by memory budget (about 5 bytes a voxel to render).
+    w1 = brickcast.load(out, level=1)
+    np.testing.assert_array_equal(w1.array, group["1"][:])
+    assert w1.spacing == pytest.approx(tuple(2 * s for s in src.spacing))
+    assert brickcast.load(out, memory_budget=20 * 15 * 10 * 5).array.shape == (10, 15, 20)
+    assert brickcast.load(out, memory_budget="1MiB").array.shape == (20, 30, 40)
+    with pytest.raises(ValueError, match="more than the memory budget"):
+        brickcast.load(out, memory_budget="100B")
+    with pytest.raises(ValueError, match="levels 0 to 2"):
+        brickcast.load(out, level=3)
     info = json.loads(run_cli("info", "--json", out).stdout)
     assert info["format"] == "ome-zarr" and info["dtype"] == "int16"
     assert any("brickcast's attributes" in n for n in info["notes"])

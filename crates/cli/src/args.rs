@@ -61,6 +61,12 @@ pub struct InputArgs {
     /// 4D input: which volume to load (0-based).
     #[arg(long, value_name = "N")]
     pub frame: Option<usize>,
+    /// OME-Zarr: which pyramid level to load (0 = full resolution; `brickcast info` lists them).
+    #[arg(long, value_name = "N")]
+    pub level: Option<usize>,
+    /// OME-Zarr: load the finest pyramid level that renders within SIZE of memory (e.g. 2GiB, 512MiB; about 5 bytes a voxel).
+    #[arg(long, value_name = "SIZE", value_parser = brickcast_io::parse_bytes)]
+    pub memory_budget: Option<u64>,
     /// Refuse an input loaded with warnings (e.g. DICOM files of the series folder that could not be read).
     #[arg(long)]
     pub strict: bool,

@@ -32,6 +32,9 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
                 a.frame.unwrap_or(0)
             );
         }
+        if a.level.is_some_and(|l| l > 0) || a.memory_budget.is_some() {
+            bail!("--level/--memory-budget pick an OME-Zarr pyramid level; the built-in phantom has one level");
+        }
         let v = phantom(a.phantom_size).context("building the phantom")?;
         let info = SourceInfo {
             format: "phantom".into(),
@@ -48,6 +51,8 @@ pub fn load_input(a: &InputArgs) -> Result<(Volume, SourceInfo)> {
         series: a.series.clone(),
         frame: a.frame,
         nifti_transform: a.nifti_transform,
+        level: a.level,
+        memory_budget: a.memory_budget,
     };
     // A spinner on a terminal (indicatif draws nothing when stderr is not one).
     let spinner = indicatif::ProgressBar::new_spinner().with_message(format!("loading {}", path.display()));

@@ -880,7 +880,8 @@ fn convert_to_ome_zarr_keeps_info_and_renders_the_same_png() {
     let (n, store) = (nrrd.to_str().unwrap(), tmp("zconv.ome.zarr"));
     let _ = std::fs::remove_dir_all(&store);
     let z = store.to_str().unwrap();
-    let o = brickcast(&["convert", n, "--chunk", "8", "-o", z]);
+    // Chunks of 4: a pyramid of 8³ and 4³.
+    let o = brickcast(&["convert", n, "--chunk", "4", "-o", z]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(store.join("zarr.json").is_file() && store.join("0/zarr.json").is_file());
     let info = |p: &str| -> serde_json::Value {
@@ -900,6 +901,44 @@ fn convert_to_ome_zarr_keeps_info_and_renders_the_same_png() {
         std::fs::read(p).unwrap()
     };
     assert_eq!(png(n, "zconv-nrrd.png"), png(z, "zconv-zarr.png"));
+    // Level 1 of the pyramid: half the voxels a side (rounded up), twice the spacing.
+    let o = brickcast(&["info", z, "--level", "1", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for axis in 0..3 {
+        let d0 = a["dims"][axis].as_u64().unwrap();
+        assert_eq!(c["dims"][axis].as_u64().unwrap(), d0.div_ceil(2), "{c}");
+        let s0 = a["spacing"][axis].as_f64().unwrap();
+        assert!((c["spacing"][axis].as_f64().unwrap() - 2.0 * s0).abs() < 1e-9, "{c}");
+    }
+    let out = tmp("zconv-budget.png");
+    // 8³ needs 2.5 KiB to render, 4³ 320 B.
+    let o = brickcast(&["info", z, "--memory-budget", "1KiB", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let c: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(c["dims"], serde_json::json!([4, 4, 4]), "{c}");
+    let o = brickcast(&[
+        "render",
+        z,
+        "--memory-budget",
+        "1KiB",
+        "--size",
+        "24x24",
+        "-o",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_clean_error(
+        &brickcast(&["render", z, "--memory-budget", "16B", "-o", out.to_str().unwrap(), "--force"]),
+        &["zconv.ome.zarr", "coarsest level", "memory budget of"],
+    );
+    assert_clean_error(&brickcast(&["info", z, "--level", "9"]), &["level 9 requested", "levels 0 to"]);
+    assert_clean_error(
+        &brickcast(&["info", n, "--level", "1"]),
+        &["zconv.nrrd", "only OME-Zarr stores hold levels"],
+    );
+    assert_clean_error(&brickcast(&["info", n, "--memory-budget", "1GiB"]), &["zconv.nrrd", "one level"]);
+    assert_clean_error(&brickcast(&["info", z, "--memory-budget", "2 parsecs"]), &["unknown unit"]);
     // An existing store is never overwritten, nor the input.
     assert_clean_error(&brickcast(&["convert", n, "-o", z]), &["exists already"]);
     assert_clean_error(&brickcast(&["convert", z, "-o", z]), &["would overwrite the input"]);

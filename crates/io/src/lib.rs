@@ -38,23 +38,33 @@ pub mod vti;
 pub mod zarr;
 
 pub use error::{Error, ErrorKind, SeriesChoice};
-pub use loaded::{LoadOptions, Loaded, RawOptions, SourceInfo, WARNING};
+pub use loaded::{parse_bytes, LoadOptions, Loaded, RawOptions, SourceInfo, WARNING};
 pub use nifti::NiftiTransform;
 pub use sample::{DType, Endian, ParseDTypeError, ParseEndianError};
 
-/// Loads any supported input: a file (format from its extension or magic)
-/// or a directory (an OME-Zarr store, else a DICOM series).
+/// Loads any supported input: a file (format from its extension or magic),
+/// a directory (an OME-Zarr store, else a DICOM series) or an `http(s)://`
+/// URL (an OME-Zarr store).
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
+    let url = zarr::is_url(path);
+    if url && opts.raw.is_some() {
+        return Err(Error::invalid(path, "raw input is read from a local file, not a URL"));
+    }
+    let is_dir = !url && std::fs::metadata(path).map_err(|e| Error::io(path, e))?.is_dir();
+    if url || (is_dir && opts.raw.is_none() && zarr::is_store(path)) {
+        single_volume(path, opts)?;
+        let choice = zarr::LevelChoice {
+            level: opts.level,
+            budget: opts.memory_budget,
+        };
+        return zarr::load(path, choice);
+    }
+    single_level(path, opts)?;
     if let Some(raw) = &opts.raw {
         single_volume(path, opts)?;
         return raw::load(path, raw);
     }
-    let meta = std::fs::metadata(path).map_err(|e| Error::io(path, e))?;
-    if meta.is_dir() {
-        if zarr::is_store(path) {
-            single_volume(path, opts)?;
-            return zarr::load(path);
-        }
+    if is_dir {
         return dicom::load_dir(path, opts);
     }
     let name = path.file_name().map(|n| n.to_string_lossy().to_lowercase()).unwrap_or_default();
@@ -81,6 +91,24 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Loaded, Error> {
         return dicom::load_file(path, opts);
     }
     Err(Error::new(path, ErrorKind::UnknownFormat { name }))
+}
+
+/// Formats without a pyramid: a level above 0, or a memory budget (which
+/// picks a level), asks for what is not there and is refused.
+fn single_level(path: &Path, opts: &LoadOptions) -> Result<(), Error> {
+    if let Some(l) = opts.level.filter(|&l| l > 0) {
+        return Err(Error::invalid(
+            path,
+            format!("level {l} requested, but only OME-Zarr stores hold levels (convert it with brickcast convert)"),
+        ));
+    }
+    if opts.memory_budget.is_some() {
+        return Err(Error::invalid(
+            path,
+            "a memory budget picks an OME-Zarr pyramid level; this input has one level (convert it with brickcast convert)",
+        ));
+    }
+    Ok(())
 }
 
 /// Formats that hold one 3D volume: `--frame` above 0 asks for what is not

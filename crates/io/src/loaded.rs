@@ -54,6 +54,13 @@ pub struct LoadOptions {
     pub frame: Option<usize>,
     /// NIfTI: whose rule picks between sform and qform (default ITK's).
     pub nifti_transform: crate::nifti::NiftiTransform,
+    /// OME-Zarr: which pyramid level (0 = full resolution; `None`: level 0,
+    /// or the finest within `memory_budget`). Other formats have level 0 only.
+    pub level: Option<usize>,
+    /// OME-Zarr: bytes the loaded level may take to render
+    /// ([`crate::zarr::memory_estimate`]); the finest level that fits is
+    /// loaded. Other formats are refused a budget (they have one level).
+    pub memory_budget: Option<u64>,
 }
 
 /// How to read a headerless file.
@@ -78,6 +85,44 @@ impl RawOptions {
             endian: Endian::Little,
             spacing: [1.0; 3],
             header_offset: 0,
+        }
+    }
+}
+
+/// A byte count: a number with an optional unit B, K/KB/KiB, M/MB/MiB,
+/// G/GB/GiB, T/TB/TiB (all binary: K = 1024), e.g. `2GiB`, `1.5G`, `512m`.
+pub fn parse_bytes(s: &str) -> Result<u64, String> {
+    let t = s.trim();
+    let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let n: f64 = num.parse().map_err(|_| format!("'{s}' is not a size (e.g. 2GiB, 512MiB)"))?;
+    let shift = match unit.trim().to_lowercase().as_str() {
+        "" | "b" => 0,
+        "k" | "kb" | "kib" => 10,
+        "m" | "mb" | "mib" => 20,
+        "g" | "gb" | "gib" => 30,
+        "t" | "tb" | "tib" => 40,
+        u => return Err(format!("'{s}': unknown unit '{u}' (B, KiB, MiB, GiB, TiB)")),
+    };
+    let bytes = n * (1u64 << shift) as f64;
+    if !(bytes >= 1.0 && bytes < u64::MAX as f64) {
+        return Err(format!("'{s}': the size must be at least 1 byte and below 16 EiB"));
+    }
+    Ok(bytes as u64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_bytes;
+
+    #[test]
+    fn byte_counts_parse_with_binary_units() {
+        assert_eq!(parse_bytes("2GiB"), Ok(2 << 30));
+        assert_eq!(parse_bytes("1.5g"), Ok(3 << 29));
+        assert_eq!(parse_bytes("512 MiB"), Ok(512 << 20));
+        assert_eq!(parse_bytes("4096"), Ok(4096));
+        for bad in ["", "GiB", "2 parsecs", "0", "1e3", "-1G", "99999999T"] {
+            assert!(parse_bytes(bad).is_err(), "{bad}");
         }
     }
 }

@@ -43,9 +43,33 @@ fn human_bytes(n: u64) -> String {
     }
 }
 
+/// A byte count for people, rounded: B, KiB, MiB, GiB or TiB with one
+/// decimal (for estimates; [`human_bytes`] writes exact limits).
+pub(crate) fn approx_bytes(bytes: u64) -> String {
+    let units = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = bytes as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u + 1 < units.len() {
+        v /= 1024.0;
+        u += 1;
+    }
+    match u {
+        0 => format!("{bytes} B"),
+        _ => format!("{v:.1} {}", units[u]),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn approximate_sizes_scale_their_unit() {
+        assert_eq!(approx_bytes(16), "16 B");
+        assert_eq!(approx_bytes(2560), "2.5 KiB");
+        assert_eq!(approx_bytes(283_115_520), "270.0 MiB");
+        assert_eq!(approx_bytes(3 << 30), "3.0 GiB");
+    }
 
     #[test]
     fn dev_zero_is_refused_at_the_cap() {

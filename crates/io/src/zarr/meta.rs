@@ -26,17 +26,30 @@ impl Axis {
     }
 }
 
-/// Where a multiscale image lives and how its level-0 voxels map to space.
+/// Where a multiscale image lives and how each level's voxels map to space.
 #[derive(Clone, Debug)]
 pub(crate) struct Image {
     /// NGFF version ("0.4", "0.5", …) as the store gives it.
     pub version: String,
     pub axes: Vec<Axis>,
-    /// Array paths of the levels, finest first.
-    pub levels: Vec<String>,
-    /// Per array axis: physical coordinate = scale · index + translation, in the axes' units.
+    /// The levels (`datasets`), finest first as NGFF orders them.
+    pub levels: Vec<Level>,
+}
+
+/// One level of a multiscale image.
+#[derive(Clone, Debug)]
+pub(crate) struct Level {
+    /// Array path, relative to the image's group.
+    pub path: String,
+    /// Per array axis: physical coordinate = scale · index + translation,
+    /// in the axes' units (the dataset's transformations, then the
+    /// multiscale's).
     pub scale: Vec<f64>,
     pub translation: Vec<f64>,
+    /// Why a level above 0 cannot be used (its transformations are not
+    /// supported): the level is listed but not loaded. Level 0's errors are
+    /// the image's.
+    pub error: Option<String>,
 }
 
 /// The `multiscales` list and NGFF version of a group's attributes: under
@@ -66,23 +79,24 @@ pub(crate) fn image(version: Option<String>, list: &[Value]) -> Result<Image, St
         .and_then(Value::as_array)
         .filter(|d| !d.is_empty())
         .ok_or("the multiscale has no 'datasets'")?;
-    let mut levels = Vec::new();
-    for d in datasets {
-        let path = d.get("path").and_then(Value::as_str).ok_or("a dataset has no 'path'")?;
-        levels.push(path.to_string());
-    }
-    // Level 0's transformations, then the multiscale's own (applied after).
-    let (s0, t0) = transforms(datasets[0].get("coordinateTransformations"), n)?;
+    // Each level's transformations, then the multiscale's own (applied after).
     let (s1, t1) = transforms(m.get("coordinateTransformations"), n)?;
-    let scale: Vec<f64> = (0..n).map(|a| s1[a] * s0[a]).collect();
-    let translation: Vec<f64> = (0..n).map(|a| s1[a] * t0[a] + t1[a]).collect();
-    Ok(Image {
-        version,
-        axes,
-        levels,
-        scale,
-        translation,
-    })
+    let mut levels = Vec::new();
+    for (l, d) in datasets.iter().enumerate() {
+        let path = d.get("path").and_then(Value::as_str).ok_or("a dataset has no 'path'")?;
+        let (s0, t0, error) = match transforms(d.get("coordinateTransformations"), n) {
+            Ok((s0, t0)) => (s0, t0, None),
+            Err(e) if l > 0 => (vec![1.0; n], vec![0.0; n], Some(format!("dataset {l} ('{path}'): {e}"))),
+            Err(e) => return Err(format!("dataset {l} ('{path}'): {e}")),
+        };
+        levels.push(Level {
+            path: path.to_string(),
+            scale: (0..n).map(|a| s1[a] * s0[a]).collect(),
+            translation: (0..n).map(|a| s1[a] * t0[a] + t1[a]).collect(),
+            error,
+        });
+    }
+    Ok(Image { version, axes, levels })
 }
 
 fn axes(v: &Value) -> Result<Vec<Axis>, String> {
@@ -220,8 +234,8 @@ mod tests {
         let (v, list) = multiscales(attrs.as_object().unwrap()).unwrap();
         let img = image(v, list).unwrap();
         assert_eq!(img.version, "0.4");
-        assert_eq!(img.scale, vec![20.0, 0.5, 0.25]);
-        assert_eq!(img.translation, vec![10.0, 2.0, 3.0]);
+        assert_eq!(img.levels[0].scale, vec![20.0, 0.5, 0.25]);
+        assert_eq!(img.levels[0].translation, vec![10.0, 2.0, 3.0]);
         assert!(img.axes.iter().all(Axis::is_space));
         assert_eq!(img.axes[0].unit.as_deref(), Some("micrometer"));
     }

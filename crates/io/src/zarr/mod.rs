@@ -1,5 +1,6 @@
 //! OME-Zarr (NGFF) in and out: a local store directory (`x.ome.zarr`, or
-//! any directory holding `zarr.json`, `.zattrs` or `.zgroup`), read with the
+//! any directory holding `zarr.json`, `.zattrs` or `.zgroup`) or an
+//! `http(s)://` URL of one, read with the
 //! `zarrs` crate family (chunks, codecs, sharding and Zarr v2/v3 metadata
 //! are zarrs'; only the NGFF `multiscales` JSON is parsed here, in `meta`).
 //! `write` writes stores (`brickcast convert … -o x.ome.zarr`).
@@ -9,14 +10,25 @@
 //! transpose, crc32c, which sharding indexes use); element types uint8, int8,
 //! uint16, int16, uint32, int32, float32, float64, stored as every loader
 //! stores them (`stream::decode`: int16 exact as `SIGNED16`, floats
-//! quantized). A missing chunk is the array's fill value (Zarr's rule). Level
-//! 0 of the first multiscale only; a group without `multiscales` that is
-//! itself a 3D array is read with unit spacing (plain Zarr).
+//! quantized). A missing chunk is the array's fill value (Zarr's rule). A
+//! group without `multiscales` that is itself a 3D array is read with unit
+//! spacing (plain Zarr).
+//!
+//! Levels ([`LevelChoice`], `--level`, `--memory-budget`): one level of the
+//! first multiscale is loaded whole — level 0 by default, the one asked
+//! for, or the finest whose [`memory_estimate`] fits the budget. Only the
+//! levels' metadata are read to choose: every level is opened and listed
+//! in the notes, and only the chosen one must be readable. Each level's spacing and origin come from its own
+//! `coordinateTransformations`; brickcast's `origin` attribute names level
+//! 0's voxel 0, so a coarser level's origin is moved by the difference of
+//! the levels' translations, turned by the direction. This is level of
+//! detail for the whole volume, chosen before the frame; per-brick levels
+//! while rendering come with the out-of-core reader.
 //!
 //! Geometry: axes typed `space` (or, untyped, named x/y/z) are i = x, j = y,
 //! k = z by name (else in array order, the last one fastest); other axes
 //! (time, channel) must have size 1 and are dropped, more than one time
-//! point or channel is refused. Spacing and origin are level 0's
+//! point or channel is refused. Spacing and origin are the loaded level's
 //! `coordinateTransformations` (scale, then translation, then the
 //! multiscale's own), each axis's `unit` converted to mm (no unit: taken as
 //! mm, and said so in the notes). NGFF before 0.6 has no orientation: the
@@ -30,16 +42,22 @@
 //! [`SLAB_BYTES`] (a whole chunk row when it fits), so a load peaks at the
 //! volume plus one slab plus the chunks that slab decodes. zarrs checks
 //! every decoded chunk's size against the chunk shape. Every failure is an
-//! [`Error`] naming the store.
+//! [`Error`] naming the store. The `zarr` fuzz target (`fuzz/`) feeds
+//! arbitrary group and array metadata and chunks through [`load`].
 //!
-//! Departures: stores over HTTP, `--frame`/`--level` selection, and labels
-//! images are not read yet; a store's other multiscales are ignored. For a
+//! Stores over HTTP(S) (`http://…/x.ome.zarr`) are read through [`http`]:
+//! one GET per metadata document or chunk (byte ranges for a shard's index
+//! and inner chunks), bodies capped, requests timed out.
+//!
+//! Departures: `--frame` selection of a time point and labels images are
+//! not read yet; a store's other multiscales are ignored. For a
 //! sharded array the 1 GiB limit applies to the shard (the chunk grid zarrs
 //! reports), so stores with larger shards are refused even when their inner
 //! chunks are small; and a chunk thicker than a slab is decoded once per
 //! slab it spans (slower, not larger). Both are for the out-of-core reader
 //! of issue 15 to lift.
 
+pub mod http;
 mod meta;
 #[cfg(test)]
 mod tests;
@@ -60,6 +78,7 @@ use crate::error::{Error, ErrorKind};
 use crate::loaded::{Loaded, SourceInfo};
 use crate::sample::{DType, Endian};
 use crate::stream::{self, Sink, Values};
+use crate::text::approx_bytes;
 
 /// Largest decoded chunk accepted (a chunk is decoded whole).
 pub const MAX_CHUNK_BYTES: u64 = 1 << 30;
@@ -68,7 +87,10 @@ pub const SLAB_BYTES: u64 = 64 << 20;
 /// The attribute key of brickcast's own metadata in a store it wrote.
 pub const ATTRIBUTES_KEY: &str = "brickcast";
 
-type Store = Arc<FilesystemStore>;
+/// A readable store: a local directory or an HTTP(S) URL.
+type Store = zarrs::storage::ReadableStorage;
+/// The storage behind [`Store`].
+type Storage = dyn zarrs::storage::ReadableStorageTraits;
 
 /// Whether `path` is a Zarr store brickcast should read as OME-Zarr: a
 /// directory named `*.zarr` or holding Zarr metadata.
@@ -85,45 +107,91 @@ pub fn is_store(path: &Path) -> bool {
 
 /// Where the voxels are: the array and how its axes map to i, j, k.
 struct Source {
-    array: Array<FilesystemStore>,
+    array: Array<Storage>,
     /// Array axis of i, j, k.
     spatial: [usize; 3],
     dims: [usize; 3],
     dtype: DType,
 }
 
-/// Loads level 0 of the store's first multiscale image (see the module doc).
-pub fn load(path: &Path) -> Result<Loaded, Error> {
-    let store: Store = Arc::new(FilesystemStore::new(path).map_err(|e| Error::invalid(path, format!("not a Zarr store: {e}")))?);
+/// What to load from a store's pyramid.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LevelChoice {
+    /// This level (0 = full resolution); `None`: the finest within `budget`.
+    pub level: Option<usize>,
+    /// Bytes the loaded level may take in memory, [`memory_estimate`] of its dims.
+    pub budget: Option<u64>,
+}
+
+/// Levels read from a multiscale's `datasets`, at most (a pyramid halving
+/// each time reaches one voxel from 2³¹ in 31 levels).
+pub const MAX_LEVELS: usize = 32;
+
+/// Bytes of memory a volume of `dims` may take once loaded and prepared
+/// for rendering: 5 bytes a voxel, the most measured below (`bench`, which
+/// keeps more than a single `render`), rounded up.
+///
+/// Measured peak RSS (AMD EPYC, 2 threads, 2026-12-22), against the
+/// estimate: `brickcast render STORE` of an OME-Zarr store of the 384³
+/// phantom peaks at 147 MiB (2.7 bytes a voxel) at level 0 and 38 MiB at
+/// level 1, 192³ (estimates 270 and 34); `brickcast bench STORE --frames 4`
+/// at 148 and 42 MiB; `brickcast bench --phantom-size N,N,N --frames 4`
+/// (the phantom is built in memory first) at 72 MiB for 256³ and 224 MiB
+/// for 384³ (4.2–4.5 bytes a voxel; estimates 80 and 270).
+///
+/// Not in the estimate: the process's fixed ~8 MiB (why the 192³ level
+/// exceeds it), and what a load holds transiently: one slab
+/// ([`SLAB_BYTES`]) and the chunks it decodes. So a budget is a target for
+/// the volume, not a hard ceiling on the process; `info` and `convert`
+/// need about 2 bytes a voxel and stay well under it.
+pub fn memory_estimate(dims: [usize; 3]) -> u64 {
+    dims.iter().fold(5u64, |b, &d| b.saturating_mul(d as u64))
+}
+
+/// Loads one level of the store's first multiscale image (see the module
+/// doc): level 0, or the one `choice` picks.
+pub fn load(path: &Path, choice: LevelChoice) -> Result<Loaded, Error> {
+    let store = open_store(path)?;
     let (group, root) = find_image(path, &store)?;
     let attrs = group.as_ref().map(|g| g.attributes().clone()).unwrap_or_default();
     let mut notes = Vec::new();
-    let (image, array_path) = match meta::multiscales(&attrs) {
-        Some((version, list)) => {
-            let img = meta::image(version, list).map_err(|e| Error::invalid(path, format!("OME-Zarr metadata: {e}")))?;
-            let p = join(&root, &img.levels[0]);
-            (Some(img), p)
+    let image = match meta::multiscales(&attrs) {
+        Some((version, list)) => Some(meta::image(version, list).map_err(|e| Error::invalid(path, format!("OME-Zarr metadata: {e}")))?),
+        None => None,
+    };
+    let (src, level, array_path) = match &image {
+        Some(img) => pick_level(path, &store, &root, img, choice, &mut notes)?,
+        None => {
+            let array = Array::open(store.clone(), &root).map_err(|e| open_error(path, &root, e))?;
+            let axes = plain_axes(path, &array)?;
+            let src = source(path, array, &axes, &root)?;
+            check_choice(path, choice, src.dims)?;
+            (src, 0, root.clone())
         }
-        None => (None, root.clone()),
     };
-    let array = Array::open(store.clone(), &array_path).map_err(|e| open_error(path, &array_path, e))?;
-    let axes = match &image {
-        Some(img) => img.axes.clone(),
-        None => plain_axes(path, &array)?,
-    };
-    let src = source(path, array, &axes, &array_path)?;
     let mut geometry = Geometry::default();
     if let Some(img) = &image {
-        notes.push(format!(
-            "OME-Zarr {} image, level 0 ('{array_path}') of {}",
-            img.version,
-            img.levels.len()
-        ));
-        geometry = ngff_geometry(path, img, &src, &mut notes)?;
+        notes.insert(
+            0,
+            format!(
+                "OME-Zarr {} image, level {level} ('{array_path}') of {}",
+                img.version,
+                img.levels.len()
+            ),
+        );
+        geometry = ngff_geometry(path, img, level, &src, &mut notes)?;
     } else {
         notes.push(format!("a plain Zarr array ('{array_path}') without OME metadata: unit spacing"));
     }
-    let oriented = brickcast_orientation(path, &attrs, &mut geometry)?;
+    // A coarser level's voxel 0 sits elsewhere than level 0's, which brickcast's origin names.
+    let shift = match &image {
+        Some(img) if level > 0 => {
+            let g0 = ngff_geometry(path, img, 0, &src, &mut Vec::new())?;
+            [0, 1, 2].map(|c| geometry.origin[c] - g0.origin[c])
+        }
+        _ => [0.0; 3],
+    };
+    let oriented = brickcast_orientation(path, &attrs, shift, &mut geometry)?;
     notes.push(match oriented {
         true => "orientation: direction and origin from brickcast's attributes (the store was written by brickcast)".into(),
         false => "orientation: none in the store (OME-Zarr has none before NGFF 0.6): identity direction, x → L, y → P, z → S".into(),
@@ -149,9 +217,154 @@ pub fn load(path: &Path) -> Result<Loaded, Error> {
     })
 }
 
+/// Opens the level `choice` asks for and lists the levels in the notes.
+/// Only the levels needed are required to be readable: an explicit level
+/// alone; for a budget, the finest (most voxels) that fits, trying others
+/// when one cannot be opened. The others are listed as found.
+fn pick_level(
+    path: &Path,
+    store: &Store,
+    root: &str,
+    img: &meta::Image,
+    choice: LevelChoice,
+    notes: &mut Vec<String>,
+) -> Result<(Source, usize, String), Error> {
+    let n = img.levels.len().min(MAX_LEVELS);
+    if img.levels.len() > MAX_LEVELS {
+        notes.push(format!(
+            "{} levels in the multiscale: only the first {MAX_LEVELS} are read",
+            img.levels.len()
+        ));
+    }
+    if let Some(l) = choice.level.filter(|&l| l >= n) {
+        return Err(Error::invalid(
+            path,
+            format!("level {l} requested, but the store has levels 0 to {}", n - 1),
+        ));
+    }
+    // Metadata only: a level's array is opened, its voxels are not read.
+    let open = |l: usize| -> Result<(Source, String), Error> {
+        let lv = &img.levels[l];
+        if let Some(e) = &lv.error {
+            return Err(Error::invalid(path, format!("OME-Zarr metadata: {e}")));
+        }
+        let p = join(root, &lv.path);
+        let array = Array::open(store.clone(), &p).map_err(|e| open_error(path, &p, e))?;
+        Ok((source(path, array, &img.axes, &p)?, p))
+    };
+    let levels: Vec<Result<(Source, String), Error>> = (0..n).map(open).collect();
+    let listed: Vec<String> = levels
+        .iter()
+        .enumerate()
+        .map(|(l, r)| match r {
+            Ok((s, _)) => format!(
+                "{l}: {}×{}×{} ({})",
+                s.dims[0],
+                s.dims[1],
+                s.dims[2],
+                approx_bytes(memory_estimate(s.dims))
+            ),
+            Err(_) => format!("{l}: unreadable"),
+        })
+        .collect();
+    notes.push(format!("levels (memory to render): {}", listed.join(", ")));
+    let voxels = |d: [usize; 3]| d.iter().map(|&v| v as u128).product::<u128>();
+    let l = match (choice.level, choice.budget) {
+        (Some(want), _) => want,
+        (None, None) => 0,
+        (None, Some(budget)) => {
+            let fits = levels.iter().enumerate().filter_map(|(l, r)| match r {
+                Ok((s, _)) if memory_estimate(s.dims) <= budget => Some((l, voxels(s.dims))),
+                _ => None,
+            });
+            match fits.max_by_key(|&(_, v)| v) {
+                Some((l, _)) => l,
+                None => return Err(over_budget(path, &levels, budget)),
+            }
+        }
+    };
+    let (src, p) = levels.into_iter().nth(l).expect("l < n")?;
+    check_choice(path, LevelChoice { level: None, ..choice }, src.dims)?;
+    if l > 0 && choice.level.is_none() {
+        notes.push(format!(
+            "level {l} is the finest within the memory budget of {}",
+            approx_bytes(choice.budget.unwrap_or(0))
+        ));
+    }
+    Ok((src, l, p))
+}
+
+/// No level fits `budget`: the error names the smallest readable one (or
+/// the first level's error when none is readable).
+fn over_budget(path: &Path, levels: &[Result<(Source, String), Error>], budget: u64) -> Error {
+    let smallest = levels
+        .iter()
+        .enumerate()
+        .filter_map(|(l, r)| r.as_ref().ok().map(|(s, _)| (l, s.dims)))
+        .min_by_key(|(_, d)| memory_estimate(*d));
+    match smallest {
+        Some((l, d)) => Error::invalid(
+            path,
+            format!(
+                "even the coarsest level ({l}: {}×{}×{}) needs {} to render, more than the memory budget of {}",
+                d[0],
+                d[1],
+                d[2],
+                approx_bytes(memory_estimate(d)),
+                approx_bytes(budget)
+            ),
+        ),
+        None => match levels.iter().find_map(|r| r.as_ref().err()) {
+            Some(e) => Error::invalid(path, format!("no level can be read: {e}")),
+            None => Error::invalid(path, "the multiscale has no levels"),
+        },
+    }
+}
+
+/// A level above 0 of a single-level image, or a level over the budget, is refused.
+fn check_choice(path: &Path, choice: LevelChoice, d: [usize; 3]) -> Result<(), Error> {
+    if let Some(l) = choice.level.filter(|&l| l > 0) {
+        return Err(Error::invalid(
+            path,
+            format!("level {l} requested, but the store holds a single level (0)"),
+        ));
+    }
+    match choice.budget {
+        Some(b) if memory_estimate(d) > b => Err(Error::invalid(
+            path,
+            format!(
+                "the volume ({}×{}×{}) needs {} to render, more than the memory budget of {}",
+                d[0],
+                d[1],
+                d[2],
+                approx_bytes(memory_estimate(d)),
+                approx_bytes(b)
+            ),
+        )),
+        _ => Ok(()),
+    }
+}
+
+/// Whether `path` names a store over HTTP(S) rather than a local path
+/// (the scheme in any case).
+pub fn is_url(path: &Path) -> bool {
+    let s = path.to_string_lossy();
+    let scheme = s.get(..8).unwrap_or(&s).to_ascii_lowercase();
+    scheme.starts_with("http://") || scheme.starts_with("https://")
+}
+
+/// The store at a local directory or an `http(s)://` URL ([`http`]).
+fn open_store(path: &Path) -> Result<Store, Error> {
+    if is_url(path) {
+        return Ok(Arc::new(http::HttpStore::new(&path.to_string_lossy())));
+    }
+    let fs = FilesystemStore::new(path).map_err(|e| Error::invalid(path, format!("not a Zarr store: {e}")))?;
+    Ok(Arc::new(fs))
+}
+
 /// The group holding the image and its path: the root, or `0/` under a
 /// bioformats2raw layout. `None` when the root is an array, not a group.
-fn find_image(path: &Path, store: &Store) -> Result<(Option<Group<FilesystemStore>>, String), Error> {
+fn find_image(path: &Path, store: &Store) -> Result<(Option<Group<Storage>>, String), Error> {
     let root = match Group::open(store.clone(), "/") {
         Ok(g) => g,
         Err(e) => {
@@ -192,7 +405,7 @@ fn open_error(path: &Path, array: &str, e: zarrs::array::ArrayCreateError) -> Er
 }
 
 /// Axes of a plain array: its dimension names, else z, y, x.
-fn plain_axes(path: &Path, array: &Array<FilesystemStore>) -> Result<Vec<meta::Axis>, Error> {
+fn plain_axes(path: &Path, array: &Array<Storage>) -> Result<Vec<meta::Axis>, Error> {
     let n = array.dimensionality();
     if n != 3 {
         return Err(Error::unsupported(
@@ -219,7 +432,7 @@ fn plain_axes(path: &Path, array: &Array<FilesystemStore>) -> Result<Vec<meta::A
 }
 
 /// Checks the array against the axes and picks i, j, k.
-fn source(path: &Path, array: Array<FilesystemStore>, axes: &[meta::Axis], array_path: &str) -> Result<Source, Error> {
+fn source(path: &Path, array: Array<Storage>, axes: &[meta::Axis], array_path: &str) -> Result<Source, Error> {
     let shape = array.shape().to_vec();
     if shape.len() != axes.len() {
         return Err(Error::invalid(
@@ -292,7 +505,7 @@ fn dtype_of(d: &DataType) -> Option<DType> {
 }
 
 /// A chunk is decoded whole: its decoded size must be sane before any is.
-fn check_chunks(path: &Path, array: &Array<FilesystemStore>, dtype: DType) -> Result<(), Error> {
+fn check_chunks(path: &Path, array: &Array<Storage>, dtype: DType) -> Result<(), Error> {
     let zero = vec![0; array.dimensionality()];
     let shape = array
         .chunk_shape(&zero)
@@ -311,8 +524,9 @@ fn check_chunks(path: &Path, array: &Array<FilesystemStore>, dtype: DType) -> Re
     Ok(())
 }
 
-/// Spacing and origin (mm) from the multiscale's transformations.
-fn ngff_geometry(path: &Path, img: &meta::Image, src: &Source, notes: &mut Vec<String>) -> Result<Geometry, Error> {
+/// Spacing and origin (mm) of `level` from the multiscale's transformations.
+fn ngff_geometry(path: &Path, img: &meta::Image, level: usize, src: &Source, notes: &mut Vec<String>) -> Result<Geometry, Error> {
+    let lv = &img.levels[level];
     let mut spacing = [1.0; 3];
     let mut origin = [0.0; 3];
     for (c, &a) in src.spatial.iter().enumerate() {
@@ -325,8 +539,8 @@ fn ngff_geometry(path: &Path, img: &meta::Image, src: &Source, notes: &mut Vec<S
             Some(u) => meta::mm_per_unit(u)
                 .ok_or_else(|| Error::unsupported(path, format!("unit '{u}' of axis '{}' is not a length NGFF names", axis.name)))?,
         };
-        spacing[c] = img.scale[a] * mm;
-        origin[c] = img.translation[a] * mm;
+        spacing[c] = lv.scale[a] * mm;
+        origin[c] = lv.translation[a] * mm;
     }
     let g = Geometry {
         spacing,
@@ -338,7 +552,9 @@ fn ngff_geometry(path: &Path, img: &meta::Image, src: &Source, notes: &mut Vec<S
 }
 
 /// Direction and origin from brickcast's attributes; false when absent.
-fn brickcast_orientation(path: &Path, attrs: &Map<String, Value>, g: &mut Geometry) -> Result<bool, Error> {
+/// The attributes' origin is level 0's voxel 0; `shift` (mm, along the
+/// volume's own axes) moves it to the loaded level's.
+fn brickcast_orientation(path: &Path, attrs: &Map<String, Value>, shift: [f64; 3], g: &mut Geometry) -> Result<bool, Error> {
     let Some(b) = attrs.get(ATTRIBUTES_KEY) else {
         return Ok(false);
     };
@@ -355,9 +571,10 @@ fn brickcast_orientation(path: &Path, attrs: &Map<String, Value>, g: &mut Geomet
         m[r].copy_from_slice(&v);
     }
     let cols = [0, 1, 2].map(|c| Vec3::new(m[0][c], m[1][c], m[2][c]));
+    let moved: [f64; 3] = [0, 1, 2].map(|r| origin[r] + (0..3).map(|c| m[r][c] * shift[c]).sum::<f64>());
     let candidate = Geometry {
         spacing: g.spacing,
-        origin: [origin[0], origin[1], origin[2]],
+        origin: moved,
         direction: Mat3::from_cols(cols[0], cols[1], cols[2]),
     };
     candidate.validate().map_err(|e| bad(e.to_string()))?;
