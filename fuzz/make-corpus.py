@@ -541,6 +541,50 @@ def make_vti():
     (d / "seed-appended-raw-u32").write_bytes(vti("appended", "", ' offset="0"', h32 + le16, attrs=' header_type="UInt32"'))
 
 
+def make_zarr():
+    """OME-Zarr stores: group metadata, array 0's metadata and its one chunk,
+    joined by the separator (see fuzz/fuzz_targets/zarr.rs)."""
+    import json
+
+    d = seeds("zarr")
+    sep = b"--brickcast-file--"
+    shape = [DIMS[2], DIMS[1], DIMS[0]]  # z, y, x: C order is i fastest
+    le16 = pack("<h", VALUES)
+    axes = [{"name": n, "type": "space", "unit": "millimeter"} for n in "zyx"]
+    transforms = [{"type": "scale", "scale": [2.0, 1.0, 0.5]}, {"type": "translation", "translation": [-3.0, 4.5, 10.0]}]
+    multiscale = {"axes": axes, "datasets": [{"path": "0", "coordinateTransformations": transforms}]}
+    two_levels = dict(multiscale, datasets=multiscale["datasets"] + [{"path": "1", "coordinateTransformations": transforms}])
+    orient = {"origin": [1.0, 2.0, 3.0], "direction": [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]}
+
+    def v3_group(ms, extra=None):
+        attrs = {"ome": {"version": "0.5", "multiscales": [ms]}}
+        if extra:
+            attrs["brickcast"] = extra
+        return json.dumps({"zarr_format": 3, "node_type": "group", "attributes": attrs}).encode()
+
+    def v3_array(codecs):
+        return json.dumps({
+            "zarr_format": 3, "node_type": "array", "shape": shape, "data_type": "int16",
+            "chunk_grid": {"name": "regular", "configuration": {"chunk_shape": shape}},
+            "chunk_key_encoding": {"name": "default", "configuration": {"separator": "/"}},
+            "fill_value": 0, "codecs": codecs,
+        }).encode()
+
+    raw = [{"name": "bytes", "configuration": {"endian": "little"}}]
+    gz = raw + [{"name": "gzip", "configuration": {"level": 1}}]
+    save(d, "v3-raw", 0, sep.join([v3_group(multiscale), v3_array(raw), le16]))
+    save(d, "v3-gzip-oriented", 0, sep.join([v3_group(multiscale, orient), v3_array(gz), gzip.compress(le16, mtime=0)]))
+    save(d, "v3-two-levels-level1", 2, sep.join([v3_group(two_levels), v3_array(raw), le16]))
+    save(d, "v3-budget-1k", 4, sep.join([v3_group(two_levels), v3_array(raw), le16]))
+    v2_attrs = json.dumps({"multiscales": [dict(multiscale, version="0.4")]}).encode()
+    v2_array = json.dumps({
+        "zarr_format": 2, "shape": shape, "chunks": shape, "dtype": "<i2",
+        "compressor": None, "fill_value": 0, "order": "C", "filters": None,
+    }).encode()
+    save(d, "v2-raw", 1, sep.join([v2_attrs, v2_array, le16]))
+    save(d, "v2-budget-1g", 7, sep.join([v2_attrs, v2_array, le16]))
+
+
 if __name__ == "__main__":
     make_nrrd()
     make_nifti()
@@ -548,6 +592,7 @@ if __name__ == "__main__":
     make_dicom()
     make_raw()
     make_vti()
+    make_zarr()
     for t in sorted(OUT.iterdir()):
         files = sorted(t.iterdir())
         print(f"{t.name}: {len(files)} files, {sum(f.stat().st_size for f in files)} bytes")

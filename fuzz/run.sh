@@ -2,7 +2,7 @@
 # Fuzzes brickcast-io's parsers: each target for SECONDS (default 20), one
 # after the other, with the memory limits every loader must respect.
 #
-#   fuzz/run.sh [SECONDS] [TARGET...]     targets: nrrd nifti metaimage dicom_series raw vti
+#   fuzz/run.sh [SECONDS] [TARGET...]     targets: nrrd nifti metaimage dicom_series raw vti zarr
 #   fuzz/run.sh --check [TARGET...]       only replay the checked-in corpus
 #
 # A target fails on a panic, a hang (-timeout), a single allocation over
@@ -20,7 +20,7 @@
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-ALL_TARGETS=(nrrd nifti metaimage dicom_series raw vti)
+ALL_TARGETS=(nrrd nifti metaimage dicom_series raw vti zarr)
 secs=20
 check_only=0
 if [[ "${1:-}" == "--check" ]]; then
