@@ -20,6 +20,7 @@
 //! invisibility cache) are valid while the revision is unchanged.
 
 pub mod gradient_opacity;
+pub mod preintegrated;
 pub mod presets;
 pub mod slicer;
 pub mod visibility;
