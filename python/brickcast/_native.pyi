@@ -259,6 +259,7 @@ class Renderer:
         crop: Optional[Sequence[float]] = None,
         clip: Optional[Sequence[float]] = None,
         accel: Union[str, Dict[str, Any], None] = None,
+        quality: str = "exact",
         space: str = "lps",
         blending: Optional[str] = None,
         shade: Optional[bool] = None,
@@ -297,6 +298,9 @@ class Renderer:
           of switches, the others as in "all": ``{"skip_blocks", "skip_octree", "invisibility_cache",
           "entry_points": bool, "gradient_cache": "none" | "cell" | "block"}``. Images are the same
           either way (the structures only skip work); only the time changes.
+        * ``quality``: "exact" (default; point samples every ``sample_distance``, the reference
+          image bit for bit) or "high" (pre-integrated segments, as the CLI's ``--quality high``;
+          experimental: closer on thin transfer-function bands, slower today).
         * ``labels``: a :class:`Labels` drawn with the volume (composite only), as the CLI's
           ``--labels``; ``label_table``: this frame's edits of its table (as
           :meth:`Labels.edit`); ``label_mode``: "fused" (label surfaces inside the CT's

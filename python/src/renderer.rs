@@ -422,14 +422,16 @@ impl Renderer {
     ///     CLI's flags, in `space`: "lps" (DICOM, ITK; the default) or "ras" (3D Slicer, nibabel). accel: "all" (default), "none", or a dict of the core's switches
     ///     (skip_blocks, skip_octree, invisibility_cache, entry_points, gradient_cache); the
     ///     image is the same either way.
+    /// quality: "exact" (default: point samples, the reference image) or "high"
+    ///     (pre-integrated segments; experimental, as the CLI's --quality).
     /// labels: a Labels drawn with the volume (composite only), as the CLI's --labels;
     ///     label_table: this frame's edits of its table (as Labels.edit); label_mode: "fused"
     ///     (default), "alone" or "colorize", as --label-mode.
     /// Bad values raise ValueError, wrong argument types TypeError.
     #[pyo3(signature = (volume, tf=None, camera=None, *, size=(512, 512), mode=None, shading=None, background=None,
         transparent=false, dtype="uint8", sample_distance=None, gradient="central", interpolation="linear", ert=0.99, jitter=true, crop=None, clip=None, accel=None,
-        space="lps", blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None, labels=None, label_table=None, label_mode="fused"),
-        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=None, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', interpolation='linear', ert=0.99, jitter=True, crop=None, clip=None, accel=None, space='lps', blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None, labels=None, label_table=None, label_mode='fused')")]
+        quality="exact", space="lps", blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None, labels=None, label_table=None, label_mode="fused"),
+        text_signature = "($self, volume, tf=None, camera=None, *, size=(512, 512), mode='composite', shading=None, background=None, transparent=False, dtype='uint8', sample_distance=None, gradient='central', interpolation='linear', ert=0.99, jitter=True, crop=None, clip=None, accel=None, quality='exact', space='lps', blending=None, shade=None, ambient=None, diffuse=None, specular=None, specular_power=None, labels=None, label_table=None, label_mode='fused')")]
     fn render<'py>(
         &self,
         py: Python<'py>,
@@ -450,6 +452,7 @@ impl Renderer {
         crop: Option<&Bound<'py, PyAny>>,
         clip: Option<&Bound<'py, PyAny>>,
         accel: Option<&Bound<'py, PyAny>>,
+        quality: &str,
         space: &str,
         blending: Option<&str>,
         shade: Option<bool>,
@@ -467,8 +470,7 @@ impl Renderer {
         let (blend, shading) = aliases(mode, blending, shading, shade)?;
         let view = view_of(camera, space)?;
         let tf = resolve_tf(tf, &volume, blend)?;
-        let gradient = gradient.parse().map_err(value_error)?;
-        let interpolation = interpolation.parse().map_err(value_error)?;
+        let (gradient, interpolation) = (gradient.parse().map_err(value_error)?, interpolation.parse().map_err(value_error)?);
         let output = output_kind(background, transparent, dtype)?;
         let clipping = clipping(crop, clip, space)?;
         let settings = RenderOptions {
@@ -489,6 +491,7 @@ impl Renderer {
             clipping,
             accel,
             view,
+            quality: quality.parse().map_err(value_error)?,
         }
         .settings(&brickcast_core::render::VolumeInfo::of(&volume.inner), &tf)
         .map_err(value_error)?;

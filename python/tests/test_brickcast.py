@@ -350,6 +350,13 @@ def test_cli_identity_quality_flags_and_tf_json(tmp_path, renderer):
         assert not np.array_equal(py, renderer.render(ct_volume(a), size=(36, 36)))
     with pytest.raises(ValueError, match="interpolation"):
         renderer.render(ct_volume(a), size=(8, 8), interpolation="cubic")
+    # Pre-integrated segments: the CLI's --quality high, not the exact image.
+    cli = _cli_png(tmp_path, nrrd, "--size", "36x36", "--quality", "high")
+    py = renderer.render(ct_volume(a), size=(36, 36), quality="high")
+    _assert_same(py, cli)
+    assert not np.array_equal(py, renderer.render(ct_volume(a), size=(36, 36)))
+    with pytest.raises(ValueError, match="quality"):
+        renderer.render(ct_volume(a), size=(8, 8), quality="best")
 
 
 def test_cli_identity_float32_raw(tmp_path, renderer):

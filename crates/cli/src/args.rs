@@ -158,6 +158,9 @@ pub struct ViewArgs {
     /// Distance between samples along a ray, mm (default: half the smallest voxel spacing).
     #[arg(long, value_name = "MM", allow_hyphen_values = true)]
     pub sample_distance: Option<f64>,
+    /// Image quality: exact (point samples every --sample-distance, the reference image bit for bit) or high (experimental, issue 13: pre-integrated segments between the samples; closer on thin transfer-function bands, slower for now).
+    #[arg(long, value_name = "Q", default_value = "exact")]
+    pub quality: brickcast_core::Quality,
     /// Gradient shading (default: as the transfer function says, e.g. off for Slicer's CT-Soft-Tissue; else on).
     #[arg(long, value_enum)]
     pub shading: Option<OnOff>,

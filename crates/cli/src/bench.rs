@@ -79,6 +79,7 @@ fn converged_error(p: &Prepared, a: &BenchArgs) -> Result<(ImageError, f64)> {
     let converged = RenderSettings {
         sample_distance: Some(fine),
         ert_threshold: 1.0,
+        quality: brickcast_core::Quality::Exact,
         ..s.clone()
     };
     let background = match a.view.background.to_core() {
@@ -173,6 +174,7 @@ fn settings_json(p: &Prepared, a: &BenchArgs) -> serde_json::Value {
             brickcast_core::Projection::Perspective => "perspective",
         },
         "sample_distance_mm": base.sample_distance_mm(&p.info),
+        "quality": base.quality,
         "shading": base.shading,
         "ert": base.ert_threshold,
         "renderer": format!("{:?}", v.renderer).to_lowercase(),

@@ -112,6 +112,7 @@ pub fn render_options(v: &ViewArgs) -> RenderOptions {
         size: [v.size.0, v.size.1],
         blend: v.mode,
         sample_distance: v.sample_distance,
+        quality: v.quality,
         shading: on(v.shading),
         lighting: brickcast_core::transfer::LightingOptions {
             ambient: v.ambient,

@@ -232,17 +232,20 @@ fn debug_pixel_of_the_fast_renderer_ends_where_the_reference_does() {
     assert!(fast_n <= ref_n, "{fast_n} > {ref_n}");
 }
 
+/// The PNG bytes of the 24³ phantom rendered at 48×48 with `extra` flags.
+fn phantom_png(name: &str, extra: &[&str]) -> Vec<u8> {
+    let out = tmp(name);
+    let mut args = vec!["render", "--phantom-size", "24,24,24", "--size", "48x48", "-o"];
+    args.push(out.to_str().unwrap());
+    args.extend_from_slice(extra);
+    let o = brickcast(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::read(out).unwrap()
+}
+
 #[test]
 fn interpolation_nearest_renders_true_voxels_and_the_reference_agrees() {
-    let png = |name: &str, extra: &[&str]| {
-        let out = tmp(name);
-        let mut args = vec!["render", "--phantom-size", "24,24,24", "--size", "48x48", "-o"];
-        args.push(out.to_str().unwrap());
-        args.extend_from_slice(extra);
-        let o = brickcast(&args);
-        assert!(o.status.success(), "{}", stderr(&o));
-        std::fs::read(out).unwrap()
-    };
+    let png = phantom_png;
     let nearest = png("nearest.png", &["--interpolation", "nearest"]);
     assert_eq!(
         nearest,
@@ -250,6 +253,36 @@ fn interpolation_nearest_renders_true_voxels_and_the_reference_agrees() {
     );
     assert_ne!(nearest, png("linear.png", &["--interpolation", "linear"]));
     assert_eq!(png("trilinear.png", &["--interpolation", "trilinear"]), png("default.png", &[]));
+}
+
+#[test]
+fn quality_high_preintegrates_and_the_reference_agrees() {
+    let png = phantom_png;
+    let high = png("high.png", &["--quality", "high"]);
+    assert_eq!(high, png("high-ref.png", &["--quality", "high", "--renderer", "reference"]));
+    assert_ne!(high, png("exact.png", &["--quality", "exact"]));
+    assert_eq!(png("exact2.png", &["--quality", "exact"]), png("default-q.png", &[]));
+    let o = tmp("q.png");
+    assert_clean_error(
+        &brickcast(&["render", "--quality", "best", "-o", o.to_str().unwrap(), "--phantom-size", "8,8,8"]),
+        &["quality", "exact, high"],
+    );
+    // bench reports the quality it measured.
+    let b = brickcast(&[
+        "bench",
+        "--phantom-size",
+        "16,16,16",
+        "--size",
+        "16x16",
+        "--frames",
+        "1",
+        "--quality",
+        "high",
+        "--json",
+    ]);
+    assert!(b.status.success(), "{}", stderr(&b));
+    let j: serde_json::Value = serde_json::from_slice(&b.stdout).unwrap();
+    assert_eq!(j["settings"]["quality"], "high");
 }
 
 #[test]

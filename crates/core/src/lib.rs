@@ -44,6 +44,7 @@ pub use camera::{Projection, ViewSettings};
 pub use composite::BlendMode;
 pub use memory::OutOfMemory;
 pub use pixels::Background;
+pub use quality::Quality;
 pub use render::{Image, RenderError, RenderSettings, VolumeInfo};
 pub use renderer::{LayoutChoice, PixelTrace, Renderer, RendererError, RendererOptions, Traversal};
 pub use scheduler::Parallelism;

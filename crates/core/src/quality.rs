@@ -19,6 +19,51 @@
 //! the image crates that offer SSIM bring a decoder stack core must not
 //! depend on, and dssim, the best known, is AGPL.
 
+/// How a frame trades samples for error (issue 13's contract).
+///
+/// * [`Quality::Exact`]: point samples every `Δs` mm, the reference
+///   renderer's image bit for bit (`crate::reference`).
+/// * [`Quality::High`]: composite frames with trilinear sampling take
+///   pre-integrated segments ([`crate::transfer::preintegrated`]) of
+///   [`HIGH_STEP_FACTOR`] × `Δs`, shaded at their midpoints; other frames
+///   (projections, nearest-neighbour sampling) are exact. Its renderers
+///   equal the reference's pre-integrated branch bit for bit.
+///
+/// **Not yet issue 13's contract.** Measured on LIDC-IDRI-0001
+/// (BENCHMARKS.md, "`--quality high`"), pre-integration at the same step
+/// brings a thin transfer-function band 2–4× closer to the converged
+/// image (at a 4× longer step its error is within 3 % of point
+/// sampling's), but on smooth ramps (bone, soft tissue) its error is 1–12 %
+/// above point sampling's, and a longer step is worse.
+/// So the step factor is 1 until the step can follow the error, and High
+/// is opt-in. It runs on the scalar kernel only.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Quality {
+    #[default]
+    Exact,
+    High,
+}
+
+/// The step of [`Quality::High`] segments, in units of the requested
+/// sample distance (1: see [`Quality`] for why).
+pub const HIGH_STEP_FACTOR: f64 = 1.0;
+
+impl std::str::FromStr for Quality {
+    type Err = crate::settings::UnknownName;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "exact" => Ok(Quality::Exact),
+            "high" => Ok(Quality::High),
+            _ => Err(crate::settings::UnknownName {
+                what: "quality",
+                name: s.to_string(),
+                expected: "exact, high",
+            }),
+        }
+    }
+}
+
 /// The error of one image against another.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct ImageError {

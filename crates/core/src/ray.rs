@@ -38,6 +38,14 @@ impl Ray {
         let t = m as f32;
         [self.o[0] + t * self.d[0], self.o[1] + t * self.d[1], self.o[2] + t * self.d[2]]
     }
+
+    /// Halfway between samples `m − 1` and `m` (sample 0 itself for `m =
+    /// 0`): where a pre-integrated segment is shaded.
+    #[inline(always)]
+    pub fn midpoint(&self, m: u32) -> [f32; 3] {
+        let t = if m == 0 { 0.0 } else { m as f32 - 0.5 };
+        [self.o[0] + t * self.d[0], self.o[1] + t * self.d[1], self.o[2] + t * self.d[2]]
+    }
 }
 
 /// Axis-aligned region of voxel space that rays are clipped to.

@@ -24,6 +24,7 @@ use crate::interpolate::{fractions, trilinear, trilinear3, widen};
 use crate::ray::locate;
 use crate::render::{Frame, Image, RenderError, RenderSettings, VolumeInfo};
 use crate::shading::gradient::gradient;
+use crate::transfer::preintegrated::PreIntegrated;
 use crate::transfer::TransferFunction;
 use crate::volume::Volume;
 use rayon::prelude::*;
@@ -45,6 +46,19 @@ pub struct DebugSample {
     pub accumulated_alpha: f32,
 }
 
+impl DebugSample {
+    fn new(volume: &Volume, m: u32, position: [f32; 3], cell: [usize; 3], stored: f32, rgba: [f32; 4], accumulated_alpha: f32) -> Self {
+        DebugSample {
+            m,
+            position,
+            cell,
+            value: volume.mapping().to_value(stored as f64),
+            rgba,
+            accumulated_alpha,
+        }
+    }
+}
+
 /// Renders `volume` with the reference raycaster (rows in parallel; each
 /// pixel's arithmetic is independent of the thread count).
 pub fn render(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings) -> Result<Image, RenderError> {
@@ -61,8 +75,12 @@ pub fn render(volume: &Volume, tf: &TransferFunction, settings: &RenderSettings)
 }
 
 /// Renders one pixel, optionally recording every sample.
-pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut debug: Option<&mut Vec<DebugSample>>) -> [f32; 4] {
+pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, debug: Option<&mut Vec<DebugSample>>) -> [f32; 4] {
+    if let Some(pi) = &frame.preintegrated {
+        return render_pixel_preintegrated(volume, frame, pi, px, py, debug);
+    }
     let ray = frame.rays.ray(px, py);
+    let mut debug = debug;
     let mut acc = composite::initial(frame.blend);
     for m in 0..ray.count {
         let p = ray.position(m);
@@ -80,16 +98,51 @@ pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, mut de
             composite::project(&mut acc, value, frame.blend);
         }
         if let Some(d) = debug.as_deref_mut() {
-            d.push(DebugSample {
-                m,
-                position: p,
-                cell,
-                value: volume.mapping().to_value(value as f64),
-                rgba,
-                accumulated_alpha: acc[3],
-            });
+            d.push(DebugSample::new(volume, m, p, cell, value, rgba, acc[3]));
         }
         if frame.blend == BlendMode::Composite && composite::terminated(acc[3], frame.ert_threshold) {
+            break;
+        }
+    }
+    composite::finish(acc, frame.blend, &frame.table)
+}
+
+/// [`render_pixel`] for a [`crate::Quality::High`] frame: step 3 classifies
+/// the segment from each sample's predecessor to it
+/// ([`PreIntegrated::segment`], one step long; the first sample's segment
+/// is constant at its value, so a ray of `n` samples integrates `n` steps as
+/// point sampling does), shaded with the gradient halfway along it
+/// ([`crate::ray::Ray::midpoint`]: the midpoint rule, where the sample's own
+/// gradient would shift the shading by half a step).
+fn render_pixel_preintegrated(
+    volume: &Volume,
+    frame: &Frame,
+    pi: &PreIntegrated,
+    px: usize,
+    py: usize,
+    mut debug: Option<&mut Vec<DebugSample>>,
+) -> [f32; 4] {
+    let ray = frame.rays.ray(px, py);
+    let mut acc = composite::initial(frame.blend);
+    let mut front = 0.0f32;
+    for m in 0..ray.count {
+        let p = ray.position(m);
+        let (cell, _, value) = resample(volume, frame, p);
+        // The first sample's segment is constant at its value.
+        let from = if m == 0 { value } else { front };
+        let mut rgba = pi.segment(from, value, frame.sample_distance_mm);
+        if rgba[3] > 0.0 {
+            if frame.needs_gradients() {
+                let (mid, fm, _) = resample(volume, frame, ray.midpoint(m));
+                rgba = frame.light(rgba, cell_gradient(volume, frame, mid, fm), ray.to_eye);
+            }
+            composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
+        }
+        front = value;
+        if let Some(d) = debug.as_deref_mut() {
+            d.push(DebugSample::new(volume, m, p, cell, value, rgba, acc[3]));
+        }
+        if rgba[3] > 0.0 && composite::terminated(acc[3], frame.ert_threshold) {
             break;
         }
     }

@@ -11,12 +11,14 @@ use crate::interpolate::Interpolation;
 use crate::math::Point3;
 use crate::memory::{self, OutOfMemory};
 use crate::pixels::{q8, Background};
+use crate::quality::{Quality, HIGH_STEP_FACTOR};
 use crate::ray::{Clipping, RayGenerator, VoxelBox};
 use crate::shading::gradient::world_gradient;
 use crate::shading::lighting::shade;
 use crate::shading::{GradientEstimator, Lighting};
 use crate::skip::AccelSettings;
 use crate::transfer::gradient_opacity::GradientOpacityTable;
+use crate::transfer::preintegrated::PreIntegrated;
 use crate::transfer::{ClassificationTable, TransferFunction};
 use crate::volume::{Geometry, ValueMapping, Volume};
 
@@ -77,6 +79,8 @@ pub struct RenderSettings {
     /// Acceleration structures (§5) the fast renderer uses; the image is the same with any of them.
     pub accel: AccelSettings,
     pub view: ViewSettings,
+    /// Exact point sampling or pre-integrated segments ([`Quality`]).
+    pub quality: Quality,
 }
 
 impl Default for RenderSettings {
@@ -95,6 +99,7 @@ impl Default for RenderSettings {
             clipping: Clipping::default(),
             accel: AccelSettings::default(),
             view: ViewSettings::default(),
+            quality: Quality::Exact,
         }
     }
 }
@@ -180,7 +185,12 @@ pub struct Frame {
     /// The transfer function's gradient opacity, when it lowers any opacity.
     pub gradient_opacity: Option<GradientOpacityTable>,
     pub ert_threshold: f32,
+    /// Millimetres between the rays' samples (for [`Quality::High`],
+    /// [`HIGH_STEP_FACTOR`] × the requested distance).
     pub sample_distance_mm: f64,
+    /// [`Quality::High`] composite frames: the pre-integrated segments
+    /// every kernel classifies with instead of [`Frame::table`].
+    pub preintegrated: Option<std::sync::Arc<PreIntegrated>>,
     pub accel: AccelSettings,
     /// Only the samples in this part ([`crate::sortlast`]); `None`: all.
     pub part: Option<crate::sortlast::Part>,
@@ -194,7 +204,15 @@ impl Frame {
         settings.validate(info)?;
         let (lo, hi) = info.world_bounds();
         let camera = Camera::frame(lo, hi, &settings.view);
-        let dist = settings.sample_distance_mm(info);
+        // Pre-integration needs a linear value between samples: trilinear composite frames only.
+        let preintegrate =
+            settings.quality == Quality::High && settings.blend == BlendMode::Composite && settings.interpolation == Interpolation::Linear;
+        let dist = match preintegrate {
+            true => settings.sample_distance_mm(info) * HIGH_STEP_FACTOR,
+            false => settings.sample_distance_mm(info),
+        };
+        let (s_lo, s_hi) = info.stored_range;
+        let preintegrated = preintegrate.then(|| std::sync::Arc::new(PreIntegrated::for_range(tf, info.mapping, s_lo, s_hi)));
         let rays = RayGenerator::new(
             camera,
             &info.geometry,
@@ -217,6 +235,7 @@ impl Frame {
             gradient_opacity: GradientOpacityTable::new(tf, info.mapping),
             ert_threshold: settings.ert_threshold,
             sample_distance_mm: dist,
+            preintegrated,
             accel: settings.accel,
             part: None,
             accumulators: false,

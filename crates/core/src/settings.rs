@@ -17,6 +17,7 @@ use std::str::FromStr;
 use crate::camera::{Projection, ViewSettings};
 use crate::composite::BlendMode;
 use crate::interpolate::Interpolation;
+use crate::quality::Quality;
 use crate::ray::Clipping;
 use crate::render::{RenderError, RenderSettings, VolumeInfo};
 use crate::shading::GradientEstimator;
@@ -50,6 +51,7 @@ pub struct RenderOptions {
     pub clipping: Clipping,
     pub accel: AccelOptions,
     pub view: ViewSettings,
+    pub quality: Quality,
 }
 
 impl Default for RenderOptions {
@@ -68,6 +70,7 @@ impl Default for RenderOptions {
             clipping: s.clipping,
             accel: AccelOptions::default(),
             view: s.view,
+            quality: s.quality,
         }
     }
 }
@@ -102,6 +105,7 @@ impl RenderOptions {
             clipping: self.clipping,
             accel: self.accel.settings(),
             view: self.view,
+            quality: self.quality,
         }
     }
 

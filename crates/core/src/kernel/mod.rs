@@ -23,6 +23,7 @@
 
 pub mod gradients;
 pub mod packet;
+pub mod preintegrated;
 pub mod trace;
 
 use crate::composite::{self, BlendMode};
@@ -225,6 +226,9 @@ pub fn march<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace>(
 ) -> Exit {
     // Nearest-neighbour sampling is a const parameter: the linear march
     // tests nothing per sample for it.
+    if let Some(pi) = &frame.preintegrated {
+        return preintegrated::march(layout, frame, pi, s, bound, cx);
+    }
     match (frame.blend, frame.nearest) {
         (BlendMode::Composite, false) => march_composite::<L, B, G, T, false>(layout, frame, s, bound, cx),
         (BlendMode::Composite, true) => march_composite::<L, B, G, T, true>(layout, frame, s, bound, cx),

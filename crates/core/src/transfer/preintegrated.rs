@@ -5,9 +5,9 @@
 //! transfer function that falls between two samples is still integrated,
 //! so longer steps keep what point sampling at short steps shows.
 //!
-//! **Not wired into a renderer yet.** This is the table and its proof; the
-//! kernels' use of it (and why node skipping stays exact with it) is
-//! described in issue 13's notes.
+//! The kernels' use of it, and why node skipping stays exact with it, are
+//! in [`crate::kernel::preintegrated`]; `--quality high` is
+//! [`crate::quality::Quality::High`].
 //!
 //! ## The table
 //!

@@ -12,6 +12,7 @@
 mod accel;
 mod golden;
 mod labels;
+mod quality;
 mod render;
 mod sortlast;
 mod traversal;
