@@ -27,6 +27,10 @@
 //! - **The cell invisibility cache** (§5.3) is not used: an invisible cell
 //!   says nothing of a segment that leaves it towards a visible value.
 //!
+//! Re-reading a front value is not counted as a sample (it is no new
+//! sample of the ray), so a pixel trace's samples still add up to the
+//! frame's count.
+//!
 //! The gradient halfway along a segment that ends in an invisible node or
 //! whose midpoint lies in another block comes from the layout directly
 //! ([`NoGradientCache`]): the block cache holds only the current block.
@@ -103,10 +107,7 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
     let dims = layout.dims();
     let mut front = match m {
         0 => f32::NAN,
-        _ => {
-            samples += 1;
-            value_at(layout, cell_at(dims, ray.position(m - 1)))
-        }
+        _ => value_at(layout, cell_at(dims, ray.position(m - 1))),
     };
     let exit = loop {
         if m >= ray.count {
@@ -164,7 +165,6 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
             m = skip_past(&ray, from, lo, hi);
             if m > from + 1 && m < ray.count {
                 front = value_at(layout, cell_at(dims, ray.position(m - 1)));
-                samples += 1;
             }
             if T::ON {
                 let level = skip.node_level(lo, hi);

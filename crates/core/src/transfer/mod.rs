@@ -419,6 +419,10 @@ impl ClassificationTable {
     pub fn entries(&self) -> &[[f32; 4]] {
         &self.entries
     }
+    /// Uncorrected opacity of every entry.
+    pub fn raw_alphas(&self) -> &[f32] {
+        &self.raw_alpha
+    }
     /// Stored value of entry 0.
     pub fn lo(&self) -> i32 {
         self.lo

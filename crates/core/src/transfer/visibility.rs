@@ -2,10 +2,15 @@
 //! Lacroute & Levoy): a summed-area (prefix-count) table of the opacity
 //! transfer function over stored values.
 //!
-//! Visible means what the kernel composites: a corrected opacity > 0 in the
-//! frame's [`ClassificationTable`]. An interpolated value in `[lo, hi]` is
-//! classified by a table entry in `[index(lo), index(hi)]`, so the test is
-//! exact for every sample whose cell's voxels lie in the range.
+//! Visible means a transfer-function opacity > 0 at the entry, before the
+//! correction for the sample distance: a superset of what the point kernels
+//! composite (a corrected opacity > 0; a tiny opacity's correction can
+//! round to 0), and exactly what pre-integrated segments can make visible
+//! (`preintegrated.rs` derives an extinction > 0 from no other entries).
+//! Skipping a superset's complement skips only transparent samples, so
+//! both stay exact. An interpolated value in `[lo, hi]` is classified by a
+//! table entry in `[index(lo), index(hi)]`, so the test holds for every
+//! sample whose cell's voxels lie in the range.
 
 use super::ClassificationTable;
 
@@ -23,8 +28,8 @@ impl OpacitySat {
         let mut prefix = Vec::with_capacity(table.entries().len() + 1);
         let mut c = 0u32;
         prefix.push(0);
-        for e in table.entries() {
-            c += (e[3] > 0.0) as u32;
+        for &a in table.raw_alphas() {
+            c += (a > 0.0) as u32;
             prefix.push(c);
         }
         OpacitySat {
@@ -85,9 +90,20 @@ mod tests {
         // Brute force over all ranges of a coarse grid.
         for lo in (0..300).step_by(7) {
             for hi in (lo..300).step_by(11) {
-                let want = (lo..=hi).any(|v| table.classify(v as f32)[3] > 0.0);
+                let want = (lo..=hi).any(|v| table.raw_alpha(v as f32) > 0.0);
                 assert_eq!(sat.any_visible(lo, hi), want, "{lo}..{hi}");
             }
         }
+    }
+
+    #[test]
+    fn a_tiny_opacity_is_visible_to_segments_though_its_point_sample_is_clear() {
+        // 1e-16 at half a unit distance: (1 − a)^0.5 rounds to 1 in f64.
+        let tf = TransferFunction::new(vec![(0.0, [1.0; 3])], vec![(0.0, 0.0), (50.0, 1e-16), (100.0, 0.0)], 1.0).unwrap();
+        let table = ClassificationTable::for_range(&tf, ValueMapping::IDENTITY, 0, 100, 0.5);
+        assert_eq!(table.classify(50.0)[3], 0.0);
+        let pi = super::super::preintegrated::PreIntegrated::for_range(&tf, ValueMapping::IDENTITY, 0, 100);
+        assert!(pi.segment(40.0, 60.0, 0.5)[3] > 0.0);
+        assert!(OpacitySat::new(&table).any_visible(45, 55));
     }
 }

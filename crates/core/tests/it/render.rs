@@ -520,7 +520,8 @@ proptest! {
 
     /// `trace_pixel` walks the frame's own ray: its colour is the rendered
     /// pixel bit for bit, and with the scalar kernel its samples, summed over
-    /// every pixel, are the frame's count — on both layouts, both traversals.
+    /// every pixel, are the frame's count — on both layouts, both traversals,
+    /// both qualities.
     #[test]
     fn a_pixel_trace_is_the_frames_ray(
         seed in 0u64..1_000_000,
@@ -531,6 +532,7 @@ proptest! {
         mode in 0usize..4,
         shading in any::<bool>(),
         ert in prop::sample::select(vec![0.9f32, 1.0]),
+        high in any::<bool>(),
     ) {
         let volume = random_volume(dims, seed, [1.0, 0.8, 1.3]);
         let tf = random_tf(seed ^ 0x7e57);
@@ -539,6 +541,7 @@ proptest! {
             blend: [BlendMode::Composite, BlendMode::Mip, BlendMode::MinIp, BlendMode::Average][mode],
             shading,
             ert_threshold: ert,
+            quality: if high { Quality::High } else { Quality::Exact },
             view: ViewSettings { azimuth: az, elevation: el, zoom, projection: if persp { Projection::Perspective } else { Projection::Orthographic }, ..Default::default() },
             ..Default::default()
         };
