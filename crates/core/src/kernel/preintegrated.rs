@@ -103,11 +103,13 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
     } = cx;
     let ray = s.ray;
     let (mut acc, mut m, mut samples) = (s.acc, s.m, 0u64);
-    // The front of the segment ending at `m` (NaN: `m` is the ray's first sample).
     let dims = layout.dims();
+    // The value of sample `n`, for a segment's front.
+    let sample_value = |n: u32| value_at(layout, cell_at(dims, ray.position(n)));
+    // The front of the segment ending at `m` (NaN: `m` is the ray's first sample).
     let mut front = match m {
         0 => f32::NAN,
-        _ => value_at(layout, cell_at(dims, ray.position(m - 1))),
+        _ => sample_value(m - 1),
     };
     let exit = loop {
         if m >= ray.count {
@@ -164,7 +166,7 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
             let from = m - 1;
             m = skip_past(&ray, from, lo, hi);
             if m > from + 1 && m < ray.count {
-                front = value_at(layout, cell_at(dims, ray.position(m - 1)));
+                front = sample_value(m - 1);
             }
             if T::ON {
                 let level = skip.node_level(lo, hi);
