@@ -168,6 +168,10 @@ fn print_trace(r: &brickcast_core::Renderer, t: &brickcast_core::PixelTrace) {
             ),
             E::CachedInvisible { m, cell } => println!("{:>10} {m:>6} cell {cell:?} is in the invisibility cache", "cached"),
             E::SatInvisible { m, cell } => println!("{:>10} {m:>6} cell {cell:?} has no visible value (opacity SAT): cached", "sat-skip"),
+            E::TransparentSegment { m, cell } => println!(
+                "{:>10} {m:>6} cell {cell:?}: the segment to here crosses only invisible cells",
+                "seg-skip"
+            ),
             E::Leave { m, to } => println!("{:>10} {m:>6} cell is in block {to}: the ray moves to its list", "leave"),
             E::Terminated { m, accumulated_alpha } => {
                 println!(

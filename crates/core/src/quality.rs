@@ -25,18 +25,23 @@
 ///   renderer's image bit for bit (`crate::reference`).
 /// * [`Quality::High`]: composite frames with trilinear sampling take
 ///   pre-integrated segments ([`crate::transfer::preintegrated`]) of
-///   [`HIGH_STEP_FACTOR`] × `Δs`, shaded at their midpoints; other frames
+///   [`HIGH_STEP_FACTOR`] × `Δs`, each through its midpoint's value and
+///   shaded there, the ray's ends as point sampling's; other frames
 ///   (projections, nearest-neighbour sampling) are exact. Its renderers
 ///   equal the reference's pre-integrated branch bit for bit.
 ///
 /// **Not yet issue 13's contract.** Measured on LIDC-IDRI-0001
-/// (BENCHMARKS.md, "`--quality high`"), pre-integration at the same step
-/// brings a thin transfer-function band 2–4× closer to the converged
-/// image (at a 4× longer step its error is within 3 % of point
-/// sampling's), but on smooth ramps (bone, soft tissue) its error is 1–12 %
-/// above point sampling's, and a longer step is worse.
-/// So the step factor is 1 until the step can follow the error, and High
-/// is opt-in. It runs on the scalar kernel only.
+/// (BENCHMARKS.md, "`--quality high`"), at the same step its error against
+/// the converged image is at or below point sampling's in every case
+/// tried: 7 % and 27 % lower on the bone ramp (0.35 and 0.7 mm), 1–2 % on
+/// soft tissue, 4–6× lower on a thin transfer-function band and on
+/// Slicer's CT-Soft-Tissue. On the tests' random volumes with a smooth
+/// ramp it is at or below in 10 of 18 cases and up to 14 % above in the
+/// rest (shaded ones: one gradient per step). A longer step keeps the
+/// gain only for thin bands (on smooth ramps it doubles the error), so the
+/// step factor is 1 until the step can follow the transfer function, and
+/// High is opt-in. It runs on the scalar kernel only, 4–6× slower than the
+/// packet kernel's exact frames.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Quality {

@@ -108,12 +108,14 @@ pub fn render_pixel(volume: &Volume, frame: &Frame, px: usize, py: usize, debug:
 }
 
 /// [`render_pixel`] for a [`crate::Quality::High`] frame: step 3 classifies
-/// the segment from each sample's predecessor to it
-/// ([`PreIntegrated::segment`], one step long; the first sample's segment
-/// is constant at its value, so a ray of `n` samples integrates `n` steps as
-/// point sampling does), shaded with the gradient halfway along it
-/// ([`crate::ray::Ray::midpoint`]: the midpoint rule, where the sample's own
-/// gradient would shift the shading by half a step).
+/// the segment from each sample's predecessor through the value halfway
+/// ([`crate::ray::Ray::midpoint`]) to it ([`PreIntegrated::segment_through`],
+/// one step long), shaded with the gradient at that midpoint (the midpoint
+/// rule, where the sample's own gradient would shift the shading by half a
+/// step). The first sample contributes the half step before it and the
+/// last the half step after it, constant at their values: so a ray of `n`
+/// samples covers the `n` steps point sampling covers, from half a step
+/// before its first sample to half a step after its last.
 fn render_pixel_preintegrated(
     volume: &Volume,
     frame: &Frame,
@@ -128,15 +130,30 @@ fn render_pixel_preintegrated(
     for m in 0..ray.count {
         let p = ray.position(m);
         let (cell, _, value) = resample(volume, frame, p);
-        // The first sample's segment is constant at its value.
-        let from = if m == 0 { value } else { front };
-        let mut rgba = pi.segment(from, value, frame.sample_distance_mm);
-        if rgba[3] > 0.0 {
+        let (mid, fm, mid_value) = resample(volume, frame, ray.midpoint(m));
+        // The first sample's segment is the half step before it, and the
+        // last sample adds the half step after it, constant at its value.
+        let d = frame.sample_distance_mm;
+        let mut rgba = match m {
+            0 => pi.segment(value, value, 0.5 * d),
+            _ => pi.segment_through(front, mid_value, value, d),
+        };
+        let mut tail = if m + 1 == ray.count {
+            pi.segment(value, value, 0.5 * d)
+        } else {
+            [0.0; 4]
+        };
+        if rgba[3] > 0.0 || tail[3] > 0.0 {
             if frame.needs_gradients() {
-                let (mid, fm, _) = resample(volume, frame, ray.midpoint(m));
-                rgba = frame.light(rgba, cell_gradient(volume, frame, mid, fm), ray.to_eye);
+                let g = cell_gradient(volume, frame, mid, fm);
+                rgba = frame.light(rgba, g, ray.to_eye);
+                tail = frame.light(tail, g, ray.to_eye);
             }
-            composite::over(&mut acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
+            for s in [rgba, tail] {
+                if s[3] > 0.0 {
+                    composite::over(&mut acc, [s[0], s[1], s[2]], s[3]);
+                }
+            }
         }
         front = value;
         if let Some(d) = debug.as_deref_mut() {

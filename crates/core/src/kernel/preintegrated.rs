@@ -4,10 +4,12 @@
 //! the reference).
 //!
 //! Samples are taken as by the point-sampling march, but each sample `m >
-//! 0` classifies the *segment* from sample `m − 1` (its front value) to
-//! `m` ([`PreIntegrated::segment`], the segment's length being the step),
-//! shaded with the gradient at `m`. The first sample of a ray only
-//! starts its first segment.
+//! 0` classifies the *segment* from sample `m − 1` (its front value)
+//! through the value halfway to `m` ([`PreIntegrated::segment_through`],
+//! the segment's length being the step), shaded with the gradient at that
+//! midpoint. The first sample's segment is the half step before it and the
+//! last sample adds the half step after it, constant at their values (so a
+//! ray covers what point sampling covers: `crate::reference`).
 //!
 //! The skipping structures stay exact with segments, with one change each:
 //!
@@ -24,10 +26,20 @@
 //!   sample `m > 0` resamples its front value at `m − 1` (in any block:
 //!   the layout reaches every cell), so [`super::RayState`] stays 64 bytes.
 //!   The entry-point buffer's start sample is handled the same way.
-//! - **The cell invisibility cache** (§5.3) is not used: an invisible cell
-//!   says nothing of a segment that leaves it towards a visible value.
+//! - **The cell invisibility cache** (§5.3) skips a segment, not a sample:
+//!   one invisible cell says nothing of a segment that leaves it towards a
+//!   visible value. But when the cells of samples `m − 1` and `m` differ
+//!   by at most one on every axis, every cell between them — the
+//!   midpoint's too — holds their common corner voxel, so the three cells'
+//!   value ranges overlap pairwise through it and their union is one
+//!   interval. If all three cells are invisible (the cache or the SAT
+//!   says so), the TF is transparent over that whole interval, which holds
+//!   every value of the segment: its `α` is exactly 0, as the reference
+//!   computes it, and sample `m` is not resampled (its value is read later
+//!   as a front, if the next segment needs it). The first sample's segment
+//!   is transparent when its cell is.
 //!
-//! Re-reading a front value is not counted as a sample (it is no new
+//! Re-reading a front value, or reading a midpoint's, is not counted as a sample (it is no new
 //! sample of the ray), so a pixel trace's samples still add up to the
 //! frame's count.
 //!
@@ -36,10 +48,10 @@
 //! ([`NoGradientCache`]): the block cache holds only the current block.
 //! The gradients are the same numbers from any source.
 
-use super::{skip_past, Exit, Gradients, MarchCtx, NoGradientCache, RayState, Trace, TraceEvent};
+use super::{skip_past, Exit, Gradients, MarchCtx, NoGradientCache, NoTrace, RayState, Skip, Trace, TraceEvent};
 use crate::composite;
 use crate::interpolate::{fractions, trilinear, trilinear3, widen};
-use crate::ray::locate;
+use crate::ray::{locate, Ray};
 use crate::render::Frame;
 use crate::transfer::preintegrated::PreIntegrated;
 use crate::volume::VoxelLayout;
@@ -59,29 +71,83 @@ fn value_at<L: VoxelLayout>(layout: &L, ([i, j, k], f): ([usize; 3], [f32; 3])) 
     trilinear(widen(layout.cell(i, j, k)), f)
 }
 
-/// Composites the segment from `front` to `value` (a NaN `front`: the
-/// ray's first sample, whose segment is constant at `value`), lit with the
-/// gradient `grad` gives (called only for a visible segment that needs
-/// one); returns its shaded `rgba`.
+/// Composites the segment from `front` through `mid` to `value`, lit with
+/// the gradient `grad` gives (asked only when a visible segment needs one);
+/// returns its shaded `rgba`. A NaN `front` marks the ray's first sample,
+/// whose segment is the half step before it, constant at `value`; the last
+/// sample (`last`) adds the half step after it, so a ray covers what point
+/// sampling covers (the module doc).
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn segment(
     frame: &Frame,
     pi: &PreIntegrated,
     acc: &mut [f32; 4],
-    front: f32,
-    value: f32,
+    (front, mid, value): (f32, f32, f32),
+    last: bool,
     to_eye: [f32; 3],
     grad: impl FnOnce() -> [f32; 3],
 ) -> [f32; 4] {
-    let from = if front.is_nan() { value } else { front };
-    let mut rgba = pi.segment(from, value, frame.sample_distance_mm);
-    if rgba[3] > 0.0 {
+    let d = frame.sample_distance_mm;
+    let mut rgba = match front.is_nan() {
+        true => pi.segment(value, value, 0.5 * d),
+        false => pi.segment_through(front, mid, value, d),
+    };
+    let mut tail = match last {
+        true => pi.segment(value, value, 0.5 * d),
+        false => [0.0; 4],
+    };
+    if rgba[3] > 0.0 || tail[3] > 0.0 {
         if frame.needs_gradients() {
-            rgba = frame.light(rgba, grad(), to_eye);
+            let g = grad();
+            rgba = frame.light(rgba, g, to_eye);
+            tail = frame.light(tail, g, to_eye);
         }
-        composite::over(acc, [rgba[0], rgba[1], rgba[2]], rgba[3]);
+        for s in [rgba, tail] {
+            if s[3] > 0.0 {
+                composite::over(acc, [s[0], s[1], s[2]], s[3]);
+            }
+        }
     }
     rgba
+}
+
+/// Whether the segment ending at sample `m`, whose cell `cell` is
+/// invisible, is transparent by the cell invisibility cache (§5.3; the
+/// module doc says why): for `m > 0`, sample `m − 1`'s cell (`before`, when
+/// known invisible) and the midpoint's (`mid`) are invisible too, all
+/// within one 2×2×2 group of cells.
+#[inline(always)]
+fn transparent_segment<L: VoxelLayout>(
+    layout: &L,
+    skip: &Skip<'_>,
+    m: u32,
+    before: Option<[usize; 3]>,
+    cell: [usize; 3],
+    mid: [usize; 3],
+) -> bool {
+    if m == 0 {
+        return true;
+    }
+    let Some(before) = before else {
+        return false;
+    };
+    if (0..3).any(|a| before[a].abs_diff(cell[a]) > 1) {
+        return false;
+    }
+    mid == cell || mid == before || skip.invisible_cell(layout, mid, &layout.cell(mid[0], mid[1], mid[2]), m, &mut NoTrace)
+}
+
+/// The jump past the invisible node `[lo, hi]` holding sample `from`'s
+/// cell (§5.2, [`skip_past`]), traced.
+#[inline(always)]
+fn jump<T: Trace>(ray: &Ray, skip: &Skip<'_>, from: u32, (lo, hi): ([f32; 3], [f32; 3]), trace: &mut T) -> u32 {
+    let to = skip_past(ray, from, lo, hi);
+    if T::ON {
+        let level = skip.node_level(lo, hi);
+        trace.event(TraceEvent::NodeSkip { from, to, level, lo, hi });
+    }
+    to
 }
 
 /// Marches `s` from sample `s.m` with pre-integrated segments until it
@@ -102,15 +168,13 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
         trace,
     } = cx;
     let ray = s.ray;
-    let (mut acc, mut m, mut samples) = (s.acc, s.m, 0u64);
-    let dims = layout.dims();
+    let (mut acc, mut m, mut samples, dims) = (s.acc, s.m, 0u64, layout.dims());
     // The value of sample `n`, for a segment's front.
     let sample_value = |n: u32| value_at(layout, cell_at(dims, ray.position(n)));
-    // The front of the segment ending at `m` (NaN: `m` is the ray's first sample).
-    let mut front = match m {
-        0 => f32::NAN,
-        _ => sample_value(m - 1),
-    };
+    // The front of the segment ending at `m` (NaN at the ray's first sample); `stale`: to be read at `m − 1`.
+    let (mut front, mut stale) = (f32::NAN, m > 0);
+    // The cell of sample `m − 1` when it is known invisible.
+    let mut invisible_before: Option<[usize; 3]> = None;
     let exit = loop {
         if m >= ray.count {
             break Exit::Done;
@@ -119,26 +183,41 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
         let (cell, f) = cell_at(dims, p);
         let [i, j, k] = cell;
         let node = skip.invisible_node(i, j, k);
-        if node.is_none() {
-            if let Some(b) = bound.left(i, j, k) {
-                if T::ON {
-                    trace.event(TraceEvent::Leave { m, to: b });
-                }
-                break Exit::Left(b);
+        // A cell in an invisible node may lie past the block: the jump handles it.
+        if let (None, Some(b)) = (node, bound.left(i, j, k)) {
+            if T::ON {
+                trace.event(TraceEvent::Leave { m, to: b });
             }
+            break Exit::Left(b);
         }
-        let value = value_at(layout, (cell, f));
+        let corners = layout.cell(i, j, k);
+        let (c, fm) = cell_at(dims, ray.midpoint(m));
+        let invisible = node.is_none() && skip.invisible_cell(layout, cell, &corners, m, &mut NoTrace);
+        if invisible && transparent_segment(layout, skip, m, invisible_before, cell, c) {
+            if T::ON {
+                trace.event(TraceEvent::TransparentSegment { m, cell });
+            }
+            (stale, invisible_before) = (true, Some(cell));
+            m += 1;
+            continue;
+        }
+        invisible_before = invisible.then_some(cell);
+        if std::mem::take(&mut stale) {
+            front = sample_value(m - 1);
+        }
+        let value = trilinear(widen(corners), f);
         samples += 1;
-        // The gradient halfway along the segment, from the block's cache when its cell is in the block.
+        // The value halfway along the segment, and its gradient there,
+        // from the block's cache when its cell is in the block.
+        let mid = value_at(layout, (c, fm));
         let grad = || {
-            let (c, fm) = cell_at(dims, ray.midpoint(m));
             let corners = match node.is_none() && bound.left(c[0], c[1], c[2]).is_none() {
                 true => grads.corners(layout, c[0], c[1], c[2], frame.gradient),
                 false => NoGradientCache.corners(layout, c[0], c[1], c[2], frame.gradient),
             };
             trilinear3(&corners, fm)
         };
-        let rgba = segment(frame, pi, &mut acc, front, value, ray.to_eye, grad);
+        let rgba = segment(frame, pi, &mut acc, (front, mid, value), m + 1 == ray.count, ray.to_eye, grad);
         if T::ON {
             let e = TraceEvent::Sample {
                 m,
@@ -162,22 +241,11 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
         }
         front = value;
         m += 1;
-        if let Some((lo, hi)) = node {
+        if let Some(node) = node {
             let from = m - 1;
-            m = skip_past(&ray, from, lo, hi);
-            if m > from + 1 && m < ray.count {
-                front = sample_value(m - 1);
-            }
-            if T::ON {
-                let level = skip.node_level(lo, hi);
-                trace.event(TraceEvent::NodeSkip {
-                    from,
-                    to: m,
-                    level,
-                    lo,
-                    hi,
-                });
-            }
+            m = jump(&ray, skip, from, node, trace);
+            // The front of segment `m` is read at `m − 1` when needed.
+            stale = m > from + 1;
         }
     };
     *processed += samples;

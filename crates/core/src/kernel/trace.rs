@@ -69,6 +69,11 @@ pub enum TraceEvent {
     /// Sample `m`'s cell has no visible value by the opacity SAT; the cell
     /// goes into the invisibility cache.
     SatInvisible { m: u32, cell: [usize; 3] },
+    /// `--quality high`: the segment ending at sample `m` crosses only cells
+    /// the invisibility cache (§5.3) or the opacity SAT finds invisible, so
+    /// it is transparent and sample `m` is not resampled
+    /// ([`crate::kernel::preintegrated`]).
+    TransparentSegment { m: u32, cell: [usize; 3] },
     /// Sample `m`'s cell is in block `to`: the march stops, the ray moves to `to`'s list (§3.3).
     Leave { m: u32, to: usize },
     /// Early ray termination after sample `m`.

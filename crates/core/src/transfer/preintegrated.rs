@@ -51,6 +51,22 @@
 //! is the part of the segment in front of the first such entry (in ray
 //! order), as above, composited over that entry's colour.
 //!
+//! ## Two pieces per step
+//!
+//! Along a ray the trilinear value is not linear: it bends at every cell
+//! face (and is cubic inside a cell). A line from one sample to the next
+//! cuts the top off a thin peak — a rib's cortex, a contrast-filled
+//! vessel — and fills in a thin valley, so one segment per step biases
+//! opacity down on bright thin structures (measured on LIDC bone, unshaded:
+//! 0.90 RMSE against point sampling's 0.53 in one view, the image darker
+//! on every rib). [`PreIntegrated::segment_through`] reads the value at
+//! the step's midpoint as well and composites the two half-length
+//! segments front to back. Linear interpolation's error on a length `h` is
+//! at most `h²/8 · max|s''|`, so halving the pieces quarters that bias,
+//! for one more trilinear fetch per step (the midpoint is where the step
+//! is shaded anyway). Compositing two segments is exact (it is how a ray
+//! composites its steps), so the bounds below hold per half.
+//!
 //! ## Error bound of the colour
 //!
 //! The exact emission–absorption colour of the segment is
@@ -216,6 +232,26 @@ impl PreIntegrated {
         let cm = self.color[m];
         let over = |c: f32, ch: usize| (a * c + (1.0 - a) * cm[ch] as f32).clamp(0.0, 1.0);
         [over(r, 0), over(g, 1), over(b, 2), 1.0]
+    }
+
+    /// The segment from `front` through `mid` (halfway) to `back`: two
+    /// half-length [`Self::segment`]s composited front to back, so the value
+    /// along it is piecewise linear through the midpoint (see the module
+    /// doc's "Two pieces per step"). Same `[r, g, b, α]` convention.
+    pub fn segment_through(&self, front: f32, mid: f32, back: f32, length_mm: f64) -> [f32; 4] {
+        let half = 0.5 * length_mm;
+        let [r1, g1, b1, a1] = self.segment(front, mid, half);
+        if a1 >= 1.0 {
+            return [r1, g1, b1, a1];
+        }
+        let [r2, g2, b2, a2] = self.segment(mid, back, half);
+        let w2 = (1.0 - a1) * a2;
+        let a = a1 + w2;
+        if a <= 0.0 {
+            return [0.0; 4];
+        }
+        let mix = |c1: f32, c2: f32| ((a1 * c1 + w2 * c2) / a).clamp(0.0, 1.0);
+        [mix(r1, r2), mix(g1, g2), mix(b1, b2), a]
     }
 
     /// [`Self::segment`] between positions `ua` and `ub` that cross no

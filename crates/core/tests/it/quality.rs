@@ -185,6 +185,67 @@ fn a_thin_band_converges_closer_with_preintegration() {
     }
 }
 
+/// Issue 13's contract on a smooth ramp (bone-like: opacity rising over
+/// 300 stored values), where point sampling is already good — **not met
+/// yet**, so this checks the distance to it. At the same step the
+/// pre-integrated image is at most 20 % farther from the converged one than
+/// point sampling's, on random volumes and views (measured: 10 of 18 cases
+/// at or below it, the worst 14 % above, all of those shaded: one gradient
+/// per step). One segment per step without the ray's end half steps was
+/// worse in all 18, up to 82 % above.
+#[test]
+fn a_smooth_ramp_is_within_a_fifth_of_point_sampling_with_preintegration() {
+    let (mut worse, mut cases) = (Vec::new(), 0);
+    for seed in 0..6u64 {
+        let volume = random_volume([40, 36, 32], seed, [1.0, 0.9, 1.3]);
+        let lo = 100.0 + 40.0 * seed as f64;
+        let tf = TransferFunction::new(
+            vec![
+                (lo, [0.55, 0.25, 0.15]),
+                (lo + 150.0, [0.9, 0.82, 0.62]),
+                (lo + 300.0, [1.0, 1.0, 0.9]),
+            ],
+            vec![(lo, 0.0), (lo + 150.0, 0.35), (lo + 300.0, 0.8)],
+            1.0,
+        )
+        .unwrap();
+        let r = Renderer::new(&volume, LayoutChoice::Bricked(BrickShape::DEFAULT));
+        for (dist, shading) in [(0.5, false), (0.5, true), (1.0, true)] {
+            let s = RenderSettings {
+                width: 48,
+                height: 48,
+                sample_distance: Some(dist),
+                shading,
+                view: ViewSettings {
+                    azimuth: -20.0 + 61.0 * seed as f64,
+                    elevation: -15.0 + 9.0 * seed as f64,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            let conv = converged(&r, &tf, &s, dist);
+            let exact = error_of(&r, &tf, &s, &conv);
+            let high_settings = RenderSettings {
+                quality: Quality::High,
+                ..s.clone()
+            };
+            let high = error_of(&r, &tf, &high_settings, &conv);
+            cases += 1;
+            if high.rmse > 1.2 * exact.rmse {
+                worse.push(format!(
+                    "seed {seed}, Δs {dist}, shading {shading}: high {high:?} vs exact {exact:?}"
+                ));
+            }
+        }
+    }
+    assert!(
+        worse.is_empty(),
+        "{} of {cases} cases over 1.2× point sampling's error:\n{}",
+        worse.len(),
+        worse.join("\n")
+    );
+}
+
 #[test]
 fn quality_names_parse() {
     assert_eq!("high".parse::<Quality>(), Ok(Quality::High));
