@@ -167,6 +167,7 @@ impl PreIntegrated {
     }
 
     /// Entry units of a stored value; NaN becomes the table's entry for it (0).
+    #[inline(always)]
     fn u_of(&self, stored: f32) -> f64 {
         match stored.is_nan() {
             true => 0.5,
@@ -174,13 +175,18 @@ impl PreIntegrated {
         }
     }
 
-    /// The entry holding position `u`, the edge entries extended.
+    /// The entry holding position `u`, the edge entries extended. (`as`
+    /// truncates towards zero and saturates, NaN to 0: for `u ≥ 0` that
+    /// is the floor, below 0 it is entry 0 as the floor clamped would be.
+    /// It saves the baseline x86-64 build a libm call per end.)
+    #[inline(always)]
     fn entry(&self, u: f64) -> usize {
-        (u.floor().max(0.0) as usize).min(self.tau.len() - 1)
+        (u as usize).min(self.tau.len() - 1)
     }
 
     /// `T` and `K` at position `u` (linear beyond the range, as the edge
     /// entries extend).
+    #[inline(always)]
     fn integrals(&self, u: f64) -> (f64, [f64; 3]) {
         let e = self.entry(u);
         let f = u - e as f64;
@@ -216,9 +222,15 @@ impl PreIntegrated {
     /// mean) and the segment's opacity. `α` is 0 exactly when the transfer
     /// function is transparent over every value crossed, 1 when an opaque
     /// value is crossed.
+    #[inline]
     pub fn segment(&self, front: f32, back: f32, length_mm: f64) -> [f32; 4] {
         let (uf, ub) = (self.u_of(front), self.u_of(back));
-        let Some(m) = self.first_opaque(uf, ub) else {
+        // Most tables have no opaque entry: then no search.
+        let opaque = match self.next_opaque.first() {
+            Some(&first) if (first as usize) < self.tau.len() => self.first_opaque(uf, ub),
+            _ => None,
+        };
+        let Some(m) = opaque else {
             return self.ramp(uf, ub, length_mm);
         };
         // The part in front of the opaque entry, then the entry itself.
@@ -256,6 +268,7 @@ impl PreIntegrated {
 
     /// [`Self::segment`] between positions `ua` and `ub` that cross no
     /// opaque entry.
+    #[inline]
     fn ramp(&self, ua: f64, ub: f64, length_mm: f64) -> [f32; 4] {
         let (ea, eb) = (self.entry(ua), self.entry(ub));
         let (depth, c) = if ea == eb {
@@ -279,7 +292,8 @@ impl PreIntegrated {
             }
             (length_mm * dt / (ub - ua), std::array::from_fn(|ch| (k1[ch] - k0[ch]) / dt))
         };
-        let a = -(-depth).exp_m1();
+        // (A transparent segment skips the libm call; the colour stays.)
+        let a = if depth == 0.0 { 0.0 } else { -(-depth).exp_m1() };
         let c = c.map(|v| v.clamp(0.0, 1.0) as f32);
         [c[0], c[1], c[2], a as f32]
     }
