@@ -92,6 +92,10 @@ fn every_rank_count_renders_the_single_process_image() {
         assert!(d.iter().all(|&x| x <= 1), "composite without ERT, view {v}: {d:?}");
         let d = compare(&format!("ert-{v}"), &[&PHANTOM[..], view, &["--preset", "bone"]].concat());
         assert!(d.iter().all(|&x| x <= 4), "composite with ERT, view {v}: {d:?}");
+        // Pre-integrated segments: each is its back sample's part's, the last half step the last part's.
+        let high = [&PHANTOM[..], view, &["--preset", "bone", "--quality", "high"]].concat();
+        let d = compare(&format!("high-{v}"), &high);
+        assert!(d.iter().all(|&x| x <= 4), "--quality high with ERT, view {v}: {d:?}");
     }
 }
 

@@ -25,7 +25,10 @@
 //! monotone in `m` (float rounding is monotone), so the cell index along
 //! each axis is too, and the samples of a convex part are one contiguous
 //! range: found by bisection on the exact position function, not by a
-//! float clip that could disagree with it.
+//! float clip that could disagree with it. A pre-integrated segment
+//! (`--quality high`) is its back sample's: the part that takes sample
+//! `m` reads the front at `m − 1` wherever it lies, and only the part
+//! holding the ray's last sample adds the half step after it.
 //!
 //! # Compositing, and the error bound
 //!
@@ -89,7 +92,11 @@ impl Part {
 
     /// The voxels a renderer of this part reads: its cells' corners plus
     /// the one-voxel ring that central differences reach, `[lo, hi)` per
-    /// axis, clamped to the volume.
+    /// axis, clamped to the volume. Point sampling (`Quality::Exact`)
+    /// only: a pre-integrated segment also reads its front sample and its
+    /// midpoint's gradient before the part's first sample, a step further
+    /// out (every rank holds the whole volume today, so nothing reads by
+    /// this box yet).
     pub fn voxels_read(&self) -> [[usize; 2]; 3] {
         std::array::from_fn(|a| {
             let [lo, hi] = self.cells[a];

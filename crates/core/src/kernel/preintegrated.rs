@@ -138,6 +138,18 @@ fn transparent_segment<L: VoxelLayout>(
     mid == cell || mid == before || skip.invisible_cell(layout, mid, &layout.cell(mid[0], mid[1], mid[2]), m, &mut NoTrace)
 }
 
+/// Whether sample `m` is the last of its pixel's whole ray: `ray` is cut
+/// short to a sort-last part's samples ([`crate::sortlast`]), so the
+/// frame's own ray says whether the part's last sample is the ray's.
+#[inline(always)]
+fn is_last(frame: &Frame, pixel: u32, ray: &Ray, m: u32) -> bool {
+    if m + 1 != ray.count {
+        return false;
+    }
+    let w = frame.rays.width();
+    frame.part.is_none() || frame.rays.ray(pixel as usize % w, pixel as usize / w).count == ray.count
+}
+
 /// The jump past the invisible node `[lo, hi]` holding sample `from`'s
 /// cell (§5.2, [`skip_past`]), traced.
 #[inline(always)]
@@ -207,8 +219,7 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
         }
         let value = trilinear(widen(corners), f);
         samples += 1;
-        // The value halfway along the segment, and its gradient there,
-        // from the block's cache when its cell is in the block.
+        // The value halfway along the segment, and its gradient there (from the block's cache when its cell is in the block).
         let mid = value_at(layout, (c, fm));
         let grad = || {
             let corners = match node.is_none() && bound.left(c[0], c[1], c[2]).is_none() {
@@ -217,7 +228,8 @@ pub fn march<L: VoxelLayout, B: super::BlockBound, G: Gradients, T: Trace>(
             };
             trilinear3(&corners, fm)
         };
-        let rgba = segment(frame, pi, &mut acc, (front, mid, value), m + 1 == ray.count, ray.to_eye, grad);
+        let last = is_last(frame, s.pixel, &ray, m);
+        let rgba = segment(frame, pi, &mut acc, (front, mid, value), last, ray.to_eye, grad);
         if T::ON {
             let e = TraceEvent::Sample {
                 m,

@@ -172,7 +172,8 @@ proptest! {
 
     /// Parts composited in order give the one-pass image: exactly for MIP
     /// and MinIP, within float rounding without early termination, within
-    /// (1 − θ) · max(1, ka + kd + ks) with it.
+    /// (1 − θ) · max(1, ka + kd + ks) with it; with pre-integrated
+    /// segments too (each segment is its back sample's, in one part).
     #[test]
     fn composited_parts_equal_one_pass(
         seed in 0u64..1_000_000,
@@ -186,6 +187,7 @@ proptest! {
         shading in any::<bool>(),
         ert in prop::sample::select(vec![0.9f32, 0.99, 1.0]),
         isa in prop::sample::select(brickcast_core::simd::Isa::available()),
+        high in any::<bool>(),
     ) {
         let volume = random_volume(dims, seed, [1.0, 0.9, 1.2]);
         let tf = random_tf(seed ^ 0x5151);
@@ -195,6 +197,7 @@ proptest! {
             blend,
             shading,
             ert_threshold: ert,
+            quality: if high { Quality::High } else { Quality::Exact },
             view: ViewSettings {
                 azimuth: az, elevation: el,
                 projection: if persp { Projection::Perspective } else { Projection::Orthographic },
