@@ -15,17 +15,20 @@
 //!
 //! - **Node skipping** (§5.2): a node is invisible when no value in its
 //!   range `[lo, hi]` is visible. The values of two samples whose cells lie
-//!   in the node are in `[lo, hi]`, so is every value of the linear ramp
-//!   between them, and the segment is transparent (`α` is exactly 0: every
-//!   extinction crossed is 0). So when sample `m`'s cell lies in an
-//!   invisible node, the segment ending at `m` (whose front may be visible)
-//!   is composited, the march jumps to the first sample `n` past the node
-//!   as before, and the front of segment `n` is resampled at `n − 1`,
-//!   which the jump (`skip_past`) leaves inside the node.
+//!   in the node are in `[lo, hi]`, so is the value at their midpoint (the
+//!   node's box, shrunk by the jump's face margin, is convex) and every
+//!   value of the two linear pieces between them, and the segment is
+//!   transparent (`α` is exactly 0: every extinction crossed is 0). So
+//!   when sample `m`'s cell lies in an invisible node, the segment ending
+//!   at `m` (whose front may be visible) is composited, the march jumps to
+//!   the first sample `n` past the node as before, and the front of
+//!   segment `n` is read at `n − 1`, which the jump (`skip_past`) leaves
+//!   inside the node, when that segment is not skipped itself.
 //! - **Block hand-over** (§3.3): a ray that resumes in another block at
-//!   sample `m > 0` resamples its front value at `m − 1` (in any block:
-//!   the layout reaches every cell), so [`super::RayState`] stays 64 bytes.
-//!   The entry-point buffer's start sample is handled the same way.
+//!   sample `m > 0` reads its front value at `m − 1` (in any block: the
+//!   layout reaches every cell) when its first segment needs it, so
+//!   [`super::RayState`] stays 64 bytes. The entry-point buffer's start
+//!   sample and a sort-last part's first sample are handled the same way.
 //! - **The cell invisibility cache** (§5.3) skips a segment, not a sample:
 //!   one invisible cell says nothing of a segment that leaves it towards a
 //!   visible value. But when the cells of samples `m − 1` and `m` differ
@@ -37,11 +40,13 @@
 //!   every value of the segment: its `α` is exactly 0, as the reference
 //!   computes it, and sample `m` is not resampled (its value is read later
 //!   as a front, if the next segment needs it). The first sample's segment
-//!   is transparent when its cell is.
+//!   is transparent when its cell is. These cache look-ups are not traced
+//!   (a composited sample's cell may be looked up too); a skipped segment
+//!   is, as [`super::TraceEvent::TransparentSegment`].
 //!
-//! Re-reading a front value, or reading a midpoint's, is not counted as a sample (it is no new
-//! sample of the ray), so a pixel trace's samples still add up to the
-//! frame's count.
+//! Re-reading a front value, or reading a midpoint's, is not counted as a
+//! sample (it is no new sample of the ray), so a pixel trace's samples
+//! still add up to the frame's count.
 //!
 //! The gradient halfway along a segment that ends in an invisible node or
 //! whose midpoint lies in another block comes from the layout directly
@@ -73,11 +78,11 @@ fn value_at<L: VoxelLayout>(layout: &L, ([i, j, k], f): ([usize; 3], [f32; 3])) 
 
 /// Composites the segment from `front` through `mid` to `value`, lit with
 /// the gradient `grad` gives (asked only when a visible segment needs one);
-/// returns its shaded `rgba`. A NaN `front` marks the ray's first sample,
-/// whose segment is the half step before it, constant at `value`; the last
-/// sample (`last`) adds the half step after it, so a ray covers what point
-/// sampling covers (the module doc).
-#[allow(clippy::too_many_arguments)]
+/// returns the segment's shaded `rgba` (without the last sample's tail, as
+/// the reference's debug samples). A NaN `front` marks the ray's first
+/// sample, whose segment is the half step before it, constant at `value`;
+/// the last sample (`last`) adds the half step after it, so a ray covers
+/// what point sampling covers (the module doc).
 #[inline(always)]
 fn segment(
     frame: &Frame,
