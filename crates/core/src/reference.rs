@@ -147,7 +147,9 @@ fn render_pixel_preintegrated(
             if frame.needs_gradients() {
                 let g = cell_gradient(volume, frame, mid, fm);
                 rgba = frame.light(rgba, g, ray.to_eye);
-                tail = frame.light(tail, g, ray.to_eye);
+                if tail[3] > 0.0 {
+                    tail = frame.light(tail, g, ray.to_eye);
+                }
             }
             for s in [rgba, tail] {
                 if s[3] > 0.0 {

@@ -205,6 +205,18 @@ fn skip_past(ray: &Ray, m: u32, lo: [f32; 3], hi: [f32; 3]) -> u32 {
     (next as u32).max(m + 1)
 }
 
+/// The jump past the invisible node `[lo, hi]` holding sample `from`'s
+/// cell (§5.2, [`skip_past`]), traced.
+#[inline(always)]
+fn jump<T: Trace>(ray: &Ray, skip: &Skip<'_>, from: u32, (lo, hi): ([f32; 3], [f32; 3]), trace: &mut T) -> u32 {
+    let to = skip_past(ray, from, lo, hi);
+    if T::ON {
+        let level = skip.node_level(lo, hi);
+        trace.event(TraceEvent::NodeSkip { from, to, level, lo, hi });
+    }
+    to
+}
+
 /// What a march works with besides the ray: the frame's skipping
 /// structures, a gradient source, the sample counter and a trace sink.
 pub struct MarchCtx<'a, 's, G, T> {
@@ -265,19 +277,8 @@ fn march_composite<L: VoxelLayout, B: BlockBound, G: Gradients, T: Trace, const 
         let (i, fx) = locate(p[0], dims[0]);
         let (j, fy) = locate(p[1], dims[1]);
         let (k, fz) = locate(p[2], dims[2]);
-        if let Some((lo, hi)) = skip.invisible_node(i, j, k) {
-            let from = m;
-            m = skip_past(&ray, m, lo, hi);
-            if T::ON {
-                let level = skip.node_level(lo, hi);
-                trace.event(TraceEvent::NodeSkip {
-                    from,
-                    to: m,
-                    level,
-                    lo,
-                    hi,
-                });
-            }
+        if let Some(node) = skip.invisible_node(i, j, k) {
+            m = jump(&ray, &skip, m, node, trace);
             continue;
         }
         if let Some(b) = bound.left(i, j, k) {

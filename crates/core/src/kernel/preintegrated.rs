@@ -53,7 +53,7 @@
 //! ([`NoGradientCache`]): the block cache holds only the current block.
 //! The gradients are the same numbers from any source.
 
-use super::{skip_past, Exit, Gradients, MarchCtx, NoGradientCache, NoTrace, RayState, Skip, Trace, TraceEvent};
+use super::{jump, Exit, Gradients, MarchCtx, NoGradientCache, NoTrace, RayState, Skip, Trace, TraceEvent};
 use crate::composite;
 use crate::interpolate::{fractions, trilinear, trilinear3, widen};
 use crate::ray::{locate, Ray};
@@ -106,7 +106,9 @@ fn segment(
         if frame.needs_gradients() {
             let g = grad();
             rgba = frame.light(rgba, g, to_eye);
-            tail = frame.light(tail, g, to_eye);
+            if tail[3] > 0.0 {
+                tail = frame.light(tail, g, to_eye);
+            }
         }
         for s in [rgba, tail] {
             if s[3] > 0.0 {
@@ -153,18 +155,6 @@ fn is_last(frame: &Frame, pixel: u32, ray: &Ray, m: u32) -> bool {
     }
     let w = frame.rays.width();
     frame.part.is_none() || frame.rays.ray(pixel as usize % w, pixel as usize / w).count == ray.count
-}
-
-/// The jump past the invisible node `[lo, hi]` holding sample `from`'s
-/// cell (§5.2, [`skip_past`]), traced.
-#[inline(always)]
-fn jump<T: Trace>(ray: &Ray, skip: &Skip<'_>, from: u32, (lo, hi): ([f32; 3], [f32; 3]), trace: &mut T) -> u32 {
-    let to = skip_past(ray, from, lo, hi);
-    if T::ON {
-        let level = skip.node_level(lo, hi);
-        trace.event(TraceEvent::NodeSkip { from, to, level, lo, hi });
-    }
-    to
 }
 
 /// Marches `s` from sample `s.m` with pre-integrated segments until it
