@@ -189,7 +189,12 @@ proptest! {
                 prop_assert!(inside, "picked point {:?} is outside the volume", pick.world);
             }
         }
-        prop_assert!(drawn > 0 || hidden == 31 || boxes.iter().all(|b| hidden >> (b.2 - 1) & 1 == 1));
+        // A label is in the map only where no earlier box of its layer covers it.
+        let owner = |n: usize, v: [usize; 3]| boxes.iter().enumerate().filter(|(m, _)| m % 2 == n % 2)
+            .find(|(_, (lo, hi, _))| (0..3).all(|a| v[a] >= lo[a] && v[a] < hi[a])).map(|(m, _)| m);
+        let shown = boxes.iter().enumerate().any(|(n, (lo, hi, l))| hidden >> (l - 1) & 1 == 0
+            && (lo[0]..hi[0]).any(|i| (lo[1]..hi[1]).any(|j| (lo[2]..hi[2]).any(|k| owner(n, [i, j, k]) == Some(n)))));
+        prop_assert!(drawn > 0 || !shown, "no pixel drawn though a visible label has voxels");
     }
 
     /// Label-aware skipping (macro cells without a visible label or CT
