@@ -613,8 +613,7 @@ impl Renderer {
         // level: a lane instance per interpolation would double the packet
         // kernel's instances, and a per-sample test cost the linear lanes
         // 0.3–1.2 % of their instructions (BENCHMARKS.md).
-        // Pre-integrated frames (`--quality high`) have only the scalar kernel so far.
-        let packet = match frame.nearest || frame.preintegrated.is_some() {
+        let packet = match frame.nearest {
             true => None,
             false => self.isa.level().and_then(|level| Some((level, Packet::new(layout, frame, skip)?))),
         };

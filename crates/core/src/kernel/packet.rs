@@ -47,6 +47,8 @@
 //! ([`BrickedLayout`] keeps one); [`Packet::new`] returns `None` otherwise
 //! and the renderer uses the scalar kernel.
 
+mod preintegrated;
+
 use super::{Exit, Gradients, RayState, Skip};
 use crate::composite::BlendMode;
 use crate::render::Frame;
@@ -116,6 +118,11 @@ struct LaneState {
     m: [i32; MAX_LANES],
     count: [i32; MAX_LANES],
     acc: [[f32; MAX_LANES]; 4],
+    /// Pre-integrated frames only ([`preintegrated`]): each lane's segment
+    /// front value (NaN before the ray's first sample), and the lanes whose
+    /// front is to be read at sample `m − 1` when needed.
+    front: [f32; MAX_LANES],
+    stale: u32,
 }
 
 /// A ray with no samples (fills unused lanes).
@@ -141,6 +148,8 @@ impl LaneState {
             m: [0; MAX_LANES],
             count: [0; MAX_LANES],
             acc: [[0.0; MAX_LANES]; 4],
+            front: [f32::NAN; MAX_LANES],
+            stale: 0,
         }
     }
     fn set(&mut self, lane: usize, s: RayState) {
@@ -157,6 +166,9 @@ impl LaneState {
         for c in 0..4 {
             self.acc[c][lane] = s.acc[c];
         }
+        // A ray that resumes (hand-over, entry point, part) reads its front later.
+        self.front[lane] = f32::NAN;
+        self.stale = (self.stale & !(1 << lane)) | ((s.m > 0) as u32) << lane;
     }
     fn get(&self, lane: usize) -> RayState {
         let mut s = self.rays[lane];
@@ -193,7 +205,12 @@ struct Cells<V: Lanes> {
 /// Step 1, locate: each lane's sample position, cell and block.
 #[inline(always)]
 fn locate<V: Lanes>(v: V, p: &Packet, st: &LaneState) -> Cells<V> {
-    let mf = v.load_i(&st.m).to_f32();
+    locate_at(v, p, st, v.load_i(&st.m).to_f32())
+}
+
+/// [`locate`] at each lane's ray parameter `mf` (in samples).
+#[inline(always)]
+fn locate_at<V: Lanes>(v: V, p: &Packet, st: &LaneState, mf: F32s<V>) -> Cells<V> {
     let mut ijk = [v.splat_i(0); 3];
     let mut f = [v.splat(0.0); 3];
     for a in 0..3 {
@@ -486,8 +503,10 @@ impl GradientMemo {
     /// lane's sample (lanes in `vis`). Lanes whose memo misses get their
     /// corners one lane at a time from the worker's gradient cache
     /// (gathering the cache's presence bits and gradients on lanes measured
-    /// no faster: BENCHMARKS.md).
+    /// no faster: BENCHMARKS.md), or from the layout for the lanes in
+    /// `direct` (cells outside the cached block: the same numbers).
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn gradient<V: Lanes, G: Gradients>(
         &mut self,
         v: V,
@@ -496,6 +515,7 @@ impl GradientMemo {
         vis: Mask<V>,
         base: I32s<V>,
         grads: &mut G,
+        direct: u32,
     ) -> [F32s<V>; 3] {
         let miss = vis.and_not(v.load_i(&self.key).cmp_eq(base));
         if miss.any() {
@@ -505,7 +525,10 @@ impl GradientMemo {
             }
             for lane in lanes_of(miss.bits()) {
                 let (i, j, k) = (ijk[0][lane] as usize, ijk[1][lane] as usize, ijk[2][lane] as usize);
-                let corners = grads.corners_unmemoized(p.layout, i, j, k, p.frame.gradient);
+                let corners = match direct >> lane & 1 {
+                    0 => grads.corners_unmemoized(p.layout, i, j, k, p.frame.gradient),
+                    _ => super::NoGradientCache.corners(p.layout, i, j, k, p.frame.gradient),
+                };
                 for (n, gn) in corners.iter().enumerate() {
                     for a in 0..3 {
                         self.g[a][n][lane] = gn[a];
@@ -598,7 +621,7 @@ fn composite_sample<V: Lanes, G: Gradients, const SHADE: bool, const ERT: bool, 
     }
     let mut rgb = [rgba[0], rgba[1], rgba[2]];
     if SHADE || GO {
-        let g = memo.gradient(v, p, s.c, vis, s.base, grads);
+        let g = memo.gradient(v, p, s.c, vis, s.base, grads, 0);
         if GO {
             if let Some(go) = &tables.go {
                 rgba[3] = rgba[3] * go.factor(v, p, g, vis);
@@ -773,6 +796,9 @@ pub(crate) fn march_block_at<G: Gradients>(
         };
     }
     let f = p.frame;
+    if let Some(pi) = &f.preintegrated {
+        return preintegrated::march_block_at(level, p, pi, current, rays, grads, processed, out);
+    }
     let composite = f.blend == BlendMode::Composite;
     let nodes = p.skip.nodes.is_some();
     // Projections shade nothing, terminate never and read no opacity.

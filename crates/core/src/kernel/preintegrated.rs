@@ -149,7 +149,7 @@ fn transparent_segment<L: VoxelLayout>(
 /// short to a sort-last part's samples ([`crate::sortlast`]), so the
 /// frame's own ray says whether the part's last sample is the ray's.
 #[inline(always)]
-fn is_last(frame: &Frame, pixel: u32, ray: &Ray, m: u32) -> bool {
+pub(crate) fn is_last(frame: &Frame, pixel: u32, ray: &Ray, m: u32) -> bool {
     if m + 1 != ray.count {
         return false;
     }
