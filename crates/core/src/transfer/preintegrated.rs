@@ -99,43 +99,56 @@ use crate::volume::ValueMapping;
 #[derive(Clone, Debug)]
 pub struct PreIntegrated {
     lo: i32,
-    /// Extinction per mm of each entry (0 for an opaque one, kept apart).
-    tau: Vec<f64>,
-    color: Vec<[f64; 3]>,
+    /// The entries, and one more holding only `T` and `K` at the upper edge.
+    entries: Vec<Entry>,
     /// Per entry: the first opaque entry at or above it (`len` when none).
     next_opaque: Vec<u32>,
     /// Per entry: one more than the last opaque entry at or below it (0 when none).
     prev_opaque: Vec<u32>,
-    /// `T` and `K` at the lower edge of entry `e`; one more than the entries.
-    t: Vec<f64>,
-    k: Vec<[f64; 3]>,
     revision: u64,
+}
+
+/// One stored value's entry: what a segment end reads, in one cache line
+/// (four arrays cost a segment up to eight lines).
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C, align(64))]
+struct Entry {
+    /// `T` and `K` at the entry's lower edge.
+    t: f64,
+    k: [f64; 3],
+    /// Extinction per mm (0 for an opaque entry, kept apart) and colour.
+    tau: f64,
+    color: [f64; 3],
 }
 
 impl PreIntegrated {
     /// The integrals of `tf` over stored values `lo..=hi` read through `mapping`.
     pub fn for_range(tf: &TransferFunction, mapping: ValueMapping, lo: u16, hi: u16) -> Self {
         let n = (hi as usize).saturating_sub(lo as usize) + 1;
-        let (mut tau, mut color, mut opaque) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
-        let (mut t, mut k) = (Vec::with_capacity(n + 1), Vec::with_capacity(n + 1));
+        let (mut entries, mut opaque) = (Vec::with_capacity(n + 1), Vec::with_capacity(n));
         let (mut ts, mut ks) = (0.0f64, [0.0f64; 3]);
-        t.push(ts);
-        k.push(ks);
         for s in lo as usize..lo as usize + n {
             let v = mapping.to_value(s as f64);
             let a = tf.opacity(v) as f64;
             let c = tf.color(v).map(f64::from);
             let e = if a >= 1.0 { 0.0 } else { -(1.0 - a).ln() / tf.unit_distance() };
+            entries.push(Entry {
+                t: ts,
+                k: ks,
+                tau: e,
+                color: c,
+            });
             ts += e;
             for ch in 0..3 {
                 ks[ch] += e * c[ch];
             }
-            tau.push(e);
-            color.push(c);
             opaque.push(a >= 1.0);
-            t.push(ts);
-            k.push(ks);
         }
+        entries.push(Entry {
+            t: ts,
+            k: ks,
+            ..Entry::default()
+        });
         let mut next_opaque = vec![n as u32; n];
         for e in (0..n).rev() {
             next_opaque[e] = if opaque[e] {
@@ -151,12 +164,9 @@ impl PreIntegrated {
         }
         PreIntegrated {
             lo: lo as i32,
-            tau,
-            color,
+            entries,
             next_opaque,
             prev_opaque,
-            t,
-            k,
             revision: tf.revision(),
         }
     }
@@ -164,6 +174,12 @@ impl PreIntegrated {
     /// Revision of the transfer function the integrals were taken from.
     pub fn revision(&self) -> u64 {
         self.revision
+    }
+
+    /// The number of entries (stored values).
+    #[inline(always)]
+    fn len(&self) -> usize {
+        self.entries.len() - 1
     }
 
     /// Entry units of a stored value; NaN becomes the table's entry for it (0).
@@ -181,24 +197,24 @@ impl PreIntegrated {
     /// It saves the baseline x86-64 build a libm call per end.)
     #[inline(always)]
     fn entry(&self, u: f64) -> usize {
-        (u as usize).min(self.tau.len() - 1)
+        (u as usize).min(self.len() - 1)
     }
 
     /// `T` and `K` at position `u` (linear beyond the range, as the edge
     /// entries extend).
     #[inline(always)]
     fn integrals(&self, u: f64) -> (f64, [f64; 3]) {
-        let e = self.entry(u);
-        let f = u - e as f64;
-        let t = self.t[e] + f * self.tau[e];
-        let k = std::array::from_fn(|ch| self.k[e][ch] + f * self.tau[e] * self.color[e][ch]);
+        let e = &self.entries[self.entry(u)];
+        let f = u - self.entry(u) as f64;
+        let t = e.t + f * e.tau;
+        let k = std::array::from_fn(|ch| e.k[ch] + f * e.tau * e.color[ch]);
         (t, k)
     }
 
     /// The first opaque entry, in ray order, that the values from `uf` to
     /// `ub` cross with positive length.
     fn first_opaque(&self, uf: f64, ub: f64) -> Option<usize> {
-        let n = self.tau.len();
+        let n = self.len();
         // The entries overlapped with positive length: [floor(low), ceil(high) − 1].
         let (low, high) = (uf.min(ub), uf.max(ub));
         let first = self.entry(low);
@@ -226,9 +242,9 @@ impl PreIntegrated {
     pub fn segment(&self, front: f32, back: f32, length_mm: f64) -> [f32; 4] {
         let (uf, ub) = (self.u_of(front), self.u_of(back));
         // Most tables have no opaque entry: then no search.
-        let opaque = match self.next_opaque.first() {
-            Some(&first) if (first as usize) < self.tau.len() => self.first_opaque(uf, ub),
-            _ => None,
+        let opaque = match self.has_opaque() {
+            true => self.first_opaque(uf, ub),
+            false => None,
         };
         let Some(m) = opaque else {
             return self.ramp(uf, ub, length_mm);
@@ -241,17 +257,21 @@ impl PreIntegrated {
         } else {
             [0.0; 4]
         };
-        let cm = self.color[m];
+        let cm = self.entries[m].color;
         let over = |c: f32, ch: usize| (a * c + (1.0 - a) * cm[ch] as f32).clamp(0.0, 1.0);
         [over(r, 0), over(g, 1), over(b, 2), 1.0]
     }
 
     /// The segment from `front` through `mid` (halfway) to `back`: two
-    /// half-length [`Self::segment`]s composited front to back, so the value
+    /// half-length [`Self::segment`]s composited front to back (in `f64`
+    /// and rounded once when no entry is opaque), so the value
     /// along it is piecewise linear through the midpoint (see the module
     /// doc's "Two pieces per step"). Same `[r, g, b, α]` convention.
     pub fn segment_through(&self, front: f32, mid: f32, back: f32, length_mm: f64) -> [f32; 4] {
         let half = 0.5 * length_mm;
+        if !self.has_opaque() {
+            return self.two_ramps(self.u_of(front), self.u_of(mid), self.u_of(back), half);
+        }
         let [r1, g1, b1, a1] = self.segment(front, mid, half);
         if a1 >= 1.0 {
             return [r1, g1, b1, a1];
@@ -266,34 +286,79 @@ impl PreIntegrated {
         [mix(r1, r2), mix(g1, g2), mix(b1, b2), a]
     }
 
-    /// [`Self::segment`] between positions `ua` and `ub` that cross no
-    /// opaque entry.
+    /// Whether some entry is opaque (most tables have none).
+    #[inline(always)]
+    fn has_opaque(&self) -> bool {
+        matches!(self.next_opaque.first(), Some(&first) if (first as usize) < self.len())
+    }
+
+    /// The optical depth and extinction-weighted mean colour of the values
+    /// from `ua` to `ub` (no opaque entry between) over `length_mm`; the
+    /// colour is black where the depth is 0. The differences are taken
+    /// where they are well conditioned (the module doc).
     #[inline]
-    fn ramp(&self, ua: f64, ub: f64, length_mm: f64) -> [f32; 4] {
+    fn depth_color(&self, ua: f64, ub: f64, length_mm: f64) -> (f64, [f64; 3]) {
         let (ea, eb) = (self.entry(ua), self.entry(ub));
-        let (depth, c) = if ea == eb {
-            (length_mm * self.tau[ea], self.color[ea])
+        let (a, b) = (&self.entries[ea], &self.entries[eb]);
+        if ea == eb {
+            (length_mm * a.tau, a.color)
         } else if ea.abs_diff(eb) == 1 {
             // Two pieces on either side of the shared edge.
             let edge = ea.max(eb) as f64;
             let (la, lb) = ((edge - ua).abs(), (ub - edge).abs());
-            let (wa, wb) = (self.tau[ea] * la, self.tau[eb] * lb);
+            let (wa, wb) = (a.tau * la, b.tau * lb);
             if wa + wb == 0.0 {
-                return [0.0; 4];
+                return (0.0, [0.0; 3]);
             }
-            let c = std::array::from_fn(|ch| (wa * self.color[ea][ch] + wb * self.color[eb][ch]) / (wa + wb));
+            let c = std::array::from_fn(|ch| (wa * a.color[ch] + wb * b.color[ch]) / (wa + wb));
             (length_mm * (wa + wb) / (la + lb), c)
         } else {
             let (t0, k0) = self.integrals(ua);
             let (t1, k1) = self.integrals(ub);
             let dt = t1 - t0;
             if dt == 0.0 {
-                return [0.0; 4];
+                return (0.0, [0.0; 3]);
             }
-            (length_mm * dt / (ub - ua), std::array::from_fn(|ch| (k1[ch] - k0[ch]) / dt))
-        };
+            let inv = 1.0 / dt;
+            (length_mm * dt / (ub - ua), std::array::from_fn(|ch| (k1[ch] - k0[ch]) * inv))
+        }
+    }
+
+    /// [`Self::segment`] between positions `ua` and `ub` that cross no
+    /// opaque entry.
+    #[inline]
+    fn ramp(&self, ua: f64, ub: f64, length_mm: f64) -> [f32; 4] {
+        let (depth, c) = self.depth_color(ua, ub, length_mm);
         // (A transparent segment skips the libm call; the colour stays.)
         let a = if depth == 0.0 { 0.0 } else { -(-depth).exp_m1() };
+        let c = c.map(|v| v.clamp(0.0, 1.0) as f32);
+        [c[0], c[1], c[2], a as f32]
+    }
+
+    /// [`Self::segment_through`] for a table without opaque entries: the
+    /// two pieces `ua → um` and `um → ub` of `half` mm each, composited in
+    /// `f64`. The pair's opacity is `1 − e^{−(D₁+D₂)}` (one `expm1` when a
+    /// piece is transparent, two otherwise) and its colour the two mean
+    /// colours weighted by `α₁` and `α − α₁`: the composite of the two
+    /// [`Self::segment`]s, rounded once instead of per piece.
+    #[inline]
+    fn two_ramps(&self, ua: f64, um: f64, ub: f64, half: f64) -> [f32; 4] {
+        let (d1, c1) = self.depth_color(ua, um, half);
+        let (d2, c2) = self.depth_color(um, ub, half);
+        let depth = d1 + d2;
+        if depth == 0.0 {
+            return [0.0; 4];
+        }
+        let a = -(-depth).exp_m1();
+        let c = if d2 == 0.0 {
+            c1
+        } else if d1 == 0.0 {
+            c2
+        } else {
+            let a1 = -(-d1).exp_m1();
+            let (w1, w2) = (a1 / a, (a - a1) / a);
+            std::array::from_fn(|ch| w1 * c1[ch] + w2 * c2[ch])
+        };
         let c = c.map(|v| v.clamp(0.0, 1.0) as f32);
         [c[0], c[1], c[2], a as f32]
     }
@@ -476,6 +541,41 @@ mod tests {
 
     proptest! {
         #![proptest_config(ProptestConfig { cases: 256, .. ProptestConfig::default() })]
+        /// The two-piece segment is the two half segments composited front
+        /// to back, with or without opaque entries (the fast path without
+        /// them rounds once: within 1e-6).
+        #[test]
+        fn two_pieces_are_two_segments_composited(
+            points in proptest::collection::vec(
+                (0.0f64..400.0, 0.0f32..1.0, 0.0f32..1.0, 0.0f32..1.0, prop_oneof![4 => 0.0f32..1.0, 1 => Just(1.0f32), 1 => Just(0.0f32)]),
+                2..8,
+            ),
+            values in proptest::array::uniform3(prop_oneof![0.0f32..400.0, 180.0f32..182.0]),
+            d in 0.05f64..3.0,
+            opacity_scale in prop_oneof![Just(1.0f32), Just(0.02f32)],
+        ) {
+            let mut points = points;
+            points.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let colors = points.iter().map(|p| (p.0, [p.1, p.2, p.3])).collect();
+            let opacities = points.iter().map(|p| (p.0, if p.4 >= 1.0 { 1.0 } else { p.4 * opacity_scale })).collect();
+            let tf = TransferFunction::new(colors, opacities, 1.0).unwrap();
+            let pi = PreIntegrated::for_range(&tf, ValueMapping::IDENTITY, 0, 400);
+            let [f, m, b] = values;
+            let got = pi.segment_through(f, m, b, d);
+            let (p1, p2) = (pi.segment(f, m, 0.5 * d), pi.segment(m, b, 0.5 * d));
+            let w2 = (1.0 - p1[3]) * p2[3];
+            let a = p1[3] + w2;
+            prop_assert!((got[3] - a).abs() < 1e-6, "alpha {:?} vs {:?} then {:?}", got, p1, p2);
+            if a > 1e-4 {
+                for ch in 0..3 {
+                    let want = (p1[3] * p1[ch] + w2 * p2[ch]) / a;
+                    prop_assert!((got[ch] - want).abs() < 1e-4, "channel {ch}: {:?} vs {:?} then {:?}", got, p1, p2);
+                }
+            } else if a == 0.0 {
+                prop_assert_eq!(got, [0.0; 4]);
+            }
+        }
+
         /// Random transfer functions (opaque points, translucent ones) and
         /// segments: the opacity is the linear segment's exact one, the
         /// colour the extinction-weighted mean and within the module doc's
