@@ -67,6 +67,15 @@
 //! is shaded anyway). Compositing two segments is exact (it is how a ray
 //! composites its steps), so the bounds below hold per half.
 //!
+//! Without opaque entries (the common table) the two halves' depths and
+//! colours are rounded to `f32` ([`PreIntegrated::pieces`]) and composited
+//! in `f32` ([`compose_pieces`]), the opacity `1 − e^{−D}` from
+//! [`opacity_of_depth`]: a series and a range reduction written so that
+//! the packet kernel computes it on lanes to the same bits, within 10⁻⁶ of
+//! `1 − e^{−D}` (its doc gives the remainders; tested against `f64`). That
+//! adds at most about 10⁻⁶ to each piece's opacity and a few `f32` ulps to
+//! its colour, far below the bounds below and 8-bit output.
+//!
 //! ## Error bound of the colour
 //!
 //! The exact emission–absorption colour of the segment is
@@ -269,8 +278,8 @@ impl PreIntegrated {
     /// doc's "Two pieces per step"). Same `[r, g, b, α]` convention.
     pub fn segment_through(&self, front: f32, mid: f32, back: f32, length_mm: f64) -> [f32; 4] {
         let half = 0.5 * length_mm;
-        if !self.has_opaque() {
-            return self.two_ramps(self.u_of(front), self.u_of(mid), self.u_of(back), half);
+        if let Some(p) = self.pieces(front, mid, back, length_mm) {
+            return compose_pieces(&p);
         }
         let [r1, g1, b1, a1] = self.segment(front, mid, half);
         if a1 >= 1.0 {
@@ -335,33 +344,130 @@ impl PreIntegrated {
         [c[0], c[1], c[2], a as f32]
     }
 
-    /// [`Self::segment_through`] for a table without opaque entries: the
-    /// two pieces `ua → um` and `um → ub` of `half` mm each, composited in
-    /// `f64`. The pair's opacity is `1 − e^{−(D₁+D₂)}` (one `expm1` when a
-    /// piece is transparent, two otherwise) and its colour the two mean
-    /// colours weighted by `α₁` and `α − α₁`: the composite of the two
-    /// [`Self::segment`]s, rounded once instead of per piece.
+    /// The two pieces of [`Self::segment_through`] for a table without
+    /// opaque entries (`None` for a table with some): each half's optical
+    /// depth and mean colour, rounded to `f32`, for [`compose_pieces`].
+    /// The packet kernel composes them on lanes.
     #[inline]
-    fn two_ramps(&self, ua: f64, um: f64, ub: f64, half: f64) -> [f32; 4] {
-        let (d1, c1) = self.depth_color(ua, um, half);
-        let (d2, c2) = self.depth_color(um, ub, half);
-        let depth = d1 + d2;
-        if depth == 0.0 {
-            return [0.0; 4];
+    pub fn pieces(&self, front: f32, mid: f32, back: f32, length_mm: f64) -> Option<Pieces> {
+        if self.has_opaque() {
+            return None;
         }
-        let a = -(-depth).exp_m1();
-        let c = if d2 == 0.0 {
-            c1
-        } else if d1 == 0.0 {
-            c2
-        } else {
-            let a1 = -(-d1).exp_m1();
-            let (w1, w2) = (a1 / a, (a - a1) / a);
-            std::array::from_fn(|ch| w1 * c1[ch] + w2 * c2[ch])
-        };
-        let c = c.map(|v| v.clamp(0.0, 1.0) as f32);
-        [c[0], c[1], c[2], a as f32]
+        let half = 0.5 * length_mm;
+        let (uf, um, ub) = (self.u_of(front), self.u_of(mid), self.u_of(back));
+        let (d1, c1) = self.depth_color(uf, um, half);
+        let (d2, c2) = self.depth_color(um, ub, half);
+        Some(Pieces {
+            depth: [d1 as f32, d2 as f32],
+            color: [c1.map(|c| c as f32), c2.map(|c| c as f32)],
+        })
     }
+}
+
+/// A step's two half pieces before compositing ([`PreIntegrated::pieces`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pieces {
+    /// Optical depth of each piece (≥ 0).
+    pub depth: [f32; 2],
+    /// Extinction-weighted mean colour of each (black where its depth is 0).
+    pub color: [[f32; 3]; 2],
+}
+
+/// `ln 2 / 2`: below it [`opacity_of_depth`] sums its series directly.
+pub const SERIES_BELOW: f32 = 0.346_573_6;
+/// Depths from here on are opaque in `f32` (`e^{−88}` < 2⁻¹²⁶).
+pub const OPAQUE_FROM: f32 = 88.0;
+/// `ln 2` split for the range reduction (Cody and Waite; fdlibm's `expf`
+/// constants): `LN2_HI` has 15 significant bits, so `n · LN2_HI` is exact
+/// for `n < 2⁹`.
+pub const LN2_HI: f32 = 0.693_145_75;
+pub const LN2_LO: f32 = 1.428_606_8e-6;
+/// `2^{−n}` for `n` in `0..128` (the last subnormal).
+pub static POW2_NEG: [f32; 128] = {
+    let mut t = [0f32; 128];
+    let mut n = 0;
+    while n < 127 {
+        t[n] = f32::from_bits(((127 - n) as u32) << 23);
+        n += 1;
+    }
+    t[127] = f32::from_bits(1 << 22);
+    t
+};
+
+/// Horner coefficients, highest first, of `e^{−r}` to `r⁸/8!`.
+pub const EXP_NEG_SERIES: [f32; 9] = [
+    1.0 / 40320.0,
+    -1.0 / 5040.0,
+    1.0 / 720.0,
+    -1.0 / 120.0,
+    1.0 / 24.0,
+    -1.0 / 6.0,
+    0.5,
+    -1.0,
+    1.0,
+];
+/// Horner coefficients, highest first, of `(1 − e^{−x}) / x` to `x⁷/8!`.
+pub const OPACITY_SERIES: [f32; 8] = [
+    -1.0 / 40320.0,
+    1.0 / 5040.0,
+    -1.0 / 720.0,
+    1.0 / 120.0,
+    -1.0 / 24.0,
+    1.0 / 6.0,
+    -0.5,
+    1.0,
+];
+
+/// `Σ c·xᵏ` by Horner's rule over `coefficients` (highest first).
+#[inline(always)]
+fn horner(coefficients: &[f32], x: f32) -> f32 {
+    let mut p = coefficients[0];
+    for &c in &coefficients[1..] {
+        p = p * x + c;
+    }
+    p
+}
+
+/// `1 − e^{−x}` for `x ≥ 0` in `f32`, with operations the packet kernel
+/// repeats on lanes (so every kernel gets the same bits). Below `ln 2 / 2`
+/// the series `x − x²/2 + … − x⁸/8!` (relative remainder below `x⁸/9!` ≤
+/// 6·10⁻¹⁰, so small opacities keep their relative precision); above, `1 −
+/// 2^{−n} e^{−r}` with `n = ⌊x / ln 2 + ½⌋`, `r = x − n ln 2` in `[−ln 2 / 2,
+/// ln 2 / 2]` and `e^{−r}` to `r⁸/8!` (remainder below 2·10⁻¹⁰); from 88 on,
+/// exactly 1. With `f32` rounding the result is within 10⁻⁶ of `1 −
+/// e^{−x}` (tested against `f64` over the whole range).
+#[inline(always)]
+pub fn opacity_of_depth(x: f32) -> f32 {
+    if x < SERIES_BELOW {
+        horner(&OPACITY_SERIES, x) * x
+    } else if x < OPAQUE_FROM {
+        let n = (x * std::f32::consts::LOG2_E + 0.5) as i32;
+        let nf = n as f32;
+        let r = (x - nf * LN2_HI) - nf * LN2_LO;
+        1.0 - horner(&EXP_NEG_SERIES, r) * POW2_NEG[n as usize]
+    } else {
+        1.0
+    }
+}
+
+/// The two pieces composited front to back: opacity `1 − e^{−(D₁+D₂)}`,
+/// colour the two mean colours weighted by `α₁/α` and `(α − α₁)/α` (that
+/// is, `α₁` and `(1 − α₁)·α₂` normalised), clamped to [0, 1]. A piece of
+/// depth 0 gets weight exactly 0 (its colour is black, finite), so no case
+/// needs a branch; a step of depth 0 is `[0; 4]`. The packet kernel
+/// repeats these operations on lanes.
+#[inline(always)]
+pub fn compose_pieces(p: &Pieces) -> [f32; 4] {
+    let depth = p.depth[0] + p.depth[1];
+    if depth <= 0.0 {
+        return [0.0; 4];
+    }
+    let a = opacity_of_depth(depth);
+    let a1 = opacity_of_depth(p.depth[0]);
+    let (w1, w2) = (a1 / a, (a - a1) / a);
+    let [c1, c2] = p.color;
+    let c = |ch: usize| (w1 * c1[ch] + w2 * c2[ch]).clamp(0.0, 1.0);
+    [c(0), c(1), c(2), a]
 }
 
 #[cfg(test)]
@@ -537,6 +643,30 @@ mod tests {
         let seg = pi.segment(f32::NAN, 5.0, 1.0);
         assert!(seg.iter().all(|v| v.is_finite()), "{seg:?}");
         assert_eq!(pi.segment(f32::NAN, f32::NAN, 1.0)[3], table.classify(f32::NAN)[3]);
+    }
+
+    #[test]
+    fn the_f32_opacity_is_within_a_millionth() {
+        // Every 2^-12 up to 100, and dense near the branch points and 0.
+        let mut xs: Vec<f32> = (0..409_600).map(|n| n as f32 / 4096.0).collect();
+        for b in [0.0f32, SERIES_BELOW, OPAQUE_FROM] {
+            let mut x = b;
+            for _ in 0..64 {
+                xs.extend([x, b - (x - b)]);
+                x = f32::from_bits(x.to_bits() + 1);
+            }
+        }
+        xs.extend([1e-30, 1e-10, 1e-5, 1e30, f32::MAX]);
+        for x in xs.into_iter().filter(|x| *x >= 0.0) {
+            let want = -(-(x as f64)).exp_m1();
+            let got = opacity_of_depth(x) as f64;
+            assert!((got - want).abs() <= 1e-6, "x {x}: {got} vs {want}");
+            // Small opacities keep their relative precision.
+            if x < SERIES_BELOW && x > 0.0 {
+                assert!(((got - want) / want).abs() < 1e-6, "x {x}: {got} vs {want}");
+            }
+        }
+        assert_eq!(opacity_of_depth(0.0), 0.0);
     }
 
     proptest! {

@@ -42,9 +42,20 @@ proptest! {
         bits in 0u32..16, gc in 0u32..3,
         threads in prop::sample::select(vec![(1usize, 1usize), (2, 1), (1, 2), (2, 2)]),
         isa in prop::sample::select(brickcast_core::simd::Isa::available()),
+        opaque in any::<bool>(),
     ) {
         let volume = random_volume(dims, seed, spacing);
         let tf = random_tf(seed ^ 0x1234);
+        // Opaque entries take the tables' other path (every kernel's, and the lanes').
+        let tf = match opaque {
+            true => {
+                let mut o = tf.opacities().to_vec();
+                let k = seed as usize % o.len();
+                o[k].1 = 1.0;
+                TransferFunction::new(tf.colors().to_vec(), o, tf.unit_distance()).unwrap()
+            }
+            false => tf,
+        };
         let settings = RenderSettings {
             width: 24, height: 20,
             shading,

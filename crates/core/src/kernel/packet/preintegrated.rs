@@ -13,11 +13,17 @@
 //!   before. Also the midpoint's gradient (the lanes' memo and the worker's
 //!   block cache), gradient opacity, shading, compositing and early
 //!   termination.
-//! - **Per lane, in scalar code:** the segment's colour and opacity
-//!   ([`PreIntegrated::segment_through`]; the ray's first and last half
-//!   steps with [`PreIntegrated::segment`]). The table's `f64` integrals,
-//!   their three cases and `expm1` do not map onto `f32` lanes without
-//!   changing the bits, and they cost about a fifth of a scalar frame.
+//! - **Per lane, in scalar code:** the table work of a step
+//!   ([`PreIntegrated::pieces`]: the two half pieces' optical depths and
+//!   mean colours from the `f64` integrals, whose three conditioning cases
+//!   have no `f32` lane form with the same bits). The pieces are then
+//!   composited on lanes ([`compose_lanes`]: the `f32` opacity of
+//!   `crate::transfer::preintegrated::opacity_of_depth` and the colour
+//!   weights, the same operations as the scalar
+//!   `crate::transfer::preintegrated::compose_pieces`). The ray's first and
+//!   last half steps, and every step of a table with opaque entries, take
+//!   the whole scalar segment ([`PreIntegrated::segment`],
+//!   [`PreIntegrated::segment_through`]).
 //!
 //! A lane whose cell lies in an invisible node composites the segment
 //! ending there (its front may be visible) and then jumps, as the scalar
@@ -40,7 +46,7 @@ use super::{
 use crate::kernel::preintegrated::is_last;
 use crate::kernel::{Exit, Gradients, RayState};
 use crate::simd::{lane_dispatch, F32s, I32s, Lanes, Level, Mask, MAX_LANES};
-use crate::transfer::preintegrated::PreIntegrated;
+use crate::transfer::preintegrated::{PreIntegrated, EXP_NEG_SERIES, LN2_HI, LN2_LO, OPACITY_SERIES, OPAQUE_FROM, POW2_NEG, SERIES_BELOW};
 
 /// The trilinear value at each lane's ray parameter `t` (in samples), for
 /// the lanes in `m`; the cell and its base address.
@@ -62,23 +68,45 @@ struct Segments<V: Lanes> {
 }
 
 /// The segments of the lanes in `sample` from their fronts through `mid`
-/// to `value`, one lane at a time (`PreIntegrated`'s scalar code; a NaN
-/// front marks the ray's first sample, as in the scalar march).
+/// to `value`. The table work runs one lane at a time (`PreIntegrated`'s
+/// scalar code); the two pieces of a step are then composited on lanes
+/// ([`compose_lanes`]). A lane's ray's first segment (a NaN front, as in
+/// the scalar march), and every step when the table has opaque entries,
+/// take the whole scalar segment instead.
 #[inline(always)]
 fn segments<V: Lanes>(v: V, p: &Packet, pi: &PreIntegrated, st: &LaneState, sample: Mask<V>, mid: F32s<V>, value: F32s<V>) -> Segments<V> {
     let (mut mids, mut values) = ([0f32; MAX_LANES], [0f32; MAX_LANES]);
     mid.store(&mut mids);
     value.store(&mut values);
-    let (mut rgba, mut tail, mut tails) = ([[0f32; MAX_LANES]; 4], [[0f32; MAX_LANES]; 4], 0u32);
+    let (mut whole, mut tail, mut tails, mut scalar) = ([[0f32; MAX_LANES]; 4], [[0f32; MAX_LANES]; 4], 0u32, 0u32);
+    // Depths and colours of the two pieces: [d1, d2], [c1 r, g, b, c2 r, g, b].
+    let (mut depth, mut color) = ([[0f32; MAX_LANES]; 2], [[0f32; MAX_LANES]; 6]);
     let d = p.frame.sample_distance_mm;
     for lane in lanes_of(sample.bits()) {
         let (front, value) = (st.front[lane], values[lane]);
-        let s = match front.is_nan() {
-            true => pi.segment(value, value, 0.5 * d),
-            false => pi.segment_through(front, mids[lane], value, d),
+        let pieces = match front.is_nan() {
+            true => None,
+            false => pi.pieces(front, mids[lane], value, d),
         };
-        for ch in 0..4 {
-            rgba[ch][lane] = s[ch];
+        match pieces {
+            Some(pc) => {
+                for n in 0..2 {
+                    depth[n][lane] = pc.depth[n];
+                    for ch in 0..3 {
+                        color[3 * n + ch][lane] = pc.color[n][ch];
+                    }
+                }
+            }
+            None => {
+                let s = match front.is_nan() {
+                    true => pi.segment(value, value, 0.5 * d),
+                    false => pi.segment_through(front, mids[lane], value, d),
+                };
+                for ch in 0..4 {
+                    whole[ch][lane] = s[ch];
+                }
+                scalar |= 1 << lane;
+            }
         }
         let ray = &st.rays[lane];
         if is_last(p.frame, ray.pixel, &ray.ray, st.m[lane] as u32) {
@@ -89,17 +117,68 @@ fn segments<V: Lanes>(v: V, p: &Packet, pi: &PreIntegrated, st: &LaneState, samp
             tails |= 1 << lane;
         }
     }
+    let mut c = [v.splat(0.0); 6];
+    for (k, ck) in c.iter_mut().enumerate() {
+        *ck = v.load(&color[k]);
+    }
+    let mut rgba = compose_lanes(v, [v.load(&depth[0]), v.load(&depth[1])], c, sample);
     // Plain loops: `array::map` closures may not inline into the entry points.
     let mut s = Segments {
-        rgba: [v.splat(0.0); 4],
+        rgba,
         tail: [v.splat(0.0); 4],
         tails: v.mask(tails),
     };
+    let scalar = v.mask(scalar);
     for ch in 0..4 {
-        s.rgba[ch] = v.load(&rgba[ch]);
+        rgba[ch] = scalar.select(v.load(&whole[ch]), s.rgba[ch]);
         s.tail[ch] = v.load(&tail[ch]);
     }
+    s.rgba = rgba;
     s
+}
+
+/// [`crate::transfer::preintegrated::opacity_of_depth`] on lanes: the
+/// same operations on every lane (both branches computed, one selected;
+/// the reduced branch on `min(x, 88)`, which changes no selected lane),
+/// so the same bits. `on`: the lanes that read the `2^{−n}` table.
+#[inline(always)]
+fn opacity_lanes<V: Lanes>(v: V, x: F32s<V>, on: Mask<V>) -> F32s<V> {
+    let mut p = v.splat(OPACITY_SERIES[0]);
+    for &c in &OPACITY_SERIES[1..] {
+        p = p * x + c;
+    }
+    let series = p * x;
+    let xc = x.min(v.splat(OPAQUE_FROM));
+    let n = (xc * std::f32::consts::LOG2_E + 0.5).trunc();
+    let nf = n.to_f32();
+    let r = (xc - nf * LN2_HI) - nf * LN2_LO;
+    let mut q = v.splat(EXP_NEG_SERIES[0]);
+    for &c in &EXP_NEG_SERIES[1..] {
+        q = q * r + c;
+    }
+    // SAFETY: the index is clamped to the table's 128 entries.
+    let scale = unsafe { v.gather_f32(POW2_NEG.as_ptr(), n.max(v.splat_i(0)).min(v.splat_i(127)), on) };
+    let reduced = v.splat(1.0) - q * scale;
+    let out = x.cmp_lt(v.splat(SERIES_BELOW)).select(series, reduced);
+    x.cmp_lt(v.splat(OPAQUE_FROM)).select(out, v.splat(1.0))
+}
+
+/// [`compose_pieces`] on lanes (same operations, same order): the two
+/// pieces' depths `d` and colours `c` (first piece's r, g, b, then the
+/// second's) composited; `[0; 4]` where the step's depth is 0.
+#[inline(always)]
+fn compose_lanes<V: Lanes>(v: V, d: [F32s<V>; 2], c: [F32s<V>; 6], on: Mask<V>) -> [F32s<V>; 4] {
+    let depth = d[0] + d[1];
+    let a = opacity_lanes(v, depth, on);
+    let a1 = opacity_lanes(v, d[0], on);
+    let (w1, w2) = (a1 / a, (a - a1) / a);
+    let visible = depth.cmp_gt(v.splat(0.0));
+    let mut rgba = [v.splat(0.0); 4];
+    for ch in 0..3 {
+        rgba[ch] = visible.select((w1 * c[ch] + w2 * c[3 + ch]).clamp01(), v.splat(0.0));
+    }
+    rgba[3] = visible.select(a, v.splat(0.0));
+    rgba
 }
 
 /// `composite::over` of `rgb`, `alpha` on the lanes in `on`.
