@@ -40,8 +40,9 @@
 /// rest (shaded ones: one gradient per step). A longer step keeps the
 /// gain only for thin bands (on smooth ramps it doubles the error), so the
 /// step factor is 1 until the step can follow the transfer function, and
-/// High is opt-in. It runs on the scalar kernel only, 4–6× slower than the
-/// packet kernel's exact frames.
+/// High is opt-in. It runs on the packet kernel too (the segment's table
+/// work per lane), 2.5–3× slower than exact frames at the same step
+/// (BENCHMARKS.md, "`--quality high` on lanes").
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Quality {

@@ -272,8 +272,9 @@ impl PreIntegrated {
     }
 
     /// The segment from `front` through `mid` (halfway) to `back`: two
-    /// half-length [`Self::segment`]s composited front to back (in `f64`
-    /// and rounded once when no entry is opaque), so the value
+    /// half-length [`Self::segment`]s composited front to back (when no
+    /// entry is opaque, as [`Self::pieces`] and [`compose_pieces`] in
+    /// `f32`), so the value
     /// along it is piecewise linear through the midpoint (see the module
     /// doc's "Two pieces per step"). Same `[r, g, b, α]` convention.
     pub fn segment_through(&self, front: f32, mid: f32, back: f32, length_mm: f64) -> [f32; 4] {
@@ -302,8 +303,9 @@ impl PreIntegrated {
     }
 
     /// The optical depth and extinction-weighted mean colour of the values
-    /// from `ua` to `ub` (no opaque entry between) over `length_mm`; the
-    /// colour is black where the depth is 0. The differences are taken
+    /// from `ua` to `ub` (no opaque entry between) over `length_mm`; where
+    /// the depth is 0 the colour is finite (black, or the one entry's
+    /// colour) and weighs nothing. The differences are taken
     /// where they are well conditioned (the module doc).
     #[inline]
     fn depth_color(&self, ua: f64, ub: f64, length_mm: f64) -> (f64, [f64; 3]) {
@@ -369,7 +371,7 @@ impl PreIntegrated {
 pub struct Pieces {
     /// Optical depth of each piece (≥ 0).
     pub depth: [f32; 2],
-    /// Extinction-weighted mean colour of each (black where its depth is 0).
+    /// Extinction-weighted mean colour of each (finite, and of no weight, where its depth is 0).
     pub color: [[f32; 3]; 2],
 }
 
@@ -430,10 +432,11 @@ fn horner(coefficients: &[f32], x: f32) -> f32 {
 
 /// `1 − e^{−x}` for `x ≥ 0` in `f32`, with operations the packet kernel
 /// repeats on lanes (so every kernel gets the same bits). Below `ln 2 / 2`
-/// the series `x − x²/2 + … − x⁸/8!` (relative remainder below `x⁸/9!` ≤
-/// 6·10⁻¹⁰, so small opacities keep their relative precision); above, `1 −
-/// 2^{−n} e^{−r}` with `n = ⌊x / ln 2 + ½⌋`, `r = x − n ln 2` in `[−ln 2 / 2,
-/// ln 2 / 2]` and `e^{−r}` to `r⁸/8!` (remainder below 2·10⁻¹⁰); from 88 on,
+/// the series `x − x²/2 + … − x⁸/8!` (relative remainder below
+/// `x⁸/(9!·(1 − x/2))` ≤ 7·10⁻¹⁰, so small opacities keep their relative
+/// precision); above, `1 − 2^{−n} e^{−r}` with `n = ⌊x / ln 2 + ½⌋` (in
+/// `f32`), `r = x − n ln 2` within `ln 2 / 2` (up to rounding) and `e^{−r}`
+/// to `r⁸/8!` (remainder below 2.1·10⁻¹⁰); from 88 on,
 /// exactly 1. With `f32` rounding the result is within 10⁻⁶ of `1 −
 /// e^{−x}` (tested against `f64` over the whole range).
 #[inline(always)]
@@ -453,8 +456,9 @@ pub fn opacity_of_depth(x: f32) -> f32 {
 /// The two pieces composited front to back: opacity `1 − e^{−(D₁+D₂)}`,
 /// colour the two mean colours weighted by `α₁/α` and `(α − α₁)/α` (that
 /// is, `α₁` and `(1 − α₁)·α₂` normalised), clamped to [0, 1]. A piece of
-/// depth 0 gets weight exactly 0 (its colour is black, finite), so no case
-/// needs a branch; a step of depth 0 is `[0; 4]`. The packet kernel
+/// depth 0 gets weight exactly 0 (`α₁ = 0`, or `α = α₁`; its colour is
+/// finite), so no case needs a branch; a step of depth 0 is `[0; 4]`. The
+/// packet kernel
 /// repeats these operations on lanes.
 #[inline(always)]
 pub fn compose_pieces(p: &Pieces) -> [f32; 4] {
@@ -672,8 +676,8 @@ mod tests {
     proptest! {
         #![proptest_config(ProptestConfig { cases: 256, .. ProptestConfig::default() })]
         /// The two-piece segment is the two half segments composited front
-        /// to back, with or without opaque entries (the fast path without
-        /// them rounds once: within 1e-6).
+        /// to back, with or without opaque entries (the `f32` path without
+        /// them: within 1e-6 in opacity).
         #[test]
         fn two_pieces_are_two_segments_composited(
             points in proptest::collection::vec(

@@ -28,10 +28,11 @@
 //! A lane whose cell lies in an invisible node composites the segment
 //! ending there (its front may be visible) and then jumps, as the scalar
 //! march does; its front for the next segment is read at `m − 1` when that
-//! segment needs it. The jump's `f32` decisions may stop a sample short of
-//! the scalar march's (see `jump_lanes`): the segment ending at that extra
-//! sample lies inside the invisible node, so its `α` is exactly 0, and
-//! the segment after it reads the same front, so the image is the same.
+//! segment needs it. The jump's `f32` decisions may land a sample before
+//! or after the scalar march's (see `jump_lanes`): the sample in between
+//! lies inside the invisible node (the face margin), so the segment ending
+//! there is exactly transparent either way, and the next segment reads
+//! the same front, so the image is the same.
 //! The cell invisibility cache (§5.3) is left to the scalar kernel, as in
 //! the point-sampling packet march: it changes no pixel either way.
 //!
@@ -163,7 +164,7 @@ fn opacity_lanes<V: Lanes>(v: V, x: F32s<V>, on: Mask<V>) -> F32s<V> {
     x.cmp_lt(v.splat(OPAQUE_FROM)).select(out, v.splat(1.0))
 }
 
-/// [`compose_pieces`] on lanes (same operations, same order): the two
+/// [`crate::transfer::preintegrated::compose_pieces`] on lanes (same operations, same order): the two
 /// pieces' depths `d` and colours `c` (first piece's r, g, b, then the
 /// second's) composited; `[0; 4]` where the step's depth is 0.
 #[inline(always)]
