@@ -649,6 +649,21 @@ mod tests {
         assert_eq!(pi.segment(f32::NAN, f32::NAN, 1.0)[3], table.classify(f32::NAN)[3]);
     }
 
+    /// A transfer function through random points `(value, r, g, b, α)`
+    /// (opacities other than 1 scaled by `opacity_scale`) and its table
+    /// over stored values 0..=400.
+    fn random_table(mut points: Vec<(f64, f32, f32, f32, f32)>, opacity_scale: f32) -> (TransferFunction, PreIntegrated) {
+        points.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let colors = points.iter().map(|p| (p.0, [p.1, p.2, p.3])).collect();
+        let opacities = points
+            .iter()
+            .map(|p| (p.0, if p.4 >= 1.0 { 1.0 } else { p.4 * opacity_scale }))
+            .collect();
+        let tf = TransferFunction::new(colors, opacities, 1.0).unwrap();
+        let pi = PreIntegrated::for_range(&tf, ValueMapping::IDENTITY, 0, 400);
+        (tf, pi)
+    }
+
     #[test]
     fn the_f32_opacity_is_within_a_millionth() {
         // Every 2^-12 up to 100, and dense near the branch points and 0.
@@ -688,12 +703,7 @@ mod tests {
             d in 0.05f64..3.0,
             opacity_scale in prop_oneof![Just(1.0f32), Just(0.02f32)],
         ) {
-            let mut points = points;
-            points.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let colors = points.iter().map(|p| (p.0, [p.1, p.2, p.3])).collect();
-            let opacities = points.iter().map(|p| (p.0, if p.4 >= 1.0 { 1.0 } else { p.4 * opacity_scale })).collect();
-            let tf = TransferFunction::new(colors, opacities, 1.0).unwrap();
-            let pi = PreIntegrated::for_range(&tf, ValueMapping::IDENTITY, 0, 400);
+            let (_, pi) = random_table(points, opacity_scale);
             let [f, m, b] = values;
             let got = pi.segment_through(f, m, b, d);
             let (p1, p2) = (pi.segment(f, m, 0.5 * d), pi.segment(m, b, 0.5 * d));
@@ -726,12 +736,7 @@ mod tests {
             // Translucent functions too, where the colour bound is tight.
             opacity_scale in prop_oneof![Just(1.0f32), Just(0.02f32)],
         ) {
-            let mut points = points;
-            points.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let colors = points.iter().map(|p| (p.0, [p.1, p.2, p.3])).collect();
-            let opacities = points.iter().map(|p| (p.0, if p.4 >= 1.0 { 1.0 } else { p.4 * opacity_scale })).collect();
-            let tf = TransferFunction::new(colors, opacities, 1.0).unwrap();
-            let pi = PreIntegrated::for_range(&tf, ValueMapping::IDENTITY, 0, 400);
+            let (tf, pi) = random_table(points, opacity_scale);
             let back = (front + span).min(400.0);
             for (f, b) in [(front, back), (back, front)] {
                 let seg = pi.segment(f, b, d);
