@@ -108,7 +108,7 @@ use crate::volume::ValueMapping;
 #[derive(Clone, Debug)]
 pub struct PreIntegrated {
     lo: i32,
-    /// The entries, and one more holding only `T` and `K` at the upper edge.
+    /// One per stored value (positions past the last extend it: [`Self::entry`]).
     entries: Vec<Entry>,
     /// Per entry: the first opaque entry at or above it (`len` when none).
     next_opaque: Vec<u32>,
@@ -119,7 +119,7 @@ pub struct PreIntegrated {
 
 /// One stored value's entry: what a segment end reads, in one cache line
 /// (four arrays cost a segment up to eight lines).
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug)]
 #[repr(C, align(64))]
 struct Entry {
     /// `T` and `K` at the entry's lower edge.
@@ -134,7 +134,7 @@ impl PreIntegrated {
     /// The integrals of `tf` over stored values `lo..=hi` read through `mapping`.
     pub fn for_range(tf: &TransferFunction, mapping: ValueMapping, lo: u16, hi: u16) -> Self {
         let n = (hi as usize).saturating_sub(lo as usize) + 1;
-        let (mut entries, mut opaque) = (Vec::with_capacity(n + 1), Vec::with_capacity(n));
+        let (mut entries, mut opaque) = (Vec::with_capacity(n), Vec::with_capacity(n));
         let (mut ts, mut ks) = (0.0f64, [0.0f64; 3]);
         for s in lo as usize..lo as usize + n {
             let v = mapping.to_value(s as f64);
@@ -153,11 +153,6 @@ impl PreIntegrated {
             }
             opaque.push(a >= 1.0);
         }
-        entries.push(Entry {
-            t: ts,
-            k: ks,
-            ..Entry::default()
-        });
         let mut next_opaque = vec![n as u32; n];
         for e in (0..n).rev() {
             next_opaque[e] = if opaque[e] {
@@ -188,7 +183,7 @@ impl PreIntegrated {
     /// The number of entries (stored values).
     #[inline(always)]
     fn len(&self) -> usize {
-        self.entries.len() - 1
+        self.entries.len()
     }
 
     /// Entry units of a stored value; NaN becomes the table's entry for it (0).
@@ -213,8 +208,8 @@ impl PreIntegrated {
     /// entries extend).
     #[inline(always)]
     fn integrals(&self, u: f64) -> (f64, [f64; 3]) {
-        let e = &self.entries[self.entry(u)];
-        let f = u - self.entry(u) as f64;
+        let n = self.entry(u);
+        let (e, f) = (&self.entries[n], u - n as f64);
         let t = e.t + f * e.tau;
         let k = std::array::from_fn(|ch| e.k[ch] + f * e.tau * e.color[ch]);
         (t, k)

@@ -122,19 +122,18 @@ fn segments<V: Lanes>(v: V, p: &Packet, pi: &PreIntegrated, st: &LaneState, samp
     for (k, ck) in c.iter_mut().enumerate() {
         *ck = v.load(&color[k]);
     }
-    let mut rgba = compose_lanes(v, [v.load(&depth[0]), v.load(&depth[1])], c, sample);
+    let composed = compose_lanes(v, [v.load(&depth[0]), v.load(&depth[1])], c, sample);
     // Plain loops: `array::map` closures may not inline into the entry points.
     let mut s = Segments {
-        rgba,
+        rgba: composed,
         tail: [v.splat(0.0); 4],
         tails: v.mask(tails),
     };
     let scalar = v.mask(scalar);
     for ch in 0..4 {
-        rgba[ch] = scalar.select(v.load(&whole[ch]), s.rgba[ch]);
+        s.rgba[ch] = scalar.select(v.load(&whole[ch]), composed[ch]);
         s.tail[ch] = v.load(&tail[ch]);
     }
-    s.rgba = rgba;
     s
 }
 
